@@ -1,0 +1,82 @@
+# Experiments as data: the simulation settings, the driver model and the scenarios.
+# Times in s, speeds in km/h. Read by sim_ros.scenario.
+
+simulation:
+  step_length_s: 0.5        # half-second ramp red times need a 0.5 s step
+  control_period_s: 30      # the paper's control cycle T
+  time_to_teleport_s: 300
+  sample_period_s: 5        # density and queue sampling inside a control cycle
+  # Fixed 5-phase signal plan used until the arterial planner sets one (cycle 90 s).
+  default_signal_plan: {cycle_s: 90, greens_s: [12, 26, 12, 16, 8]}
+  yellow_s: 3               # after each phase; with the all-red the lost time is 16 s
+  all_red_s: 1              # after phase 5
+  meter_green_s: 3          # ramp meter green; the red is the control variable
+
+# Driver model, calibrated with `measure_capacity` (docs/CAPACITY.md). Krauss with a 1 s
+# action step on a 0.5 s simulation step is the setting that produced a capacity drop at
+# forced merges on these machines (shared/reference/sumo-measurements.md).
+vehicle:
+  car_following: Krauss
+  accel: 2.6
+  decel: 4.5
+  sigma: 0.5
+  tau: 1.0
+  length: 5.0
+  min_gap: 2.5
+  action_step_length_s: 1.0
+  speed_factor: "normc(1,0.1,0.2,2)"
+  emission_class: HBEFA4/PC_petrol_Euro-4
+  lane_change_model: LC2013
+  lc_strategic: 1.0
+  lc_cooperative: 1.0
+  lc_speed_gain: 1.0
+  lc_keep_right: 1.0
+
+# How drivers meet an incident: the lane is blocked over the network's incident stretch
+# (a short edge) and the open lanes beside it are slowed by rubbernecking.
+incident_model:
+  rubbernecking_speed_kmh: 40
+  # Drivers see the blockage only this far ahead; upstream of it they do not yet know.
+  visibility_m: 150
+
+scenarios:
+  moderate:
+    description: Moderate demand, no incident (the paper's Table II).
+    network: corridor
+    demand_factor: 1.0
+    duration_s: 2400
+    warmup_s: 600
+  moderate_incident:
+    description: Moderate demand; the side lane of section 4 is blocked 10-30 min (Table III).
+    network: corridor
+    demand_factor: 1.0
+    duration_s: 2400
+    warmup_s: 600
+    incident: {start_s: 600, end_s: 1800}
+  high:
+    description: High demand (+40 %), no incident (Table IV).
+    network: corridor
+    demand_factor: 1.4
+    duration_s: 2400
+    warmup_s: 600
+  high_incident:
+    description: High demand (+40 %) with the section-4 incident (Table V).
+    network: corridor
+    demand_factor: 1.4
+    duration_s: 2400
+    warmup_s: 600
+    incident: {start_s: 600, end_s: 1800}
+  training:
+    description: Offline training episode on the single-section network; after the
+      warm-up an incident happens with probability 0.2; demand level drawn per episode.
+    network: single_section
+    demand_factor: [0.8, 1.0, 1.2, 1.4, 1.6]
+    duration_s: 1800
+    warmup_s: 300
+    incident: {start_s: 300, end_s: 1500, probability: 0.2}
+  smoke:
+    description: A short single-section run for tests and quick checks.
+    network: single_section
+    demand_factor: 1.0
+    duration_s: 600
+    warmup_s: 120

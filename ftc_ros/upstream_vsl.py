@@ -1,0 +1,175 @@
+"""Most-upstream VSL sign: its speed limit v0 and the lower bound of its distance L0.
+
+Yuan and Ioannou, subsection "Other Variables and Parameters", eqs. ``eq:v0_VSLcommand``
+and ``eq:l0_bound`` (after Yuan et al. 2022).  The Q-learning agent does not control the
+upstream zone; v0 is chosen so that the inflow q_1 does not exceed the bottleneck
+throughput.  With a triangular fundamental diagram the largest flow that a speed limit v0
+lets through is ``v0 w rho_j / (v0 + w)``; setting it equal to the throughput Q and
+solving for v0 gives ``v0 = w Q / (w rho_j - Q)`` with
+
+* Q = C (no bottleneck): the paper then simply uses v0 = v_f;
+* Q = C_b (bottleneck without capacity drop);
+* Q = (1 - eps0) C_b (bottleneck with capacity drop).
+
+Units: w in km/h, rho_j in veh/km over all lanes, C_b in veh/h over all lanes, so v0 is in
+km/h.  The formula does not cap v0 at v_f (a value above v_f means the sign does not
+bind); :func:`snap_to_vsl_grid` turns it into a displayable limit in [60, 100] km/h.
+"""
+from __future__ import annotations
+
+import enum
+import math
+import numbers
+from typing import Optional
+
+from ftc_ros.mdp import SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH
+
+
+class BottleneckCase(enum.Enum):
+    """Which throughput the upstream speed limit is sized for."""
+
+    NONE = 'none'
+    NO_CAPACITY_DROP = 'no_capacity_drop'
+    CAPACITY_DROP = 'capacity_drop'
+
+
+def _finite(name: str, value: Optional[float], *, positive: bool = False,
+            non_negative: bool = False) -> float:
+    if value is None or isinstance(value, bool) or not isinstance(value, numbers.Real) \
+            or not math.isfinite(float(value)):
+        raise ValueError(f'{name} must be a finite number, got {value!r}')
+    if positive and value <= 0:
+        raise ValueError(f'{name} must be > 0, got {value!r}')
+    if non_negative and value < 0:
+        raise ValueError(f'{name} must be >= 0, got {value!r}')
+    return float(value)
+
+
+def _capacity_drop(value: Optional[float]) -> float:
+    eps0 = _finite('capacity_drop_factor', value)
+    if not 0.0 < eps0 < 1.0:
+        raise ValueError(f'capacity_drop_factor must be in (0, 1), got {value!r}')
+    return eps0
+
+
+def bottleneck_throughput_veh_h(case: BottleneckCase, bottleneck_capacity_veh_h: float,
+                                capacity_drop_factor: Optional[float] = None) -> float:
+    """Throughput the upstream limit is sized for, veh/h: C_b or (1 - eps0) C_b.
+
+    Raises:
+        ValueError: ``case`` is NONE (no bottleneck throughput), or bad arguments.
+    """
+    c_b = _finite('bottleneck_capacity_veh_h', bottleneck_capacity_veh_h, positive=True)
+    if case is BottleneckCase.NO_CAPACITY_DROP:
+        return c_b
+    if case is BottleneckCase.CAPACITY_DROP:
+        return (1.0 - _capacity_drop(capacity_drop_factor)) * c_b
+    raise ValueError(f'no bottleneck throughput for case {case!r}')
+
+
+def upstream_speed_limit_kmh(case: BottleneckCase, *, free_flow_speed_kmh: float,
+                             backward_wave_speed_kmh: Optional[float] = None,
+                             jam_density_veh_km: Optional[float] = None,
+                             bottleneck_capacity_veh_h: Optional[float] = None,
+                             capacity_drop_factor: Optional[float] = None) -> float:
+    """Upstream speed limit v0, km/h, eq. ``eq:v0_VSLcommand``.
+
+    * ``NONE``: v_f.
+    * ``NO_CAPACITY_DROP``: ``w C_b / (w rho_j - C_b)``.
+    * ``CAPACITY_DROP``: ``w (1 - eps0) C_b / (w rho_j - (1 - eps0) C_b)``.
+
+    Args:
+        case: The bottleneck situation.
+        free_flow_speed_kmh: v_f, km/h.
+        backward_wave_speed_kmh: w, km/h (> 0); needed unless ``case`` is NONE.
+        jam_density_veh_km: rho_j, veh/km over all lanes; needed unless NONE.
+        bottleneck_capacity_veh_h: C_b, veh/h over all lanes; needed unless NONE.
+        capacity_drop_factor: eps0 in (0, 1); needed for CAPACITY_DROP.
+
+    Raises:
+        ValueError: A missing or invalid argument, or ``w rho_j <= Q`` (the throughput Q
+            is not below the wave capacity w rho_j, so no finite v0 limits the flow to Q).
+    """
+    if not isinstance(case, BottleneckCase):
+        raise ValueError(f'case must be a BottleneckCase, got {case!r}')
+    v_f = _finite('free_flow_speed_kmh', free_flow_speed_kmh, positive=True)
+    if case is BottleneckCase.NONE:
+        return v_f
+    w = _finite('backward_wave_speed_kmh', backward_wave_speed_kmh, positive=True)
+    rho_j = _finite('jam_density_veh_km', jam_density_veh_km, positive=True)
+    throughput = bottleneck_throughput_veh_h(case, bottleneck_capacity_veh_h,
+                                             capacity_drop_factor)
+    wave_capacity = w * rho_j
+    if wave_capacity <= throughput:
+        raise ValueError(f'w rho_j = {wave_capacity:g} veh/h must exceed the throughput '
+                         f'{throughput:g} veh/h; no speed limit yields that flow')
+    return w * throughput / (wave_capacity - throughput)
+
+
+def snap_to_vsl_grid(speed_kmh: float, *, rounding: str = 'down') -> float:
+    """Round a speed to a displayable limit: a multiple of 10 km/h in [60, 100] km/h.
+
+    Args:
+        speed_kmh: Speed, km/h (e.g. from :func:`upstream_speed_limit_kmh`).
+        rounding: ``'down'`` (default; conservative, since the flow a limit lets through
+            grows with it, rounding down keeps q_1 at or below the throughput) or
+            ``'nearest'`` (halves go up).
+
+    Raises:
+        ValueError: Non-finite speed or unknown ``rounding``.
+    """
+    v = _finite('speed_kmh', speed_kmh)
+    steps = v / SPEED_LIMIT_STEP_KMH
+    if rounding == 'down':
+        snapped = math.floor(steps + 1e-9) * SPEED_LIMIT_STEP_KMH
+    elif rounding == 'nearest':
+        snapped = math.floor(steps + 0.5) * SPEED_LIMIT_STEP_KMH
+    else:
+        raise ValueError(f"rounding must be 'down' or 'nearest', got {rounding!r}")
+    return float(min(SPEED_LIMIT_MAX_KMH, max(SPEED_LIMIT_MIN_KMH, snapped)))
+
+
+def l0_lower_bound_km(*, free_flow_speed_kmh: float, mean_density_veh_km: float,
+                      bottleneck_capacity_veh_h: float, capacity_drop_factor: float,
+                      upstream_speed_limit_kmh: float, upstream_density_veh_km: float,
+                      bottleneck_distance_km: float) -> float:
+    """Lower bound of the distance L0 of the upstream VSL sign, km, eq. ``eq:l0_bound``.
+
+    ``L0 > (v_f rho_bar(t0) - (1 - eps0) C_b) v0 L_b / (((1 - eps0) C_b - v0 rho_0(t0)) v_f)``
+
+    The printed equation has an unbalanced parenthesis in its numerator,
+    ``v_f rho_bar(t0) - (1 - eps0) C_b) v0 L_b``; it is read as the quotient above, i.e.
+    the excess of the segment flow v_f rho_bar over the dropped capacity, times v0 L_b,
+    over the spare dropped capacity left by the upstream flow v0 rho_0, times v_f.  The
+    paper places the sign "slightly" beyond this bound.  A bound <= 0 (the segment flow is
+    already below the dropped capacity) is returned as is: then any L0 >= 0 satisfies it.
+
+    Args:
+        free_flow_speed_kmh: v_f, km/h.
+        mean_density_veh_km: rho_bar(t0), mean density of the segment at the incident time
+            t0, veh/km (all lanes).
+        bottleneck_capacity_veh_h: C_b, veh/h (all lanes).
+        capacity_drop_factor: eps0 in (0, 1).
+        upstream_speed_limit_kmh: v0, km/h.
+        upstream_density_veh_km: rho_0(t0), density in the upstream VSL zone at t0, veh/km.
+        bottleneck_distance_km: L_b, distance from the start of section 1 to the lane-drop
+            bottleneck, km.
+
+    Raises:
+        ValueError: Invalid arguments, or ``(1 - eps0) C_b - v0 rho_0 <= 0`` (the upstream
+            flow already reaches the dropped capacity, so no finite L0 exists).
+    """
+    v_f = _finite('free_flow_speed_kmh', free_flow_speed_kmh, positive=True)
+    rho_bar = _finite('mean_density_veh_km', mean_density_veh_km, non_negative=True)
+    c_b = _finite('bottleneck_capacity_veh_h', bottleneck_capacity_veh_h, positive=True)
+    eps0 = _capacity_drop(capacity_drop_factor)
+    v0 = _finite('upstream_speed_limit_kmh', upstream_speed_limit_kmh, positive=True)
+    rho_0 = _finite('upstream_density_veh_km', upstream_density_veh_km, non_negative=True)
+    l_b = _finite('bottleneck_distance_km', bottleneck_distance_km, non_negative=True)
+    dropped = (1.0 - eps0) * c_b
+    denominator = (dropped - v0 * rho_0) * v_f
+    if denominator <= 0:
+        raise ValueError(f'(1 - eps0) C_b - v0 rho_0 = {dropped - v0 * rho_0:g} veh/h is '
+                         '<= 0: the upstream flow reaches the dropped capacity, no L0 bound '
+                         'exists')
+    return (v_f * rho_bar - dropped) * v0 * l_b / denominator

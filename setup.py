@@ -1,0 +1,42 @@
+"""ament_python packaging for ftc_ros (one ROS package, three Python packages).
+
+On a ROS 2 Jazzy install: ``colcon build`` then ``ros2 run ftc_ros <executable>``.
+Without ROS tooling: ``pip install -e .`` puts the same executables on PATH.
+"""
+from glob import glob
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+package_name = 'ftc_ros'
+# The version is written once, in package.xml.
+version = ET.parse(Path(__file__).with_name('package.xml')).getroot().findtext('version')
+
+setup(
+    name=package_name,
+    version=version,
+    packages=find_packages(exclude=['test', 'test.*', 'benchmarks']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    package_data={'ftc_ros': ['data/*']},
+    include_package_data=True,
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='ftc_ros maintainers',
+    maintainer_email='maintainers@ftc-ros.invalid',
+    description='Integrated freeway traffic control by Q-learning with arterial state, on SUMO.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'run_scenario = sim_ros.cli:main',
+            'build_networks = sim_ros.cli:build_networks_main',
+            'measure_capacity = sim_ros.capacity:main',
+        ],
+    },
+)

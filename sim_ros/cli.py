@@ -1,0 +1,107 @@
+"""Command line: run a scenario with a controller and print the paper's metrics.
+
+    run_scenario --scenario high_incident --controller none --seed 1
+    build_networks            # build (or check the cache of) every configured network
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .config import ConfigError
+from .metrics import format_table
+from .network import NetworkBuildError, load_network, load_network_spec
+from .runner import NoControl, run
+from .scenario import load_scenarios, realise
+from .sumo_seam import SimulationError
+
+#: Freeway controllers by name; later modules register theirs here.
+CONTROLLERS = {'none': NoControl}
+
+
+def _progress_bar(total: float, label: str):
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return None, None
+    bar = tqdm(total=int(total), unit='sim-s', desc=label, leave=False, file=sys.stderr,
+               disable=not sys.stderr.isatty())
+    state = {'t': 0}
+
+    def update(t: float, _total: float) -> None:
+        bar.update(int(t) - state['t'])
+        state['t'] = int(t)
+    return bar, update
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='run_scenario', description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', default='high_incident',
+                   help='scenario name from scenarios.yaml (default: high_incident)')
+    p.add_argument('--controller', default='none', help='freeway controller (default: none)')
+    p.add_argument('--seed', type=int, action='append',
+                   help='seed (repeat for several runs; default 1)')
+    p.add_argument('--scenarios-file', type=Path, help='alternative scenarios.yaml')
+    p.add_argument('--json', type=Path, help='also write the metrics to this JSON file')
+    args = p.parse_args(argv)
+    try:
+        book = load_scenarios(args.scenarios_file)
+        scenario = book.get(args.scenario)
+        if args.controller not in CONTROLLERS:
+            raise ConfigError(f'--controller: unknown controller {args.controller!r}; '
+                              f'known: {", ".join(CONTROLLERS)}')
+        net = load_network(scenario.network)
+        rows, out = [], []
+        for seed in args.seed or [1]:
+            plan = realise(scenario, seed)
+            bar, update = _progress_bar(scenario.duration_s, f'{scenario.name} seed {seed}')
+            t0 = time.perf_counter()
+            result = run(plan, CONTROLLERS[args.controller](), book=book, net=net,
+                         progress=update)
+            wall = time.perf_counter() - t0
+            if bar is not None:
+                bar.close()
+            rows.append((f'{args.controller} / seed {seed}', result.metrics))
+            out.append({'scenario': scenario.name, 'controller': args.controller,
+                        'seed': seed, 'demand_factor': plan.demand_factor,
+                        'incident': plan.incident is not None, 'wall_s': round(wall, 1),
+                        'peak_vehicles': result.peak_vehicles,
+                        'pending_at_end': result.pending_at_end,
+                        **{k: v for k, v in result.metrics.as_dict().items()
+                           if k != 'density_series'}})
+            print(f'# {scenario.name}, seed {seed}: {wall:.1f} s wall, '
+                  f'peak {result.peak_vehicles} vehicles, '
+                  f'{result.pending_at_end} waiting to enter at the end', file=sys.stderr)
+        print(f'Scenario {scenario.name}: {scenario.description}')
+        print(format_table(rows))
+        if args.json:
+            args.json.write_text(json.dumps(out, indent=1))
+        return 0
+    except (ConfigError, NetworkBuildError, SimulationError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+
+def build_networks_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='build_networks',
+                                description='Build every configured SUMO network (cached).')
+    p.add_argument('names', nargs='*', default=['corridor', 'single_section',
+                                                'isolated_intersection'])
+    args = p.parse_args(argv)
+    try:
+        for name in args.names:
+            built = load_network(name)
+            spec = load_network_spec(name)
+            print(f'{name}: {built.net_file} ({len(spec.sections)} sections, '
+                  f'{spec.n_intersections} intersections)')
+        return 0
+    except (ConfigError, NetworkBuildError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

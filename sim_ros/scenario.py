@@ -1,0 +1,211 @@
+"""Scenarios as data: ``config/scenarios.yaml`` parsed into frozen dataclasses.
+
+A :class:`Scenario` names its network, demand level, duration, warm-up and incident; a
+:class:`SimulationSettings` holds the step, the control period, the driver model and how
+incidents are met. Per run, :func:`realise` turns a scenario and a seed into a
+:class:`RunPlan` (the demand level and the incident drawn when the scenario leaves them to
+chance), so that the same seed always gives the same run.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError, Section, config_path, load_yaml
+
+
+@dataclass(frozen=True)
+class VehicleModel:
+    car_following: str
+    accel: float
+    decel: float
+    sigma: float
+    tau: float
+    length: float
+    min_gap: float
+    action_step_length_s: float
+    speed_factor: str
+    emission_class: str
+    lane_change_model: str
+    lc_strategic: float
+    lc_cooperative: float
+    lc_speed_gain: float
+    lc_keep_right: float
+
+    def vtype_xml(self, vtype_id: str = 'car') -> str:
+        """The SUMO ``<vType>`` element for this model."""
+        return (f'  <vType id="{vtype_id}" carFollowModel="{self.car_following}" '
+                f'accel="{self.accel}" decel="{self.decel}" sigma="{self.sigma}" '
+                f'tau="{self.tau}" length="{self.length}" minGap="{self.min_gap}" '
+                f'actionStepLength="{self.action_step_length_s}" '
+                f'speedFactor="{self.speed_factor}" emissionClass="{self.emission_class}" '
+                f'laneChangeModel="{self.lane_change_model}" '
+                f'lcStrategic="{self.lc_strategic}" lcCooperative="{self.lc_cooperative}" '
+                f'lcSpeedGain="{self.lc_speed_gain}" lcKeepRight="{self.lc_keep_right}"/>')
+
+
+@dataclass(frozen=True)
+class SignalPlanSpec:
+    cycle_s: float
+    greens_s: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class IncidentModel:
+    rubbernecking_speed_kmh: float
+    visibility_m: float
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    step_length_s: float
+    control_period_s: float
+    time_to_teleport_s: float
+    sample_period_s: float
+    default_signal_plan: SignalPlanSpec
+    yellow_s: float
+    all_red_s: float
+    meter_green_s: float
+    vehicle: VehicleModel
+    incident_model: IncidentModel
+
+    @property
+    def lost_time_s(self) -> float:
+        """Signal lost time per cycle: a yellow after each of the 5 phases plus the all-red."""
+        return 5 * self.yellow_s + self.all_red_s
+
+
+@dataclass(frozen=True)
+class IncidentSpec:
+    start_s: float
+    end_s: float
+    probability: float = 1.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    network: str
+    demand_factors: tuple[float, ...]   # one value, or the choices drawn per run
+    duration_s: float
+    warmup_s: float
+    incident: IncidentSpec | None
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """One concrete run: a scenario realised with a seed."""
+
+    scenario: Scenario
+    seed: int
+    demand_factor: float
+    incident: IncidentSpec | None   # None when the scenario has none or the draw said no
+
+
+def _read_vehicle(s: Section) -> VehicleModel:
+    s.reject_unknown(set(VehicleModel.__dataclass_fields__))
+    return VehicleModel(
+        car_following=s.string('car_following', choices=('Krauss', 'IDM', 'EIDM')),
+        accel=s.number('accel', min=0.1), decel=s.number('decel', min=0.1),
+        sigma=s.number('sigma', min=0, max=1), tau=s.number('tau', min=0.1),
+        length=s.number('length', min=1), min_gap=s.number('min_gap', min=0),
+        action_step_length_s=s.number('action_step_length_s', min=0.1, max=2),
+        speed_factor=s.string('speed_factor'), emission_class=s.string('emission_class'),
+        lane_change_model=s.string('lane_change_model', choices=('LC2013',)),
+        lc_strategic=s.number('lc_strategic', min=0),
+        lc_cooperative=s.number('lc_cooperative', min=0, max=1),
+        lc_speed_gain=s.number('lc_speed_gain', min=0),
+        lc_keep_right=s.number('lc_keep_right', min=0))
+
+
+def _read_settings(top: Section) -> SimulationSettings:
+    sim = top.section('simulation')
+    sim.reject_unknown({'step_length_s', 'control_period_s', 'time_to_teleport_s',
+                        'sample_period_s', 'default_signal_plan', 'yellow_s', 'all_red_s',
+                        'meter_green_s'})
+    step = sim.number('step_length_s', min=0.05, max=1.0)
+    period = sim.number('control_period_s', min=1)
+    if abs(period / step - round(period / step)) > 1e-9:
+        raise sim.error('must be a multiple of step_length_s', 'control_period_s')
+    plan = sim.section('default_signal_plan')
+    greens = tuple(plan.numbers('greens_s', length=5, min=0))
+    inc = top.section('incident_model')
+    inc.reject_unknown({'rubbernecking_speed_kmh', 'visibility_m'})
+    settings = SimulationSettings(
+        step_length_s=step, control_period_s=period,
+        time_to_teleport_s=sim.number('time_to_teleport_s', min=-1),
+        sample_period_s=sim.number('sample_period_s', min=step),
+        default_signal_plan=SignalPlanSpec(plan.number('cycle_s', min=20), greens),
+        yellow_s=sim.number('yellow_s', min=0), all_red_s=sim.number('all_red_s', min=0),
+        meter_green_s=sim.number('meter_green_s', min=step),
+        vehicle=_read_vehicle(top.section('vehicle')),
+        incident_model=IncidentModel(
+            rubbernecking_speed_kmh=inc.number('rubbernecking_speed_kmh', min=5, max=130),
+            visibility_m=inc.number('visibility_m', min=0)))
+    total = sum(greens) + settings.lost_time_s
+    if abs(total - settings.default_signal_plan.cycle_s) > 1e-6:
+        raise plan.error(f'greens ({sum(greens)} s) plus the lost time '
+                         f'({settings.lost_time_s} s) must equal the cycle', 'greens_s')
+    return settings
+
+
+def _read_scenario(name: str, s: Section) -> Scenario:
+    s.reject_unknown({'description', 'network', 'demand_factor', 'duration_s', 'warmup_s',
+                      'incident'})
+    raw = s.raw('demand_factor')
+    factors = (tuple(s.numbers('demand_factor', min=0)) if isinstance(raw, list)
+               else (s.number('demand_factor', min=0),))
+    if not factors:
+        raise s.error('needs at least one value', 'demand_factor')
+    duration = s.number('duration_s', min=1)
+    warmup = s.number('warmup_s', min=0, max=duration)
+    incident = None
+    if s.raw('incident', None) is not None:
+        i = s.section('incident')
+        i.reject_unknown({'start_s', 'end_s', 'probability'})
+        start = i.number('start_s', min=0, max=duration)
+        incident = IncidentSpec(start_s=start, end_s=i.number('end_s', min=start),
+                                probability=i.number('probability', 1.0, min=0, max=1))
+    return Scenario(name=name, description=str(s.raw('description', '')),
+                    network=s.string('network'), demand_factors=factors,
+                    duration_s=duration, warmup_s=warmup, incident=incident)
+
+
+@dataclass(frozen=True)
+class ScenarioBook:
+    """Everything in ``scenarios.yaml``."""
+
+    path: str
+    settings: SimulationSettings
+    scenarios: dict[str, Scenario]
+
+    def get(self, name: str) -> Scenario:
+        if name not in self.scenarios:
+            raise ConfigError(f'{self.path}: scenarios: unknown scenario {name!r}; known: '
+                              f'{", ".join(self.scenarios)}')
+        return self.scenarios[name]
+
+
+def load_scenarios(path: str | Path | None = None) -> ScenarioBook:
+    """Read ``scenarios.yaml``; errors name the file and key."""
+    path = Path(path) if path is not None else config_path('scenarios.yaml')
+    top = load_yaml(path)
+    top.reject_unknown({'simulation', 'vehicle', 'incident_model', 'scenarios'})
+    settings = _read_settings(top)
+    scen = top.section('scenarios')
+    book = {name: _read_scenario(name, scen.section(name)) for name in scen.keys()}
+    return ScenarioBook(str(path), settings, book)
+
+
+def realise(scenario: Scenario, seed: int) -> RunPlan:
+    """Draw what the scenario leaves to chance (demand level, incident) from ``seed``."""
+    rng = np.random.default_rng([seed, 0x5CE7])
+    factor = float(scenario.demand_factors[int(rng.integers(len(scenario.demand_factors)))])
+    incident = scenario.incident
+    if incident is not None and incident.probability < 1.0:
+        if rng.random() >= incident.probability:
+            incident = None
+    return RunPlan(scenario=scenario, seed=int(seed), demand_factor=factor, incident=incident)

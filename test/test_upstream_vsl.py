@@ -1,0 +1,125 @@
+"""Unit tests of ftc_ros.upstream_vsl: v0 (eq:v0_VSLcommand) and the L0 bound (eq:l0_bound)."""
+import math
+
+import pytest
+
+from ftc_ros.upstream_vsl import (BottleneckCase, bottleneck_throughput_veh_h,
+                                  l0_lower_bound_km, snap_to_vsl_grid,
+                                  upstream_speed_limit_kmh)
+
+# w = 20 km/h, rho_j = 600 veh/km -> w rho_j = 12000 veh/h
+FD = dict(free_flow_speed_kmh=100.0, backward_wave_speed_kmh=20.0, jam_density_veh_km=600.0)
+
+
+def test_v0_no_bottleneck_is_free_flow_speed():
+    assert upstream_speed_limit_kmh(BottleneckCase.NONE, free_flow_speed_kmh=100.0) == 100.0
+
+
+def test_v0_bottleneck_without_capacity_drop():
+    # 20 * 10000 / (12000 - 10000) = 100 km/h
+    v0 = upstream_speed_limit_kmh(BottleneckCase.NO_CAPACITY_DROP,
+                                  bottleneck_capacity_veh_h=10000.0, **FD)
+    assert v0 == pytest.approx(100.0)
+    # 20 * 8000 / (12000 - 8000) = 40 km/h
+    assert upstream_speed_limit_kmh(BottleneckCase.NO_CAPACITY_DROP,
+                                    bottleneck_capacity_veh_h=8000.0, **FD) \
+        == pytest.approx(40.0)
+
+
+def test_v0_bottleneck_with_capacity_drop():
+    # (1 - 0.1) * 10000 = 9000; 20 * 9000 / (12000 - 9000) = 60 km/h
+    v0 = upstream_speed_limit_kmh(BottleneckCase.CAPACITY_DROP,
+                                  bottleneck_capacity_veh_h=10000.0, capacity_drop_factor=0.1,
+                                  **FD)
+    assert v0 == pytest.approx(60.0)
+    # (1 - 0.05) * 10000 = 9500; 20 * 9500 / 2500 = 76 km/h
+    v0 = upstream_speed_limit_kmh(BottleneckCase.CAPACITY_DROP,
+                                  bottleneck_capacity_veh_h=10000.0, capacity_drop_factor=0.05,
+                                  **FD)
+    assert v0 == pytest.approx(76.0)
+    assert bottleneck_throughput_veh_h(BottleneckCase.CAPACITY_DROP, 10000.0, 0.05) \
+        == pytest.approx(9500.0)
+
+
+def test_v0_is_the_limit_whose_max_flow_equals_the_throughput():
+    # max flow of v0 on a triangular FD: v0 w rho_j / (v0 + w)
+    for c_b in (5000.0, 7000.0, 9000.0, 11000.0):
+        v0 = upstream_speed_limit_kmh(BottleneckCase.NO_CAPACITY_DROP,
+                                      bottleneck_capacity_veh_h=c_b, **FD)
+        assert v0 * 20.0 * 600.0 / (v0 + 20.0) == pytest.approx(c_b)
+
+
+def test_v0_errors():
+    # w rho_j = 12000 = C_b -> no finite speed limit
+    with pytest.raises(ValueError, match='must exceed'):
+        upstream_speed_limit_kmh(BottleneckCase.NO_CAPACITY_DROP,
+                                 bottleneck_capacity_veh_h=12000.0, **FD)
+    with pytest.raises(ValueError, match='must exceed'):
+        upstream_speed_limit_kmh(BottleneckCase.NO_CAPACITY_DROP,
+                                 bottleneck_capacity_veh_h=13000.0, **FD)
+    with pytest.raises(ValueError, match='capacity_drop_factor'):
+        upstream_speed_limit_kmh(BottleneckCase.CAPACITY_DROP,
+                                 bottleneck_capacity_veh_h=10000.0, **FD)
+    for eps0 in (0.0, 1.0, -0.1, math.nan):
+        with pytest.raises(ValueError, match='capacity_drop_factor'):
+            upstream_speed_limit_kmh(BottleneckCase.CAPACITY_DROP,
+                                     bottleneck_capacity_veh_h=10000.0,
+                                     capacity_drop_factor=eps0, **FD)
+    with pytest.raises(ValueError, match='backward_wave_speed_kmh'):
+        upstream_speed_limit_kmh(BottleneckCase.NO_CAPACITY_DROP, free_flow_speed_kmh=100.0,
+                                 jam_density_veh_km=600.0, bottleneck_capacity_veh_h=1.0)
+    with pytest.raises(ValueError, match='case'):
+        upstream_speed_limit_kmh('none', free_flow_speed_kmh=100.0)
+
+
+@pytest.mark.parametrize('speed, rounding, expected', [
+    (76.0, 'down', 70.0),
+    (76.0, 'nearest', 80.0),
+    (75.0, 'nearest', 80.0),     # halves go up
+    (74.9, 'nearest', 70.0),
+    (70.0, 'down', 70.0),
+    (64.29, 'down', 60.0),
+    (45.0, 'down', 60.0),        # clamp to 60
+    (23.1, 'nearest', 60.0),
+    (130.0, 'down', 100.0),      # clamp to 100
+    (100.0, 'nearest', 100.0),
+])
+def test_snap_to_vsl_grid(speed, rounding, expected):
+    assert snap_to_vsl_grid(speed, rounding=rounding) == expected
+
+
+def test_snap_errors():
+    with pytest.raises(ValueError):
+        snap_to_vsl_grid(math.nan)
+    with pytest.raises(ValueError, match='rounding'):
+        snap_to_vsl_grid(70.0, rounding='up')
+
+
+L0_ARGS = dict(free_flow_speed_kmh=100.0, mean_density_veh_km=90.0,
+               bottleneck_capacity_veh_h=8000.0, capacity_drop_factor=0.1,
+               upstream_speed_limit_kmh=60.0, upstream_density_veh_km=80.0,
+               bottleneck_distance_km=2.0)
+
+
+def test_l0_bound_hand_computed():
+    # (1 - 0.1) * 8000 = 7200; numerator (100 * 90 - 7200) * 60 * 2 = 1800 * 120 = 216000
+    # denominator (7200 - 60 * 80) * 100 = 2400 * 100 = 240000 -> L0 > 0.9 km
+    assert l0_lower_bound_km(**L0_ARGS) == pytest.approx(0.9)
+
+
+def test_l0_bound_negative_when_segment_flow_below_dropped_capacity():
+    # (100 * 60 - 7200) * 120 / 240000 = -1200 * 120 / 240000 = -0.6 km
+    args = dict(L0_ARGS, mean_density_veh_km=60.0)
+    assert l0_lower_bound_km(**args) == pytest.approx(-0.6)
+
+
+def test_l0_bound_does_not_exist_when_denominator_not_positive():
+    # v0 rho_0 = 60 * 120 = 7200 = (1 - eps0) C_b -> denominator 0
+    with pytest.raises(ValueError, match='no L0 bound'):
+        l0_lower_bound_km(**dict(L0_ARGS, upstream_density_veh_km=120.0))
+    with pytest.raises(ValueError, match='no L0 bound'):
+        l0_lower_bound_km(**dict(L0_ARGS, upstream_density_veh_km=150.0))
+    with pytest.raises(ValueError, match='capacity_drop_factor'):
+        l0_lower_bound_km(**dict(L0_ARGS, capacity_drop_factor=1.0))
+    with pytest.raises(ValueError, match='bottleneck_distance_km'):
+        l0_lower_bound_km(**dict(L0_ARGS, bottleneck_distance_km=-1.0))
