@@ -32,12 +32,11 @@ vehicle:
   lc_speed_gain: 1.0
   lc_keep_right: 1.0
 
-# How drivers meet an incident: the lane is blocked over the network's incident stretch
-# (a short edge) and the open lanes beside it are slowed by rubbernecking.
+# How drivers meet an incident: stopped vehicles block the side lane over the network's
+# incident stretch (a short edge), so drivers see it late and merge out close to it, and the
+# open lanes beside it are slowed by rubbernecking. Measured in docs/CAPACITY.md.
 incident_model:
   rubbernecking_speed_kmh: 40
-  # Drivers see the blockage only this far ahead; upstream of it they do not yet know.
-  visibility_m: 150
 
 scenarios:
   moderate:

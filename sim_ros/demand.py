@@ -282,9 +282,14 @@ def write_routes(path: Path, routes: list[RouteFlow], vtypes_xml: str, end_s: fl
         lines.append(f'  <route id="r_{r.flow_id}" edges="{" ".join(r.edges)}"/>')
     for r in sorted(routes, key=lambda r: r.flow_id):
         rate_s = r.rate_veh_h / 3600.0
-        lines.append(f'  <flow id="{r.flow_id}" route="r_{r.flow_id}" type="car" begin="0" '
-                     f'end="{end_s:.0f}" period="exp({rate_s:.6f})" departLane="best" '
-                     f'departSpeed="max"/>')
+        head = (f'  <flow id="{r.flow_id}" route="r_{r.flow_id}" type="car" begin="0" '
+                f'end="{end_s:.0f}" period="exp({rate_s:.6f})" departLane="best" '
+                f'departSpeed="max"')
+        if r.flow_id == MAINLINE_FLOW_ID:  # the metrics read SUMO's stop count of these
+            lines.append(head + '>\n    <param key="has.tripinfo.device" value="true"/>\n'
+                         '  </flow>')
+        else:
+            lines.append(head + '/>')
     lines.append('</routes>')
     path.write_text('\n'.join(lines) + '\n')
 

@@ -159,7 +159,6 @@ class Simulation:
         self.tripinfo_file = tripinfo_file
         self.trips: list[Trip] = []
         self._open: dict[str, Trip] = {}
-        self._stopped: dict[str, bool] = {}
         self._sections = [_SectionState(speed_limit_kmh=self.layout.freeway_speed_kmh)
                           for _ in self.layout.sections]
         self._inter_queue = [{d: 0.0 for d in APPROACHES} for _ in self.layout.intersections]
@@ -264,8 +263,10 @@ class Simulation:
         except Exception as exc:
             raise SimulationError(f'SUMO failed to start: {exc}') from exc
         self._sumo = ls
-        self._vars = (ls.constants.VAR_SPEED, ls.constants.VAR_CO2EMISSION,
-                      ls.constants.VAR_DISTANCE)
+        self._vars = (ls.constants.VAR_CO2EMISSION,)
+        self._n_vehicles = 0
+        self._exit_length_m = (ls.lane.getLength(f'{self.layout.exit_edge}_0')
+                               if self.layout.exit_edge else 0.0)
         self._dt = ls.simulation.getDeltaT()
         self._boundaries = [sec.edges[0] for sec in self.layout.sections]
         if self.layout.sections:
@@ -323,38 +324,43 @@ class Simulation:
         return ls.simulation.getTime()
 
     def _track_trips(self, ls, now: float) -> None:
-        vars_ = self._vars
-        for vid in ls.simulation.getDepartedIDList():
+        """Mainline trips: CO2 integrated every step (a CO2 subscription per trip);
+        stops and distance read once, when the vehicle reaches the exit stretch."""
+        departed = ls.simulation.getDepartedIDList()
+        for vid in departed:
             if not vid.startswith(MAINLINE_PREFIX):
                 continue
             depart = ls.vehicle.getDeparture(vid)
             if depart >= self.warmup_s - 1e-9:
-                ls.vehicle.subscribe(vid, vars_)
+                ls.vehicle.subscribe(vid, self._vars)
                 self._open[vid] = Trip(vid, depart)
-                self._stopped[vid] = False
         if self._open:
-            results = ls.vehicle.getAllSubscriptionResults()
-            speed_k, co2_k, dist_k = vars_
+            co2_k = self._vars[0]
             dt = self._dt
-            for vid, res in results.items():
-                trip = self._open.get(vid)
-                if trip is None:
-                    continue
-                halted = res[speed_k] < HALTING_SPEED_MS
-                if halted and not self._stopped[vid]:
-                    trip.stops += 1
-                self._stopped[vid] = halted
-                trip.co2_mg += res[co2_k] * dt
-                trip.distance_m = res[dist_k]
-        for vid in ls.simulation.getArrivedIDList():
+            open_ = self._open
+            for vid, res in ls.vehicle.getAllSubscriptionResults().items():
+                trip = open_.get(vid)
+                if trip is not None:
+                    trip.co2_mg += res[co2_k] * dt
+        arrived = ls.simulation.getArrivedIDList()
+        for vid in arrived:
             trip = self._open.pop(vid, None)
             if trip is not None:
                 trip.arrive_s = now
-                self._stopped.pop(vid, None)
                 self.trips.append(trip)
-        n = ls.vehicle.getIDCount()
-        if n > self.peak_vehicles:
-            self.peak_vehicles = n
+        self._n_vehicles += len(departed) - len(arrived)
+        if self._n_vehicles > self.peak_vehicles:
+            self.peak_vehicles = self._n_vehicles
+
+    def _reach_exit(self, ls, vid: str) -> None:
+        """A mainline vehicle entered the exit stretch: read its stops and its distance at
+        arrival (odometer + what is left of the exit lane; no stops happen after this)."""
+        trip = self._open.get(vid)
+        if trip is None:
+            return
+        trip.stops = int(ls.vehicle.getParameter(vid, 'device.tripinfo.waitingCount'))
+        trip.distance_m = (ls.vehicle.getDistance(vid) + self._exit_length_m
+                           - ls.vehicle.getLanePosition(vid))
 
     def _track_sections(self, ls, now: float) -> None:
         for b, edge in enumerate(self._boundaries):
@@ -367,6 +373,9 @@ class Simulation:
                 entry = self._section_entry[b]
                 for vid in new:
                     entry[vid] = now
+            if b == len(self._boundaries) - 1:
+                for vid in new:
+                    self._reach_exit(ls, vid)
             if b > 0:
                 prev_entry = self._section_entry[b - 1]
                 crossed = self._sections[b - 1].crossed
@@ -450,6 +459,10 @@ class Simulation:
                 acc[d] = 0.0
         self._inter_samples = 0
         return out
+
+    def mean_speed_kmh(self, edge: str) -> float:
+        """Mean speed of the vehicles on ``edge`` in the last step (the limit if empty), km/h."""
+        return self._sumo.edge.getLastStepMeanSpeed(edge) * 3.6
 
     def pending_vehicles(self) -> int:
         """Vehicles waiting to be inserted (an insertion backlog)."""

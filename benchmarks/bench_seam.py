@@ -1,0 +1,106 @@
+"""Benchmark: simulated seconds per wall second of the corridor, our seam vs plain ``sumo``.
+
+For each scenario the same network, routes, detectors and signal programs are run twice,
+side by side in this one process run:
+
+1. the plain ``sumo`` binary on the files (the incident as the same stopped vehicles and a
+   variable speed sign for the rubbernecking, written as XML);
+2. the project's in-process run (libsumo through ``sim_ros.sumo_seam``, readings every
+   control cycle, the metrics, no control).
+
+The ratio wall(seam) / wall(plain) is the cost of the seam; the target is <= 1.10.
+
+    .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1]
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from sim_ros.metrics import format_table
+from sim_ros.network import load_network
+from sim_ros.runner import NoControl, prepare_run, run
+from sim_ros.scenario import load_scenarios, realise
+from sim_ros.sumo_seam import VEH_SPACE_M
+
+
+def incident_xml(net, book, plan) -> tuple[str, str]:
+    """The seam's incident as plain SUMO XML: (stopped vehicles, rubbernecking sign)."""
+    lay = net.layout
+    sec = lay.sections[lay.incident_section - 1]
+    inc = plan.incident
+    edge, lane = sec.incident_edge, lay.incident_lane
+    nxt = sec.edges[sec.edges.index(edge) + 1]
+    length = net.spec.incident.length_m
+    lines = ['<routes>', f'  <route id="incident_route" edges="{edge} {nxt}"/>']
+    for j in range(max(1, int(length // VEH_SPACE_M))):
+        pos = length - 1.0 - j * VEH_SPACE_M
+        lines.append(f'  <vehicle id="incident_{j}" type="car" route="incident_route" '
+                     f'depart="{inc.start_s}" departLane="{lane}" departPos="{pos:.1f}" '
+                     f'departSpeed="0"><stop lane="{edge}_{lane}" endPos="{pos:.1f}" '
+                     f'until="{inc.end_s}"/></vehicle>')
+    lines.append('</routes>')
+    vehicles = '\n'.join(lines) + '\n'
+    lines = ['<additional>']
+    v = book.settings.incident_model.rubbernecking_speed_kmh / 3.6
+    lanes = ' '.join(f'{edge}_{ln}' for ln in range(net.spec.freeway.lanes) if ln != lane)
+    lines.append(f'  <variableSpeedSign id="rubberneck" lanes="{lanes}">')
+    lines.append(f'    <step time="{inc.start_s}" speed="{v:.3f}"/>')
+    lines.append(f'    <step time="{inc.end_s}" speed="-1"/>')
+    lines.append('  </variableSpeedSign>')
+    lines.append('</additional>')
+    return vehicles, '\n'.join(lines) + '\n'
+
+
+def plain_run(plan, book, net) -> float:
+    run_dir = Path(tempfile.mkdtemp(prefix='ftc-bench-'))
+    try:
+        sim = prepare_run(plan, book, run_dir, net=net)
+        cmd = sim.command('sumo') + ['--end', str(plan.scenario.duration_s)]
+        if plan.incident is not None:
+            vehicles, sign = incident_xml(net, book, plan)
+            (run_dir / 'incident.rou.xml').write_text(vehicles)
+            (run_dir / 'incident.add.xml').write_text(sign)
+            cmd[cmd.index('-r') + 1] += ',' + str(run_dir / 'incident.rou.xml')
+            cmd[cmd.index('-a') + 1] += ',' + str(run_dir / 'incident.add.xml')
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        return time.perf_counter() - t0
+    finally:
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scenarios', nargs='+',
+                   default=['moderate', 'moderate_incident', 'high', 'high_incident'])
+    p.add_argument('--seed', type=int, default=1)
+    args = p.parse_args(argv)
+    book = load_scenarios()
+    print('| scenario | plain sumo wall (s) | seam wall (s) | ratio | sim-s per wall-s (seam) '
+          '| peak vehicles |')
+    print('|---|---:|---:|---:|---:|---:|')
+    rows = []
+    for name in args.scenarios:
+        sc = book.get(name)
+        plan = realise(sc, args.seed)
+        net = load_network(sc.network)
+        plain = plain_run(plan, book, net)
+        t0 = time.perf_counter()
+        result = run(plan, NoControl(), book=book, net=net)
+        seam = time.perf_counter() - t0
+        print(f'| {name} | {plain:.1f} | {seam:.1f} | {seam / plain:.2f} | '
+              f'{sc.duration_s / seam:.0f} | {result.peak_vehicles} |', flush=True)
+        rows.append((f'{name} / none / seed {args.seed}', result.metrics))
+    print('\nMetrics of the seam runs (no control):\n')
+    print(format_table(rows))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

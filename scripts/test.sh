@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Quick start, part 2: set up .venv and run the tests. Extra arguments go to pytest
+# (e.g. -m "not slow" for the fast tier).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup_env.sh
+# Isolate DDS for the ROS tests: localhost only, a domain id of this run's own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 200) + 10 ))}
+exec .venv/bin/python -m pytest -q "$@"

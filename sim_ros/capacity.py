@@ -1,0 +1,178 @@
+"""Measure pre-queue capacity, queue discharge flow and capacity drop of our bottlenecks.
+
+Two test beds on the single-section network, both through the simulator seam:
+
+* ``incident``: the incident lane is blocked (the scenario's incident model) from the start;
+  mainline demand ramps up by ``ramp_veh_h_per_min`` until well past breakdown, no ramps;
+* ``merge``: no incident; the on-ramp carries a fixed demand and the mainline demand ramps up
+  until the acceleration-lane merge breaks down.
+
+Flow is counted at the start of the exit stretch, downstream of both bottlenecks, per minute.
+Breakdown is the first minute after which the mean speed on the edge upstream of the
+bottleneck stays below ``breakdown_speed_kmh`` for 3 minutes. Then
+
+* pre-queue capacity = the highest 5-minute mean flow before breakdown (veh/h);
+* discharge = the mean flow from 5 minutes after breakdown to the end (veh/h);
+* drop = 1 - discharge / pre-queue capacity.
+
+The 5-minute maximum biases the drop up by a few percent (it picks a lucky window); the
+report gives the per-seed numbers so the spread is visible.
+
+    measure_capacity --seeds 1 2 3 [--bed incident merge] [--markdown docs/CAPACITY.md]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .network import load_network
+from .scenario import load_scenarios
+from .sumo_seam import Simulation
+
+
+@dataclass(frozen=True)
+class BedResult:
+    bed: str
+    seed: int
+    breakdown_min: float | None
+    pre_queue_capacity_veh_h: float
+    discharge_veh_h: float
+    drop: float
+    lanes_downstream: int
+    upstream_speed_after_kmh: float
+    flows_veh_h: list[float]
+    speeds_kmh: list[float]
+
+    @property
+    def capacity_per_lane_veh_h(self) -> float:
+        return self.pre_queue_capacity_veh_h / self.lanes_downstream
+
+
+def _ramp_routes(path: Path, layout, vtype_xml: str, *, start_veh_h: float,
+                 ramp_veh_h_per_min: float, max_veh_h: float, onramp_veh_h: float,
+                 duration_s: float) -> None:
+    sec = layout.sections[0]
+    main = layout.mainline_edges()
+    lines = ['<routes>', vtype_xml,
+             f'  <route id="main" edges="{" ".join(main)}"/>']
+    tail = sec.edges[sec.edges.index(sec.merge_edge):] + [layout.exit_edge]
+    lines.append(f'  <route id="ramp" edges="{sec.onramp} {sec.onramp_meter_edge} '
+                 f'{" ".join(tail)}"/>')
+    for minute in range(int(duration_s // 60)):
+        rate = min(max_veh_h, start_veh_h + ramp_veh_h_per_min * minute)
+        b, e = minute * 60, (minute + 1) * 60
+        lines.append(f'  <flow id="m{minute}" route="main" type="car" begin="{b}" end="{e}" '
+                     f'period="exp({rate / 3600:.6f})" departLane="best" departSpeed="max"/>')
+        if onramp_veh_h > 0:
+            lines.append(f'  <flow id="r{minute}" route="ramp" type="car" begin="{b}" '
+                         f'end="{e}" period="exp({onramp_veh_h / 3600:.6f})" '
+                         f'departLane="best" departSpeed="max"/>')
+    lines.append('</routes>')
+    path.write_text('\n'.join(lines) + '\n')
+
+
+BEDS = {
+    # bed: (start veh/h, max veh/h, on-ramp veh/h, incident, edge upstream of the bottleneck)
+    'incident': (5000.0, 9500.0, 0.0, True, 's1_dec'),
+    'merge': (6500.0, 10000.0, 1500.0, False, 's1_mid'),
+}
+
+
+#: Minutes for the first vehicles to reach the counting point; not part of any window.
+FILL_MIN = 5
+
+
+def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
+            ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
+            rubbernecking_kmh: float | None = None) -> BedResult:
+    book = load_scenarios()
+    settings = dataclasses.replace(book.settings, control_period_s=60.0)
+    if rubbernecking_kmh is not None:
+        settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
+            settings.incident_model, rubbernecking_speed_kmh=rubbernecking_kmh))
+    start, top, onramp, incident, upstream = BEDS[bed]
+    net = load_network('single_section')
+    if not incident:  # the merge bed has no incident stretch in its mainline
+        upstream = next(e for e in net.layout.sections[0].edges if e.startswith('s1_mid'))
+    run_dir = Path(tempfile.mkdtemp(prefix='ftc-capacity-'))
+    try:
+        routes = run_dir / 'ramp.rou.xml'
+        _ramp_routes(routes, net.layout, settings.vehicle.vtype_xml(), start_veh_h=start,
+                     ramp_veh_h_per_min=ramp_veh_h_per_min, max_veh_h=top,
+                     onramp_veh_h=onramp, duration_s=duration_s)
+        flows, speeds = [], []
+        with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
+            if incident:
+                sim.block_incident_lane()
+            while sim.time_s + 1e-9 < duration_s:
+                sim.advance()
+                sec = sim.read_sections()[0]
+                flows.append(sec.outflow_veh_h)
+                speeds.append(sim.mean_speed_kmh(upstream))
+            lanes = sim.layout.sections[0].lanes
+    finally:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    breakdown = None
+    for m in range(FILL_MIN, len(speeds) - 3):
+        if all(v < breakdown_speed_kmh for v in speeds[m:m + 3]):
+            breakdown = m
+            break
+    end_pre = breakdown if breakdown is not None else len(flows)
+    windows = [sum(flows[a:a + 5]) / 5 for a in range(FILL_MIN, max(FILL_MIN + 1, end_pre - 4))]
+    pre = max(windows) if windows else math.nan
+    if breakdown is not None and breakdown + 5 < len(flows):
+        after = flows[breakdown + 5:]
+        discharge = sum(after) / len(after)
+        v_after = sum(speeds[breakdown + 5:]) / len(after)
+    else:
+        discharge, v_after = math.nan, math.nan
+    drop = 1.0 - discharge / pre if math.isfinite(discharge) else math.nan
+    return BedResult(bed, seed, breakdown, pre, discharge, drop, lanes, v_after, flows, speeds)
+
+
+def markdown(results: list[BedResult], command: str) -> str:
+    lines = ['| bed | seed | breakdown (min) | pre-queue capacity (veh/h) | per lane | '
+             'discharge (veh/h) | drop | upstream speed in queue (km/h) |',
+             '|---|---:|---:|---:|---:|---:|---:|---:|']
+    for r in results:
+        lanes = r.lanes_downstream - (1 if r.bed == 'incident' else 0)
+        lines.append(f'| {r.bed} | {r.seed} | {r.breakdown_min if r.breakdown_min is not None else "none"} | '
+                     f'{r.pre_queue_capacity_veh_h:.0f} | {r.pre_queue_capacity_veh_h / lanes:.0f} '
+                     f'({lanes} lanes) | {r.discharge_veh_h:.0f} | {100 * r.drop:.1f} % | '
+                     f'{r.upstream_speed_after_kmh:.0f} |')
+    for bed in sorted({r.bed for r in results}):
+        drops = [r.drop for r in results if r.bed == bed and math.isfinite(r.drop)]
+        if drops:
+            lines.append(f'\n{bed}: mean drop {100 * sum(drops) / len(drops):.1f} % over '
+                         f'{len(drops)} seeds (min {100 * min(drops):.1f} %, '
+                         f'max {100 * max(drops):.1f} %)')
+    return f'Command: `{command}`\n\n' + '\n'.join(lines) + '\n'
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='measure_capacity', description=__doc__.splitlines()[0])
+    p.add_argument('--seeds', type=int, nargs='+', default=[1, 2, 3])
+    p.add_argument('--bed', nargs='+', choices=sorted(BEDS), default=sorted(BEDS))
+    p.add_argument('--duration', type=float, default=3600.0, help='s per run')
+    p.add_argument('--json', type=Path, help='write the per-minute series here')
+    p.add_argument('--rubbernecking-kmh', type=float,
+                   help='override the incident model\'s rubbernecking speed')
+    args = p.parse_args(argv)
+    results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh)
+               for b in args.bed for s in args.seeds]
+    cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
+    print(markdown(results, cmd.strip()))
+    if args.json:
+        args.json.write_text(json.dumps([dataclasses.asdict(r) for r in results], indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""Shared fixtures of the SUMO-layer tests.
+
+* Every test session builds its networks in a private cache (``$FTC_CACHE_DIR`` points to a
+  pytest temporary folder), so no test depends on, or writes to, a user's cache.
+* ``requires_sumo``: tests that need libsumo and the SUMO binaries are skipped cleanly where
+  they are missing.
+* The small networks (``single_section``, ``isolated_intersection``) are built once per
+  session; SUMO runs stay short (120-600 simulated seconds).
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import pytest
+
+from sim_ros.network import NetworkBuildError, find_binary, load_network
+from sim_ros.scenario import IncidentSpec, load_scenarios, realise
+from sim_ros.sumo_seam import sumo_available
+
+
+def _sumo_ready() -> bool:
+    if not sumo_available():
+        return False
+    try:
+        find_binary('netconvert')
+    except NetworkBuildError:
+        return False
+    return True
+
+
+SUMO_READY = _sumo_ready()
+
+
+def pytest_runtest_setup(item):
+    if item.get_closest_marker('requires_sumo') and not SUMO_READY:
+        pytest.skip('libsumo or the SUMO binaries (sumo, netconvert) are not installed')
+
+
+@pytest.fixture(scope='session', autouse=True)
+def ftc_cache_dir(tmp_path_factory) -> Path:
+    """Point ``FTC_CACHE_DIR`` at a fresh folder for the whole session, then restore it."""
+    folder = tmp_path_factory.mktemp('ftc_cache')
+    old = os.environ.get('FTC_CACHE_DIR')
+    os.environ['FTC_CACHE_DIR'] = str(folder)
+    yield folder
+    if old is None:
+        os.environ.pop('FTC_CACHE_DIR', None)
+    else:
+        os.environ['FTC_CACHE_DIR'] = old
+
+
+@pytest.fixture(scope='session')
+def book():
+    """The shipped scenarios.yaml."""
+    return load_scenarios()
+
+
+def _build(name: str):
+    if not SUMO_READY:
+        pytest.skip('SUMO is not installed')
+    return load_network(name)
+
+
+@pytest.fixture(scope='session')
+def single_section_net(ftc_cache_dir):
+    return _build('single_section')
+
+
+@pytest.fixture(scope='session')
+def isolated_net(ftc_cache_dir):
+    return _build('isolated_intersection')
+
+
+@pytest.fixture(scope='session')
+def corridor_net(ftc_cache_dir):
+    """The corridor network: built (about 0.3 s), never simulated in these tests."""
+    return _build('corridor')
+
+
+@pytest.fixture
+def make_plan(book):
+    """A short copy of the ``smoke`` scenario, realised with a seed.
+
+    ``make_plan(seed=1, network='single_section', duration_s=300, warmup_s=60,
+    factor=1.0, incident=(start_s, end_s) or None)``"""
+    def make(seed: int = 1, *, network: str = 'single_section', duration_s: float = 300,
+             warmup_s: float = 60, factor: float = 1.0, incident=None):
+        sc = dataclasses.replace(
+            book.get('smoke'), network=network, duration_s=float(duration_s),
+            warmup_s=float(warmup_s), demand_factors=(float(factor),),
+            incident=IncidentSpec(*incident) if incident else None)
+        return realise(sc, seed)
+    return make
+
+
+@pytest.fixture
+def make_sim(book, make_plan, tmp_path):
+    """A prepared (not started) Simulation of a short smoke copy; use it as ``with sim:``."""
+    from sim_ros.runner import prepare_run
+
+    def make(net, seed: int = 1, *, tripinfo_file: Path | None = None, **plan_kw):
+        plan = make_plan(seed, network=net.spec.name, **plan_kw)
+        run_dir = tmp_path / f'run-{net.spec.name}-{seed}'
+        run_dir.mkdir()
+        return prepare_run(plan, book, run_dir, net=net, tripinfo_file=tripinfo_file)
+    return make

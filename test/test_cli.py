@@ -1,0 +1,75 @@
+"""The run_scenario and build_networks command lines."""
+import json
+
+import pytest
+import yaml
+
+from sim_ros.cli import build_networks_main, main
+from sim_ros.config import config_path
+
+METRIC_KEYS = ('travel_time_min', 'stops', 'co2_g_per_veh_km', 'onramp_queue_m',
+               'arterial_queue_m')
+METRIC_HEADERS = ('T_t (min)', 'stops', 'E (g/veh/km)', 'w_o (m)', 'w_a (m)')
+
+
+def test_unknown_scenario(capsys):
+    assert main(['--scenario', 'nope']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('error: ')
+    assert str(config_path('scenarios.yaml')) in err
+    assert "unknown scenario 'nope'" in err and 'smoke' in err
+
+
+def test_unknown_controller(capsys):
+    assert main(['--scenario', 'smoke', '--controller', 'nope']) == 2
+    err = capsys.readouterr().err
+    assert "--controller: unknown controller 'nope'" in err
+    assert 'known: none' in err
+
+
+def test_broken_scenarios_file(tmp_path, capsys):
+    data = yaml.safe_load(config_path('scenarios.yaml').read_text())
+    data['scenarios']['smoke']['duraton_s'] = 60
+    path = tmp_path / 'scenarios.yaml'
+    path.write_text(yaml.safe_dump(data))
+    assert main(['--scenario', 'smoke', '--scenarios-file', str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f'{path}: scenarios.smoke: unknown key' in err and 'duraton_s' in err
+
+
+@pytest.mark.requires_sumo
+def test_smoke_run_prints_the_table_and_writes_json(tmp_path, capsys):
+    out_file = tmp_path / 'metrics.json'
+    assert main(['--scenario', 'smoke', '--json', str(out_file)]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert lines[0].startswith('Scenario smoke: ')
+    header, sep, row = lines[1:4]
+    assert [c.strip() for c in header.strip('|').split('|')] == \
+        ['run', *METRIC_HEADERS, 'N_v']
+    assert sep.startswith('|---|')
+    cells = [c.strip() for c in row.strip('|').split('|')]
+    assert cells[0] == 'none / seed 1'
+    assert all(float(c) >= 0 for c in cells[1:])
+    assert '# smoke, seed 1:' in captured.err
+    (record,) = json.loads(out_file.read_text())
+    assert set(METRIC_KEYS) | {'vehicles', 'scenario', 'controller', 'seed'} <= set(record)
+    assert 'density_series' not in record
+    assert (record['scenario'], record['controller'], record['seed'],
+            record['demand_factor'], record['incident']) == ('smoke', 'none', 1, 1.0, False)
+    assert record['vehicles'] > 300 and record['vehicles'] == int(cells[6])
+    assert record['travel_time_min'] == pytest.approx(float(cells[1]), abs=0.005)
+    # free flow on the single-section freeway: 0.6 + 1.0 + 1.6 + 0.6 km at ~100 km/h, 2.3 min
+    assert 2.0 < record['travel_time_min'] < 3.5
+    for key in METRIC_KEYS:
+        assert record[key] >= 0
+
+
+@pytest.mark.requires_sumo
+def test_build_networks(capsys):
+    assert build_networks_main(['isolated_intersection']) == 0
+    out = capsys.readouterr().out
+    assert out.startswith('isolated_intersection: ')
+    assert '(0 sections, 1 intersections)' in out
+    assert build_networks_main(['nope']) == 2
+    assert "unknown network 'nope'" in capsys.readouterr().err

@@ -1,0 +1,109 @@
+"""The paper's performance criteria on hand-built records, with hand-computed values."""
+import math
+
+import pytest
+
+from sim_ros.metrics import (RunMetrics, arterial_queue_m, density_series, format_table,
+                             onramp_queue_m, run_metrics, trip_metrics)
+from sim_ros.sumo_seam import IntersectionReading, SectionReading, Trip
+
+
+def section(index, time_s, *, density=0.0, queue=0.0, q_in=0.0, q_out=0.0, r=0.0, s=0.0):
+    return SectionReading(index=index, time_s=time_s, density_veh_km=density,
+                          inflow_veh_h=q_in, outflow_veh_h=q_out, onramp_flow_veh_h=r,
+                          offramp_flow_veh_h=s, onramp_queue_m=queue, closed_lanes=0,
+                          travel_times_s=(), speed_limit_kmh=100.0, length_m=1600.0)
+
+
+def inter(index, time_s, e, s, w, n):
+    return IntersectionReading(index, time_s, {d: 0.0 for d in 'ESWN'},
+                               {'E': e, 'S': s, 'W': w, 'N': n})
+
+
+TRIPS = [
+    # counted: 120 s and 180 s trips, 1 + 0 stops, 500 g + 700 g over 2 km + 3 km
+    Trip('mainline.1', depart_s=100.0, arrive_s=220.0, stops=1, co2_mg=500_000,
+         distance_m=2000),
+    Trip('mainline.2', depart_s=150.0, arrive_s=330.0, stops=0, co2_mg=700_000,
+         distance_m=3000),
+    # entered before the warm-up ended: excluded
+    Trip('mainline.0', depart_s=99.5, arrive_s=150.0, stops=9, co2_mg=9e9, distance_m=1),
+    # not arrived: excluded
+    Trip('mainline.3', depart_s=200.0, stops=5, co2_mg=9e9, distance_m=10),
+]
+
+
+def test_trip_metrics_by_hand():
+    tt, stops, co2, n = trip_metrics(TRIPS, warmup_s=100.0)
+    assert n == 2
+    assert tt == pytest.approx((120 + 180) / 2 / 60)      # 2.5 min
+    assert stops == pytest.approx(0.5)
+    assert co2 == pytest.approx((500 + 700) / 5.0)        # 240 g/veh/km
+
+
+def test_trip_metrics_warmup_boundary_and_empty():
+    assert trip_metrics(TRIPS, warmup_s=0.0)[3] == 3
+    assert trip_metrics(TRIPS, warmup_s=150.0)[3] == 1   # depart == warm-up counts
+    tt, stops, co2, n = trip_metrics(TRIPS, warmup_s=1000.0)
+    assert n == 0 and math.isnan(tt) and math.isnan(stops) and math.isnan(co2)
+    zero_km = [Trip('mainline.9', 0.0, 60.0, co2_mg=1.0, distance_m=0.0)]
+    assert math.isnan(trip_metrics(zero_km, 0.0)[2])
+
+
+def test_onramp_queue_by_hand():
+    readings = [
+        [section(1, 30, queue=10), section(2, 30, queue=999), section(3, 30, queue=100)],
+        [section(1, 60, queue=20), section(2, 60, queue=999), section(3, 60, queue=50)],
+        [section(1, 90, queue=40), section(2, 90, queue=999), section(3, 90, queue=70)],
+    ]
+    # warm-up 30 s: the reading at t = 30 covers the warm-up and is left out;
+    # ramp 1: (20 + 40) / 2 = 30, ramp 3: (50 + 70) / 2 = 60; section 2 has no on-ramp
+    assert onramp_queue_m(readings, 30.0, {1, 3}) == pytest.approx(45.0)
+    assert onramp_queue_m(readings, 0.0, {1}) == pytest.approx(70 / 3)
+    assert onramp_queue_m(readings, 30.0, set()) == 0.0
+    assert math.isnan(onramp_queue_m(readings, 90.0, {1, 3}))
+
+
+def test_arterial_queue_by_hand():
+    readings = [
+        [inter(1, 30, 100, 100, 100, 100), inter(2, 30, 100, 100, 100, 100)],
+        [inter(1, 60, 10, 20, 30, 40), inter(2, 60, 0, 0, 0, 80)],
+        [inter(1, 90, 30, 20, 10, 0), inter(2, 90, 0, 0, 40, 0)],
+    ]
+    # after the warm-up (t > 30): time means J1 E 20, S 20, W 20, N 20; J2 E 0, S 0, W 20,
+    # N 40: sum 140 over 4 approaches x 2 intersections = 17.5 m
+    assert arterial_queue_m(readings, 30.0) == pytest.approx(17.5)
+    assert math.isnan(arterial_queue_m(readings, 90.0))
+    assert math.isnan(arterial_queue_m([], 0.0))
+
+
+def test_density_series_and_run_metrics():
+    sections = [[section(1, 30, density=12.0, queue=5)], [section(1, 60, density=20.0,
+                                                                  queue=15)]]
+    inters = [[inter(1, 30, 4, 4, 4, 4)], [inter(1, 60, 8, 8, 8, 8)]]
+    assert density_series(sections) == {1: [(30, 12.0), (60, 20.0)]}
+    m = run_metrics(TRIPS, sections, inters, warmup_s=30.0, onramp_sections={1})
+    assert m.vehicles == 3                  # mainline.0 departs at 99.5 > 30
+    assert m.onramp_queue_m == 15.0 and m.arterial_queue_m == 8.0
+    assert m.density_series == {1: [(30, 12.0), (60, 20.0)]}
+    assert set(m.as_dict()) == {'travel_time_min', 'stops', 'co2_g_per_veh_km',
+                                'onramp_queue_m', 'arterial_queue_m', 'vehicles',
+                                'density_series'}
+
+
+def test_net_flow_of_a_reading():
+    r = section(1, 30, q_in=6000, q_out=5800, r=400, s=450)
+    assert r.net_flow_veh_h == 6000 - 5800 + 400 - 450
+
+
+def test_format_table():
+    a = RunMetrics(2.5, 0.5, 240.0, 45.0, 17.5, 2)
+    b = RunMetrics(math.nan, math.nan, math.nan, 0.0, 3.26, 0)
+    text = format_table([('none / seed 1', a), ('none / seed 2', b)])
+    lines = text.splitlines()
+    assert len(lines) == 2 + 2
+    assert lines[0] == ('| run | T_t (min) | stops | E (g/veh/km) | w_o (m) | w_a (m) | N_v |')
+    assert lines[1] == '|---|' + '---:|' * 6
+    assert lines[2] == '| none / seed 1 | 2.50 | 0.50 | 240.0 | 45.0 | 17.5 | 2 |'
+    assert lines[3] == '| none / seed 2 | nan | nan | nan | 0.0 | 3.3 | 0 |'
+    assert format_table([]).count('\n') == 1

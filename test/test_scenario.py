@@ -1,0 +1,63 @@
+"""Scenarios as data: realising a scenario with a seed (pure, no SUMO)."""
+import dataclasses
+from collections import Counter
+
+import pytest
+
+from sim_ros.scenario import IncidentSpec, RunPlan, realise
+
+
+def test_realise_is_deterministic_per_seed(book):
+    training = book.get('training')
+    for seed in range(20):
+        assert realise(training, seed) == realise(training, seed)
+    plans = [realise(training, seed) for seed in range(20)]
+    assert len({(p.demand_factor, p.incident is not None) for p in plans}) > 1
+    assert all(isinstance(p, RunPlan) and p.seed == s for s, p in enumerate(plans))
+
+
+def test_training_draws_the_incident_one_time_in_five_and_every_factor(book):
+    training = book.get('training')
+    assert training.incident.probability == 0.2
+    plans = [realise(training, seed) for seed in range(500)]
+    share = sum(p.incident is not None for p in plans) / len(plans)
+    assert 0.14 <= share <= 0.26
+    factors = Counter(p.demand_factor for p in plans)
+    assert set(factors) == {0.8, 1.0, 1.2, 1.4, 1.6}
+    assert min(factors.values()) >= 60       # ~100 each
+    for p in plans:
+        if p.incident is not None:
+            assert p.incident == training.incident
+            assert (p.incident.start_s, p.incident.end_s) == (300, 1500)
+
+
+@pytest.mark.parametrize('name', ['moderate_incident', 'high_incident'])
+def test_fixed_scenarios_keep_their_incident(book, name):
+    sc = book.get(name)
+    assert sc.incident == IncidentSpec(600, 1800, 1.0)
+    for seed in range(50):
+        plan = realise(sc, seed)
+        assert plan.incident == sc.incident
+        assert plan.demand_factor == sc.demand_factors[0]
+
+
+@pytest.mark.parametrize('name, factor', [('moderate', 1.0), ('high', 1.4), ('smoke', 1.0)])
+def test_scenarios_without_incident(book, name, factor):
+    for seed in range(10):
+        plan = realise(book.get(name), seed)
+        assert plan.incident is None
+        assert plan.demand_factor == factor
+
+
+def test_incident_probability_zero_never_and_one_always(book):
+    base = book.get('smoke')
+    never = dataclasses.replace(base, incident=IncidentSpec(100, 200, 0.0))
+    always = dataclasses.replace(base, incident=IncidentSpec(100, 200, 1.0))
+    assert all(realise(never, s).incident is None for s in range(50))
+    assert all(realise(always, s).incident is not None for s in range(50))
+
+
+def test_corridor_scenarios_are_40_minutes_with_10_minute_warmup(book):
+    for name in ('moderate', 'moderate_incident', 'high', 'high_incident'):
+        sc = book.get(name)
+        assert (sc.network, sc.duration_s, sc.warmup_s) == ('corridor', 2400, 600)

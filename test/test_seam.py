@@ -1,0 +1,402 @@
+"""The simulator seam against real SUMO on the small networks (runs of 120-600 sim-s).
+
+The first tests are pure (phase tables, the one-module-imports-libsumo rule); the rest start
+libsumo, one simulation at a time, always closed by ``with sim:``.
+"""
+import dataclasses
+import math
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from sim_ros.runner import NoControl, run
+from sim_ros.scenario import IncidentSpec, realise
+from sim_ros.sumo_seam import (MAINLINE_PREFIX, PHASE_MOVEMENTS, Simulation, meter_phases,
+                               signal_phases)
+
+PACKAGE = Path(__file__).resolve().parent.parent / 'sim_ros'
+LINKS = [(d, m) for d in ('S', 'W', 'N', 'E') for m in ('r', 't', 't', 'l')]
+
+
+# -- Pure ---------------------------------------------------------------------------------
+
+def test_signal_phases_by_hand():
+    phases = signal_phases(LINKS, [12, 26, 12, 16, 8], yellow_s=3, all_red_s=1)
+    assert [d for d, _ in phases] == [12, 3, 26, 3, 12, 3, 16, 3, 8, 3, 1]
+    assert sum(d for d, _ in phases) == 90
+    states = [s for _, s in phases]
+    #                  S: r t t l  W: r t t l  N: r t t l  E: r t t l
+    assert states[0] == 'GGGG' 'rrrr' 'rrrr' 'rrrr'   # 1: southbound, all movements
+    assert states[1] == 'GGGy' 'rrrr' 'rrrr' 'rrrr'   # S left stops, S t/r go on
+    assert states[2] == 'GGGr' 'rrrr' 'GGGr' 'rrrr'   # 2: S and N through and right
+    assert states[3] == 'yyyr' 'rrrr' 'GGGr' 'rrrr'
+    assert states[4] == 'rrrr' 'rrrr' 'GGGG' 'rrrr'   # 3: northbound
+    assert states[6] == 'rrrr' 'GGGr' 'rrrr' 'GGGr'   # 4: E and W through and right
+    assert states[8] == 'rrrr' 'rrrG' 'rrrr' 'rrrG'   # 5: E and W left
+    assert states[10] == 'r' * 16                      # all-red
+    with pytest.raises(ValueError, match='5 greens'):
+        signal_phases(LINKS, [10, 10, 10, 10], 3, 1)
+
+
+def test_signal_phases_serve_each_movement_and_drop_empty_phases():
+    served = set().union(*PHASE_MOVEMENTS)
+    assert served == {(d, m) for d in 'ESWN' for m in 'ltr'}
+    phases = signal_phases(LINKS, [10, 0, 10, 10, 10], yellow_s=0, all_red_s=0)
+    assert [d for d, _ in phases] == [10, 10, 10, 10]
+
+
+def test_meter_phases():
+    assert meter_phases(6.0, 3.0) == [(3.0, 'G'), (6.0, 'r')]
+    assert meter_phases(0.0, 3.0) == [(3600.0, 'G')]
+
+
+def test_only_the_seam_imports_libsumo():
+    pattern = re.compile(r'^\s*(import|from)\s+(libsumo|traci)\b', re.M)
+    importers = sorted(p.name for p in PACKAGE.glob('*.py') if pattern.search(p.read_text()))
+    assert importers == ['sumo_seam.py']
+
+
+def test_importing_the_package_does_not_start_or_import_sumo():
+    code = ('import sys, sim_ros.runner, sim_ros.cli, sim_ros.sumo_seam; '
+            'print(sorted(m for m in ("libsumo", "traci") if m in sys.modules))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == '[]'
+
+
+# -- Metrics against SUMO's own tripinfo output -------------------------------------------
+
+def tripinfo_metrics(path: Path, warmup_s: float):
+    chosen = [t for t in ET.parse(path).getroot().iter('tripinfo')
+              if t.get('id').startswith(MAINLINE_PREFIX) and float(t.get('depart')) >= warmup_s]
+    n = len(chosen)
+    tt = sum(float(t.get('duration')) for t in chosen) / n / 60
+    stops = sum(int(t.get('waitingCount')) for t in chosen) / n
+    co2_g = sum(float(t.find('emissions').get('CO2_abs')) for t in chosen) / 1000
+    km = sum(float(t.get('routeLength')) for t in chosen) / 1000
+    return tt, stops, co2_g / km, n
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.parametrize('incident', [False, True], ids=['smoke', 'smoke_with_incident'])
+def test_metrics_agree_with_sumo_tripinfo(book, single_section_net, tmp_path, incident):
+    scenario = book.get('smoke')
+    if incident:   # blocked lane from the end of the warm-up on: some vehicles stop
+        scenario = dataclasses.replace(scenario, incident=IncidentSpec(120, 600))
+    plan = realise(scenario, 1)
+    ti = tmp_path / 'ti.xml'
+    result = run(plan, NoControl(), book=book, net=single_section_net, tripinfo_file=ti)
+    m = result.metrics
+    tt, stops, co2, n = tripinfo_metrics(ti, scenario.warmup_s)
+    assert n > 300
+    assert m.vehicles == n
+    assert m.travel_time_min == pytest.approx(tt, rel=0.005)
+    assert m.stops == pytest.approx(stops, abs=0.05)
+    assert m.co2_g_per_veh_km == pytest.approx(co2, rel=0.02)
+    if incident:
+        assert stops > 0.05
+        assert [c[0].closed_lanes for c in result.section_log] == [0] * 4 + [1] * 16
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.xfail(strict=True, reason=(
+    'Simulation._track_trips stamps arrivals with the time after simulationStep() '
+    '(getTime()), while departures come from getDeparture(); SUMO records both at the start '
+    'of the step, so every in-process trip is one step (0.5 s) longer than its tripinfo '
+    'duration (smoke seed 1: T_t 2.5596 vs 2.5513 min, +0.33 %)'))
+def test_each_trip_matches_its_tripinfo_record(make_sim, single_section_net, tmp_path):
+    ti = tmp_path / 'ti.xml'
+    sim = make_sim(single_section_net, tripinfo_file=ti, duration_s=300, warmup_s=60)
+    with sim:
+        while sim.time_s < 300:
+            sim.advance()
+        trips = {t.vehicle: t for t in sim.trips}
+    records = {t.get('id'): t for t in ET.parse(ti).getroot().iter('tripinfo')}
+    assert trips and set(trips) <= set(records)
+    for vid, trip in trips.items():
+        assert trip.depart_s == float(records[vid].get('depart'))
+        assert trip.arrive_s == pytest.approx(float(records[vid].get('arrival')), abs=1e-6)
+
+
+# -- Signals -------------------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+def test_set_signal_plan_runs_the_5_phase_program(make_sim, isolated_net, book):
+    settings = book.settings
+    links = isolated_net.layout.intersections[0].links
+    sim = make_sim(isolated_net, duration_s=120, warmup_s=0)
+    with sim:
+        default = sim.signal_program(1)
+        assert [d for d, _ in default] == [12, 3, 26, 3, 12, 3, 16, 3, 8, 3, 1]
+        greens = [20, 20, 20, 15, 9]
+        sim.set_signal_plan(1, 100, greens)
+        sim.advance()
+        program = sim.signal_program(1)
+        assert [d for d, _ in program] == [20, 3, 20, 3, 20, 3, 15, 3, 9, 3, 1]
+        assert sum(d for d, _ in program) == 100 == sum(greens) + settings.lost_time_s
+        assert [d for d, _ in program[1::2]] == [settings.yellow_s] * 5
+        assert program[-1] == (settings.all_red_s, 'r' * 16)
+        phase1 = program[0][1]
+        assert len(phase1) == 16
+        assert [i for i, c in enumerate(phase1) if c == 'G'] == \
+            [i for i, (d, _) in enumerate(links) if d == 'S']
+        assert all('y' in state for _, state in program[1::2])
+        with pytest.raises(ValueError, match='greens sum to 85'):
+            sim.set_signal_plan(1, 100, [20, 20, 20, 15, 10])
+        with pytest.raises(ValueError, match='invalid'):
+            sim.set_signal_plan(1, 100, [20, 20, 20, 24])
+        with pytest.raises(ValueError, match='invalid'):
+            sim.set_signal_plan(1, 100, [20, 20, 20, 30, -6])
+        assert sim.signal_program(1) == program
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.xfail(strict=True, reason=(
+    'Simulation._set_program replaces the running logic (same programID) with '
+    'setProgramLogic but does not restart the phase timer, so the first new phase keeps '
+    'the old phase\'s switch time: set at t=0.5 s, the new 5 s phase 1 runs to t=12 s '
+    '(the default 12 s green). The same bug makes ramp metering ineffective (see '
+    'test_set_ramp_red_switches_the_meter_within_a_green)'))
+def test_a_new_signal_plan_starts_with_its_own_phase_durations(make_sim, isolated_net):
+    sim = make_sim(isolated_net, duration_s=120, warmup_s=0)
+    with sim:
+        sim.advance(0.5)
+        sim.set_signal_plan(1, 90, [5, 33, 12, 16, 8])
+        tls = isolated_net.layout.intersections[0].tls
+        assert sim._sumo.trafficlight.getNextSwitch(tls) - sim.time_s <= 5 + 1e-6
+
+
+@pytest.mark.requires_sumo
+def test_set_ramp_red_sets_the_meter_program(make_sim, single_section_net):
+    sim = make_sim(single_section_net, duration_s=120, warmup_s=0)
+    tl_of = lambda: sim._sumo.trafficlight  # noqa: E731
+    with sim:
+        def running():
+            tl = tl_of()
+            prog = tl.getProgram('M1')
+            logic = next(x for x in tl.getAllProgramLogics('M1') if x.programID == prog)
+            return [(p.duration, p.state) for p in logic.phases]
+        assert running() == [(3600.0, 'G')]          # meter off at the start
+        sim.set_ramp_red(1, 6.0)
+        assert running() == [(3.0, 'G'), (6.0, 'r')]
+        sim.advance()
+        sim.set_ramp_red(1, 0)
+        assert running() == [(3600.0, 'G')]
+        with pytest.raises(ValueError, match='section 1: ramp red'):
+            sim.set_ramp_red(1, -1)
+        with pytest.raises(ValueError, match='section 1: ramp red'):
+            sim.set_ramp_red(1, math.nan)
+        with pytest.raises(ValueError, match='no freeway section 2'):
+            sim.set_ramp_red(2, 6)
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.xfail(strict=True, reason=(
+    'set_ramp_red does not take effect: the meter starts on a 3600 s green and '
+    '_set_program keeps that phase\'s switch time (getNextSwitch stays 3600), so after '
+    'set_ramp_red(1, 6) the meter shows G until t=3600 s; every switch-off (red 0) '
+    'repeats it. Fix: restart the phase (trafficlight.setPhase(tls, 0)) after '
+    'setProgramLogic'))
+def test_set_ramp_red_switches_the_meter_within_a_green(make_sim, single_section_net):
+    sim = make_sim(single_section_net, duration_s=120, warmup_s=0)
+    with sim:
+        sim.advance(10)
+        sim.set_ramp_red(1, 6.0)
+        states = []
+        for _ in range(18):   # two meter cycles
+            sim.advance(0.5)
+            states.append(sim._sumo.trafficlight.getRedYellowGreenState('M1'))
+        assert states.count('r') == 12 and states.count('G') == 6
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.xfail(strict=True, reason=(
+    'the meter stays green after set_ramp_red (see '
+    'test_set_ramp_red_switches_the_meter_within_a_green): with red 6 s / green 3 s the '
+    'on-ramp flow reading reaches 840-1440 veh/h at demand factor 1.6-2.0, against the '
+    '3600 / 9 = 400 veh/h of one vehicle per green'))
+def test_metered_onramp_flow_is_bounded_by_the_meter(make_sim, single_section_net):
+    sim = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.6)
+    flows = []
+    with sim:
+        sim.set_ramp_red(1, 6.0)
+        while sim.time_s < 300:
+            sim.advance()
+            flows.append(sim.read_sections()[0].onramp_flow_veh_h)
+    late = flows[4:]                 # from 150 s on, the ramp demand (~750 veh/h) arrives
+    # at most 4 greens start in a 30 s window: 4 x 120 veh/h; on average one per 9 s
+    assert max(late) <= 4 * 120
+    assert sum(late) / len(late) <= 3600 / 9 * 1.1
+
+
+# -- Speed limits --------------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+def test_set_speed_limit_applies_to_the_section_edges(make_sim, single_section_net):
+    lay = single_section_net.layout
+    sim = make_sim(single_section_net, duration_s=120, warmup_s=0)
+    with sim:
+        ls = sim._sumo
+
+        def max_speeds(edge):
+            return [ls.lane.getMaxSpeed(f'{edge}_{ln}')
+                    for ln in range(ls.edge.getLaneNumber(edge))]
+        sim.set_speed_limit(1, 70)
+        for e in lay.sections[0].edges:
+            assert max_speeds(e) == pytest.approx([70 / 3.6] * len(max_speeds(e))), e
+        for e in ['fw_entry', 'fw_up1', 'fw_exit']:
+            assert max_speeds(e) == pytest.approx([100 / 3.6] * 5, abs=0.01), e
+        sim.advance()
+        assert sim.read_sections()[0].speed_limit_kmh == 70
+        for bad in (math.nan, -10.0, 0.0, math.inf):
+            with pytest.raises(ValueError, match=r'section 1: speed limit'):
+                sim.set_speed_limit(1, bad)
+        with pytest.raises(ValueError, match='no freeway section 2'):
+            sim.set_speed_limit(2, 80)
+        sim.set_upstream_speed_limit(60)
+        assert max_speeds('fw_up1') == pytest.approx([60 / 3.6] * 5)
+        assert max_speeds('fw_entry') == pytest.approx([100 / 3.6] * 5, abs=0.01)
+
+
+# -- Readings ------------------------------------------------------------------------------
+
+def finite_non_negative(*values) -> bool:
+    return all(math.isfinite(v) and v >= 0 for v in values)
+
+
+@pytest.mark.requires_sumo
+def test_readings_are_well_formed(make_sim, single_section_net):
+    sim = make_sim(single_section_net, duration_s=300, warmup_s=0)
+    sections, inters = [], []
+    with sim:
+        while sim.time_s < 300:
+            assert sim.advance() == pytest.approx(len(sections) * 30 + 30)
+            sections.append(sim.read_sections())
+            inters.append(sim.read_intersections())
+        assert sim.pending_vehicles() >= 0
+    assert len(sections) == 10
+    crossed = []
+    for cycle in sections:
+        (r,) = cycle
+        assert r.index == 1 and r.length_m == 1600 and r.speed_limit_kmh == 100
+        assert finite_non_negative(r.density_veh_km, r.inflow_veh_h, r.outflow_veh_h,
+                                   r.onramp_flow_veh_h, r.offramp_flow_veh_h,
+                                   r.onramp_queue_m)
+        assert r.closed_lanes == 0
+        assert all(t > 0 for t in r.travel_times_s)
+        crossed += r.travel_times_s
+    # free flow: 1600 m at 100 km/h is 57.6 s (drivers' speed factors scatter around 1)
+    assert len(crossed) > 100
+    assert all(0.6 * 57.6 < t < 3 * 57.6 for t in crossed)
+    assert 0.85 * 57.6 < sum(crossed) / len(crossed) < 1.3 * 57.6
+    late = sections[5:]    # the freeway is filled after ~2 min; input ~6600 veh/h
+    assert 3000 < sum(c[0].inflow_veh_h for c in late) / len(late) < 9000
+    assert 10 < sum(c[0].density_veh_km for c in late) / len(late) < 100
+    assert sum(c[0].offramp_flow_veh_h for c in late) > 0
+    for cycle in inters:
+        (i,) = cycle
+        assert i.index == 1
+        assert set(i.counts_veh_h) == set(i.queue_m) == {'E', 'S', 'W', 'N'}
+        assert finite_non_negative(*i.counts_veh_h.values(), *i.queue_m.values())
+    assert sum(sum(c[0].counts_veh_h.values()) for c in inters) > 0
+
+
+@pytest.mark.requires_sumo
+def test_isolated_intersection_readings(make_sim, isolated_net):
+    sim = make_sim(isolated_net, duration_s=120, warmup_s=0)
+    with sim:
+        for _ in range(4):
+            sim.advance()
+            assert sim.read_sections() == []
+            (i,) = sim.read_intersections()
+            assert set(i.queue_m) == {'E', 'S', 'W', 'N'}
+            assert finite_non_negative(*i.counts_veh_h.values(), *i.queue_m.values())
+        assert sim.trips == []
+        with pytest.raises(ValueError, match='no incident site'):
+            sim.block_incident_lane()
+
+
+# -- The incident --------------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+def test_incident_blocks_a_lane_and_clears(make_sim, single_section_net):
+    sim = make_sim(single_section_net, duration_s=300, warmup_s=0)
+    edge = single_section_net.layout.sections[0].incident_edge
+    with sim:
+        ls = sim._sumo
+
+        def passing_speeds_kmh(seconds):
+            speeds = []
+            for _ in range(int(seconds / 5)):
+                sim.advance(5)
+                speeds += [ls.vehicle.getSpeed(v) * 3.6
+                           for v in ls.edge.getLastStepVehicleIDs(edge)
+                           if not v.startswith('incident_')]
+            return speeds
+        sim.advance(90)
+        sim.read_sections()
+        before = passing_speeds_kmh(30)
+        assert sim.read_sections()[0].closed_lanes == 0
+        sim.block_incident_lane()
+        during = passing_speeds_kmh(60)
+        (r,) = sim.read_sections()
+        assert r.closed_lanes == 1
+        blockers = [v for v in ls.vehicle.getIDList() if v.startswith('incident_')]
+        assert len(blockers) == 8           # a 60 m stretch, 7.5 m per vehicle
+        assert {ls.vehicle.getLaneID(v) for v in blockers} == {f'{edge}_0'}
+        assert all(ls.vehicle.getSpeed(v) == 0 for v in blockers)
+        assert [ls.lane.getMaxSpeed(f'{edge}_{ln}') * 3.6 for ln in range(1, 5)] == \
+            pytest.approx([40] * 4)          # rubbernecking on the open lanes
+        assert before and during
+        assert sum(before) / len(before) > 80
+        assert sum(during) / len(during) < 50
+        sim.clear_incident()
+        assert not [v for v in ls.vehicle.getIDList() if v.startswith('incident_')]
+        assert [ls.lane.getMaxSpeed(f'{edge}_{ln}') for ln in range(5)] == \
+            pytest.approx([100 / 3.6] * 5)
+        sim.advance()
+        assert sim.read_sections()[0].closed_lanes == 0
+
+
+# -- Determinism ---------------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+def test_same_seed_same_metrics_other_seed_other_metrics(book, single_section_net):
+    short = dataclasses.replace(book.get('smoke'), duration_s=300, warmup_s=60)
+
+    def go(seed):
+        return run(realise(short, seed), NoControl(), book=book, net=single_section_net)
+    a, b, c = go(1), go(1), go(2)
+    assert a.metrics.vehicles > 50
+    assert a.metrics == b.metrics
+    assert a.section_log == b.section_log and a.intersection_log == b.intersection_log
+    assert a.metrics.travel_time_min != c.metrics.travel_time_min
+    assert a.metrics.density_series != c.metrics.density_series
+
+
+# -- Set-up --------------------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+def test_command_line_and_run_folder(book, single_section_net, tmp_path):
+    routes = tmp_path / 'r.rou.xml'
+    routes.write_text('<routes/>')
+    plain = Simulation(single_section_net, book.settings, routes, seed=7)
+    cmd = plain.command()
+    assert cmd[cmd.index('--seed') + 1] == '7'
+    assert cmd[cmd.index('--step-length') + 1] == '0.5'
+    assert '--tripinfo-output' not in cmd
+    add = ET.parse(plain.additional_files[0]).getroot()
+    assert {t.get('id') for t in add.iter('tlLogic')} == {'J1', 'M1'}
+    assert plain.run_dir.exists()
+    plain.close()                     # never started: only removes its own folder
+    assert not plain.run_dir.exists()
+    ti = tmp_path / 'ti.xml'
+    with_ti = Simulation(single_section_net, book.settings, routes, seed=7,
+                         run_dir=tmp_path, tripinfo_file=ti)
+    cmd = with_ti.command()
+    assert cmd[cmd.index('--tripinfo-output') + 1] == str(ti)
+    assert cmd[cmd.index('--device.emissions.probability') + 1] == '1'
