@@ -127,6 +127,18 @@ def _check_sequence(values, name: str, length: Optional[int] = None) -> list:
     return values
 
 
+def _check_keys(ratios, expected: tuple, what: str, prefix: str) -> None:
+    """Refuse a non-mapping, unknown keys and missing keys, naming them."""
+    if not isinstance(ratios, Mapping):
+        raise PlannerInputError(f'{prefix}turning ratios must be a mapping, got {ratios!r}')
+    unknown = sorted(set(ratios) - set(expected), key=str)
+    if unknown:
+        raise PlannerInputError(f'{prefix}unknown {what} {unknown}, expected {list(expected)}')
+    missing = [k for k in expected if k not in ratios]
+    if missing:
+        raise PlannerInputError(f'{prefix}turning ratios miss {what} {missing}')
+
+
 def validate_movement_ratios(
     ratios: Mapping[str, float],
     *,
@@ -147,15 +159,7 @@ def validate_movement_ratios(
             infinite, or the ratios do not sum to 1 within ``tolerance``.
     """
     prefix = _where(intersection, approach)
-    if not isinstance(ratios, Mapping):
-        raise PlannerInputError(f'{prefix}turning ratios must be a mapping, got {ratios!r}')
-    unknown = sorted(set(ratios) - set(MOVEMENTS), key=str)
-    if unknown:
-        raise PlannerInputError(
-            f'{prefix}unknown movement(s) {unknown}, expected {list(MOVEMENTS)}')
-    missing = [m for m in MOVEMENTS if m not in ratios]
-    if missing:
-        raise PlannerInputError(f'{prefix}turning ratios miss movement(s) {missing}')
+    _check_keys(ratios, MOVEMENTS, 'movement(s)', prefix)
     checked = {m: _check_value(ratios[m], f'turning ratio {m!r}', prefix) for m in MOVEMENTS}
     total = sum(checked.values())
     if abs(total - 1.0) > tolerance:
@@ -184,15 +188,7 @@ def validate_turning_ratios(
             invalid; the message names the intersection and the approach.
     """
     prefix = _where(intersection)
-    if not isinstance(ratios, Mapping):
-        raise PlannerInputError(f'{prefix}turning ratios must be a mapping, got {ratios!r}')
-    unknown = sorted(set(ratios) - set(APPROACHES), key=str)
-    if unknown:
-        raise PlannerInputError(
-            f'{prefix}unknown approach(es) {unknown}, expected {list(APPROACHES)}')
-    missing = [a for a in APPROACHES if a not in ratios]
-    if missing:
-        raise PlannerInputError(f'{prefix}turning ratios miss approach(es) {missing}')
+    _check_keys(ratios, APPROACHES, 'approach(es)', prefix)
     return {
         a: validate_movement_ratios(
             ratios[a], intersection=intersection, approach=a, tolerance=tolerance)

@@ -28,7 +28,7 @@ TERMINAL_OPTIONS = {'eastbound': ('onramp', 'east'), 'westbound': ('onramp', 'we
                     'offramp': ('west', 'east')}
 MAINLINE_FLOW_ID = 'mainline'
 #: Route flows below this rate (veh/h) are dropped as negligible.
-MIN_ROUTE_RATE_VEH_H = 0.05
+MIN_ROUTE_RATE_VEH_H = 0.01
 
 
 @dataclass(frozen=True)
@@ -260,8 +260,9 @@ def _walk_arterial(w: _Walker) -> None:
 def build_routes(layout: Layout, spec: NetworkSpec, demand: DrawnDemand) -> list[RouteFlow]:
     """Every route of the run with its mean rate (veh/h)."""
     w = _Walker(layout, spec, demand)
-    _walk_arterial(w)
     if layout.sections:
+        # On-ramp flows do not depend on the exits (no vehicle re-enters the freeway), so
+        # they fix the exit probabilities first; then every route is walked with them.
         onramp = expected_onramp_flows(layout, spec, demand)
         flow = demand.freeway_input_veh_h
         for s in layout.sections:
@@ -270,6 +271,8 @@ def build_routes(layout: Layout, spec: NetworkSpec, demand: DrawnDemand) -> list
                 w.exit_prob[s.index] = min(0.9, sbar / flow) if flow > 0 else 0.0
                 flow -= flow * w.exit_prob[s.index]
             flow += onramp.get(s.index, 0.0)
+    _walk_arterial(w)
+    if layout.sections:
         w.freeway('freeway', [layout.entry_edge] + layout.upstream_edges, 1,
                   demand.freeway_input_veh_h, from_entry=True)
     return w.routes

@@ -31,11 +31,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from arterial_ros.planner import APPROACHES, MOVEMENTS
+
 from .config import ConfigError, Section, config_path, load_yaml
 
 KMH = 1.0 / 3.6
-APPROACHES = ('E', 'S', 'W', 'N')
-MOVEMENTS = ('l', 't', 'r')
 #: Leg (compass side of the intersection) that each approach arrives from.
 ARRIVES_FROM = {'E': 'W', 'S': 'N', 'W': 'E', 'N': 'S'}
 #: Leg that a vehicle of approach D leaves by for each movement.
@@ -208,8 +208,9 @@ def load_network_spec(name: str, path: str | Path | None = None) -> NetworkSpec:
             need = (freeway.deceleration_lane_m + freeway.diverge_to_merge_m
                     + freeway.acceleration_lane_m + 100)
             if spec.section_length_m(i) < need:
+                key = 'section_lengths_m' if lengths is not None else 'intersection_spacing_m'
                 raise s.error(f'section {i} is {spec.section_length_m(i):.0f} m long, shorter '
-                              f'than its interchange ({need:.0f} m)', 'intersection_spacing_m')
+                              f'than its interchange ({need:.0f} m)', key)
     return spec
 
 

@@ -346,7 +346,7 @@ class Simulation:
         for vid in arrived:
             trip = self._open.pop(vid, None)
             if trip is not None:
-                trip.arrive_s = now
+                trip.arrive_s = now - self._dt  # SUMO's arrival time: the step it began
                 self.trips.append(trip)
         self._n_vehicles += len(departed) - len(arrived)
         if self._n_vehicles > self.peak_vehicles:
@@ -549,6 +549,7 @@ class Simulation:
         logic = tl.Logic(program, 0, 0, [tl.Phase(d, s) for d, s in phases])
         tl.setProgramLogic(tls, logic)
         tl.setProgram(tls, program)
+        tl.setPhase(tls, 0)  # start the new program now, with its own phase timing
 
     # -- incident -------------------------------------------------------------------------
     def block_incident_lane(self) -> None:

@@ -170,11 +170,7 @@ CASES = [
      'networks.single_section.incident.offset_after_diverge_m', 'end 20 m before'),
     pytest.param(
         'networks.yaml', 'networks.single_section.section_lengths_m', [1000],
-        'networks.single_section.section_lengths_m', 'shorter than its interchange',
-        marks=pytest.mark.xfail(strict=True, reason=(
-            'load_network_spec names intersection_spacing_m for a section that is too short '
-            'even when its length comes from section_lengths_m (single_section), so the '
-            'message points at the wrong key'))),
+        'networks.single_section.section_lengths_m', 'shorter than its interchange'),
     ('demand.yaml', 'intersections[2].S.t', [-5, 10], 'intersections[2].S.t[0]',
      '-5 is below the minimum 0'),
     # unknown keys (typos)

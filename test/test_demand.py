@@ -192,12 +192,6 @@ def test_corridor_mainline_flow(corridor_routes, corridor_net):
 
 
 @pytest.mark.requires_sumo
-@pytest.mark.xfail(strict=True, reason=(
-    'build_routes walks the arterial (and so every on-ramp route) before it sets the '
-    'exit probabilities, so vehicles that enter by an on-ramp never take a later off-ramp: '
-    'all 80 on-ramp routes of the corridor end at fw_exit, and the off-ramp flows of '
-    'sections 2-6 fall short of s-bar (mean demand: 353.6/380, 392.6/450, 324.3/400, '
-    '328.4/430, 344.8/480 veh/h)'))
 def test_corridor_offramp_flows_equal_s_bar(corridor_net, table, monkeypatch):
     # keep every route, however small, so that the flows add up exactly
     monkeypatch.setattr(demand, 'MIN_ROUTE_RATE_VEH_H', 0.0)

@@ -13,8 +13,6 @@ from sim_ros import network
 from sim_ros.network import (Layout, NetworkBuildError, build_network, cache_dir,
                              find_binary, load_network_spec)
 
-pytestmark = pytest.mark.requires_sumo
-
 DIRECTIONS = ('E', 'S', 'W', 'N')
 
 
@@ -56,6 +54,7 @@ def test_single_section_and_isolated_specs():
 
 # -- The corridor, checked in the built SUMO network -----------------------------------------
 
+@pytest.mark.requires_sumo
 def test_corridor_freeway_ramps_and_signals(corridor_net):
     net = read(corridor_net)
     ids = edge_ids(net)
@@ -75,6 +74,7 @@ def test_corridor_freeway_ramps_and_signals(corridor_net):
     assert tls == {f'J{k}' for k in range(1, 8)} | {f'M{i}' for i in range(1, 6)}
 
 
+@pytest.mark.requires_sumo
 def test_corridor_ramp_and_arterial_geometry(corridor_net):
     net = read(corridor_net)
     for i in range(1, 6):
@@ -91,6 +91,7 @@ def test_corridor_ramp_and_arterial_geometry(corridor_net):
             assert net.getEdge(f'j{k}_{d}_link').getLaneNumber() == 2
 
 
+@pytest.mark.requires_sumo
 def test_corridor_acceleration_lane_is_a_forced_merge(corridor_net):
     net = read(corridor_net)
     for i in range(1, 6):
@@ -105,6 +106,7 @@ def test_corridor_acceleration_lane_is_a_forced_merge(corridor_net):
         assert feeders == {f'meter{i}'}
 
 
+@pytest.mark.requires_sumo
 def test_corridor_total_freeway_length_is_about_16_km(corridor_net):
     net = read(corridor_net)
     lay = corridor_net.layout
@@ -119,6 +121,7 @@ def test_corridor_total_freeway_length_is_about_16_km(corridor_net):
         assert sec.length_m == pytest.approx(corridor_net.spec.section_length_m(sec.index))
 
 
+@pytest.mark.requires_sumo
 def test_corridor_mainline_is_connected_lane_by_lane(corridor_net):
     net = read(corridor_net)
     main = corridor_net.layout.mainline_edges()
@@ -126,6 +129,7 @@ def test_corridor_mainline_is_connected_lane_by_lane(corridor_net):
         assert net.getEdge(b) in net.getEdge(a).getOutgoing(), (a, b)
 
 
+@pytest.mark.requires_sumo
 def test_corridor_incident_site(corridor_net):
     net = read(corridor_net)
     lay = corridor_net.layout
@@ -137,6 +141,7 @@ def test_corridor_incident_site(corridor_net):
     assert net.getEdge('s4_mid_a').getLength() == pytest.approx(350)
 
 
+@pytest.mark.requires_sumo
 def test_every_intersection_has_16_signal_links(corridor_net, isolated_net):
     for built in (corridor_net, isolated_net):
         net = read(built)
@@ -151,6 +156,7 @@ def test_every_intersection_has_16_signal_links(corridor_net, isolated_net):
 
 # -- The small networks ---------------------------------------------------------------------
 
+@pytest.mark.requires_sumo
 def test_isolated_intersection(isolated_net):
     net = read(isolated_net)
     lay = isolated_net.layout
@@ -166,6 +172,7 @@ def test_isolated_intersection(isolated_net):
     assert set(lay.entrances) == {'N_end', 'S_end', 'W1', 'E1'}
 
 
+@pytest.mark.requires_sumo
 def test_single_section(single_section_net):
     net = read(single_section_net)
     lay = single_section_net.layout
@@ -180,6 +187,7 @@ def test_single_section(single_section_net):
     assert len(lay.intersections[0].links) == 16
 
 
+@pytest.mark.requires_sumo
 def test_layout_json_round_trip(single_section_net):
     lay = single_section_net.layout
     again = Layout.from_json(lay.to_json())
@@ -189,12 +197,14 @@ def test_layout_json_round_trip(single_section_net):
 
 # -- The cache ------------------------------------------------------------------------------
 
+@pytest.mark.requires_sumo
 def test_cache_follows_ftc_cache_dir(ftc_cache_dir, single_section_net):
     assert cache_dir() == ftc_cache_dir
     assert single_section_net.folder.parent == ftc_cache_dir / 'networks'
     assert (single_section_net.folder / 'layout.json').exists()
 
 
+@pytest.mark.requires_sumo
 def test_second_build_reuses_the_folder(tmp_path):
     spec = load_network_spec('isolated_intersection')
     first = build_network(spec, cache=tmp_path)
@@ -208,6 +218,7 @@ def test_second_build_reuses_the_folder(tmp_path):
     assert forced.net_file.stat().st_mtime_ns != mtime
 
 
+@pytest.mark.requires_sumo
 def test_a_changed_spec_gets_its_own_folder(tmp_path):
     spec = load_network_spec('isolated_intersection')
     other = dataclasses.replace(spec, arterial=dataclasses.replace(spec.arterial,
@@ -218,6 +229,7 @@ def test_a_changed_spec_gets_its_own_folder(tmp_path):
     assert read(b).getEdge('j1_S_app').getLength() == pytest.approx(120)
 
 
+@pytest.mark.requires_sumo
 def test_a_folder_without_layout_is_rebuilt(tmp_path):
     spec = load_network_spec('isolated_intersection')
     built = build_network(spec, cache=tmp_path)
@@ -227,6 +239,7 @@ def test_a_folder_without_layout_is_rebuilt(tmp_path):
     assert (again.folder / 'layout.json').exists()
 
 
+@pytest.mark.requires_sumo
 def test_failing_netconvert_leaves_nothing_in_the_cache(tmp_path, monkeypatch):
     monkeypatch.setattr(network, 'find_binary', lambda name: '/bin/false')
     spec = load_network_spec('isolated_intersection')
@@ -236,6 +249,7 @@ def test_failing_netconvert_leaves_nothing_in_the_cache(tmp_path, monkeypatch):
     assert list((tmp_path / 'networks').iterdir()) == []
 
 
+@pytest.mark.requires_sumo
 def test_netconvert_rejecting_the_input_leaves_nothing(tmp_path, monkeypatch):
     real_generate = network._generate
 
@@ -249,6 +263,7 @@ def test_netconvert_rejecting_the_input_leaves_nothing(tmp_path, monkeypatch):
     assert list((tmp_path / 'networks').iterdir()) == []
 
 
+@pytest.mark.requires_sumo
 def test_missing_netconvert_names_the_binary(tmp_path, monkeypatch):
     monkeypatch.setenv('SUMO_HOME', str(tmp_path / 'no_sumo'))
     monkeypatch.setenv('PATH', str(tmp_path / 'empty_bin'))

@@ -103,11 +103,6 @@ def test_metrics_agree_with_sumo_tripinfo(book, single_section_net, tmp_path, in
 
 
 @pytest.mark.requires_sumo
-@pytest.mark.xfail(strict=True, reason=(
-    'Simulation._track_trips stamps arrivals with the time after simulationStep() '
-    '(getTime()), while departures come from getDeparture(); SUMO records both at the start '
-    'of the step, so every in-process trip is one step (0.5 s) longer than its tripinfo '
-    'duration (smoke seed 1: T_t 2.5596 vs 2.5513 min, +0.33 %)'))
 def test_each_trip_matches_its_tripinfo_record(make_sim, single_section_net, tmp_path):
     ti = tmp_path / 'ti.xml'
     sim = make_sim(single_section_net, tripinfo_file=ti, duration_s=300, warmup_s=60)
@@ -155,12 +150,6 @@ def test_set_signal_plan_runs_the_5_phase_program(make_sim, isolated_net, book):
 
 
 @pytest.mark.requires_sumo
-@pytest.mark.xfail(strict=True, reason=(
-    'Simulation._set_program replaces the running logic (same programID) with '
-    'setProgramLogic but does not restart the phase timer, so the first new phase keeps '
-    'the old phase\'s switch time: set at t=0.5 s, the new 5 s phase 1 runs to t=12 s '
-    '(the default 12 s green). The same bug makes ramp metering ineffective (see '
-    'test_set_ramp_red_switches_the_meter_within_a_green)'))
 def test_a_new_signal_plan_starts_with_its_own_phase_durations(make_sim, isolated_net):
     sim = make_sim(isolated_net, duration_s=120, warmup_s=0)
     with sim:
@@ -195,12 +184,6 @@ def test_set_ramp_red_sets_the_meter_program(make_sim, single_section_net):
 
 
 @pytest.mark.requires_sumo
-@pytest.mark.xfail(strict=True, reason=(
-    'set_ramp_red does not take effect: the meter starts on a 3600 s green and '
-    '_set_program keeps that phase\'s switch time (getNextSwitch stays 3600), so after '
-    'set_ramp_red(1, 6) the meter shows G until t=3600 s; every switch-off (red 0) '
-    'repeats it. Fix: restart the phase (trafficlight.setPhase(tls, 0)) after '
-    'setProgramLogic'))
 def test_set_ramp_red_switches_the_meter_within_a_green(make_sim, single_section_net):
     sim = make_sim(single_section_net, duration_s=120, warmup_s=0)
     with sim:
@@ -214,11 +197,6 @@ def test_set_ramp_red_switches_the_meter_within_a_green(make_sim, single_section
 
 
 @pytest.mark.requires_sumo
-@pytest.mark.xfail(strict=True, reason=(
-    'the meter stays green after set_ramp_red (see '
-    'test_set_ramp_red_switches_the_meter_within_a_green): with red 6 s / green 3 s the '
-    'on-ramp flow reading reaches 840-1440 veh/h at demand factor 1.6-2.0, against the '
-    '3600 / 9 = 400 veh/h of one vehicle per green'))
 def test_metered_onramp_flow_is_bounded_by_the_meter(make_sim, single_section_net):
     sim = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.6)
     flows = []
