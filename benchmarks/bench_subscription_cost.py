@@ -1,0 +1,43 @@
+"""Benchmark: what the per-vehicle CO2 subscription costs the seam.
+
+Runs 20 minutes of ``moderate_incident`` (seed 1, no control) twice through the seam: as
+shipped, and with ``vehicle.subscribe`` patched out (so E is not computed). The difference
+is the subscription's share of the seam's cost.
+
+    .venv/bin/python benchmarks/bench_subscription_cost.py
+"""
+import dataclasses
+import time
+
+import sim_ros.sumo_seam as seam
+from sim_ros.runner import NoControl, run
+from sim_ros.scenario import load_scenarios, realise
+
+
+def main() -> None:
+    book = load_scenarios()
+    plan = realise(dataclasses.replace(book.get('moderate_incident'), duration_s=1200), 1)
+    t0 = time.perf_counter()
+    run(plan, NoControl(), book=book)
+    with_subs = time.perf_counter() - t0
+    original = seam.Simulation._track_trips
+
+    def without_subscriptions(self, ls, now):
+        real = ls.vehicle.subscribe
+        ls.vehicle.subscribe = lambda *args: None
+        try:
+            original(self, ls, now)
+        finally:
+            ls.vehicle.subscribe = real
+
+    seam.Simulation._track_trips = without_subscriptions
+    t0 = time.perf_counter()
+    run(plan, NoControl(), book=book)
+    without = time.perf_counter() - t0
+    seam.Simulation._track_trips = original
+    print(f'20 min moderate_incident: {with_subs:.1f} s with the CO2 subscriptions, '
+          f'{without:.1f} s without ({with_subs / without:.2f}x)')
+
+
+if __name__ == '__main__':
+    main()
