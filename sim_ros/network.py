@@ -29,7 +29,6 @@ import subprocess
 import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 from arterial_ros.planner import APPROACHES, MOVEMENTS
 

@@ -34,8 +34,6 @@ PHASE_MOVEMENTS: tuple[frozenset[tuple[str, str]], ...] = (
     frozenset({('W', 't'), ('W', 'r'), ('E', 't'), ('E', 'r')}),
     frozenset({('W', 'l'), ('E', 'l')}),
 )
-#: Speed below which a vehicle counts as stopped (SUMO's halting threshold), m/s.
-HALTING_SPEED_MS = 0.1
 #: Length of the LC-advice zone upstream of a merge or an incident (the paper's d_LC), m.
 LC_ZONE_M = 800.0
 #: How long one lane-change advice holds, s; it is renewed while the vehicle is in the zone.
