@@ -26,21 +26,18 @@ from sim_ros.metrics import format_table
 from sim_ros.network import load_network
 from sim_ros.runner import NoControl, prepare_run, run
 from sim_ros.scenario import load_scenarios, realise
-from sim_ros.sumo_seam import VEH_SPACE_M
+from sim_ros.sumo_seam import INCIDENT_ROUTE, incident_blockers
 
 
 def incident_xml(net, book, plan) -> tuple[str, str]:
     """The seam's incident as plain SUMO XML: (stopped vehicles, rubbernecking sign)."""
     lay = net.layout
-    sec = lay.sections[lay.incident_section - 1]
     inc = plan.incident
-    edge, lane = sec.incident_edge, lay.incident_lane
-    nxt = sec.edges[sec.edges.index(edge) + 1]
-    length = net.spec.incident.length_m
-    lines = ['<routes>', f'  <route id="incident_route" edges="{edge} {nxt}"/>']
-    for j in range(max(1, int(length // VEH_SPACE_M))):
-        pos = length - 1.0 - j * VEH_SPACE_M
-        lines.append(f'  <vehicle id="incident_{j}" type="car" route="incident_route" '
+    edge, lane = lay.sections[lay.incident_section - 1].incident_edge, lay.incident_lane
+    route, blockers = incident_blockers(lay, net.spec.incident.length_m)
+    lines = ['<routes>', f'  <route id="{INCIDENT_ROUTE}" edges="{" ".join(route)}"/>']
+    for vid, pos in blockers:
+        lines.append(f'  <vehicle id="{vid}" type="car" route="{INCIDENT_ROUTE}" '
                      f'depart="{inc.start_s}" departLane="{lane}" departPos="{pos:.1f}" '
                      f'departSpeed="0"><stop lane="{edge}_{lane}" endPos="{pos:.1f}" '
                      f'until="{inc.end_s}"/></vehicle>')
@@ -59,6 +56,7 @@ def incident_xml(net, book, plan) -> tuple[str, str]:
 
 def plain_run(plan, book, net) -> float:
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bench-'))
+    t0 = time.perf_counter()  # like the seam run, this includes writing the run's files
     try:
         sim = prepare_run(plan, book, run_dir, net=net)
         cmd = sim.command('sumo') + ['--end', str(plan.scenario.duration_s)]
@@ -68,7 +66,6 @@ def plain_run(plan, book, net) -> float:
             (run_dir / 'incident.add.xml').write_text(sign)
             cmd[cmd.index('-r') + 1] += ',' + str(run_dir / 'incident.rou.xml')
             cmd[cmd.index('-a') + 1] += ',' + str(run_dir / 'incident.add.xml')
-        t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True)
         return time.perf_counter() - t0
     finally:

@@ -1,4 +1,4 @@
-"""Freeway traffic control agent: tabular Q-learning over VSL, lane-change advice and ramp metering.
+"""Freeway traffic control agent: tabular Q-learning over VSL, LC advice and ramp metering.
 
 Pure-Python core (no rclpy import here); ROS nodes live in ``*_node.py`` modules.
 """

@@ -18,7 +18,7 @@ bottleneck stays below ``breakdown_speed_kmh`` for 3 minutes. Then
 The 5-minute maximum biases the drop up by a few percent (it picks a lucky window); the
 report gives the per-seed numbers so the spread is visible.
 
-    measure_capacity --seeds 1 2 3 [--bed incident merge] [--markdown docs/CAPACITY.md]
+    measure_capacity --seeds 1 2 3 [--bed incident merge] [--json series.json]
 """
 from __future__ import annotations
 
@@ -50,10 +50,6 @@ class BedResult:
     flows_veh_h: list[float]
     speeds_kmh: list[float]
 
-    @property
-    def capacity_per_lane_veh_h(self) -> float:
-        return self.pre_queue_capacity_veh_h / self.lanes_downstream
-
 
 def _ramp_routes(path: Path, layout, vtype_xml: str, *, start_veh_h: float,
                  ramp_veh_h_per_min: float, max_veh_h: float, onramp_veh_h: float,
@@ -81,7 +77,7 @@ def _ramp_routes(path: Path, layout, vtype_xml: str, *, start_veh_h: float,
 BEDS = {
     # bed: (start veh/h, max veh/h, on-ramp veh/h, incident, edge upstream of the bottleneck)
     'incident': (5000.0, 9500.0, 0.0, True, 's1_dec'),
-    'merge': (6500.0, 10000.0, 1500.0, False, 's1_mid'),
+    'merge': (6500.0, 10000.0, 1500.0, False, 's1_mid_a'),
 }
 
 
@@ -99,8 +95,6 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             settings.incident_model, rubbernecking_speed_kmh=rubbernecking_kmh))
     start, top, onramp, incident, upstream = BEDS[bed]
     net = load_network('single_section')
-    if not incident:  # the merge bed has no incident stretch in its mainline
-        upstream = next(e for e in net.layout.sections[0].edges if e.startswith('s1_mid'))
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-capacity-'))
     try:
         routes = run_dir / 'ramp.rou.xml'
@@ -125,7 +119,8 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             breakdown = m
             break
     end_pre = breakdown if breakdown is not None else len(flows)
-    windows = [sum(flows[a:a + 5]) / 5 for a in range(FILL_MIN, max(FILL_MIN + 1, end_pre - 4))]
+    windows = [sum(flows[a:a + 5]) / 5
+               for a in range(FILL_MIN, max(FILL_MIN + 1, end_pre - 4))]
     pre = max(windows) if windows else math.nan
     if breakdown is not None and breakdown + 5 < len(flows):
         after = flows[breakdown + 5:]
@@ -143,8 +138,10 @@ def markdown(results: list[BedResult], command: str) -> str:
              '|---|---:|---:|---:|---:|---:|---:|---:|']
     for r in results:
         lanes = r.lanes_downstream - (1 if r.bed == 'incident' else 0)
-        lines.append(f'| {r.bed} | {r.seed} | {r.breakdown_min if r.breakdown_min is not None else "none"} | '
-                     f'{r.pre_queue_capacity_veh_h:.0f} | {r.pre_queue_capacity_veh_h / lanes:.0f} '
+        breakdown = 'none' if r.breakdown_min is None else r.breakdown_min
+        lines.append(f'| {r.bed} | {r.seed} | {breakdown} | '
+                     f'{r.pre_queue_capacity_veh_h:.0f} | '
+                     f'{r.pre_queue_capacity_veh_h / lanes:.0f} '
                      f'({lanes} lanes) | {r.discharge_veh_h:.0f} | {100 * r.drop:.1f} % | '
                      f'{r.upstream_speed_after_kmh:.0f} |')
     for bed in sorted({r.bed for r in results}):

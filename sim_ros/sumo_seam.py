@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import math
 import tempfile
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .network import APPROACHES, BuiltNetwork, find_binary
+from .network import APPROACHES, BuiltNetwork, Layout, find_binary
 from .scenario import SimulationSettings
 
 #: Phase contents of the 5-phase plan: (approach, movement) pairs served in each phase.
@@ -62,6 +63,20 @@ def signal_phases(links: list[tuple[str, str]], greens_s: list[float], yellow_s:
     if all_red_s > 0:
         phases.append((all_red_s, 'r' * len(links)))
     return [(d, s) for d, s in phases if d > 0]
+
+
+INCIDENT_ROUTE = 'incident_route'
+
+
+def incident_blockers(layout: Layout, length_m: float
+                      ) -> tuple[list[str], list[tuple[str, float]]]:
+    """The incident scene: the blockers' route and their (vehicle id, position m) on the
+    incident lane. Stopped vehicles fill the blocked stretch, as a crash scene does."""
+    sec = layout.sections[layout.incident_section - 1]
+    edge = sec.incident_edge
+    route = [edge, sec.edges[sec.edges.index(edge) + 1]]
+    n = max(1, int(length_m // VEH_SPACE_M))
+    return route, [(f'incident_{j}', length_m - 1.0 - j * VEH_SPACE_M) for j in range(n)]
 
 
 def meter_phases(red_s: float, green_s: float) -> list[tuple[float, str]]:
@@ -169,6 +184,9 @@ class Simulation:
         self._incident_vehicles: list[str] = []
         self._sumo = None
         self.peak_vehicles = 0
+        self._lanes = {e.get('id'): len(e.findall('lane'))
+                       for e in ET.parse(net.net_file).getroot().iter('edge')
+                       if e.get('function') != 'internal'}
         self.additional_files = self._write_additional()
 
     # -- set-up ---------------------------------------------------------------------------
@@ -246,12 +264,6 @@ class Simulation:
         return [path]
 
     def _lane_count(self, edge: str) -> int:
-        if not hasattr(self, '_lanes'):
-            import xml.etree.ElementTree as ET
-            self._lanes = {}
-            for e in ET.parse(self.net.net_file).getroot().iter('edge'):
-                if e.get('function') != 'internal':
-                    self._lanes[e.get('id')] = len(e.findall('lane'))
         return self._lanes[edge]
 
     def start(self) -> 'Simulation':
@@ -555,20 +567,13 @@ class Simulation:
         lay = self.layout
         if lay.incident_section is None:
             raise ValueError(f'network {lay.name!r} has no incident site')
-        sec = lay.sections[lay.incident_section - 1]
         ls = self._sumo
-        edge, lane = sec.incident_edge, lay.incident_lane
-        length = ls.lane.getLength(f'{edge}_{lane}')
-        nxt = sec.edges[sec.edges.index(edge) + 1]
-        route_id = 'incident_route'
-        if route_id not in ls.route.getIDList():
-            ls.route.add(route_id, [edge, nxt])
-        # stopped vehicles fill the blocked stretch, as a crash scene does
-        n = max(1, int(length // VEH_SPACE_M))
-        for j in range(n):
-            vid = f'incident_{j}'
-            pos = length - 1.0 - j * VEH_SPACE_M
-            ls.vehicle.add(vid, route_id, typeID='car', departLane=str(lane),
+        edge, lane = lay.sections[lay.incident_section - 1].incident_edge, lay.incident_lane
+        route, blockers = incident_blockers(lay, ls.lane.getLength(f'{edge}_{lane}'))
+        if INCIDENT_ROUTE not in ls.route.getIDList():
+            ls.route.add(INCIDENT_ROUTE, route)
+        for vid, pos in blockers:
+            ls.vehicle.add(vid, INCIDENT_ROUTE, typeID='car', departLane=str(lane),
                            departPos=f'{pos:.1f}', departSpeed='0')
             ls.vehicle.setStop(vid, edge, pos=pos, laneIndex=lane, duration=1e6)
             self._incident_vehicles.append(vid)
