@@ -76,8 +76,8 @@ def _ramp_routes(path: Path, layout, vtype_xml: str, *, start_veh_h: float,
 
 BEDS = {
     # bed: (start veh/h, max veh/h, on-ramp veh/h, incident, edge upstream of the bottleneck)
-    'incident': (5000.0, 9500.0, 0.0, True, 's1_dec'),
-    'merge': (6500.0, 10000.0, 1500.0, False, 's1_mid_a'),
+    'incident': (5000.0, 10500.0, 0.0, True, 'fw_up1'),
+    'merge': (6500.0, 10000.0, 1500.0, False, 'fw_up1'),
 }
 
 
@@ -87,12 +87,16 @@ FILL_MIN = 5
 
 def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
-            rubbernecking_kmh: float | None = None) -> BedResult:
+            rubbernecking_kmh: float | None = None, blockage: str | None = None
+            ) -> BedResult:
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     if rubbernecking_kmh is not None:
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, rubbernecking_speed_kmh=rubbernecking_kmh))
+    if blockage is not None:
+        settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
+            settings.incident_model, blockage=blockage))
     start, top, onramp, incident, upstream = BEDS[bed]
     net = load_network('single_section')
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-capacity-'))
@@ -161,8 +165,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--json', type=Path, help='write the per-minute series here')
     p.add_argument('--rubbernecking-kmh', type=float,
                    help='override the incident model\'s rubbernecking speed')
+    p.add_argument('--blockage', choices=('stopped_vehicles', 'closed_lane'),
+                   help='override the incident model\'s blockage')
     args = p.parse_args(argv)
-    results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh)
+    results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
+                       blockage=args.blockage)
                for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

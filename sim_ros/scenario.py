@@ -55,6 +55,9 @@ class SignalPlanSpec:
 @dataclass(frozen=True)
 class IncidentModel:
     rubbernecking_speed_kmh: float
+    #: 'stopped_vehicles' (a crash scene drivers meet late) or 'closed_lane' (the lane is
+    #: closed over the stretch, so drivers plan to leave it: a lane drop)
+    blockage: str = 'stopped_vehicles'
 
 
 @dataclass(frozen=True)
@@ -132,7 +135,7 @@ def _read_settings(top: Section) -> SimulationSettings:
     plan = sim.section('default_signal_plan')
     greens = tuple(plan.numbers('greens_s', length=5, min=0))
     inc = top.section('incident_model')
-    inc.reject_unknown({'rubbernecking_speed_kmh'})
+    inc.reject_unknown({'rubbernecking_speed_kmh', 'blockage'})
     settings = SimulationSettings(
         step_length_s=step, control_period_s=period,
         time_to_teleport_s=sim.number('time_to_teleport_s', min=-1),
@@ -142,7 +145,9 @@ def _read_settings(top: Section) -> SimulationSettings:
         meter_green_s=sim.number('meter_green_s', min=step),
         vehicle=_read_vehicle(top.section('vehicle')),
         incident_model=IncidentModel(
-            rubbernecking_speed_kmh=inc.number('rubbernecking_speed_kmh', min=5, max=130)))
+            rubbernecking_speed_kmh=inc.number('rubbernecking_speed_kmh', min=5, max=130),
+            blockage=inc.string('blockage', 'stopped_vehicles',
+                                choices=('stopped_vehicles', 'closed_lane'))))
     total = sum(greens) + settings.lost_time_s
     if abs(total - settings.default_signal_plan.cycle_s) > 1e-6:
         raise plan.error(f'greens ({sum(greens)} s) plus the lost time '

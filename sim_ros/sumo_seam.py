@@ -18,6 +18,7 @@ Units: time s, speed km/h (m/s only inside), length m, flow veh/h, density veh/k
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 import xml.etree.ElementTree as ET
@@ -122,7 +123,8 @@ class IntersectionReading:
 
 @dataclass
 class Trip:
-    """A finished freeway mainline trip (entered at the freeway entry, left at its end)."""
+    """A finished trip: by default a freeway mainline trip (entered at the freeway entry,
+    left at its end); with ``track='all'`` any vehicle's trip."""
 
     vehicle: str
     depart_s: float
@@ -130,6 +132,7 @@ class Trip:
     stops: int = 0
     co2_mg: float = 0.0
     distance_m: float = 0.0
+    fuel_mg: float = 0.0          # tracked with ``track='all'`` only
 
 
 @dataclass
@@ -160,7 +163,7 @@ class Simulation:
 
     def __init__(self, net: BuiltNetwork, settings: SimulationSettings, routes_file: Path,
                  *, seed: int, warmup_s: float = 0.0, run_dir: Path | None = None,
-                 tripinfo_file: Path | None = None):
+                 tripinfo_file: Path | None = None, track: str = 'mainline'):
         self.net = net
         self.layout = net.layout
         self.settings = settings
@@ -170,6 +173,11 @@ class Simulation:
         self._own_dir = run_dir is None
         self.run_dir = Path(run_dir) if run_dir else Path(tempfile.mkdtemp(prefix='ftc-run-'))
         self.tripinfo_file = tripinfo_file
+        if track not in ('mainline', 'all'):
+            raise ValueError(f"track must be 'mainline' or 'all', got {track!r}")
+        #: 'mainline': freeway mainline trips (the paper's metrics); 'all': every vehicle,
+        #: with CO2, fuel and distance per trip (signal calibration)
+        self.track = track
         self.trips: list[Trip] = []
         self._open: dict[str, Trip] = {}
         self._sections = [_SectionState(speed_limit_kmh=self.layout.freeway_speed_kmh)
@@ -182,6 +190,8 @@ class Simulation:
         self._incident_lc_on = False
         self._incident_zone: list[tuple[str, int]] = []
         self._incident_vehicles: list[str] = []
+        self._closed_lane: str | None = None
+        self._allowed_before: list[str] = []
         self._sumo = None
         self.peak_vehicles = 0
         self._lanes = {e.get('id'): len(e.findall('lane'))
@@ -274,6 +284,8 @@ class Simulation:
             raise SimulationError(f'SUMO failed to start: {exc}') from exc
         self._sumo = ls
         self._vars = (ls.constants.VAR_CO2EMISSION,)
+        if self.track == 'all':
+            self._vars += (ls.constants.VAR_FUELCONSUMPTION, ls.constants.VAR_DISTANCE)
         self._n_vehicles = 0
         self._exit_length_m = (ls.lane.getLength(f'{self.layout.exit_edge}_0')
                                if self.layout.exit_edge else 0.0)
@@ -337,8 +349,9 @@ class Simulation:
         """Mainline trips: CO2 integrated every step (a CO2 subscription per trip);
         stops and distance read once, when the vehicle reaches the exit stretch."""
         departed = ls.simulation.getDepartedIDList()
+        every = self.track == 'all'
         for vid in departed:
-            if not vid.startswith(MAINLINE_PREFIX):
+            if not (every or vid.startswith(MAINLINE_PREFIX)):
                 continue
             depart = ls.vehicle.getDeparture(vid)
             if depart >= self.warmup_s - 1e-9:
@@ -348,10 +361,18 @@ class Simulation:
             co2_k = self._vars[0]
             dt = self._dt
             open_ = self._open
-            for vid, res in ls.vehicle.getAllSubscriptionResults().items():
+            results = ls.vehicle.getAllSubscriptionResults()
+            for vid, res in results.items():
                 trip = open_.get(vid)
                 if trip is not None:
                     trip.co2_mg += res[co2_k] * dt
+            if every:
+                _, fuel_k, dist_k = self._vars
+                for vid, res in results.items():
+                    trip = open_.get(vid)
+                    if trip is not None:
+                        trip.fuel_mg += res[fuel_k] * dt
+                        trip.distance_m = res[dist_k]
         arrived = ls.simulation.getArrivedIDList()
         for vid in arrived:
             trip = self._open.pop(vid, None)
@@ -470,6 +491,10 @@ class Simulation:
         self._inter_samples = 0
         return out
 
+    def open_trips(self) -> list[Trip]:
+        """Tracked trips still under way (``arrive_s`` is NaN), e.g. at the end of a run."""
+        return [dataclasses.replace(t) for t in self._open.values()]
+
     def mean_speed_kmh(self, edge: str) -> float:
         """Mean speed of the vehicles on ``edge`` in the last step (the limit if empty), km/h."""
         return self._sumo.edge.getLastStepMeanSpeed(edge) * 3.6
@@ -572,6 +597,11 @@ class Simulation:
         route, blockers = incident_blockers(lay, ls.lane.getLength(f'{edge}_{lane}'))
         if INCIDENT_ROUTE not in ls.route.getIDList():
             ls.route.add(INCIDENT_ROUTE, route)
+        if self.settings.incident_model.blockage == 'closed_lane':
+            self._closed_lane = f'{edge}_{lane}'
+            self._allowed_before = ls.lane.getAllowed(self._closed_lane)
+            ls.lane.setDisallowed(self._closed_lane, ['passenger'])
+            blockers = []
         for vid, pos in blockers:
             ls.vehicle.add(vid, INCIDENT_ROUTE, typeID='car', departLane=str(lane),
                            departPos=f'{pos:.1f}', departSpeed='0')
@@ -588,6 +618,9 @@ class Simulation:
             if vid in ls.vehicle.getIDList() or vid in ls.simulation.getPendingVehicles():
                 ls.vehicle.remove(vid)
         self._incident_vehicles = []
+        if self._closed_lane is not None:
+            ls.lane.setAllowed(self._closed_lane, self._allowed_before)
+            self._closed_lane = None
         self._incident_active = False
         sec = self.layout.sections[self.layout.incident_section - 1]
         st = self._sections[sec.index - 1]
