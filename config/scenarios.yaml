@@ -6,7 +6,14 @@ simulation:
   control_period_s: 30      # the paper's control cycle T
   time_to_teleport_s: 300
   sample_period_s: 5        # density and queue sampling inside a control cycle
-  # Fixed 5-phase signal plan used until the arterial planner sets one (cycle 90 s).
+  # Arterial signals: 'planner' runs the traffic-responsive plans of arterial_ros (the
+  # paper's), recomputed every planning period from the approach counts; 'fixed' keeps the
+  # default plan below. cycle_model: 'paper' (alpha1 = 136.8, alpha2 = -357.7, the paper's
+  # VISSIM fit) or 'calibrated' (config/cycle_model.yaml, fitted in SUMO).
+  signal_control: planner
+  signal_planning_period_s: 300
+  cycle_model: paper
+  # Fixed 5-phase plan: what the signals run before the first plan, and with 'fixed'.
   default_signal_plan: {cycle_s: 90, greens_s: [12, 26, 12, 16, 8]}
   yellow_s: 3               # after each phase; with the all-red the lost time is 16 s
   all_red_s: 1              # after phase 5

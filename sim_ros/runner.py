@@ -14,11 +14,15 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from .demand import build_routes, check_table_covers, draw_demand, load_demand_table, \
-    write_routes
+from arterial_ros.corridor_planner import IntersectionSignalState
+from arterial_ros.planner import PAPER_CYCLE_MODEL, PlannerConfig
+
+from .demand import DemandTable, build_routes, check_table_covers, draw_demand, \
+    load_demand_table, write_routes
 from .metrics import RunMetrics, run_metrics
 from .network import BuiltNetwork, load_network
-from .scenario import RunPlan, ScenarioBook, load_scenarios, realise
+from .scenario import RunPlan, ScenarioBook, SimulationSettings, load_scenarios, realise
+from .signal_control import SignalControl, build_planner
 from .sumo_seam import IntersectionReading, SectionReading, Simulation
 
 
@@ -44,7 +48,8 @@ class Controller(Protocol):
     def reset(self, sim: Simulation, plan: RunPlan) -> None: ...
 
     def act(self, time_s: float, sections: list[SectionReading],
-            intersections: list[IntersectionReading]) -> Commands: ...
+            intersections: list[IntersectionReading],
+            signals: tuple[IntersectionSignalState, ...]) -> Commands: ...
 
 
 class NoControl:
@@ -55,7 +60,7 @@ class NoControl:
     def reset(self, sim: Simulation, plan: RunPlan) -> None:
         pass
 
-    def act(self, time_s, sections, intersections) -> Commands:
+    def act(self, time_s, sections, intersections, signals) -> Commands:
         return Commands()
 
 
@@ -68,6 +73,8 @@ class RunResult:
     intersection_log: list[list[IntersectionReading]]
     peak_vehicles: int
     pending_at_end: int
+    #: (time s, plans and estimated demands) each time the signal planner replanned
+    signal_log: list = field(default_factory=list)
 
 
 def apply_commands(sim: Simulation, commands: Commands) -> None:
@@ -82,6 +89,25 @@ def apply_commands(sim: Simulation, commands: Commands) -> None:
         sim.set_incident_lc_advice(commands.incident_lc_advice)
     if commands.upstream_speed_kmh is not None:
         sim.set_upstream_speed_limit(commands.upstream_speed_kmh)
+
+
+def cycle_model(settings: SimulationSettings):
+    """The cycle model the settings name: the paper's preset or our SUMO calibration."""
+    if settings.cycle_model == 'paper':
+        return PAPER_CYCLE_MODEL
+    from arterial_ros.calibration import load_cycle_model
+    return load_cycle_model()
+
+
+def signal_control(plan: RunPlan, book: ScenarioBook, net: BuiltNetwork,
+                   table: DemandTable | None = None) -> SignalControl | None:
+    """The run's signal planner, or None for fixed plans."""
+    s = book.settings
+    if s.signal_control != 'planner' or not net.layout.intersections:
+        return None
+    config = PlannerConfig(cycle_model=cycle_model(s))
+    planner = build_planner(net, table or load_demand_table(), plan.demand_factor, config)
+    return SignalControl(planner, s.signal_planning_period_s)
 
 
 def prepare_run(plan: RunPlan, book: ScenarioBook, run_dir: Path, *,
@@ -114,7 +140,10 @@ def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = No
         section_log: list[list[SectionReading]] = []
         inter_log: list[list[IntersectionReading]] = []
         sc = plan.scenario
+        signals = signal_control(plan, book, sim.net)
         with sim:
+            if signals is not None:
+                signals.start(sim)
             controller.reset(sim, plan)
             incident = plan.incident
             started = cleared = False
@@ -132,9 +161,12 @@ def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = No
                 inters = sim.read_intersections()
                 section_log.append(sections)
                 inter_log.append(inters)
+                if signals is not None:
+                    signals.step(sim, sections, inters)
                 if on_cycle is not None:
                     on_cycle(sim, sections, inters)
-                apply_commands(sim, controller.act(sim.time_s, sections, inters))
+                state = signals.state if signals is not None else ()
+                apply_commands(sim, controller.act(sim.time_s, sections, inters, state))
                 if progress is not None:
                     progress(sim.time_s, sc.duration_s)
             pending = sim.pending_vehicles()
@@ -142,7 +174,8 @@ def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = No
             onramps = {s.index for s in sim.layout.sections if s.onramp}
             peak = sim.peak_vehicles
         metrics = run_metrics(trips, section_log, inter_log, sc.warmup_s, onramps)
-        return RunResult(plan, controller.name, metrics, section_log, inter_log, peak, pending)
+        return RunResult(plan, controller.name, metrics, section_log, inter_log, peak, pending,
+                         signals.log if signals is not None else [])
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
 

@@ -67,6 +67,9 @@ class SimulationSettings:
     time_to_teleport_s: float
     sample_period_s: float
     default_signal_plan: SignalPlanSpec
+    signal_control: str            # 'planner' (the paper's responsive plans) or 'fixed'
+    signal_planning_period_s: float
+    cycle_model: str               # 'paper' (alpha1 136.8, alpha2 -357.7) or 'calibrated'
     yellow_s: float
     all_red_s: float
     meter_green_s: float
@@ -127,6 +130,7 @@ def _read_settings(top: Section) -> SimulationSettings:
     sim = top.section('simulation')
     sim.reject_unknown({'step_length_s', 'control_period_s', 'time_to_teleport_s',
                         'sample_period_s', 'default_signal_plan', 'yellow_s', 'all_red_s',
+                        'signal_control', 'signal_planning_period_s', 'cycle_model',
                         'meter_green_s'})
     step = sim.number('step_length_s', min=0.05, max=1.0)
     period = sim.number('control_period_s', min=1)
@@ -141,6 +145,9 @@ def _read_settings(top: Section) -> SimulationSettings:
         time_to_teleport_s=sim.number('time_to_teleport_s', min=-1),
         sample_period_s=sim.number('sample_period_s', min=step),
         default_signal_plan=SignalPlanSpec(plan.number('cycle_s', min=20), greens),
+        signal_control=sim.string('signal_control', choices=('planner', 'fixed')),
+        signal_planning_period_s=sim.number('signal_planning_period_s', min=period),
+        cycle_model=sim.string('cycle_model', choices=('paper', 'calibrated')),
         yellow_s=sim.number('yellow_s', min=0), all_red_s=sim.number('all_red_s', min=0),
         meter_green_s=sim.number('meter_green_s', min=step),
         vehicle=_read_vehicle(top.section('vehicle')),

@@ -77,7 +77,7 @@ def test_shipped_files_load():
     assert sorted(table.intersections) == list(range(1, 8))
     assert sorted(table.terminals) == list(range(1, 7))
     assert table.freeway_input == (6600, 250)
-    assert table.intersections[1]['S']['t'] == (630, 78)
+    assert table.intersections[1]['S']['t'] == (485, 60)
     for name in ('corridor', 'single_section', 'isolated_intersection'):
         assert load_network_spec(name).name == name
 

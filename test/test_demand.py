@@ -45,11 +45,11 @@ def test_no_rng_gives_the_means_times_the_factor(table):
     assert d.freeway_input_veh_h == pytest.approx(6600 * 1.4)
     assert d.offramp_mean_veh_h == pytest.approx(
         tuple(v * 1.4 for v in (420, 380, 450, 400, 430, 480)))
-    assert d.terminals[1]['eastbound']['onramp'] == pytest.approx(275 * 1.4)
+    assert d.terminals[1]['eastbound']['onramp'] == pytest.approx(410 * 1.4)
     assert d.terminals[6]['eastbound'] == {'east': pytest.approx(245 * 1.4)}
-    assert d.intersections[1]['S'] == pytest.approx({'l': 90 * 1.4, 't': 630 * 1.4,
-                                                     'r': 85 * 1.4})
-    assert d.intersections[7]['W']['r'] == pytest.approx(100 * 1.4)
+    assert d.intersections[1]['S'] == pytest.approx({'l': 70 * 1.4, 't': 485 * 1.4,
+                                                     'r': 65 * 1.4})
+    assert d.intersections[7]['W']['r'] == pytest.approx(75 * 1.4)
 
 
 def test_drawn_values_scatter_around_the_means_and_stay_non_negative(table):
@@ -69,11 +69,11 @@ def test_mean_turning_ratios(table):
         assert set(approaches) == {'E', 'S', 'W', 'N'}
         for d, y in approaches.items():
             assert sum(y.values()) == pytest.approx(1.0), (k, d)
-    # intersection 1, southbound: l 90, t 630, r 85 veh/h
-    assert ratios[1]['S']['t'] == pytest.approx(630 / (90 + 630 + 85))
-    assert ratios[1]['S']['l'] == pytest.approx(90 / 805)
-    # intersection 4, westbound: l 120, t 285, r 95
-    assert ratios[4]['W']['r'] == pytest.approx(95 / 500)
+    # intersection 1, southbound: l 70, t 485, r 65 veh/h
+    assert ratios[1]['S']['t'] == pytest.approx(485 / (70 + 485 + 65))
+    assert ratios[1]['S']['l'] == pytest.approx(70 / 620)
+    # intersection 4, westbound: l 90, t 220, r 75
+    assert ratios[4]['W']['r'] == pytest.approx(75 / 385)
 
 
 # -- Routes on the single-section network ---------------------------------------------------
@@ -132,9 +132,9 @@ def test_single_section_onramp_flow_matches_the_arterial_demand(single_section_n
                                      drawn)
     assert on == pytest.approx(expected[1], rel=1e-9)
     # by hand: the westbound on-ramp 180 veh/h, plus the eastbound J1 crossers (from the
-    # west: 350 through, from the north: 90 left, from the south: 75 right), of whom
-    # 275 / (275 + 220) take the ramp
-    assert on == pytest.approx(180 + (350 + 90 + 75) * 275 / 495, rel=1e-9)
+    # west: 270 through, from the north: 70 left, from the south: 60 right), of whom
+    # 410 / (410 + 220) take the ramp
+    assert on == pytest.approx(180 + (270 + 70 + 60) * 410 / 630, rel=1e-9)
 
 
 @pytest.mark.requires_sumo

@@ -1,0 +1,90 @@
+"""The corridor signal planner: counts -> entrance demands -> plans, and its use in a run."""
+import pytest
+
+from arterial_ros.corridor_planner import CorridorSignalPlanner, EntranceDemands, \
+    entrance_demands_from_counts
+from arterial_ros.planner import plan_corridor
+
+RATIOS = {'E': {'l': 0.2, 't': 0.6, 'r': 0.2}, 'S': {'l': 0.1, 't': 0.8, 'r': 0.1},
+          'W': {'l': 0.25, 't': 0.5, 'r': 0.25}, 'N': {'l': 0.1, 't': 0.8, 'r': 0.1}}
+
+
+def test_entrance_demands_take_the_offramp_traffic_out_of_the_westbound_count():
+    counts = [{'E': 400, 'S': 600, 'W': 700, 'N': 550},
+              {'E': 300, 'S': 650, 'W': 350, 'N': 500}]
+    d = entrance_demands_from_counts(counts, offramp_flow_veh_h=[400, 0],
+                                     offramp_west_share=[0.75, 0])
+    # 700 - 400 * 0.75 = 400 at k = 1; no off-ramp at k = 2
+    assert d.west_veh_h == (400, 350)
+    assert d.east_veh_h == (400, 300)
+    assert d.north_end_veh_h == 600   # southbound count at k = 1
+    assert d.south_end_veh_h == 500   # northbound count at k = K
+    # never negative
+    d = entrance_demands_from_counts([{'E': 0, 'S': 0, 'W': 100, 'N': 0}], [400], [1.0])
+    assert d.west_veh_h == (0.0,)
+
+
+def test_planner_plans_from_the_period_mean_and_matches_plan_corridor():
+    hist = EntranceDemands((400, 300), (300, 350), 600, 500)
+    p = CorridorSignalPlanner([RATIOS, RATIOS], [300, 0], [0.75, 0], hist)
+    expected = plan_corridor(demand_e_veh_h=(400, 300), demand_w_veh_h=(300, 350),
+                             demand_s_north_end_veh_h=600, demand_n_south_end_veh_h=500,
+                             turning_ratios=[RATIOS, RATIOS], offramp_mean_veh_h=[300, 0])
+    assert [s.plan for s in p.state] == list(expected)
+    # estimated W demand of k = 1 adds s-bar: 300 + 300
+    assert p.state[0].estimated['W'] == pytest.approx(600)
+    # no counts yet: replanning keeps the plans
+    assert p.replan() == p.state
+    # two cycles of counts: the mean is used (E at k=1: (200 + 600) / 2 = 400 -> unchanged)
+    p.observe([{'E': 200, 'S': 800, 'W': 500, 'N': 500},
+               {'E': 300, 'S': 650, 'W': 350, 'N': 500}], [400, 0])
+    p.observe([{'E': 600, 'S': 800, 'W': 500, 'N': 500},
+               {'E': 300, 'S': 650, 'W': 350, 'N': 500}], [400, 0])
+    state = p.replan()
+    assert state[0].estimated['E'] == pytest.approx(400)
+    assert state[0].estimated['S'] == pytest.approx(800)
+    # W: 500 - 400 * 0.75 = 200 input, plus s-bar 300
+    assert state[0].estimated['W'] == pytest.approx(500)
+    for s in state:
+        assert sum(s.plan.greens_s) == pytest.approx(s.plan.cycle_s - 16.0)
+        assert 1 <= s.plan.dominant_phase <= 5
+
+
+@pytest.mark.requires_sumo
+def test_the_program_sumo_runs_is_the_planned_one(single_section_net):
+    """A run with the planner: at the end, SUMO runs exactly the planner's last plan."""
+    import dataclasses
+
+    from sim_ros.runner import run
+    from sim_ros.scenario import load_scenarios, realise
+    from sim_ros.sumo_seam import signal_phases
+
+    book = load_scenarios()
+    assert book.settings.signal_control == 'planner'
+    seen = {}
+
+    def on_cycle(sim, sections, inters):
+        seen['program'] = sim.signal_program(1)
+        seen['links'] = sim.layout.intersections[0].links
+
+    plan = realise(dataclasses.replace(book.get('smoke'), duration_s=330, warmup_s=0), 1)
+    result = run(plan, _NoControl(), book=book, net=single_section_net, on_cycle=on_cycle)
+    # replanned at t = 0 and t = 300 s
+    assert [t for t, _ in result.signal_log] == [0.0, 300.0]
+    last = result.signal_log[-1][1][0].plan
+    s = book.settings
+    assert seen['program'] == signal_phases(seen['links'], list(last.greens_s), s.yellow_s,
+                                            s.all_red_s)
+    assert sum(d for d, _ in seen['program']) == pytest.approx(last.cycle_s)
+
+
+class _NoControl:
+    name = 'none'
+
+    def reset(self, sim, plan):
+        pass
+
+    def act(self, time_s, sections, intersections, signals):
+        from sim_ros.runner import Commands
+        assert len(signals) == 1 and 1 <= signals[0].plan.dominant_phase <= 5
+        return Commands()
