@@ -87,13 +87,16 @@ FILL_MIN = 5
 
 def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
-            rubbernecking_kmh: float | None = None, blockage: str | None = None
-            ) -> BedResult:
+            rubbernecking_kmh: float | None = None, blockage: str | None = None,
+            lookahead_m: float | None = None) -> BedResult:
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     if rubbernecking_kmh is not None:
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, rubbernecking_speed_kmh=rubbernecking_kmh))
+    if lookahead_m is not None:
+        settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
+            settings.vehicle, lc_strategic_lookahead_m=lookahead_m))
     if blockage is not None:
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, blockage=blockage))
@@ -167,9 +170,11 @@ def main(argv: list[str] | None = None) -> int:
                    help='override the incident model\'s rubbernecking speed')
     p.add_argument('--blockage', choices=('stopped_vehicles', 'closed_lane'),
                    help='override the incident model\'s blockage')
+    p.add_argument('--lookahead-m', type=float,
+                   help='override the drivers\' strategic look-ahead (m)')
     args = p.parse_args(argv)
     results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
-                       blockage=args.blockage)
+                       blockage=args.blockage, lookahead_m=args.lookahead_m)
                for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

@@ -33,6 +33,8 @@ class VehicleModel:
     lc_cooperative: float
     lc_speed_gain: float
     lc_keep_right: float
+    #: how far ahead drivers plan strategic lane changes (lane ends, exits), m
+    lc_strategic_lookahead_m: float = 3000.0
 
     def vtype_xml(self, vtype_id: str = 'car') -> str:
         """The SUMO ``<vType>`` element for this model."""
@@ -43,7 +45,8 @@ class VehicleModel:
                 f'speedFactor="{self.speed_factor}" emissionClass="{self.emission_class}" '
                 f'laneChangeModel="{self.lane_change_model}" '
                 f'lcStrategic="{self.lc_strategic}" lcCooperative="{self.lc_cooperative}" '
-                f'lcSpeedGain="{self.lc_speed_gain}" lcKeepRight="{self.lc_keep_right}"/>')
+                f'lcSpeedGain="{self.lc_speed_gain}" lcKeepRight="{self.lc_keep_right}" '
+                f'lcStrategicLookahead="{self.lc_strategic_lookahead_m}"/>')
 
 
 @dataclass(frozen=True)
@@ -123,7 +126,8 @@ def _read_vehicle(s: Section) -> VehicleModel:
         lc_strategic=s.number('lc_strategic', min=0),
         lc_cooperative=s.number('lc_cooperative', min=0, max=1),
         lc_speed_gain=s.number('lc_speed_gain', min=0),
-        lc_keep_right=s.number('lc_keep_right', min=0))
+        lc_keep_right=s.number('lc_keep_right', min=0),
+        lc_strategic_lookahead_m=s.number('lc_strategic_lookahead_m', 3000.0, min=50))
 
 
 def _read_settings(top: Section) -> SimulationSettings:
