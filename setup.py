@@ -38,6 +38,7 @@ setup(
             'build_networks = sim_ros.cli:build_networks_main',
             'measure_capacity = sim_ros.capacity:main',
             'calibrate_signals = arterial_ros.calibration:main',
+            'train_agent = ftc_ros.training:main',
         ],
     },
 )
