@@ -1,0 +1,44 @@
+# Parameters of the Q-learning freeway traffic control (FTC) agent, read by
+# ftc_ros.agent_config.  Yuan & Ioannou, subsection "Freeway Traffic Control Agent".
+# Units are in the key names (km/h, veh/h, m, s).
+
+agent:
+  # Discount factor gamma (ftc_ros.qlearning: horizon 1 / (1 - gamma) = 5 cycles of 30 s).
+  gamma: 0.8
+  # Free-flow speed v_f of the reward and of rho* = min{d, 0.95 C_b} / v_f; the paper's 100.
+  free_flow_speed_kmh: 100
+  # Reference on-ramp queue w_r of the reward (R = 0 beyond it).  The on-ramp stores 400 m
+  # between the cross street and the meter (config/networks.yaml: onramp_storage_m); 300 m
+  # leaves 100 m (about 13 cars at 7.5 m) of margin before the queue spills back into the
+  # intersection.
+  reference_queue_m: 300
+  # State with the arterial variables (n_p and the 4 estimated demands): the coordinated
+  # agent.  false gives the paper's "QL without coordination".
+  coordinated: true
+  # Bottleneck capacity C_b of rho*, veh/h (all lanes), measured in docs/CAPACITY.md
+  # (measure_capacity, seeds 1-3, SUMO 1.28):
+  bottleneck_capacity_veh_h:
+    # 5-lane on-ramp merge: pre-queue capacity 10,248-10,716 veh/h; the lowest seed, so
+    # that 0.95 C_b stays below what the merge carried in every seed.
+    no_incident: 10250
+    # Incident (side lane blocked, 4 open lanes): discharge 5,912-5,942 veh/h, pre-queue
+    # 5,916-6,060 veh/h.
+    incident: 5900
+  # Capacity-drop factor eps0 in (0, 1): the merge bed's measured drop (7.2 %, the one
+  # seed that broke down); the incident showed about 1 % (docs/CAPACITY.md).
+  capacity_drop_factor: 0.07
+
+convergence:
+  # A pair is converged when each of its last `window` updates changed Q by < tolerance.
+  tolerance: 0.01
+  window: 3
+
+training:
+  scenario: training      # config/scenarios.yaml
+  episodes: 200           # default budget of one train_agent call
+  # Episodes run in parallel on one frozen copy of the table before the learner applies
+  # them.  Independent of `workers`, so a seed gives the same table on any worker count.
+  batch_episodes: 4
+  workers: 2              # processes, one SUMO each
+  seed: 1
+  table_path: ftc_qtable.npz   # relative paths: to the current directory

@@ -1,0 +1,219 @@
+"""Tests of ftc_ros.controller (pure: hand-made readings) and ftc_ros.agent_config."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from arterial_ros.corridor_planner import IntersectionSignalState
+from arterial_ros.planner import ApproachDemands, SignalPlan
+from ftc_ros.agent_config import AgentConfig, ConfigError, load_agent_config
+from ftc_ros.controller import (QLearningController, build_observation, section_reward,
+                                snap_speed_limit_kmh)
+from ftc_ros.mdp import (DiscretisationSpec, SectionObservation, action_index,
+                         available_actions, desired_density, reward)
+from ftc_ros.qlearning import QAgent, QTable
+from sim_ros.sumo_seam import SectionReading
+
+CONFIG = AgentConfig()
+
+
+def reading(index=1, *, time_s=330.0, density=40.0, inflow=6000.0, outflow=5800.0,
+            onramp=600.0, offramp=300.0, queue=20.0, closed=0, tts=(60.0, 64.0, 68.0),
+            limit=100.0, length_m=1600.0):
+    return SectionReading(index=index, time_s=time_s, density_veh_km=density,
+                          inflow_veh_h=inflow, outflow_veh_h=outflow,
+                          onramp_flow_veh_h=onramp, offramp_flow_veh_h=offramp,
+                          onramp_queue_m=queue, closed_lanes=closed, travel_times_s=tts,
+                          speed_limit_kmh=limit, length_m=length_m)
+
+
+def signal(index=1, greens=(12.0, 30.0, 12.0, 16.0, 8.0), demands=(420.0, 130.0, 760.0, 90.0)):
+    plan = SignalPlan(cycle_s=94.0, greens_s=tuple(greens),
+                      dominant_phase=int(np.argmax(greens)) + 1,
+                      flow_ratios=(0.1,) * 5, y_total=0.5)
+    return IntersectionSignalState(index=index, plan=plan, estimated=ApproachDemands(*demands))
+
+
+def controller(seed=0, *, learning=False, learn_online=False, sections=((1, True, 1),),
+               warmup_s=0.0, spec=None, table=None):
+    table = table if table is not None else QTable(spec or DiscretisationSpec(), gamma=0.8)
+    ctl = QLearningController(QAgent(table, np.random.default_rng(seed)), CONFIG,
+                              learning=learning, learn_online=learn_online)
+    ctl.configure(list(sections), warmup_s)
+    return ctl
+
+
+# -- Observation ------------------------------------------------------------------------
+
+def test_observation_from_reading_and_signal_state():
+    obs = build_observation(reading(), signal())
+    assert obs == SectionObservation(
+        density_veh_km=40.0, net_flow_veh_h=6000.0 - 5800.0 + 600.0 - 300.0,
+        demand_e_veh_h=420.0, demand_s_veh_h=130.0, demand_w_veh_h=760.0,
+        demand_n_veh_h=90.0, onramp_queue_m=20.0, closed_lanes=0, dominant_phase=2)
+    # density 40 -> bin 2, net 500 -> 5, queue 20 -> 0, n_c 0, phase 2 -> 1,
+    # demands 420 -> 4, 130 -> 1, 760 -> 8, 90 -> 1
+    assert DiscretisationSpec().discretise(obs) == (2, 5, 0, 0, 1, 4, 1, 8, 1)
+
+
+def test_observation_without_signal_only_for_the_uncoordinated_spec():
+    obs = build_observation(reading(closed=2), None)
+    assert obs.dominant_phase is None and obs.closed_lanes == 1
+    assert DiscretisationSpec(include_arterial=False).discretise(obs) == (2, 5, 0, 1)
+    ctl = controller()
+    with pytest.raises(ValueError, match='no signal state for intersection 1'):
+        ctl.act(30.0, [reading()], (), ())
+
+
+def test_act_uses_the_intersection_beside_the_section():
+    ctl = controller(sections=((1, True, 1), (2, False, 2)), learning=True)
+    ctl.act(30.0, [reading(1), reading(2, density=90.0)], (), (signal(1), signal(2, greens=(
+        40.0, 10.0, 10.0, 10.0, 8.0))))
+    ctl.act(60.0, [reading(1), reading(2, density=90.0)], (), (signal(1), signal(2, greens=(
+        40.0, 10.0, 10.0, 10.0, 8.0))))
+    assert [t.state[4] for t in ctl.transitions] == [1, 0]   # phase 2 beside 1, phase 1 beside 2
+    assert ctl.transitions[1].state[0] == 7                   # 90 veh/km
+
+
+# -- Commands ---------------------------------------------------------------------------
+
+def test_incident_lc_advice_follows_closed_lanes():
+    ctl = controller(sections=((1, True, 1), (2, True, 2)))
+    sig = (signal(1), signal(2))
+    assert ctl.act(30.0, [reading(1), reading(2)], (), sig).incident_lc_advice is False
+    on = ctl.act(60.0, [reading(1), reading(2, closed=1)], (), sig)
+    assert on.incident_lc_advice is True
+    assert ctl.act(90.0, [reading(1), reading(2, closed=1)], (), sig).incident_lc_advice
+    assert ctl.act(120.0, [reading(1), reading(2)], (), sig).incident_lc_advice is False
+
+
+def test_no_ramp_command_without_onramp_and_greedy_untrained_holds():
+    ctl = controller(sections=((1, False, 1), (2, True, 2)))
+    cmd = ctl.act(30.0, [reading(1), reading(2)], (), (signal(1), signal(2)))
+    assert cmd.sections[1].ramp_red_s is None and cmd.sections[1].lc_advice is None
+    # untrained greedy: action 0 = hold, meter off, no LC advice
+    assert cmd.sections[2].ramp_red_s == 0.0 and cmd.sections[2].lc_advice is False
+    assert cmd.sections[1].speed_limit_kmh == cmd.sections[2].speed_limit_kmh == 100.0
+
+
+def test_exploring_sections_without_onramp_never_meter():
+    ctl = controller(seed=3, learning=True, sections=((1, False, 1),))
+    for t in range(60):
+        cmd = ctl.act(30.0 * (t + 1), [reading(1)], (), (signal(1),))
+        assert cmd.sections[1].ramp_red_s is None and cmd.sections[1].lc_advice is None
+    assert {tr.action for tr in ctl.transitions} <= set(available_actions(False, 80.0))
+
+
+def test_vsl_stays_in_range_and_moves_at_most_10_per_cycle():
+    ctl = controller(seed=7, learning=True)
+    limits = [100.0]
+    seen_red = set()
+    for t in range(300):
+        cmd = ctl.act(30.0 * (t + 1), [reading(limit=limits[-1])], (), (signal(),))
+        limits.append(cmd.sections[1].speed_limit_kmh)
+        seen_red.add(cmd.sections[1].ramp_red_s)
+    steps = np.diff(limits)
+    assert min(limits) >= 60.0 and max(limits) <= 100.0
+    assert np.all(np.abs(steps) <= 10.0)
+    assert {60.0, 100.0} <= set(limits)   # the random walk reaches both bounds
+    assert len(seen_red) > 3              # exploration uses the meter
+
+
+def test_snap_speed_limit():
+    assert snap_speed_limit_kmh(100.0) == 100.0
+    assert snap_speed_limit_kmh(120.0) == 100.0
+    assert snap_speed_limit_kmh(72.0) == 70.0
+    assert snap_speed_limit_kmh(30.0) == 60.0
+
+
+def test_greedy_follows_the_table():
+    spec = DiscretisationSpec()
+    table = QTable(spec, gamma=0.8)
+    ctl = controller(table=table)
+    state = spec.discretise(build_observation(reading(), signal()))
+    best = action_index(-10, 3.0, True)
+    QAgent(table, np.random.default_rng(0)).update(state, best, 1.0, state, (0,))
+    cmd = ctl.act(30.0, [reading()], (), (signal(),))
+    assert cmd.sections[1].speed_limit_kmh == 90.0
+    assert cmd.sections[1].ramp_red_s == 3.0 and cmd.sections[1].lc_advice is True
+    assert ctl.transitions == []   # not learning: nothing recorded
+
+
+# -- Reward and transitions -------------------------------------------------------------
+
+def test_reward_recorded_matches_mdp_reward_by_hand():
+    ctl = controller(seed=1, learning=True)
+    first = reading(time_s=30.0)
+    second = reading(time_s=60.0, density=70.0, inflow=6500.0, onramp=700.0, queue=120.0,
+                     tts=(58.0, 70.0))
+    limit = ctl.act(30.0, [first], (), (signal(),)).sections[1].speed_limit_kmh
+    ctl.act(60.0, [second], (), (signal(),))
+    assert len(ctl.transitions) == 1
+    tr = ctl.transitions[0]
+    rho_star = min(6500.0 + 700.0, 0.95 * 10250.0) / 100.0            # 72 veh/km
+    by_hand = max(0.0, (1 - 120.0 / 300.0) * min(1.0, 3600 * 1.6 / (64.0 * 100.0))
+                  - (70.0 / rho_star - 1) ** 2)
+    assert tr.reward == pytest.approx(by_hand)
+    assert tr.reward == pytest.approx(reward(70.0, 120.0, 64.0, 1.6, 100.0, rho_star, 300.0))
+    spec = DiscretisationSpec()
+    assert tr.state == spec.discretise(build_observation(first, signal()))
+    assert tr.next_state == spec.discretise(build_observation(second, signal()))
+    assert tr.next_available == available_actions(True, limit)
+    assert ctl.rewards == [tr.reward]
+
+
+def test_incident_capacity_and_no_crossing():
+    r = reading(closed=1, inflow=7000.0, onramp=500.0, density=60.0, tts=())
+    assert section_reward(r, CONFIG) == 0.0                     # no travel time -> R = 0
+    r = dataclasses.replace(r, travel_times_s=(70.0,))
+    rho_star = desired_density(7500.0, 5900.0, 100.0)            # 0.95 * 5900 / 100 = 56.05
+    assert rho_star == pytest.approx(56.05)
+    assert section_reward(r, CONFIG) == pytest.approx(
+        reward(60.0, 20.0, 70.0, 1.6, 100.0, rho_star, 300.0))
+    assert section_reward(reading(inflow=0.0, onramp=0.0), CONFIG) is None
+
+
+def test_warmup_and_learn_online():
+    ctl = controller(learning=True, learn_online=True, warmup_s=60.0)
+    for t in (30.0, 60.0, 90.0, 120.0):
+        ctl.act(t, [reading(time_s=t)], (), (signal(),))
+    assert len(ctl.transitions) == 2          # decisions at 60 and 90 s
+    assert len(ctl.agent.table) >= 1          # applied online
+    ctl.configure([(1, True, 1)])
+    assert ctl.transitions == [] and ctl.rewards == []
+    with pytest.raises(ValueError, match='learn_online'):
+        QLearningController(ctl.agent, CONFIG, learn_online=True)
+
+
+def test_controller_name():
+    assert controller().name == 'ql_coordinated'
+    assert controller(spec=DiscretisationSpec(include_arterial=False)).name == \
+        'ql_uncoordinated'
+
+
+# -- Config -----------------------------------------------------------------------------
+
+def test_shipped_agent_config():
+    cfg = load_agent_config()
+    assert cfg.gamma == 0.8 and cfg.free_flow_speed_kmh == 100.0
+    assert cfg.tolerance == 0.01 and cfg.window == 3
+    assert cfg.capacity_incident_veh_h < cfg.capacity_no_incident_veh_h
+    assert 0 < cfg.capacity_drop_factor < 1
+    assert cfg.bottleneck_capacity_veh_h(1) == cfg.capacity_incident_veh_h
+    assert cfg.spec() == DiscretisationSpec()
+    assert dataclasses.replace(cfg, path='') == AgentConfig()
+
+
+def test_agent_config_errors_name_file_and_key(tmp_path):
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    bad = tmp_path / 'agent.yaml'
+    bad.write_text(text.replace('gamma: 0.8', 'gamma: 1.2'))
+    with pytest.raises(ConfigError, match=r'agent\.yaml: agent\.gamma:'):
+        load_agent_config(bad)
+    bad.write_text(text.replace('  window: 3', '  window: 3\n  windwo: 4'))
+    with pytest.raises(ConfigError, match=r"convergence: unknown key\(s\) 'windwo'"):
+        load_agent_config(bad)
+    bad.write_text(text.replace('    incident: 5900\n', ''))
+    with pytest.raises(ConfigError, match=r'agent\.bottleneck_capacity_veh_h\.incident: '
+                                          r'missing'):
+        load_agent_config(bad)

@@ -1,0 +1,128 @@
+"""Tests of ftc_ros.training: batching and seeds (pure), short real SUMO trainings."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ftc_ros.agent_config import AgentConfig, load_agent_config
+from ftc_ros.mdp import DiscretisationSpec
+from ftc_ros.qlearning import QTable, Transition
+from ftc_ros.qtable_io import load_qtable
+from ftc_ros.training import EpisodeResult, episode_seed, main, train
+from sim_ros.scenario import IncidentSpec
+
+CONFIG = dataclasses.replace(AgentConfig(), batch_episodes=2)
+
+
+def short_training(book, duration_s=240.0, incident=(90.0, 210.0, 0.5)):
+    """The training scenario, shortened (warm-up 60 s)."""
+    return dataclasses.replace(book.get('training'), duration_s=duration_s, warmup_s=60.0,
+                               incident=IncidentSpec(*incident) if incident else None)
+
+
+def arrays(table):
+    return table.to_arrays()
+
+
+def assert_same_table(a, b):
+    for x, y in zip(arrays(a), arrays(b)):
+        np.testing.assert_array_equal(x, y)
+
+
+# -- Pure -------------------------------------------------------------------------------
+
+def test_episode_seeds_are_stable_distinct_and_31_bit():
+    seeds = [episode_seed(1, e) for e in range(200)]
+    assert len(set(seeds)) == 200 and all(0 <= s < 2 ** 31 for s in seeds)
+    assert seeds == [episode_seed(1, e) for e in range(200)]
+    assert episode_seed(2, 0) != episode_seed(1, 0)
+
+
+class _Scenario:
+    network = 'single_section'
+
+
+def fake_runner(task):
+    """Deterministic stand-in for SUMO: transitions from the episode seed and the table."""
+    rng = np.random.default_rng(task.seed)
+    spec = task.table.spec
+    trs = []
+    for _ in range(5):
+        s = tuple(int(rng.integers(2)) for _ in range(spec.state_length))
+        # depends on the frozen table, as exploration would
+        a = int(np.argmax(task.table.q_values(s))) if rng.random() < 0.5 else 0
+        trs.append(Transition(s, a, float(rng.random()), s, (0, 1)))
+    return EpisodeResult(task.episode, task.seed, 1.0, False, tuple(trs), 0.0)
+
+
+@pytest.mark.requires_sumo
+def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(single_section_net):
+    cfg = dataclasses.replace(CONFIG, coordinated=False)
+    kw = dict(seed=5, scenario=_Scenario(), book=object(), runner=fake_runner)
+    full = train(cfg, 6, **kw)
+    assert [r.episodes_done for r in full.reports] == [2, 4, 6]
+    half = train(cfg, 4, **kw)
+    rest = train(cfg, 2, table=half.table.copy(), episodes_done=4, **kw)
+    assert rest.episodes_done == 6
+    assert_same_table(full.table, rest.table)
+    other = train(cfg, 6, **dict(kw, seed=6))
+    assert not np.array_equal(arrays(other.table)[1], arrays(full.table)[1])
+    with pytest.raises(ValueError, match='another gamma'):
+        train(cfg, 1, table=QTable(cfg.spec(), gamma=0.5), **kw)
+
+
+# -- Real SUMO runs ---------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+def test_short_training_learns_saves_and_loads(book, single_section_net, tmp_path):
+    scenario = short_training(book, duration_s=420.0, incident=(120.0, 360.0, 1.0))
+    out = tmp_path / 'q.npz'
+    result = train(CONFIG, 2, seed=3, scenario=scenario, book=book, out=out)
+    table = result.table
+    _, q, visits, _ = arrays(table)
+    assert len(table) > 0 and visits.sum() > 0 and np.any(q != 0)
+    assert np.all(q >= 0) and np.all(q <= 1 / (1 - CONFIG.gamma) + 1e-9)
+    report = result.reports[-1]
+    assert report.transitions > 0 and 0 <= report.mean_reward <= 1
+    assert report.convergence['pairs_visited'] == int(np.count_nonzero(visits))
+    loaded = load_qtable(out, expected_spec=DiscretisationSpec())
+    assert_same_table(loaded.table, table)
+    meta = loaded.metadata
+    assert meta['seed'] == 3 and meta['episodes'] == 2
+    assert meta['budget'] == {'episodes_this_run': 2, 'batch_episodes': 2}
+    assert meta['convergence'] == report.convergence and meta['wall_time_s'] > 0
+    assert meta['scenario']['incident']['probability'] == 1.0
+
+
+@pytest.mark.requires_sumo
+def test_same_seed_same_table_on_one_or_two_workers(book, single_section_net):
+    scenario = short_training(book)
+    one = train(CONFIG, 4, seed=11, scenario=scenario, book=book, workers=1)
+    two = train(CONFIG, 4, seed=11, scenario=scenario, book=book, workers=2, progress=True)
+    assert len(one.reports) == 2 and len(one.table) > 0   # batch 2 explores a learnt table
+    assert_same_table(one.table, two.table)
+    assert [r.mean_reward for r in one.reports] == [r.mean_reward for r in two.reports]
+
+
+@pytest.mark.requires_sumo
+def test_cli_trains_and_resumes(book, single_section_net, tmp_path, capsys):
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    cfg = tmp_path / 'agent.yaml'
+    cfg.write_text(text.replace('scenario: training', 'scenario: smoke')
+                   .replace('batch_episodes: 4', 'batch_episodes: 1'))
+    out = tmp_path / 'q.npz'
+    assert main(['--config', str(cfg), '--episodes', '1', '--workers', '1', '--seed', '4',
+                 '--out', str(out), '--no-progress']) == 0
+    first = load_qtable(out)
+    assert first.metadata['episodes'] == 1 and len(first.table) > 0
+    assert main(['--config', str(cfg), '--episodes', '1', '--workers', '1',
+                 '--resume', str(out), '--no-progress']) == 0
+    second = load_qtable(out)
+    assert second.metadata['episodes'] == 2 and second.metadata['seed'] == 4
+    assert second.metadata['wall_time_s'] > first.metadata['wall_time_s']
+    assert len(second.metadata['mean_reward_per_batch']) == 2
+    assert second.metadata['mean_reward_per_batch'][0] == \
+        first.metadata['mean_reward_per_batch'][0]
+    assert arrays(second.table)[2].sum() > arrays(first.table)[2].sum()
+    assert main(['--config', str(cfg), '--resume', str(tmp_path / 'none.npz')]) == 2
+    assert 'no such Q-table file' in capsys.readouterr().err
