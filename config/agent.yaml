@@ -41,4 +41,6 @@ training:
   batch_episodes: 4
   workers: 2              # processes, one SUMO each
   seed: 1
-  table_path: ftc_qtable.npz   # relative paths: to the current directory
+  # The default table: relative paths are taken in the ftc_ros package folder, so this is
+  # the table shipped with the package (made by train_agent, see docs/TRAINING.md).
+  table_path: data/qtable.npz

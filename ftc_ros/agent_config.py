@@ -35,7 +35,8 @@ class AgentConfig:
         batch_episodes: Episodes run on one frozen table before the learner applies them.
         workers: Default number of worker processes.
         seed: Default training seed.
-        table_path: Default Q-table file.
+        table_path: Default Q-table file; a relative path is taken relative to the ftc_ros
+            package folder (so ``data/qtable.npz`` is the table shipped in the package).
         path: The file read ('' when built by hand).
     """
 
@@ -53,8 +54,13 @@ class AgentConfig:
     batch_episodes: int = 4
     workers: int = 2
     seed: int = 1
-    table_path: str = 'ftc_qtable.npz'
+    table_path: str = 'data/qtable.npz'
     path: str = ''
+
+    def resolved_table_path(self) -> Path:
+        """The default Q-table file, with a relative path resolved in the package."""
+        p = Path(self.table_path)
+        return p if p.is_absolute() else Path(__file__).resolve().parent / p
 
     def spec(self) -> DiscretisationSpec:
         """The paper's discretisation, with or without the arterial variables."""

@@ -186,6 +186,10 @@ class QLearningController:
             ValueError: A coordinated agent without the signal state of a section's
                 intersection, or a section the layout does not know.
         """
+        if time_s + 1e-9 < self._warmup_s:
+            # The paper's control kicks in after the warm-up; until then nothing is commanded
+            # and nothing is remembered, so the first transition starts after it.
+            return Commands()
         by_index: Mapping[int, IntersectionSignalState] = {s.index: s for s in signals}
         commands = {}
         for reading in sections:
@@ -228,3 +232,29 @@ class QLearningController:
         self.rewards.append(r)
         if self.learn_online:
             self.agent.update(tr.state, tr.action, tr.reward, tr.next_state, tr.next_available)
+
+
+def load_controller(table_path=None, config_path=None, *, coordinated: bool | None = None
+                    ) -> QLearningController:
+    """A greedy (deployment) controller from a saved Q-table.
+
+    Args:
+        table_path: The table file; default: the agent config's table (the shipped one).
+        config_path: ``agent.yaml`` to read; default: the shipped config.
+        coordinated: Override the config's state (arterial variables or not).
+
+    Raises:
+        QTableError: The table is missing, corrupt, or made for another state spec.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from .agent_config import load_agent_config
+    from .qtable_io import load_qtable
+    config = load_agent_config(config_path)
+    if coordinated is not None:
+        config = dataclasses.replace(config, coordinated=coordinated)
+    path = table_path or config.resolved_table_path()
+    loaded = load_qtable(path, expected_spec=config.spec())
+    return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config)

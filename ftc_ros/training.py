@@ -290,7 +290,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if seed is None:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
-        out = args.out or args.resume or Path(config.table_path)
+        out = args.out or args.resume or config.resolved_table_path()
         result = train(config, args.episodes or config.episodes, seed=seed,
                        workers=args.workers or config.workers, table=table,
                        episodes_done=done, out=out, prior_wall_s=prior_wall,

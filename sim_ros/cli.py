@@ -18,8 +18,13 @@ from .runner import NoControl, run
 from .scenario import load_scenarios, realise
 from .sumo_seam import SimulationError
 
-#: Freeway controllers by name; later modules register theirs here.
-CONTROLLERS = {'none': NoControl}
+def _ql_coordinated():
+    from ftc_ros.controller import load_controller
+    return load_controller(coordinated=True)
+
+
+#: Freeway controllers by name: each a factory, called once before the runs start.
+CONTROLLERS = {'none': NoControl, 'ql_coordinated': _ql_coordinated}
 
 
 def _progress_bar(total: float, label: str):
@@ -53,14 +58,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.controller not in CONTROLLERS:
             raise ConfigError(f'--controller: unknown controller {args.controller!r}; '
                               f'known: {", ".join(CONTROLLERS)}')
+        try:
+            controller = CONTROLLERS[args.controller]()
+        except (ValueError, FileNotFoundError) as exc:  # a missing or mismatched Q-table
+            raise ConfigError(f'--controller {args.controller}: {exc}') from exc
         net = load_network(scenario.network)
         rows, out = [], []
         for seed in args.seed or [1]:
             plan = realise(scenario, seed)
             bar, update = _progress_bar(scenario.duration_s, f'{scenario.name} seed {seed}')
             t0 = time.perf_counter()
-            result = run(plan, CONTROLLERS[args.controller](), book=book, net=net,
-                         progress=update)
+            result = run(plan, controller, book=book, net=net, progress=update)
             wall = time.perf_counter() - t0
             if bar is not None:
                 bar.close()
