@@ -11,12 +11,12 @@ worker process, and writes ``config/cycle_model.yaml`` and the figure.
 
 Choices (see docs/SIGNALS.md for the reasons):
 
-* **Design.** Demand points come from successive 17-point Latin hypercubes over the paper's
-  grid {400, ..., 2000} veh/h per approach (block b seeded from (seed, b)); a candidate whose
-  Y >= ``max_y`` (default 0.95) is rejected before it is simulated, and the first
-  ``n_points`` accepted ones form the design. The design for N points is a prefix of the one
-  for N + 1. Points with Y >= 1 that are simulated anyway (``max_y > 1``) are reported and
-  left out of the fit, where ``ln(Tl / (1 - Y))`` is undefined.
+* **Design.** Candidates come from successive 17-point Latin hypercubes over the paper's
+  grid {400, ..., 2000} veh/h per approach (block b seeded from (seed, b)). A candidate whose
+  Y >= ``max_y`` (default 0.95) is rejected before it is simulated; the others are accepted
+  while their Y stratum (default [0, 0.5), [0.5, 0.65), [0.65, 0.8), [0.8, 0.95)) lacks its
+  share of the ``n_points``. Points with Y >= 1 that are simulated anyway (``max_y > 1``)
+  are reported and left out of the fit, where ``ln(Tl / (1 - Y))`` is undefined.
 * **Demand.** Approach demand times the mean turning ratios of intersection 1 of
   ``config/demand.yaml``; every vehicle is written with its own departure time, drawn as a
   Poisson process per route from a generator seeded by (seed, point, rep). All cycles of
@@ -35,12 +35,14 @@ Choices (see docs/SIGNALS.md for the reasons):
 Units: demand veh/h, time s, fuel and CO2 mg per vehicle (SUMO's HBEFA4 outputs).
 
     calibrate_signals [--points N] [--reps R] [--seed S] [--workers W] [--duration-s T]
-                      [--warmup-s T] [--quick] [--out config/cycle_model.yaml]
-                      [--plot docs/figures/cycle_model.png]
+                      [--warmup-s T] [--drain-max-s T] [--max-y Y] [--y-strata Y ...]
+                      [--cycles S ...] [--quick] [--out config/cycle_model.yaml]
+                      [--plot docs/figures/cycle_model.png] [--no-progress]
 """
 from __future__ import annotations
 
 import argparse
+import bisect
 from dataclasses import dataclass, field
 import math
 import multiprocessing
@@ -87,23 +89,21 @@ NETWORK = 'isolated_intersection'
 INTERSECTION = 1
 """Row of ``config/demand.yaml`` whose mean turning ratios the calibration uses."""
 
-DEFAULT_POINTS = 24
+DEFAULT_POINTS = 16
 DEFAULT_REPS = 2
 DEFAULT_SEED = 1
 DEFAULT_WORKERS = 2
-DEFAULT_DURATION_S = 1800.0
+DEFAULT_DURATION_S = 1500.0
 DEFAULT_WARMUP_S = 300.0
-DEFAULT_DRAIN_MAX_S = 900.0
+DEFAULT_DRAIN_MAX_S = 600.0
 DEFAULT_MAX_Y = 0.95
+DEFAULT_Y_STRATA = (0.5, 0.65, 0.8)
 DEFAULT_OUT = 'config/cycle_model.yaml'
 DEFAULT_PLOT = 'docs/figures/cycle_model.png'
 
 QUICK = {'points': 3, 'reps': 1, 'cycles_s': (40, 60, 120), 'duration_s': 300.0,
          'warmup_s': 60.0, 'drain_max_s': 300.0}
 """``--quick``: a smoke-sized calibration (3 points x 3 cycles x 1 rep of 5 minutes)."""
-
-LHS_BLOCK = len(DEMAND_LEVELS_VEH_H)
-"""Points per Latin hypercube block of the design (one per demand level: 17)."""
 
 MAX_CANDIDATE_BLOCKS = 1000
 """Give up sampling the design after this many blocks (max_y too low to accept enough)."""
@@ -118,6 +118,7 @@ MODEL_FILE = 'cycle_model.yaml'
 """File name of the fitted model in ``config/``."""
 
 _SEED_DESIGN, _SEED_RUN, _SEED_SUMO = 0xD5, 0xA7, 0x5E  # stream tags of the derived seeds
+_ROOT = Path(__file__).resolve().parent.parent  # repository root (source checkout)
 
 
 # --------------------------------------------------------------------------------------
@@ -137,6 +138,8 @@ class CalibrationSettings:
         warmup_s: start of the measured cohort's departures [s].
         drain_max_s: at most this long [s] after ``duration_s`` to let the cohort arrive.
         max_y: candidates with Y >= max_y are rejected before simulation.
+        y_strata: inner edges of the Y strata that share the points (see
+            :func:`sample_design`); empty: plain rejection of Y >= max_y.
         levels_veh_h: demand levels per approach [veh/h].
     """
 
@@ -148,6 +151,7 @@ class CalibrationSettings:
     warmup_s: float = DEFAULT_WARMUP_S
     drain_max_s: float = DEFAULT_DRAIN_MAX_S
     max_y: float = DEFAULT_MAX_Y
+    y_strata: Tuple[float, ...] = DEFAULT_Y_STRATA
     levels_veh_h: Tuple[int, ...] = DEMAND_LEVELS_VEH_H
 
     def __post_init__(self):
@@ -173,6 +177,8 @@ class CalibrationSettings:
             raise CalibrationInputError(f'drain_max_s must be >= 0, got {self.drain_max_s:g}')
         if not self.max_y > 0.0:
             raise CalibrationInputError(f'max_y must be > 0, got {self.max_y:g}')
+        object.__setattr__(self, 'y_strata', tuple(float(e) for e in self.y_strata))
+        strata_edges(self.max_y, self.y_strata)
 
     @property
     def n_runs(self) -> int:
@@ -199,17 +205,44 @@ class DesignPoint:
 
 @dataclass(frozen=True)
 class Design:
-    """The sampled design and what the rejection threw away."""
+    """The sampled design and what the rejection threw away.
+
+    Attributes:
+        points: the accepted points, in the order they were accepted.
+        n_candidates: candidates drawn (accepted + rejected).
+        n_over_max_y: rejected because Y >= max_y.
+        n_over_1: of those, how many had Y >= 1 (oversaturated: no regressor).
+        n_stratum_full: rejected because their Y stratum already had its points.
+        y_edges: edges of the Y strata [-], from 0 to max_y.
+    """
 
     points: Tuple[DesignPoint, ...]
-    n_candidates: int        # candidates drawn (accepted + rejected)
-    n_rejected: int          # Y >= max_y
-    n_rejected_over_1: int   # of those, Y >= 1
+    n_candidates: int
+    n_over_max_y: int
+    n_over_1: int
+    n_stratum_full: int
+    y_edges: Tuple[float, ...]
 
 
 def _derived_seed(*key: int) -> int:
     """A 31-bit seed derived from the integers ``key`` (numpy SeedSequence)."""
     return int(np.random.SeedSequence([int(k) for k in key]).generate_state(1)[0] >> 1)
+
+
+def strata_edges(max_y: float, y_strata: Sequence[float] = ()) -> Tuple[float, ...]:
+    """Edges ``(0, *y_strata, max_y)`` of the Y strata [-]; checked strictly increasing."""
+    edges = (0.0, *(float(e) for e in y_strata), float(max_y))
+    if any(not math.isfinite(e) for e in edges) or any(
+            b <= a for a, b in zip(edges, edges[1:])):
+        raise CalibrationInputError(
+            f'Y strata edges must increase strictly from 0 to max_y, got {list(edges)}')
+    return edges
+
+
+def stratum_quotas(n_points: int, n_strata: int) -> Tuple[int, ...]:
+    """Points per stratum: as equal as possible, the remainder to the lowest strata."""
+    full, rest = divmod(n_points, n_strata)
+    return tuple(full + (1 if i < rest else 0) for i in range(n_strata))
 
 
 def sample_design(
@@ -218,32 +251,42 @@ def sample_design(
     turning_ratios: Mapping[str, Mapping[str, float]],
     *,
     max_y: float = DEFAULT_MAX_Y,
+    y_strata: Sequence[float] = (),
     levels_veh_h: Sequence[int] = DEMAND_LEVELS_VEH_H,
 ) -> Design:
-    """Draw the design: Latin hypercube blocks, candidates with Y >= ``max_y`` rejected.
+    """Draw the design: Latin hypercube candidates, accepted by Y stratum, Y < ``max_y``.
 
-    Block b = 0, 1, ... is :func:`latin_hypercube_design` of ``len(levels_veh_h)`` points
-    seeded from (seed, b), so every block holds each level once per approach. Candidates are
-    taken in order and kept while Y < ``max_y`` until ``n_points`` are kept; the design for
-    N points is therefore a prefix of the design for N + 1.
+    Candidates come from blocks b = 0, 1, ...: block b is :func:`latin_hypercube_design` of
+    ``len(levels_veh_h)`` points seeded from (seed, b), so each block holds every level
+    once per approach. A candidate is rejected if Y >= ``max_y``; otherwise it is accepted
+    if its stratum ``[edge_i, edge_i+1)`` of :func:`strata_edges` still lacks points
+    (quotas of :func:`stratum_quotas`). Without ``y_strata`` this is the plain rejection of
+    Y >= ``max_y`` and the design for N points is a prefix of the one for N + 1.
+
+    Plain Latin hypercube samples of four approaches put Y near the middle of its range
+    (with the shipped ratios about 47 % of candidates have Y < 0.95 but under 1 % have
+    Y < 0.5); the strata spread the accepted points over Y, which the regression on
+    ``ln(Tl / (1 - Y))`` needs.
 
     Args:
         n_points: points wanted, >= 1.
         seed: design seed, >= 0.
         turning_ratios: mapping approach -> movement -> ratio [-].
-        max_y: rejection threshold on Y [-] (> 0; above the largest Y of the grid, nothing
-            is rejected).
+        max_y: rejection threshold on Y [-], > 0.
+        y_strata: inner edges of the Y strata [-], increasing, in (0, max_y).
         levels_veh_h: demand levels per approach [veh/h].
 
     Raises:
         CalibrationInputError: invalid arguments, or ``MAX_CANDIDATE_BLOCKS`` blocks did not
-            give ``n_points`` points below ``max_y``.
+            fill every stratum.
     """
     if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 1:
         raise CalibrationInputError(f'n_points must be an integer >= 1, got {n_points!r}')
+    edges = strata_edges(max_y, y_strata)
+    quotas = list(stratum_quotas(n_points, len(edges) - 1))
     levels = list(levels_veh_h)
     points: List[DesignPoint] = []
-    n_candidates = n_rejected = n_over_1 = 0
+    n_candidates = n_over_max = n_over_1 = n_full = 0
     for block in range(MAX_CANDIDATE_BLOCKS):
         for demands in latin_hypercube_design(len(levels), _derived_seed(
                 seed, _SEED_DESIGN, block), levels):
@@ -251,15 +294,21 @@ def sample_design(
             ratios = flow_ratios(ApproachDemands.from_mapping(demands), turning_ratios)
             y_total = float(sum(ratios))
             if y_total >= max_y:
-                n_rejected += 1
+                n_over_max += 1
                 n_over_1 += y_total >= 1.0
                 continue
+            stratum = bisect.bisect_right(edges, y_total) - 1
+            if quotas[stratum] == 0:
+                n_full += 1
+                continue
+            quotas[stratum] -= 1
             points.append(DesignPoint(len(points), dict(demands), tuple(ratios), y_total))
             if len(points) == n_points:
-                return Design(tuple(points), n_candidates, n_rejected, n_over_1)
+                return Design(tuple(points), n_candidates, n_over_max, n_over_1, n_full,
+                              edges)
     raise CalibrationInputError(
         f'{MAX_CANDIDATE_BLOCKS} Latin hypercube blocks gave only {len(points)} of '
-        f'{n_points} points with Y < {max_y:g}')
+        f'{n_points} points in the Y strata {list(edges)}')
 
 
 def run_seeds(design_seed: int, point: int, rep: int) -> Tuple[int, int]:
@@ -538,6 +587,8 @@ class PointResult:
         mean_p: cycle [s] -> P averaged over the repetitions [-].
         best_cycle_s: the cycle with the lowest mean P [s].
         in_fit: False when Y >= 1 (no regressor).
+        censored_share: cycle [s] -> share of the cohort still in the network or not yet
+            entered when the run ended, averaged over the repetitions [-].
     """
 
     point: DesignPoint
@@ -545,6 +596,7 @@ class PointResult:
     mean_p: Dict[int, float]
     best_cycle_s: int
     in_fit: bool
+    censored_share: Dict[int, float]
 
 
 @dataclass(frozen=True)
@@ -559,6 +611,7 @@ class CalibrationResult:
     fit: CycleFit
     lost_time_s: float
     wall_s: float
+    workers: int = 1
     command: str = ''
     sumo_version: str = ''
     demand_source: str = ''
@@ -576,7 +629,7 @@ def build_specs(settings: CalibrationSettings, design: Design,
                 turning_ratios: Mapping[str, Mapping[str, float]],
                 lost_time_s: float = LOST_TIME_S, green_step_s: float = 0.5
                 ) -> List[RunSpec]:
-    """Every run of the calibration, longest-first within a point (highest cycle first)."""
+    """Every run of the calibration, in (point, rep, cycle) order, greens of the planner."""
     specs = []
     for p in design.points:
         flows = movement_flows_veh_h(p.demands_veh_h, turning_ratios)
@@ -606,8 +659,12 @@ def score_points(settings: CalibrationSettings, design: Design,
                 for c in settings.cycles_s
                 for m in (runs[(p.index, rep, c)].measure,)})
         mean_p = {c: float(np.mean([r[c] for r in by_rep])) for c in settings.cycles_s}
+        censored = {c: float(np.mean([
+            (m.n_in_network + m.n_not_entered) / m.n_vehicles
+            for rep in range(settings.reps) for m in (runs[(p.index, rep, c)].measure,)]))
+            for c in settings.cycles_s}
         out.append(PointResult(p, tuple(by_rep), mean_p, int(best_cycle(mean_p)),
-                               in_fit=p.y_total < 1.0))
+                               in_fit=p.y_total < 1.0, censored_share=censored))
     return tuple(out)
 
 
@@ -648,7 +705,7 @@ def calibrate(settings: CalibrationSettings, *, workers: int = DEFAULT_WORKERS,
     sim_settings = load_scenarios().settings
     lost_time_s = sim_settings.lost_time_s
     design = sample_design(settings.n_points, settings.seed, ratios, max_y=settings.max_y,
-                           levels_veh_h=settings.levels_veh_h)
+                           y_strata=settings.y_strata, levels_veh_h=settings.levels_veh_h)
     load_network(NETWORK)  # build (or check) the cache once, before the workers read it
     specs = build_specs(settings, design, ratios, lost_time_s, sim_settings.step_length_s)
 
@@ -669,7 +726,8 @@ def calibrate(settings: CalibrationSettings, *, workers: int = DEFAULT_WORKERS,
                           [r.best_cycle_s for r in fitted], lost_time_s)
     return CalibrationResult(
         settings=settings, turning_ratios=ratios, design=design, points=points, runs=runs,
-        fit=fit, lost_time_s=lost_time_s, wall_s=time.perf_counter() - t0, command=command,
+        fit=fit, lost_time_s=lost_time_s, wall_s=time.perf_counter() - t0,
+        workers=max(1, workers), command=command,
         sumo_version=_versions(), demand_source=str(table.source))
 
 
@@ -693,19 +751,22 @@ def result_document(result: CalibrationResult) -> dict:
         'n_points': fit.n_points,
         'paper': {'alpha1': PAPER_CYCLE_MODEL.alpha1, 'alpha2': PAPER_CYCLE_MODEL.alpha2,
                   'lost_time_s': PAPER_CYCLE_MODEL.lost_time_s,
-                  'source': 'Yuan & Ioannou, VISSIM 10, isolated intersection'},
+                  'source': 'Yuan & Ioannou, VISSIM 10'},
         'command': result.command,
         'design': {
-            'kind': 'latin_hypercube_blocks_with_rejection',
+            'kind': ('latin_hypercube_candidates_stratified_by_y' if s.y_strata
+                     else 'latin_hypercube_candidates_with_rejection'),
             'network': NETWORK,
             'seed': s.seed,
             'n_points': s.n_points,
             'reps': s.reps,
             'demand_levels_veh_h': list(s.levels_veh_h),
             'max_y': s.max_y,
+            'y_strata_edges': list(d.y_edges),
             'candidates_drawn': d.n_candidates,
-            'candidates_rejected': d.n_rejected,
-            'candidates_rejected_y_over_1': d.n_rejected_over_1,
+            'candidates_rejected_y_over_max': d.n_over_max_y,
+            'candidates_rejected_y_over_1': d.n_over_1,
+            'candidates_rejected_stratum_full': d.n_stratum_full,
             'points_y_over_1_excluded_from_fit': sum(not p.in_fit for p in result.points),
             'cycles_s': list(s.cycles_s),
             'base_cycle_s': BASE_CYCLE_S,
@@ -723,7 +784,8 @@ def result_document(result: CalibrationResult) -> dict:
             'wall_s': _r(result.wall_s, 1),
         },
         'turning_ratios': {
-            'source': f'{result.demand_source}: intersection {INTERSECTION}, mean flows',
+            'source': f'{_relative(result.demand_source)}: intersection {INTERSECTION}, '
+                      'mean flows',
             **{a: {m: _r(result.turning_ratios[a][m]) for m in MOVEMENTS}
                for a in APPROACHES}},
         'points': [{
@@ -732,6 +794,7 @@ def result_document(result: CalibrationResult) -> dict:
             'y_total': _r(r.point.y_total),
             'best_cycle_s': r.best_cycle_s,
             'in_fit': r.in_fit,
+            'censored_share_at_best': _r(r.censored_share[r.best_cycle_s]),
             'mean_p': {c: _r(v) for c, v in r.mean_p.items()},
         } for r in result.points],
     }
@@ -751,7 +814,8 @@ def write_cycle_model(path: Path, result: CalibrationResult) -> None:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = yaml.safe_dump(result_document(result), sort_keys=False, width=95)
+    text = yaml.safe_dump(result_document(result), sort_keys=False, width=95,
+                          default_flow_style=None)
     path.write_text(_HEADER + text, encoding='utf-8')
 
 
@@ -833,7 +897,8 @@ def plot_result(result: CalibrationResult, path: Path) -> None:
     s = result.settings
     fig.suptitle(f'Cycle length model, isolated intersection (SUMO {result.sumo_version}): '
                  f'{s.n_points} points x {len(s.cycles_s)} cycles x {s.reps} reps, '
-                 f'{s.duration_s / 60:g} min runs, Tl = {tl:g} s', fontsize=10)
+                 f'arrivals {s.duration_s / 60:g} min ({s.warmup_s / 60:g} min warm-up), '
+                 f'Tl = {tl:g} s', fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -847,32 +912,38 @@ def format_summary(result: CalibrationResult) -> str:
     """The printed report: design, per-point best cycles, fit, comparison with the paper."""
     s, d, fit = result.settings, result.design, result.fit
     n_veh, n_open, n_out = result.censored_vehicles
-    ratios = ', '.join(f'{a}: ' + '/'.join(f'{result.turning_ratios[a][m]:.3f}'
-                                           for m in MOVEMENTS) for a in APPROACHES)
+    ratios = ', '.join(f'{a} ' + '/'.join(f'{result.turning_ratios[a][m]:.3f}'
+                                          for m in MOVEMENTS) for a in APPROACHES)
+    strata = ', '.join(f'[{lo:g}, {hi:g})' for lo, hi in zip(d.y_edges, d.y_edges[1:]))
     lines = [
         f'Cycle model calibration on {NETWORK} (SUMO {result.sumo_version})',
-        f'design: seed {s.seed}, {s.n_points} points (Latin hypercube blocks over '
-        f'{s.levels_veh_h[0]}-{s.levels_veh_h[-1]} veh/h, Y < {s.max_y:g}: '
-        f'{d.n_candidates} candidates drawn, {d.n_rejected} rejected, '
-        f'{d.n_rejected_over_1} of them with Y >= 1)',
+        f'design: seed {s.seed}, {s.n_points} points from Latin hypercube blocks over '
+        f'{s.levels_veh_h[0]}-{s.levels_veh_h[-1]} veh/h, Y strata {strata}',
+        f'  {d.n_candidates} candidates drawn: {len(d.points)} accepted, {d.n_over_max_y} '
+        f'rejected with Y >= {s.max_y:g} ({d.n_over_1} of them Y >= 1), '
+        f'{d.n_stratum_full} rejected as their stratum was full',
         f'runs: {len(result.runs)} = {s.n_points} points x {len(s.cycles_s)} cycles '
-        f'x {s.reps} reps; arrivals {s.warmup_s:g}-{s.duration_s:g} s measured, drain <= '
-        f'{s.drain_max_s:g} s',
-        f'turning ratios l/t/r ({result.demand_source}, intersection {INTERSECTION}): '
-        f'{ratios}',
-        f'cohort vehicles {n_veh}; censored at the drain cap: {n_open} in the network, '
+        f'x {s.reps} reps; cohort = departures in [{s.warmup_s:g}, {s.duration_s:g}) s, '
+        f'run-out <= {s.drain_max_s:g} s',
+        f'turning ratios l/t/r ({_relative(result.demand_source)}, intersection '
+        f'{INTERSECTION}): {ratios}',
+        f'cohort vehicles {n_veh}; still under way at the end: {n_open} in the network, '
         f'{n_out} not entered',
         '',
-        '  pt     E     S     W     N      Y  best Tc  P(best)  P(40)  P(180)',
+        '  pt     E     S     W     N      Y  best Tc  per rep  P(best)  P(40)  P(180)'
+        '  cens(best)',
     ]
     lo, hi = s.cycles_s[0], s.cycles_s[-1]
-    for r in sorted(result.points, key=lambda r: r.point.y_total):
+    for r in sorted(result.points, key=lambda r: (r.point.y_total, r.point.index)):
         dm = r.point.demands_veh_h
         flag = '' if r.in_fit else '  (Y >= 1: not fitted)'
+        per_rep = '/'.join(str(best_cycle(p)) for p in r.p_by_rep)
         lines.append(
             f'  {r.point.index:2d}  {dm["E"]:4d}  {dm["S"]:4d}  {dm["W"]:4d}  {dm["N"]:4d}  '
-            f'{r.point.y_total:5.3f}  {r.best_cycle_s:5d} s  {r.mean_p[r.best_cycle_s]:7.4f}'
-            f'  {r.mean_p[lo]:5.3f}  {r.mean_p[hi]:6.3f}{flag}')
+            f'{r.point.y_total:5.3f}  {r.best_cycle_s:5d} s  {per_rep:>7s}  '
+            f'{r.mean_p[r.best_cycle_s]:7.4f}'
+            f'  {r.mean_p[lo]:5.3f}  {r.mean_p[hi]:6.3f}  '
+            f'{100 * r.censored_share[r.best_cycle_s]:8.1f} %{flag}')
     n_excl = sum(not r.in_fit for r in result.points)
     lines += [
         '',
@@ -889,9 +960,17 @@ def format_summary(result: CalibrationResult) -> str:
             PAPER_CYCLE_MODEL, COMPARE_Y)),
         '  (model cycle in s, clamped to 40-180 s, before snapping to the 10 s grid)',
         '',
-        f'wall time {result.wall_s:.0f} s',
+        f'wall time {result.wall_s:.0f} s with {result.workers} worker(s)',
     ]
     return '\n'.join(lines)
+
+
+def _relative(path) -> str:
+    """``path`` relative to the repository root when it lies below it."""
+    try:
+        return str(Path(path).resolve().relative_to(_ROOT))
+    except ValueError:
+        return str(path)
 
 
 # --------------------------------------------------------------------------------------
@@ -920,6 +999,10 @@ def _parser() -> argparse.ArgumentParser:
                    f'end, s (default {DEFAULT_DRAIN_MAX_S:g}; quick {QUICK["drain_max_s"]:g})')
     p.add_argument('--max-y', type=float, default=DEFAULT_MAX_Y,
                    help=f'reject design candidates with Y >= this (default {DEFAULT_MAX_Y})')
+    p.add_argument('--y-strata', type=float, nargs='*', metavar='Y',
+                   default=list(DEFAULT_Y_STRATA),
+                   help='inner edges of the Y strata that share the points equally (default '
+                        f'{" ".join(map(str, DEFAULT_Y_STRATA))}; none: plain rejection)')
     p.add_argument('--cycles', type=int, nargs='+', metavar='S',
                    help='cycles to simulate, s (default 40 50 ... 180; quick 40 60 120); '
                         f'must include {BASE_CYCLE_S}')
@@ -949,7 +1032,7 @@ def settings_from_args(args: argparse.Namespace) -> CalibrationSettings:
         duration_s=pick(args.duration_s, DEFAULT_DURATION_S, QUICK['duration_s']),
         warmup_s=pick(args.warmup_s, DEFAULT_WARMUP_S, QUICK['warmup_s']),
         drain_max_s=pick(args.drain_max_s, DEFAULT_DRAIN_MAX_S, QUICK['drain_max_s']),
-        max_y=args.max_y)
+        max_y=args.max_y, y_strata=tuple(args.y_strata))
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -959,15 +1042,14 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
-    root = Path(__file__).resolve().parent.parent
-    out = args.out if args.out is not None or args.quick else root / DEFAULT_OUT
-    plot = args.plot if args.plot is not None or args.quick else root / DEFAULT_PLOT
+    out = args.out if args.out is not None or args.quick else _ROOT / DEFAULT_OUT
+    plot = args.plot if args.plot is not None or args.quick else _ROOT / DEFAULT_PLOT
     try:
         if args.workers < 1:
             raise CalibrationInputError(f'--workers must be >= 1, got {args.workers}')
         settings = settings_from_args(args)
         result = calibrate(settings, workers=args.workers,
-                           progress=not args.no_progress and sys.stderr.isatty(),
+                           progress=not args.no_progress,
                            command=shlex.join(['calibrate_signals', *argv]))
     except (CalibrationInputError, ConfigError, NetworkBuildError, SimulationError) as exc:
         print(f'error: {exc}', file=sys.stderr)

@@ -217,3 +217,20 @@ def test_agent_config_errors_name_file_and_key(tmp_path):
     with pytest.raises(ConfigError, match=r'agent\.bottleneck_capacity_veh_h\.incident: '
                                           r'missing'):
         load_agent_config(bad)
+
+
+def test_load_controller_reads_a_saved_table_and_refuses_a_missing_or_mismatched_one(tmp_path):
+    from ftc_ros.agent_config import load_agent_config
+    from ftc_ros.controller import load_controller
+    from ftc_ros.qlearning import QTable
+    from ftc_ros.qtable_io import QTableError, save_qtable
+
+    config = load_agent_config()
+    path = tmp_path / 'q.npz'
+    save_qtable(path, QTable(config.spec(), gamma=config.gamma), {'episodes': 0})
+    controller = load_controller(path)
+    assert controller.name == 'ql_coordinated' and not controller.learning
+    with pytest.raises(FileNotFoundError, match='no such Q-table'):
+        load_controller(tmp_path / 'missing.npz')
+    with pytest.raises(QTableError):  # a coordinated table is not an uncoordinated one
+        load_controller(path, coordinated=False)
