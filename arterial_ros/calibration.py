@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import dataclasses
 from dataclasses import dataclass, field
 import math
 import multiprocessing
@@ -89,7 +90,7 @@ NETWORK = 'isolated_intersection'
 INTERSECTION = 1
 """Row of ``config/demand.yaml`` whose mean turning ratios the calibration uses."""
 
-DEFAULT_POINTS = 16
+DEFAULT_POINTS = 20
 DEFAULT_REPS = 2
 DEFAULT_SEED = 1
 DEFAULT_WORKERS = 2
@@ -107,6 +108,15 @@ QUICK = {'points': 3, 'reps': 1, 'cycles_s': (40, 60, 120), 'duration_s': 300.0,
 
 MAX_CANDIDATE_BLOCKS = 1000
 """Give up sampling the design after this many blocks (max_y too low to accept enough)."""
+
+LANE_SATURATION_VEH_H = 1800.0
+"""Saturation flow of one lane [veh/h] (paper: 1800 veh/h/lane); for :func:`left_lane_x`."""
+
+EFFECTIVE_GREEN_EXTRA_S = 1.0
+"""Effective minus displayed green of a phase [s]: 3 s yellow used, 2 s start-up lost."""
+
+TIME_TO_TELEPORT_S = -1.0
+"""SUMO ``--time-to-teleport`` of the calibration runs: off (see calibration_sim_settings)."""
 
 DRAIN_STEP_S = 30.0
 """Simulated time between two checks of whether the measured cohort has all arrived [s]."""
@@ -329,6 +339,21 @@ def plan_greens_s(cycle_s: float, phase_ratios: Sequence[float],
                           step_s)
 
 
+def left_lane_x(demands_veh_h: Mapping[str, float],
+                turning_ratios: Mapping[str, Mapping[str, float]],
+                greens_s: Sequence[float], cycle_s: float) -> float:
+    """Estimated degree of saturation [-] of the busier east-west left-turn lane.
+
+    ``max(yWl dW, yEl dE) / (LANE_SATURATION_VEH_H (g5 + EFFECTIVE_GREEN_EXTRA_S) / Tc)``:
+    phase 5 serves each left turn on one lane, while eq. calcflowratio sizes its green by
+    ``(yWl dW + yEl dE) / 7200`` as if four lanes carried them. A diagnostic of the report,
+    not part of the calibration.
+    """
+    flow = max(float(demands_veh_h[a]) * float(turning_ratios[a]['l']) for a in ('W', 'E'))
+    capacity = LANE_SATURATION_VEH_H * (greens_s[4] + EFFECTIVE_GREEN_EXTRA_S) / cycle_s
+    return flow / capacity
+
+
 def movement_flows_veh_h(demands_veh_h: Mapping[str, float],
                          turning_ratios: Mapping[str, Mapping[str, float]]
                          ) -> Dict[str, Dict[str, float]]:
@@ -475,13 +500,23 @@ class RunResult:
 _WORKER: dict = {}  # per process: the built network and the settings, loaded once
 
 
+def calibration_sim_settings(settings):
+    """The shipped simulation settings with teleporting switched off.
+
+    A vehicle that stands still for ``time_to_teleport_s`` (300 s) would otherwise jump
+    past the queue, hiding the cost of a cycle that jams the approach; and while it jumps
+    SUMO reports its fuel and CO2 as an invalid value (-2^30 mg/s), which the seam adds up.
+    """
+    return dataclasses.replace(settings, time_to_teleport_s=TIME_TO_TELEPORT_S)
+
+
 def _worker_context():
     """The network and the simulation settings of this process (loaded on first use)."""
     if not _WORKER:
         from sim_ros.network import load_network
         from sim_ros.scenario import load_scenarios
         _WORKER['net'] = load_network(NETWORK)
-        _WORKER['settings'] = load_scenarios().settings
+        _WORKER['settings'] = calibration_sim_settings(load_scenarios().settings)
     return _WORKER['net'], _WORKER['settings']
 
 
@@ -510,7 +545,7 @@ def _write_vehicles(path: Path, routes, departures, vtype_xml: str) -> Dict[str,
 def simulate(spec: RunSpec) -> RunResult:
     """Run one (point, cycle, rep) in SUMO through the seam and measure its cohort."""
     from sim_ros.demand import DrawnDemand, build_routes
-    from sim_ros.sumo_seam import Simulation
+    from sim_ros.sumo_seam import Simulation, SimulationError
 
     t_wall = time.perf_counter()
     net, settings = _worker_context()
@@ -542,6 +577,12 @@ def simulate(spec: RunSpec) -> RunResult:
                         for t in sim.trips if t.vehicle in cohort}
             open_ = {t.vehicle: VehicleRecord(t.depart_s, t.arrive_s, t.fuel_mg, t.co2_mg)
                      for t in sim.open_trips() if t.vehicle in cohort}
+        bad = sorted(v for v, rec in {**finished, **open_}.items()
+                     if not (rec.fuel_mg >= 0.0 and rec.co2_mg >= 0.0))
+        if bad:
+            raise SimulationError(
+                f'run (point {spec.point}, rep {spec.rep}, cycle {spec.cycle_s} s): the seam '
+                f'reported negative or NaN fuel/CO2 for {len(bad)} vehicle(s), e.g. {bad[:3]}')
         measure = cohort_measure(cohort, finished, open_, end_s)
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
@@ -612,6 +653,7 @@ class CalibrationResult:
     lost_time_s: float
     wall_s: float
     workers: int = 1
+    green_step_s: float = 0.5
     command: str = ''
     sumo_version: str = ''
     demand_source: str = ''
@@ -727,7 +769,7 @@ def calibrate(settings: CalibrationSettings, *, workers: int = DEFAULT_WORKERS,
     return CalibrationResult(
         settings=settings, turning_ratios=ratios, design=design, points=points, runs=runs,
         fit=fit, lost_time_s=lost_time_s, wall_s=time.perf_counter() - t0,
-        workers=max(1, workers), command=command,
+        workers=max(1, workers), green_step_s=sim_settings.step_length_s, command=command,
         sumo_version=_versions(), demand_source=str(table.source))
 
 
@@ -774,6 +816,7 @@ def result_document(result: CalibrationResult) -> dict:
             'duration_s': s.duration_s,
             'warmup_s': s.warmup_s,
             'drain_max_s': s.drain_max_s,
+            'time_to_teleport_s': TIME_TO_TELEPORT_S,
             'best_cycle': 'lowest P averaged over the reps',
             'saturation_flow_veh_h': 7200.0,
             'sumo_version': result.sumo_version,
@@ -795,6 +838,7 @@ def result_document(result: CalibrationResult) -> dict:
             'best_cycle_s': r.best_cycle_s,
             'in_fit': r.in_fit,
             'censored_share_at_best': _r(r.censored_share[r.best_cycle_s]),
+            'left_lane_x_at_best': _r(_left_x(result, r)),
             'mean_p': {c: _r(v) for c, v in r.mean_p.items()},
         } for r in result.points],
     }
@@ -927,11 +971,11 @@ def format_summary(result: CalibrationResult) -> str:
         f'run-out <= {s.drain_max_s:g} s',
         f'turning ratios l/t/r ({_relative(result.demand_source)}, intersection '
         f'{INTERSECTION}): {ratios}',
-        f'cohort vehicles {n_veh}; still under way at the end: {n_open} in the network, '
-        f'{n_out} not entered',
+        f'cohort vehicles over all runs {n_veh}; still under way at the end: {n_open} in '
+        f'the network, {n_out} not entered',
         '',
         '  pt     E     S     W     N      Y  best Tc  per rep  P(best)  P(40)  P(180)'
-        '  cens(best)',
+        '  cens(best)  left x',
     ]
     lo, hi = s.cycles_s[0], s.cycles_s[-1]
     for r in sorted(result.points, key=lambda r: (r.point.y_total, r.point.index)):
@@ -943,9 +987,15 @@ def format_summary(result: CalibrationResult) -> str:
             f'{r.point.y_total:5.3f}  {r.best_cycle_s:5d} s  {per_rep:>7s}  '
             f'{r.mean_p[r.best_cycle_s]:7.4f}'
             f'  {r.mean_p[lo]:5.3f}  {r.mean_p[hi]:6.3f}  '
-            f'{100 * r.censored_share[r.best_cycle_s]:8.1f} %{flag}')
+            f'{100 * r.censored_share[r.best_cycle_s]:8.1f} %  '
+            f'{_left_x(result, r):6.2f}{flag}')
     n_excl = sum(not r.in_fit for r in result.points)
     lines += [
+        '  per rep: best cycle of each repetition; P(..): mean P at that cycle;',
+        '  cens(best): share of the cohort still under way when its run ended (best cycle);',
+        f'  left x: busier left-turn flow / ({LANE_SATURATION_VEH_H:g} veh/h x (phase-5 green '
+        f'+ {EFFECTIVE_GREEN_EXTRA_S:g} s) / Tc)',
+        '  at the best cycle, an estimate of that lane\'s degree of saturation',
         '',
         f'fit over {fit.n_points} points ({n_excl} with Y >= 1 excluded): '
         f'alpha1 = {fit.alpha1:.1f} s, alpha2 = {fit.alpha2:.1f} s, '
@@ -963,6 +1013,13 @@ def format_summary(result: CalibrationResult) -> str:
         f'wall time {result.wall_s:.0f} s with {result.workers} worker(s)',
     ]
     return '\n'.join(lines)
+
+
+def _left_x(result: CalibrationResult, r: PointResult) -> float:
+    """:func:`left_lane_x` of point ``r`` at its best cycle."""
+    greens = plan_greens_s(r.best_cycle_s, r.point.phase_ratios, result.lost_time_s,
+                           result.green_step_s)
+    return left_lane_x(r.point.demands_veh_h, result.turning_ratios, greens, r.best_cycle_s)
 
 
 def _relative(path) -> str:
