@@ -31,6 +31,9 @@ Choices (see docs/SIGNALS.md for the reasons):
   time and no fuel or CO2. Such censored vehicles are counted in the output.
 * **Best cycle.** Per point, the cycle with the lowest P averaged over the repetitions
   (each P relative to the 60 s base of its own repetition); ties go to the shorter cycle.
+* **No teleports.** The runs switch SUMO's teleporting off (:data:`TIME_TO_TELEPORT_S`):
+  a jammed vehicle waits and counts, instead of jumping past the queue with an invalid
+  fuel and CO2 reading.
 
 Units: demand veh/h, time s, fuel and CO2 mg per vehicle (SUMO's HBEFA4 outputs).
 
@@ -44,7 +47,7 @@ from __future__ import annotations
 import argparse
 import bisect
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import multiprocessing
 import os
@@ -67,7 +70,6 @@ from arterial_ros.calibration_design import (
     CycleFit,
     best_cycle,
     fit_cycle_model,
-    isolated_y_total,
     latin_hypercube_design,
     performance_index,
 )
@@ -657,7 +659,6 @@ class CalibrationResult:
     command: str = ''
     sumo_version: str = ''
     demand_source: str = ''
-    notes: Tuple[str, ...] = field(default_factory=tuple)
 
     @property
     def censored_vehicles(self) -> Tuple[int, int, int]:
