@@ -364,13 +364,14 @@ class Simulation:
             results = ls.vehicle.getAllSubscriptionResults()
             for vid, res in results.items():
                 trip = open_.get(vid)
-                if trip is not None:
+                # a teleporting vehicle reports an invalid (large negative) value: skip it
+                if trip is not None and res[co2_k] >= 0:
                     trip.co2_mg += res[co2_k] * dt
             if every:
                 _, fuel_k, dist_k = self._vars
                 for vid, res in results.items():
                     trip = open_.get(vid)
-                    if trip is not None:
+                    if trip is not None and res[fuel_k] >= 0:
                         trip.fuel_mg += res[fuel_k] * dt
                         trip.distance_m = res[dist_k]
         arrived = ls.simulation.getArrivedIDList()
