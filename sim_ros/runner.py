@@ -128,56 +128,115 @@ def prepare_run(plan: RunPlan, book: ScenarioBook, run_dir: Path, *,
                       tripinfo_file=tripinfo_file)
 
 
+class Episode:
+    """One scenario run, cycle by cycle, over the seam: the loop every driver shares.
+
+    The in-process :func:`run` and the ROS simulator node both drive an episode the same
+    way, so that a seed gives the same run through either:
+
+    1. :meth:`open` builds the network (cached), draws the demand and starts SUMO;
+    2. each :meth:`step` starts or clears the incident when its time has come, advances one
+       control cycle (``control_period_s``, s) and returns that cycle's readings;
+    3. between steps the driver applies signal plans and freeway commands;
+    4. :meth:`result` computes the paper's metrics; :meth:`close` stops SUMO and removes
+       the run's files.
+    """
+
+    def __init__(self, plan: RunPlan, book: ScenarioBook | None = None, *,
+                 net: BuiltNetwork | None = None, tripinfo_file: Path | None = None):
+        self.plan = plan
+        self.book = book or load_scenarios()
+        self._net = net
+        self._tripinfo_file = tripinfo_file
+        self.sim: Simulation | None = None
+        self.section_log: list[list[SectionReading]] = []
+        self.intersection_log: list[list[IntersectionReading]] = []
+        self._run_dir: Path | None = None
+        self._started = self._cleared = False
+
+    def open(self) -> 'Episode':
+        self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
+        try:
+            self.sim = prepare_run(self.plan, self.book, self._run_dir, net=self._net,
+                                   tripinfo_file=self._tripinfo_file)
+            self.sim.start()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+        if self._run_dir is not None:
+            shutil.rmtree(self._run_dir, ignore_errors=True)
+            self._run_dir = None
+
+    def __enter__(self) -> 'Episode':
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def time_s(self) -> float:
+        return self.sim.time_s
+
+    @property
+    def done(self) -> bool:
+        """True once the scenario's duration has been simulated."""
+        return self.sim.time_s + 1e-9 >= self.plan.scenario.duration_s
+
+    def step(self) -> tuple[list[SectionReading], list[IntersectionReading]]:
+        """Simulate one control cycle; its section and intersection readings (also logged)."""
+        sim, sc, incident = self.sim, self.plan.scenario, self.plan.incident
+        t = sim.time_s
+        if incident and not self._started and t + 1e-9 >= incident.start_s:
+            sim.block_incident_lane()
+            self._started = True
+        if incident and self._started and not self._cleared and t + 1e-9 >= incident.end_s:
+            sim.clear_incident()
+            self._cleared = True
+        sim.advance(min(self.book.settings.control_period_s, sc.duration_s - t))
+        sections, inters = sim.read_sections(), sim.read_intersections()
+        self.section_log.append(sections)
+        self.intersection_log.append(inters)
+        return sections, inters
+
+    def result(self, controller: str, signal_log: list | None = None) -> RunResult:
+        """The run's metrics and logs (call at the end, before :meth:`close`)."""
+        sim = self.sim
+        onramps = {s.index for s in sim.layout.sections if s.onramp}
+        metrics = run_metrics(list(sim.trips), self.section_log, self.intersection_log,
+                              self.plan.scenario.warmup_s, onramps)
+        return RunResult(self.plan, controller, metrics, self.section_log,
+                         self.intersection_log, sim.peak_vehicles, sim.pending_vehicles(),
+                         list(signal_log or []))
+
+
 def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = None,
         net: BuiltNetwork | None = None, tripinfo_file: Path | None = None,
         progress: Callable[[float, float], None] | None = None,
         on_cycle: Callable[[Simulation, list, list], None] | None = None) -> RunResult:
     """Run ``plan`` with ``controller``; returns the metrics and the per-cycle readings."""
     book = book or load_scenarios()
-    run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
-    try:
-        sim = prepare_run(plan, book, run_dir, net=net, tripinfo_file=tripinfo_file)
-        section_log: list[list[SectionReading]] = []
-        inter_log: list[list[IntersectionReading]] = []
-        sc = plan.scenario
+    with Episode(plan, book, net=net, tripinfo_file=tripinfo_file) as episode:
+        sim = episode.sim
         signals = signal_control(plan, book, sim.net)
-        with sim:
+        if signals is not None:
+            signals.start(sim)
+        controller.reset(sim, plan)
+        while not episode.done:
+            sections, inters = episode.step()
             if signals is not None:
-                signals.start(sim)
-            controller.reset(sim, plan)
-            incident = plan.incident
-            started = cleared = False
-            period = book.settings.control_period_s
-            while sim.time_s + 1e-9 < sc.duration_s:
-                t = sim.time_s
-                if incident and not started and t + 1e-9 >= incident.start_s:
-                    sim.block_incident_lane()
-                    started = True
-                if incident and started and not cleared and t + 1e-9 >= incident.end_s:
-                    sim.clear_incident()
-                    cleared = True
-                sim.advance(min(period, sc.duration_s - t))
-                sections = sim.read_sections()
-                inters = sim.read_intersections()
-                section_log.append(sections)
-                inter_log.append(inters)
-                if signals is not None:
-                    signals.step(sim, sections, inters)
-                if on_cycle is not None:
-                    on_cycle(sim, sections, inters)
-                state = signals.state if signals is not None else ()
-                apply_commands(sim, controller.act(sim.time_s, sections, inters, state))
-                if progress is not None:
-                    progress(sim.time_s, sc.duration_s)
-            pending = sim.pending_vehicles()
-            trips = list(sim.trips)
-            onramps = {s.index for s in sim.layout.sections if s.onramp}
-            peak = sim.peak_vehicles
-        metrics = run_metrics(trips, section_log, inter_log, sc.warmup_s, onramps)
-        return RunResult(plan, controller.name, metrics, section_log, inter_log, peak, pending,
-                         signals.log if signals is not None else [])
-    finally:
-        shutil.rmtree(run_dir, ignore_errors=True)
+                signals.step(sim, sections, inters)
+            if on_cycle is not None:
+                on_cycle(sim, sections, inters)
+            state = signals.state if signals is not None else ()
+            apply_commands(sim, controller.act(sim.time_s, sections, inters, state))
+            if progress is not None:
+                progress(sim.time_s, plan.scenario.duration_s)
+        return episode.result(controller.name, signals.log if signals is not None else [])
 
 
 def run_scenario(name: str, seed: int, controller: Controller | None = None, **kw) -> RunResult:

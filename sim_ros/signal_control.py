@@ -64,19 +64,34 @@ class SignalControl:
             sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
         self.log.append((sim.time_s, self.planner.state))
 
-    def start(self, sim: Simulation) -> None:
-        self.apply(sim)
-        self._next_s = sim.time_s + self.period_s
+    def begin(self, time_s: float = 0.0) -> None:
+        """Start counting at ``time_s`` (s): the first replan comes one period later."""
+        self._next_s = float(time_s) + self.period_s
 
-    def step(self, sim: Simulation, sections: list[SectionReading],
-             intersections: list[IntersectionReading]) -> None:
-        """After each control cycle: count, and replan + apply when a period is over."""
+    def start(self, sim: Simulation) -> None:
+        """Apply the historical plans to ``sim`` and start counting."""
+        self.apply(sim)
+        self.begin(sim.time_s)
+
+    def observe(self, time_s: float, sections: list[SectionReading],
+                intersections: list[IntersectionReading]) -> bool:
+        """Count one control cycle that ended at ``time_s`` (s); True when it replanned.
+
+        Pure: the new plans are in :attr:`state`, for the caller to apply (the ROS planner
+        node publishes them; :meth:`step` applies them to an in-process simulation)."""
         offramp = [0.0] * len(intersections)
         for r in sections:
             if r.index <= len(offramp):
                 offramp[r.index - 1] = r.offramp_flow_veh_h
         self.planner.observe([r.counts_veh_h for r in intersections], offramp)
-        if sim.time_s + 1e-9 >= self._next_s:
+        if time_s + 1e-9 >= self._next_s:
             self.planner.replan()
-            self.apply(sim)
             self._next_s += self.period_s
+            return True
+        return False
+
+    def step(self, sim: Simulation, sections: list[SectionReading],
+             intersections: list[IntersectionReading]) -> None:
+        """After each control cycle: count, and replan + apply when a period is over."""
+        if self.observe(sim.time_s, sections, intersections):
+            self.apply(sim)
