@@ -37,6 +37,7 @@ setup(
             'run_scenario = sim_ros.cli:main',
             'build_networks = sim_ros.cli:build_networks_main',
             'measure_capacity = sim_ros.capacity:main',
+            'measure_fd = sim_ros.fundamental_diagram:main',
             'calibrate_signals = arterial_ros.calibration:main',
             'train_agent = ftc_ros.training:main',
         ],

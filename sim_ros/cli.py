@@ -18,13 +18,33 @@ from .runner import NoControl, run
 from .scenario import load_scenarios, realise
 from .sumo_seam import SimulationError
 
+
 def _ql_coordinated():
     from ftc_ros.controller import load_controller
     return load_controller(coordinated=True)
 
 
+def _ql_uncoordinated():
+    from ftc_ros.uncoordinated import load_uncoordinated
+    return load_uncoordinated()
+
+
+def _feedback():
+    from ftc_ros.feedback import FeedbackController
+    from ftc_ros.feedback_config import load_feedback_config
+    return FeedbackController(load_feedback_config())
+
+
+def _alinea():
+    from ftc_ros.feedback import AlineaController
+    from ftc_ros.feedback_config import load_feedback_config
+    return AlineaController(load_feedback_config())
+
+
 #: Freeway controllers by name: each a factory, called once before the runs start.
-CONTROLLERS = {'none': NoControl, 'ql_coordinated': _ql_coordinated}
+#: 'feedback' and 'alinea' read config/feedback.yaml; the QL ones their shipped tables.
+CONTROLLERS = {'none': NoControl, 'feedback': _feedback, 'ql_uncoordinated': _ql_uncoordinated,
+               'ql_coordinated': _ql_coordinated, 'alinea': _alinea}
 
 
 def _progress_bar(total: float, label: str):

@@ -1,0 +1,175 @@
+"""Sample the fundamental diagram of a freeway section and read off its critical density.
+
+The feedback baselines (``ftc_ros.feedback``) need the density per lane at which a section
+carries its capacity: the VSL target rho* and, through ``occupancy_percent``, ALINEA's
+occupancy set-point o_set.  It is measured here, on our SUMO network and driver model, in
+the same quantity the controllers read (``SectionReading.density_veh_km``: vehicles on all
+edges of the section over its length, the mean of 5 s samples over a cycle), not taken
+from the field.
+
+Beds on the single-section network (1.6 km, 5 lanes, on-ramp merge, off-ramp), through the
+simulator seam, readings every minute (the control period set to 60 s):
+
+* ``merge``: no incident; the on-ramp carries ``onramp_veh_h``; the mainline demand ramps
+  up by ``ramp_veh_h_per_min`` from ``start_veh_h`` to ``max_veh_h``: the free-flow branch
+  up to the capacity of the merge;
+* ``incident``: the incident lane blocked from the start, mainline demand ramping up, no
+  ramp traffic: the section fills behind the incident, giving the congested branch.
+
+Each minute gives one point: density per lane k = density_veh_km / lanes (veh/km/lane) and
+flow per lane q = mean of the flow into the section (mainline inflow + on-ramp) and out of
+it (outflow + off-ramp), / lanes (veh/h/lane).  The first ``FILL_MIN`` minutes (filling the
+section) are left out.  The **critical density** is the mean density of the 5 consecutive
+minutes of the merge bed with the highest mean flow (the pre-queue capacity window of
+``sim_ros.capacity``); the capacity per lane is that window's flow.
+
+    measure_fd --seeds 1 [--png docs/figures/fundamental_diagram.png] [--json fd.json]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import List, Sequence
+
+from .capacity import _ramp_routes
+from .network import load_network
+from .scenario import load_scenarios
+from .sumo_seam import Simulation
+
+#: bed -> (start veh/h, max veh/h, on-ramp veh/h, incident)
+BEDS = {'merge': (3000.0, 11000.0, 1500.0, False),
+        'incident': (3000.0, 9000.0, 0.0, True)}
+#: Minutes for the first vehicles to cross the section; not used.
+FILL_MIN = 3
+#: Window of the capacity / critical-density estimate, min.
+WINDOW_MIN = 5
+
+
+@dataclass(frozen=True)
+class FdSeries:
+    """Per-minute points of one bed and seed: density veh/km/lane, flow veh/h/lane."""
+
+    bed: str
+    seed: int
+    lanes: int
+    density_veh_km_lane: List[float]
+    flow_veh_h_lane: List[float]
+
+
+def sample(bed: str, seed: int, *, duration_s: float = 2400.0,
+           ramp_veh_h_per_min: float = 250.0) -> FdSeries:
+    """Run bed ``bed`` with ``seed`` for ``duration_s`` s; its per-minute FD points."""
+    start, top, onramp, incident = BEDS[bed]
+    book = load_scenarios()
+    settings = dataclasses.replace(book.settings, control_period_s=60.0)
+    net = load_network('single_section')
+    run_dir = Path(tempfile.mkdtemp(prefix='ftc-fd-'))
+    try:
+        routes = run_dir / 'ramp.rou.xml'
+        _ramp_routes(routes, net.layout, settings.vehicle.vtype_xml(), start_veh_h=start,
+                     ramp_veh_h_per_min=ramp_veh_h_per_min, max_veh_h=top,
+                     onramp_veh_h=onramp, duration_s=duration_s)
+        density, flow = [], []
+        with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
+            if incident:
+                sim.block_incident_lane()
+            lanes = sim.layout.sections[0].lanes
+            while sim.time_s + 1e-9 < duration_s:
+                sim.advance()
+                r = sim.read_sections()[0]
+                q_in = r.inflow_veh_h + r.onramp_flow_veh_h
+                q_out = r.outflow_veh_h + r.offramp_flow_veh_h
+                density.append(r.density_veh_km / lanes)
+                flow.append(0.5 * (q_in + q_out) / lanes)
+    finally:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    return FdSeries(bed, seed, lanes, density[FILL_MIN:], flow[FILL_MIN:])
+
+
+def critical_point(series: FdSeries, window: int = WINDOW_MIN) -> tuple[float, float]:
+    """(critical density veh/km/lane, capacity veh/h/lane): the best ``window``-min flow."""
+    n = len(series.flow_veh_h_lane)
+    if n < window:
+        raise ValueError(f'{series.bed} seed {series.seed}: {n} points, need {window}')
+    best = max(range(n - window + 1),
+               key=lambda a: sum(series.flow_veh_h_lane[a:a + window]))
+    k = sum(series.density_veh_km_lane[best:best + window]) / window
+    q = sum(series.flow_veh_h_lane[best:best + window]) / window
+    return k, q
+
+
+def binned(series: Sequence[FdSeries], width_veh_km: float = 2.0
+           ) -> list[tuple[float, float, int]]:
+    """(bin centre veh/km/lane, mean flow veh/h/lane, points) over all series."""
+    bins: dict[int, list[float]] = {}
+    for s in series:
+        for k, q in zip(s.density_veh_km_lane, s.flow_veh_h_lane):
+            bins.setdefault(int(math.floor(k / width_veh_km)), []).append(q)
+    return [((b + 0.5) * width_veh_km, sum(v) / len(v), len(v)) for b, v in sorted(bins.items())]
+
+
+def plot(series: Sequence[FdSeries], critical: Sequence[tuple[float, float]], path: Path):
+    """Scatter of the points, the critical density marked; PNG at ``path``."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for s in series:
+        ax.scatter(s.density_veh_km_lane, s.flow_veh_h_lane, s=10,
+                   label=f'{s.bed} bed, seed {s.seed}')
+    for k, q in critical:
+        ax.axvline(k, color='k', lw=0.8, ls='--')
+    if critical:
+        k = sum(c[0] for c in critical) / len(critical)
+        ax.set_title(f'Section fundamental diagram (single_section, SUMO); '
+                     f'k_c = {k:.1f} veh/km/lane')
+    ax.set_xlabel('section density per lane (veh/km/lane)')
+    ax.set_ylabel('section flow per lane (veh/h/lane)')
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='measure_fd', description=__doc__.splitlines()[0])
+    p.add_argument('--seeds', type=int, nargs='+', default=[1])
+    p.add_argument('--bed', nargs='+', choices=sorted(BEDS), default=['merge', 'incident'])
+    p.add_argument('--duration', type=float, default=2400.0, help='s per run')
+    p.add_argument('--png', type=Path, help='write the scatter plot here')
+    p.add_argument('--json', type=Path, help='write the per-minute points here')
+    args = p.parse_args(argv)
+    series = [sample(b, s, duration_s=args.duration) for b in args.bed for s in args.seeds]
+    merge = [s for s in series if s.bed == 'merge']
+    crit = [critical_point(s) for s in merge]
+    cmd = 'measure_fd ' + ' '.join(argv if argv is not None else sys.argv[1:])
+    print(f'Command: `{cmd.strip()}`\n')
+    print('| density bin (veh/km/lane) | mean flow (veh/h/lane) | minutes |')
+    print('|---:|---:|---:|')
+    for centre, q, n in binned(series):
+        print(f'| {centre:.0f} | {q:.0f} | {n} |')
+    print()
+    for s, (k, q) in zip(merge, crit):
+        print(f'merge seed {s.seed}: critical density {k:.1f} veh/km/lane at '
+              f'{q:.0f} veh/h/lane (best {WINDOW_MIN}-min flow, {s.lanes} lanes)')
+    if crit:
+        k = sum(c[0] for c in crit) / len(crit)
+        print(f'critical density (mean over {len(crit)} seeds): {k:.1f} veh/km/lane; '
+              f'occupancy equivalent at 7.5 m: {100 * k * 7.5 / 1000:.1f} %')
+    if args.png:
+        plot(series, crit, args.png)
+    if args.json:
+        args.json.write_text(json.dumps([dataclasses.asdict(s) for s in series], indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
