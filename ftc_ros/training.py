@@ -275,7 +275,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--resume', type=Path, default=None,
                         help='continue from this saved table (its seed unless --seed)')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+    parser.add_argument('--uncoordinated', action='store_true',
+                        help='train the three uncoordinated sub-agents (VSL, RM, LC; no '
+                        'arterial state); --out is then a folder (default ftc_ros/data) '
+                        'receiving qtable_uncoordinated_<vsl|rm|lc>.npz')
     args = parser.parse_args(argv)
+    if args.uncoordinated:
+        return _main_uncoordinated(args)
     from sim_ros.config import ConfigError
     from ftc_ros.qtable_io import QTableError
     try:
@@ -302,6 +308,32 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(f'train_agent: {result.episodes_done} episodes, '
           f'{conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} pairs converged, '
           f'table {os.fspath(out)}')
+    return 0
+
+
+def _main_uncoordinated(args) -> int:
+    from sim_ros.config import ConfigError
+    from ftc_ros.uncoordinated import DATA_DIR, table_paths, train_uncoordinated
+    if args.resume is not None:
+        print('train_agent: --resume is not supported with --uncoordinated', file=sys.stderr)
+        return 2
+    try:
+        config = load_agent_config(args.config)
+        out = args.out or DATA_DIR
+        out.mkdir(parents=True, exist_ok=True)
+        seed = config.seed if args.seed is None else int(args.seed)
+        tables, meta = train_uncoordinated(
+            config, args.episodes or config.episodes, seed=seed,
+            workers=args.workers or config.workers, out_dir=out,
+            progress=not args.no_progress)
+    except (ConfigError, FileNotFoundError, ValueError) as exc:
+        print(f'train_agent: {exc}', file=sys.stderr)
+        return 2
+    for kind, path in table_paths(out).items():
+        conv = tables[kind].convergence_report(config.window).as_dict()
+        print(f'train_agent --uncoordinated: {meta.get("episodes")} episodes, sub-agent '
+              f'{kind}: {conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} '
+              f'pairs converged, table {os.fspath(path)}')
     return 0
 
 
