@@ -511,10 +511,12 @@ class Simulation:
         return self.layout.sections[index - 1], self._sections[index - 1]
 
     def set_speed_limit(self, section: int, speed_kmh: float) -> None:
-        """Variable speed limit of a section's mainline edges, km/h."""
+        """Variable speed limit of a section's mainline edges, km/h (unchanged: no-op)."""
         if not math.isfinite(speed_kmh) or speed_kmh <= 0:
             raise ValueError(f'section {section}: speed limit {speed_kmh!r} km/h is invalid')
         sec, st = self._section(section)
+        if float(speed_kmh) == st.speed_limit_kmh:
+            return  # re-setting an unchanged limit in SUMO disturbs the traffic on it
         st.speed_limit_kmh = float(speed_kmh)
         for e in sec.edges:
             self._sumo.edge.setMaxSpeed(e, speed_kmh / 3.6)

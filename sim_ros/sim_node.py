@@ -1,0 +1,382 @@
+"""ROS 2 simulator node: owns SUMO (through :class:`sim_ros.runner.Episode`) and ``/clock``.
+
+    sim --ros-args --params-file config/sim_node.yaml -p scenario:=moderate -p seed:=3
+
+Every control cycle it publishes ``/clock``, the section state, the section reward, the
+intersection state and ``/diagnostics`` (topics in :mod:`ftc_ros.interfaces`), and applies
+the signal plans and freeway commands it receives; at the start it publishes the layout and
+the scenario, at the end the run's metrics (all three TRANSIENT_LOCAL).
+
+Modes (parameter ``mode``):
+
+* ``lockstep`` (default, training and evaluation): after publishing the state of cycle k it
+  waits for the commands answering it (both command topics, ``time_s`` = the state's time)
+  and, when the scenario uses the signal planner, the plan of cycle k, before it simulates
+  cycle k + 1.  While it waits it re-sends the state every ``resend_period_s`` (a node that
+  joined late, or lost a message, then answers).  After ``command_timeout_s`` without
+  commands it applies the fail-safe (no VSL - limits back toward the freeway speed at
+  10 km/h per cycle -, meters off, LC advice off), logs it and counts it; a missing plan
+  keeps the plans in force.  The same seed then gives the same run as the in-process
+  runner (``test/test_ros_nodes.py`` checks it).
+* ``free_running``: one cycle every ``control_period_s / real_time_factor`` wall seconds
+  (0: as fast as possible), with whatever commands and plans arrived last.
+
+Every command is checked (:func:`ftc_ros.interface_codec.check_commands`): a NaN,
+out-of-range or wrong-length command is rejected, logged and counted, and the last valid
+commands stay in force; a speed-limit change beyond +-10 km/h per cycle is cut to 10.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import rclpy
+from rclpy.node import Node
+
+from ftc_ros import interface_codec as codec
+from ftc_ros import interfaces as itf
+from ftc_ros.node_support import declare, run_node
+from sim_ros.config import ConfigError
+from sim_ros.runner import Episode, apply_commands
+from sim_ros.scenario import load_scenarios, realise
+
+MODES = ('lockstep', 'free_running')
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """The simulator node's parameters (times in wall seconds unless named sim)."""
+
+    scenario: str
+    seed: int
+    scenarios_file: str
+    agent_config: str
+    mode: str
+    command_timeout_s: float
+    startup_timeout_s: float
+    resend_period_s: float
+    real_time_factor: float
+    wait_for_subscribers: int
+    result_file: str
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ConfigError(f"parameter 'mode': {self.mode!r} is not one of {MODES}")
+        for name in ('command_timeout_s', 'startup_timeout_s', 'resend_period_s'):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"parameter {name!r} must be > 0, got {getattr(self, name)}")
+        if not self.real_time_factor >= 0:
+            raise ConfigError(f"parameter 'real_time_factor' must be >= 0, got "
+                              f'{self.real_time_factor}')
+
+
+PARAMETERS = (
+    ('scenario', 'high_incident', 'Scenario name in scenarios.yaml.'),
+    ('seed', 1, 'Seed of the run (demand draw, SUMO, incident).'),
+    ('scenarios_file', '', 'Alternative scenarios.yaml; empty: the shipped one.'),
+    ('agent_config', '', 'agent.yaml whose reward parameters the reward topic uses; '
+                         'empty: the shipped one.'),
+    ('mode', 'lockstep', "'lockstep' (wait for the commands of every cycle) or "
+                         "'free_running'."),
+    ('command_timeout_s', 10.0, 'Lockstep: wall seconds to wait for commands before the '
+                                'fail-safe.'),
+    ('startup_timeout_s', 60.0, 'Lockstep: wall seconds to wait for the first plan, the '
+                                'subscribers and the first commands.'),
+    ('resend_period_s', 1.0, 'Lockstep: re-send the state this often (wall s) while '
+                             'waiting.'),
+    ('real_time_factor', 1.0, 'Free running: simulated seconds per wall second; 0 = as '
+                              'fast as possible.'),
+    ('wait_for_subscribers', 0, 'Before the first cycle, wait (up to startup_timeout_s) '
+                                'until the section state has this many subscribers.'),
+    ('result_file', '', "Write the run's metrics as JSON to this file at the end."),
+)
+
+
+class SimNode(Node):
+    """The simulator node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('ftc_sim', **kwargs)
+        self.config = SimNodeConfig(**declare(self, PARAMETERS))
+        c = self.config
+        book = load_scenarios(Path(c.scenarios_file) if c.scenarios_file else None)
+        self.plan = realise(book.get(c.scenario), c.seed)
+        from ftc_ros.agent_config import load_agent_config
+        self._agent_config = load_agent_config(c.agent_config or None)
+        self.episode = Episode(self.plan, book).open()
+        layout = self.episode.sim.layout
+        self.sections = codec.sections_from_rows(codec.layout_rows(layout))
+        self.freeway_kmh = float(layout.freeway_speed_kmh)
+        self.expect_plans = (book.settings.signal_control == 'planner'
+                             and bool(layout.intersections))
+        self.applied = {s.index: codec.Actuators(self.freeway_kmh) for s in self.sections}
+        self.upstream_kmh = self.freeway_kmh
+        self.incident_lc = False
+        self.failsafe_cycles = self.rejected = self.rate_limited = self.stale = 0
+        self.last_error = ''
+        self.finished = False
+        self.result = None
+        self._planned_at: Optional[float] = None
+        self._pending_plan = None
+        self._pending_sections = self._pending_corridor = None
+        self._started = False
+        self._state_msgs: list = []
+
+        self._pubs = {t.name: self.create_publisher(itf.message_class(t), t.name,
+                                                    itf.qos_profile(t))
+                      for t in (itf.CLOCK_TOPIC, itf.LAYOUT, itf.SCENARIO, itf.SECTION_STATE,
+                                itf.SECTION_REWARD, itf.INTERSECTION_STATE, itf.METRICS,
+                                itf.DIAGNOSTICS)}
+        for topic, cb in ((itf.SECTION_COMMANDS, self._on_sections),
+                          (itf.CORRIDOR_COMMANDS, self._on_corridor),
+                          (itf.SIGNAL_PLAN, self._on_plan)):
+            self.create_subscription(itf.message_class(topic), topic.name, cb,
+                                     itf.qos_profile(topic))
+        self._publish_rows(itf.LAYOUT, codec.layout_rows(layout))
+        self._publish_rows(itf.SCENARIO, [codec.scenario_row(self.plan, book.settings,
+                                                             self.freeway_kmh)])
+        self._publish_clock()
+        self._waiting_since = time.monotonic()
+        self._last_send = self._waiting_since
+        period = book.settings.control_period_s
+        if c.mode == 'lockstep':
+            self.create_timer(0.02, self._lockstep_tick)
+        else:
+            wall = period / c.real_time_factor if c.real_time_factor > 0 else 0.001
+            self.create_timer(wall, self._free_tick)
+        self.get_logger().info(
+            f'{c.mode}: scenario {self.plan.scenario.name} seed {c.seed}, '
+            f'{len(self.sections)} sections, signal planner '
+            f'{"expected" if self.expect_plans else "not used"}')
+
+    # -- publishing ---------------------------------------------------------------------
+    def _publish_rows(self, topic: itf.Topic, rows) -> None:
+        self._pubs[topic.name].publish(topic.layout.to_msg(rows))
+
+    def _publish_clock(self) -> None:
+        from rosgraph_msgs.msg import Clock
+        msg = Clock()
+        ns = int(round(self.episode.time_s * 1e9))
+        msg.clock.sec, msg.clock.nanosec = ns // 10**9, ns % 10**9
+        self._pubs[itf.CLOCK_TOPIC.name].publish(msg)
+
+    def _publish_state(self, sections, inters) -> None:
+        self._state_msgs = [
+            (itf.SECTION_STATE, codec.section_state_rows(sections, self.applied)),
+            (itf.SECTION_REWARD, codec.reward_rows(sections, self._agent_config)),
+            (itf.INTERSECTION_STATE, codec.intersection_rows(inters))]
+        self._resend_state()
+        self._publish_diagnostics()
+
+    def _resend_state(self) -> None:
+        for topic, rows in self._state_msgs:
+            self._publish_rows(topic, rows)
+        self._last_send = time.monotonic()
+
+    def _publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(name='ftc_sim', hardware_id='sumo')
+        st.level = DiagnosticStatus.WARN if (self.failsafe_cycles or self.rejected) \
+            else DiagnosticStatus.OK
+        st.message = self.last_error or 'running'
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ('time_s', self.episode.time_s), ('failsafe_cycles', self.failsafe_cycles),
+            ('rejected_commands', self.rejected), ('rate_limited', self.rate_limited),
+            ('stale_commands', self.stale))]
+        arr.status = [st]
+        self._pubs[itf.DIAGNOSTICS.name].publish(arr)
+
+    # -- receiving ----------------------------------------------------------------------
+    def _decode(self, topic: itf.Topic, msg):
+        try:
+            return topic.layout.decode(msg, topic.name)
+        except itf.InterfaceError as exc:
+            self._reject(str(exc))
+            return None
+
+    def _reject(self, error: str) -> None:
+        self.rejected += 1
+        self.last_error = error
+        self.get_logger().error(f'rejected command: {error}; the last valid commands stay')
+
+    def _current_time(self, rows, topic: itf.Topic) -> bool:
+        t = rows[0]['time_s'] if rows else math.nan
+        if abs(t - self.episode.time_s) > 1e-6:
+            self.stale += 1
+            self.get_logger().debug(f'{topic.name}: stale time_s {t} (now '
+                                    f'{self.episode.time_s})')
+            return False
+        return True
+
+    def _on_sections(self, msg) -> None:
+        rows = self._decode(itf.SECTION_COMMANDS, msg)
+        if rows is None:
+            self._pending_sections = 'rejected'
+        elif self._current_time(rows, itf.SECTION_COMMANDS) or self.config.mode != 'lockstep':
+            self._pending_sections = rows
+
+    def _on_corridor(self, msg) -> None:
+        rows = self._decode(itf.CORRIDOR_COMMANDS, msg)
+        if rows is None:
+            self._pending_corridor = 'rejected'
+        elif self._current_time(rows, itf.CORRIDOR_COMMANDS) or self.config.mode != 'lockstep':
+            self._pending_corridor = rows[0]
+
+    def _on_plan(self, msg) -> None:
+        try:
+            rows = itf.SIGNAL_PLAN.layout.decode(msg, itf.SIGNAL_PLAN.name)
+            t, planned_at, states = codec.signal_states_from_rows(rows)
+        except itf.InterfaceError as exc:
+            self.last_error = str(exc)
+            self.get_logger().error(f'rejected signal plan: {exc}')
+            return
+        if self.config.mode == 'lockstep' and abs(t - self.episode.time_s) > 1e-6:
+            return
+        self._pending_plan = (planned_at, states)
+
+    # -- applying -----------------------------------------------------------------------
+    def _apply_plan(self) -> None:
+        if self._pending_plan is None:
+            return
+        planned_at, states = self._pending_plan
+        self._pending_plan = None
+        if planned_at == self._planned_at:
+            return
+        sim = self.episode.sim
+        try:
+            for st in states:
+                sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
+        except (ValueError, IndexError) as exc:
+            self.last_error = f'{itf.SIGNAL_PLAN.name}: {exc}'
+            self.get_logger().error(f'signal plan not applied: {self.last_error}')
+            return
+        self._planned_at = planned_at
+
+    def _apply_checked(self, checked: codec.CheckedCommands) -> None:
+        apply_commands(self.episode.sim, checked.commands)
+        self.applied = dict(checked.applied)
+        self.upstream_kmh = checked.upstream_kmh
+        self.incident_lc = checked.incident_lc_advice
+        for note in checked.notes:
+            self.rate_limited += 1
+            self.get_logger().warn(note)
+
+    def _apply_commands(self, failsafe: bool) -> None:
+        secs, corr = self._pending_sections, self._pending_corridor
+        self._pending_sections = self._pending_corridor = None
+        if failsafe:
+            self.failsafe_cycles += 1
+            self.last_error = f'no commands for t = {self.episode.time_s:g} s: fail-safe'
+            self.get_logger().warn(self.last_error)
+            self._apply_checked(codec.failsafe_commands(
+                self.sections, self.applied, self.freeway_kmh, self.upstream_kmh))
+            return
+        if secs in (None, 'rejected') or corr in (None, 'rejected'):
+            return  # a rejected command: keep the last valid ones
+        try:
+            checked = codec.check_commands(secs, corr, self.sections, self.applied,
+                                           self.freeway_kmh, self.upstream_kmh)
+        except itf.InterfaceError as exc:
+            self._reject(str(exc))
+            return
+        self._apply_checked(checked)
+
+    # -- stepping -----------------------------------------------------------------------
+    def _step(self) -> None:
+        sections, inters = self.episode.step()
+        self._publish_clock()
+        self._publish_state(sections, inters)
+        self._waiting_since = time.monotonic()
+        if self.episode.done:
+            self._finish()
+
+    def _finish(self) -> None:
+        self.result = self.episode.result('ros')
+        row = codec.metrics_row(self.result.metrics, self.failsafe_cycles, self.rejected)
+        self._publish_rows(itf.METRICS, [row])
+        self._publish_diagnostics()
+        if self.config.result_file:
+            out = dict(row, scenario=self.plan.scenario.name, seed=self.plan.seed,
+                       density_series={str(k): v for k, v in
+                                       self.result.metrics.density_series.items()})
+            Path(self.config.result_file).write_text(json.dumps(out, indent=1))
+        self.get_logger().info(
+            'done: T_t {travel_time_min:.2f} min, stops {stops:.2f}, E {co2_g_veh_km:.1f} '
+            'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
+            '{trips:.0f} trips; {failsafe_cycles:.0f} fail-safe cycles, '
+            '{rejected_commands:.0f} rejected commands'.format(**row))
+        self.episode.close()
+        self.finished = True
+
+    def _lockstep_tick(self) -> None:
+        if self.finished:
+            return
+        now = time.monotonic()
+        first = not self._started
+        timeout = self.config.startup_timeout_s if first else self.config.command_timeout_s
+        late = now - self._waiting_since > timeout
+        if first:
+            subs = self._pubs[itf.SECTION_STATE.name].get_subscription_count()
+            if subs < self.config.wait_for_subscribers and not late:
+                return
+            if self.expect_plans and self._pending_plan is None and not late:
+                return
+            if late:
+                self.get_logger().warn('startup timeout: starting without everything ready')
+            self._started = True
+            self._apply_plan()
+            self._step()
+            return
+        have_plan = not self.expect_plans or self._pending_plan is not None
+        have_cmds = self._pending_sections is not None and self._pending_corridor is not None
+        if not (have_plan and have_cmds) and not late:
+            if now - self._last_send > self.config.resend_period_s:
+                self._resend_state()
+            return
+        if not have_plan:
+            self.get_logger().warn(f'no signal plan for t = {self.episode.time_s:g} s: '
+                                   'the plans in force stay')
+        self._apply_plan()
+        self._apply_commands(failsafe=not have_cmds)
+        self._step()
+
+    def _free_tick(self) -> None:
+        if self.finished:
+            return
+        self._started = True
+        self._apply_plan()
+        if self._pending_sections is not None and self._pending_corridor is not None:
+            self._apply_commands(failsafe=False)
+        self._step()
+
+    def destroy_node(self):
+        if not self.finished:
+            self.episode.close()
+        return super().destroy_node()
+
+
+def spin_until_finished(node, linger_s: float = 1.0) -> None:
+    """Spin ``node`` until it sets ``finished``, then ``linger_s`` more (delivery)."""
+    while rclpy.ok(context=node.context) and not node.finished:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    end = time.monotonic() + linger_s
+    while rclpy.ok(context=node.context) and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def main(args=None) -> int:
+    from sim_ros.network import NetworkBuildError
+    from sim_ros.sumo_seam import SimulationError
+    return run_node(SimNode, args, spin=spin_until_finished,
+                    errors=(ConfigError, NetworkBuildError, SimulationError))
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
