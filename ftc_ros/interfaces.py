@@ -221,19 +221,25 @@ TOPICS: Tuple[Topic, ...] = (CLOCK_TOPIC, LAYOUT, SCENARIO, SECTION_STATE, SECTI
 BY_NAME: Dict[str, Topic] = {t.name: t for t in TOPICS}
 
 
-def qos_profile(topic: Topic):
-    """The ``rclpy.qos.QoSProfile`` of a topic (see the module docstring)."""
+#: History depth of the recorder's subscriptions: it must not drop a message while it writes.
+RECORDER_DEPTH = 1000
+
+
+def qos_profile(topic: Topic, depth: Optional[int] = None):
+    """The ``rclpy.qos.QoSProfile`` of a topic (see the module docstring).
+
+    ``depth`` overrides the history depth (a recorder keeps more than a consumer)."""
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
                            ReliabilityPolicy)
     if topic.qos == LATCHED:
-        return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+        return QoSProfile(depth=depth or 1, history=HistoryPolicy.KEEP_LAST,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
     if topic.qos == CLOCK_QOS:
-        return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+        return QoSProfile(depth=depth or 1, history=HistoryPolicy.KEEP_LAST,
                           reliability=ReliabilityPolicy.BEST_EFFORT,
                           durability=DurabilityPolicy.VOLATILE)
-    return QoSProfile(depth=STATE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+    return QoSProfile(depth=depth or STATE_DEPTH, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 

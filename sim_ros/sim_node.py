@@ -215,6 +215,8 @@ class SimNode(Node):
         return True
 
     def _on_sections(self, msg) -> None:
+        if self.finished:
+            return
         rows = self._decode(itf.SECTION_COMMANDS, msg)
         if rows is None:
             self._pending_sections = 'rejected'
@@ -222,6 +224,8 @@ class SimNode(Node):
             self._pending_sections = rows
 
     def _on_corridor(self, msg) -> None:
+        if self.finished:
+            return
         rows = self._decode(itf.CORRIDOR_COMMANDS, msg)
         if rows is None:
             self._pending_corridor = 'rejected'
@@ -229,6 +233,8 @@ class SimNode(Node):
             self._pending_corridor = rows[0]
 
     def _on_plan(self, msg) -> None:
+        if self.finished:
+            return
         try:
             rows = itf.SIGNAL_PLAN.layout.decode(msg, itf.SIGNAL_PLAN.name)
             t, planned_at, states = codec.signal_states_from_rows(rows)

@@ -1,0 +1,13 @@
+# Parameters of the freeway agent node (ftc_ros.agent_node; `ros2 run ftc_ros agent`).
+# Load with: agent --ros-args --params-file config/agent_node.yaml
+ftc_agent:
+  ros__parameters:
+    use_sim_time: true
+    controller: ql_coordinated  # ql_coordinated, or any controller run_scenario knows
+    table_path: ''              # empty: the table of config/agent.yaml (the shipped one)
+    agent_config: ''            # empty: the shipped config/agent.yaml
+    learning: false             # explore and learn online
+    save_path: ''               # learning table; empty: ~/.ros/ftc_ros/qtable_online.npz
+    save_every_cycles: 20       # save the learning table every N control cycles
+    exploration_seed: 0
+    sync_signal_plan: true      # wait for the plan of the same cycle (coordinated agent)

@@ -1,0 +1,8 @@
+# Parameters of the signal planner node (arterial_ros.planner_node; `signal_planner`).
+# Load with: signal_planner --ros-args --params-file config/planner_node.yaml
+ftc_signal_planner:
+  ros__parameters:
+    use_sim_time: true
+    scenario: high_incident     # turning ratios, historical demand, planning period
+    seed: 1
+    scenarios_file: ''

@@ -1,0 +1,45 @@
+"""ROS 2 launch file: the simulator, the signal planner and the agent (and the recorder).
+
+    ros2 launch ftc_ros ftc_bringup.launch.py scenario:=moderate seed:=3 record:=true
+
+Needs a ROS 2 Jazzy install with ``launch_ros`` (not available as PyPI wheels; without it
+use the ``bringup`` console script, which starts the same nodes as processes).  Parameter
+files come from ``share/ftc_ros/config``.  The launch ends when the simulator exits at the
+end of the scenario.
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory('ftc_ros'), 'config')
+    scenario = LaunchConfiguration('scenario')
+    seed = LaunchConfiguration('seed')
+    common = {'scenario': scenario, 'seed': seed}
+    sim = Node(package='ftc_ros', executable='sim', name='ftc_sim', output='screen',
+               parameters=[os.path.join(config, 'sim_node.yaml'), common])
+    return LaunchDescription([
+        DeclareLaunchArgument('scenario', default_value='high_incident'),
+        DeclareLaunchArgument('seed', default_value='1'),
+        DeclareLaunchArgument('record', default_value='false'),
+        DeclareLaunchArgument('learning', default_value='false'),
+        Node(package='ftc_ros', executable='recorder', name='ftc_recorder', output='screen',
+             parameters=[os.path.join(config, 'recorder_node.yaml')],
+             condition=IfCondition(LaunchConfiguration('record'))),
+        Node(package='ftc_ros', executable='signal_planner', name='ftc_signal_planner',
+             output='screen', parameters=[os.path.join(config, 'planner_node.yaml'), common]),
+        Node(package='ftc_ros', executable='agent', name='ftc_agent', output='screen',
+             parameters=[os.path.join(config, 'agent_node.yaml'),
+                         {'learning': LaunchConfiguration('learning')}]),
+        sim,
+        RegisterEventHandler(OnProcessExit(target_action=sim,
+                                           on_exit=[EmitEvent(event=Shutdown())])),
+    ])
