@@ -1,0 +1,146 @@
+"""``evaluate``: run scenarios x controllers x seeds and write the paper's tables and figures.
+
+    evaluate                                  # the paper's 4 scenarios x 5 controllers x 10 seeds
+    evaluate --scenario high_incident --controller none --controller feedback --seeds 1-3
+    evaluate --seeds 1-2 --workers 2 --out evaluation
+
+Writes to --out: ``results.md`` (also printed), ``results.csv``, ``results.json``,
+``runs.json`` (every run's record), ``density_<scenario>.png``, ``improvements.png``.
+Finished runs are cached by config hash (``--cache-dir``, default
+``~/.cache/ftc_ros/evaluation``): rerunning after an interruption only runs what is left.
+Exit status: 0 all runs ok, 1 some runs failed (reported with their seeds; the tables use
+the rest), 2 bad input (nothing was run).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError,
+                      default_cache_dir, evaluate, grid)
+from . import plots, report
+
+
+def parse_seeds(text: str) -> List[int]:
+    """'1-10' -> 1..10; '1,3,5-6' -> [1, 3, 5, 6]; raises ValueError on bad text."""
+    seeds: List[int] = []
+    for part in text.split(','):
+        part = part.strip()
+        if not part:
+            continue
+        if '-' in part:
+            a, b = part.split('-', 1)
+            lo, hi = int(a), int(b)
+            if hi < lo:
+                raise ValueError(f'empty seed range {part!r}')
+            seeds.extend(range(lo, hi + 1))
+        else:
+            seeds.append(int(part))
+    if not seeds:
+        raise ValueError(f'no seeds in {text!r}')
+    if any(s < 0 for s in seeds):
+        raise ValueError('seeds must be >= 0')
+    return list(dict.fromkeys(seeds))
+
+
+def git_revision() -> str:
+    """Short revision of the checkout, '+dirty' with uncommitted tracked changes."""
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=here,
+                             capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               cwd=here, capture_output=True, text=True).stdout.strip()
+        return rev + ('+dirty' if dirty else '')
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog='evaluate', description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', action='append',
+                   help=f'scenario (repeat; default: {", ".join(DEFAULT_SCENARIOS)})')
+    p.add_argument('--controller', action='append',
+                   help=f'controller (repeat; default: {", ".join(DEFAULT_CONTROLLERS)})')
+    p.add_argument('--seeds', default='1-10', help="seeds, e.g. '1-10' or '1,3,5' "
+                   '(default 1-10; every controller gets the same seeds)')
+    p.add_argument('--workers', type=int, default=1, help='worker processes, one SUMO each')
+    p.add_argument('--out', type=Path, default=Path('evaluation'),
+                   help='output folder (default ./evaluation)')
+    p.add_argument('--cache-dir', type=Path, default=None,
+                   help=f'run cache (default {default_cache_dir()})')
+    p.add_argument('--no-cache', action='store_true', help='rerun even cached runs')
+    p.add_argument('--duration-override', type=float, default=None,
+                   help='simulated duration per run, s (short test runs)')
+    p.add_argument('--warmup-override', type=float, default=None,
+                   help='warm-up per run, s (short test runs)')
+    p.add_argument('--section', type=int, default=4, help='section of the density plots')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    args = p.parse_args(argv)
+    command = 'evaluate ' + ' '.join(shlex.quote(a) for a in
+                                     (argv if argv is not None else sys.argv[1:]))
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError as exc:
+        print(f'evaluate: --seeds: {exc}', file=sys.stderr)
+        return 2
+    scenarios = args.scenario or list(DEFAULT_SCENARIOS)
+    controllers = list(dict.fromkeys(args.controller or DEFAULT_CONTROLLERS))
+    if 'none' not in controllers:
+        print("evaluate: note: without 'none' there is no % change column", file=sys.stderr)
+    specs = grid(scenarios, controllers, seeds, duration_s=args.duration_override,
+                 warmup_s=args.warmup_override)
+    started = time.strftime('%Y-%m-%d %H:%M:%S')
+    try:
+        result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
+                          use_cache=not args.no_cache, progress=not args.no_progress)
+    except EvaluationError as exc:
+        print(f'evaluate: {exc}', file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = report.summarise(result.records)
+    from sim_ros.scenario import load_scenarios
+    book = load_scenarios()
+    descriptions = {s: book.get(s).description for s in scenarios}
+    meta = dict(command=command.strip(), revision=git_revision(), started=started,
+                runs=len(specs), ran=result.ran, cached=result.cached,
+                failed=len(result.failed), workers=args.workers,
+                wall_s=round(result.wall_s, 1), seeds=seeds, scenarios=scenarios,
+                controllers=controllers, duration_override_s=args.duration_override,
+                warmup_override_s=args.warmup_override)
+    head = (f'Command: `{meta["command"]}` at revision {meta["revision"]} ({started}); '
+            f'{len(specs)} runs ({result.ran} run now, {result.cached} from the cache, '
+            f'{len(result.failed)} failed), {args.workers} worker(s), '
+            f'{result.wall_s:.0f} s wall.\n\n')
+    text = head + report.markdown(summary, descriptions=descriptions)
+    failures = report.failures_markdown(result.failed)
+    if failures:
+        text += '\n' + failures
+    (args.out / 'results.md').write_text(text)
+    (args.out / 'results.csv').write_text(report.csv_text(summary))
+    (args.out / 'results.json').write_text(report.json_text(summary, meta))
+    (args.out / 'runs.json').write_text(json.dumps(result.records, indent=None))
+    figures = []
+    for scenario in scenarios:
+        path = plots.density_plot(result.records, scenario,
+                                  args.out / f'density_{scenario}.png', section=args.section)
+        if path is not None:
+            figures.append(path)
+    if summary:
+        figures.append(plots.improvement_bars(summary, args.out / 'improvements.png'))
+    print(text)
+    print('Figures: ' + ', '.join(str(f) for f in figures), file=sys.stderr)
+    for r in result.failed:
+        print(f'evaluate: run failed: {r["scenario"]} / {r["controller"]} / seed {r["seed"]}: '
+              f'{r.get("error")}', file=sys.stderr)
+    return 1 if result.failed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,325 @@
+"""Run scenarios x controllers x seeds in worker processes, cached and resumable.
+
+* Every run is a :class:`RunSpec` (scenario, controller, seed, optional duration and warm-up
+  overrides).  Its **config hash** (:func:`run_key`) covers the spec, the scenario as the
+  book defines it, the simulation settings, the demand and network config files, the
+  controller's own inputs (its Q-table files or ``config/feedback.yaml``) and
+  :data:`EVAL_VERSION`; a finished run is cached as ``<cache>/<hash>.json`` (written
+  atomically), so an interrupted evaluation picks up where it stopped and a changed input
+  reruns only what it touches.  Failed runs are not cached.
+* Common random numbers: the seed alone fixes the demand draw, the incident draw and
+  SUMO's seed (``sim_ros.runner``), and every controller is run with the same seeds.
+* Runs go to a ``concurrent.futures.ProcessPoolExecutor`` ('spawn', one libsumo per
+  process, a fresh process per run).  A Python exception inside a run is caught in the
+  worker and reported with its seed; a worker that dies (a SUMO crash) breaks the pool, and
+  the runs lost with it are retried once in a fresh pool and then reported as failed.
+* Bad input (an unknown scenario or controller, a missing or mismatched Q-table, a broken
+  feedback config) raises :class:`EvaluationError` before any run starts: each controller
+  factory is called once in the parent.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import hashlib
+import json
+import multiprocessing
+import os
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+
+#: Bump when the record layout or the way a run is made changes (invalidates the cache).
+EVAL_VERSION = 1
+#: The paper's four evaluation scenarios.
+DEFAULT_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
+#: The five controllers compared (sim_ros.cli.CONTROLLERS names).
+DEFAULT_CONTROLLERS = ('none', 'feedback', 'ql_uncoordinated', 'ql_coordinated', 'alinea')
+#: Config files whose content every run depends on (sim_ros/config/ or config/).
+_COMMON_FILES = ('scenarios.yaml', 'demand.yaml', 'networks.yaml')
+
+
+class EvaluationError(ValueError):
+    """Bad input to an evaluation (detected before any run starts)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: scenario name, controller name, seed, and test-only time overrides (s)."""
+
+    scenario: str
+    controller: str
+    seed: int
+    duration_s: Optional[float] = None
+    warmup_s: Optional[float] = None
+
+    def __post_init__(self):
+        # Normalised, so that 720 and 720.0 give the same config hash.
+        object.__setattr__(self, 'seed', int(self.seed))
+        for name in ('duration_s', 'warmup_s'):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, float(value))
+
+
+def default_cache_dir() -> Path:
+    """``$FTC_EVAL_CACHE`` or ``~/.cache/ftc_ros/evaluation``."""
+    env = os.environ.get('FTC_EVAL_CACHE')
+    return Path(env) if env else Path.home() / '.cache' / 'ftc_ros' / 'evaluation'
+
+
+def _file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def controller_inputs(name: str) -> Dict[str, str]:
+    """Files a controller reads, as {path: sha256}: its tables or its config."""
+    from sim_ros.config import config_path
+    paths: List[Path] = []
+    if name == 'ql_coordinated':
+        from ftc_ros.agent_config import load_agent_config
+        paths = [load_agent_config().resolved_table_path(), config_path('agent.yaml')]
+    elif name == 'ql_uncoordinated':
+        from ftc_ros.uncoordinated import table_paths
+        paths = list(table_paths().values()) + [config_path('agent.yaml')]
+    elif name in ('feedback', 'alinea'):
+        paths = [config_path('feedback.yaml')]
+    return {p.name: _file_digest(p) for p in paths if p.is_file()}
+
+
+def plan_for(spec: RunSpec, book):
+    """The RunPlan of ``spec`` (scenario from ``book``, overrides applied)."""
+    from sim_ros.scenario import realise
+    sc = book.get(spec.scenario)
+    changes = {}
+    if spec.duration_s is not None:
+        changes['duration_s'] = float(spec.duration_s)
+    if spec.warmup_s is not None:
+        changes['warmup_s'] = float(spec.warmup_s)
+    if changes:
+        sc = dataclasses.replace(sc, **changes)
+    return realise(sc, spec.seed)
+
+
+def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
+            common: Mapping[str, str]) -> str:
+    """Config hash of a run (hex sha256, 24 characters); see the module docstring."""
+    plan = plan_for(spec, book)
+    blob = dict(version=EVAL_VERSION, spec=dataclasses.asdict(spec),
+                scenario=dataclasses.asdict(plan.scenario),
+                settings=dataclasses.asdict(book.settings), controller_inputs=dict(inputs),
+                config_files=dict(common))
+    text = json.dumps(blob, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]
+
+
+def _common_digests() -> Dict[str, str]:
+    from sim_ros.config import config_path
+    return {n: _file_digest(config_path(n)) for n in _COMMON_FILES if config_path(n).is_file()}
+
+
+def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
+                 registry: Mapping[str, Callable]) -> None:
+    """Raise :class:`EvaluationError` for an unknown scenario/controller or a factory that
+    fails (a missing Q-table, a bad config), before any run."""
+    for name in scenarios:
+        try:
+            book.get(name)
+        except (KeyError, ValueError) as exc:
+            raise EvaluationError(f'--scenario {name}: {exc}') from exc
+    for name in controllers:
+        if name not in registry:
+            raise EvaluationError(f'--controller: unknown controller {name!r}; known: '
+                                  f'{", ".join(registry)}')
+        try:
+            registry[name]()
+        except (ValueError, FileNotFoundError, OSError) as exc:
+            raise EvaluationError(f'--controller {name}: {exc}') from exc
+
+
+# -- One run (in a worker process) ------------------------------------------------------------
+
+def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] = None
+            ) -> dict:
+    """Run ``spec`` in this process; the record (never raises for a failed run)."""
+    started = time.monotonic()
+    record = dict(key=key, scenario=spec.scenario, controller=spec.controller, seed=spec.seed,
+                  duration_s=spec.duration_s, warmup_s=spec.warmup_s)
+    try:
+        from sim_ros.network import load_network
+        from sim_ros.runner import run
+        from sim_ros.scenario import load_scenarios
+        if registry is None:
+            from sim_ros.cli import CONTROLLERS as registry
+        book = load_scenarios()
+        plan = plan_for(spec, book)
+        controller = registry[spec.controller]()
+        result = run(plan, controller, book=book, net=load_network(plan.scenario.network))
+        metrics = result.metrics.as_dict()
+        density = metrics.pop('density_series')
+        record.update(
+            status='ok', metrics=metrics,
+            density_series={str(k): [[float(t), float(v)] for t, v in series]
+                            for k, series in density.items()},
+            demand_factor=plan.demand_factor,
+            incident=None if plan.incident is None else [plan.incident.start_s,
+                                                         plan.incident.end_s],
+            warmup_s_used=plan.scenario.warmup_s, duration_s_used=plan.scenario.duration_s,
+            peak_vehicles=result.peak_vehicles, pending_at_end=result.pending_at_end)
+    except Exception as exc:  # noqa: BLE001 - a failed run is reported, not raised
+        record.update(status='failed', error=f'{type(exc).__name__}: {exc}',
+                      traceback=traceback.format_exc(limit=8))
+    record['wall_s'] = round(time.monotonic() - started, 2)
+    return record
+
+
+def _execute_packed(args) -> dict:
+    spec, key, registry = args
+    return execute(spec, key, registry)
+
+
+# -- Cache -------------------------------------------------------------------------------------
+
+def cache_read(cache_dir: Path, key: str) -> Optional[dict]:
+    """A cached successful record, or None (missing or unreadable: the run is redone)."""
+    path = cache_dir / f'{key}.json'
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return record if record.get('status') == 'ok' and record.get('key') == key else None
+
+
+def cache_write(cache_dir: Path, record: dict) -> None:
+    """Write a successful record atomically (temp file, fsync, rename)."""
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix='.run-', suffix='.tmp')
+    try:
+        with os.fdopen(fd, 'w') as f:
+            json.dump(record, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, cache_dir / f'{record["key"]}.json')
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+# -- The grid ----------------------------------------------------------------------------------
+
+def grid(scenarios: Iterable[str], controllers: Iterable[str], seeds: Iterable[int], *,
+         duration_s: Optional[float] = None, warmup_s: Optional[float] = None
+         ) -> List[RunSpec]:
+    """All runs, scenario-major, then seed, then controller (so a partial evaluation has
+    every controller of its first seeds: common random numbers)."""
+    return [RunSpec(s, c, int(seed), duration_s, warmup_s)
+            for s in scenarios for seed in seeds for c in controllers]
+
+
+@dataclass
+class EvaluationResult:
+    """Records of every run (cached or new, in grid order) and what happened."""
+
+    records: List[dict]
+    ran: int
+    cached: int
+    failed: List[dict]
+    wall_s: float
+
+
+def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[Path] = None,
+             use_cache: bool = True, progress: bool = False,
+             registry: Optional[Mapping[str, Callable]] = None,
+             on_record: Optional[Callable[[dict], None]] = None) -> EvaluationResult:
+    """Run ``specs`` (cache first), ``workers`` processes; never raises for a failed run.
+
+    Args:
+        specs: The runs (:func:`grid`).
+        workers: Worker processes (>= 1), one SUMO each.
+        cache_dir: Result cache; default :func:`default_cache_dir`.
+        use_cache: False reruns everything (the results are still written to the cache).
+        progress: A tqdm bar over the runs.
+        registry: Controller factories by name (default ``sim_ros.cli.CONTROLLERS``); must
+            be importable by the workers (module-level callables).
+        on_record: Called in the parent with each new record as it arrives.
+
+    Raises:
+        EvaluationError: Bad input, before any run (see :func:`check_inputs`).
+    """
+    from sim_ros.scenario import load_scenarios
+    if workers < 1:
+        raise EvaluationError(f'--workers must be >= 1, got {workers}')
+    if registry is None:
+        from sim_ros.cli import CONTROLLERS as registry
+    book = load_scenarios()
+    check_inputs(sorted({s.scenario for s in specs}), sorted({s.controller for s in specs}),
+                 book, registry)
+    cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    common = _common_digests()
+    inputs = {c: controller_inputs(c) for c in {s.controller for s in specs}}
+    keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
+    started = time.monotonic()
+    done: Dict[int, dict] = {}
+    if use_cache:
+        for i, key in enumerate(keys):
+            hit = cache_read(cache_dir, key)
+            if hit is not None:
+                done[i] = hit
+    cached = len(done)
+    todo = [i for i in range(len(specs)) if i not in done]
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+        bar = tqdm(total=len(specs), initial=cached, unit='run', desc='evaluate',
+                   file=sys.stderr)
+    attempts: Dict[int, int] = {i: 0 for i in todo}
+    ctx = multiprocessing.get_context('spawn')
+    try:
+        while todo:
+            lost: List[int] = []
+            with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
+                                        max_tasks_per_child=1) as pool:
+                futures = {pool.submit(_execute_packed, (specs[i], keys[i], registry)): i
+                           for i in todo}
+                for fut in cf.as_completed(futures):
+                    i = futures[fut]
+                    try:
+                        record = fut.result()
+                    except cf.process.BrokenProcessPool:
+                        attempts[i] += 1
+                        if attempts[i] < 2:
+                            lost.append(i)
+                            continue
+                        record = dict(key=keys[i], scenario=specs[i].scenario,
+                                      controller=specs[i].controller, seed=specs[i].seed,
+                                      status='failed', wall_s=None,
+                                      error='the worker process died (SUMO crash?)')
+                    done[i] = record
+                    if record.get('status') == 'ok':
+                        cache_write(cache_dir, record)
+                    if on_record is not None:
+                        on_record(record)
+                    if bar is not None:
+                        bar.update(1)
+                        if record.get('status') != 'ok':
+                            bar.write(f'run failed: {record["scenario"]} / '
+                                      f'{record["controller"]} / seed {record["seed"]}: '
+                                      f'{record.get("error")}')
+            todo = sorted(lost)
+    finally:
+        if bar is not None:
+            bar.close()
+    records = [done[i] for i in range(len(specs))]
+    failed = [r for r in records if r.get('status') != 'ok']
+    return EvaluationResult(records, len(specs) - cached, cached, failed,
+                            time.monotonic() - started)

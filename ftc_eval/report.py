@@ -1,0 +1,216 @@
+"""The paper's tables from evaluation records: mean, 95 % CI, % change vs no control.
+
+Per scenario and controller, over the seeds that ran successfully: the mean of each of
+T_t (min), stops, E (g/veh/km), w_o (m), w_a (m) (and N_v), the half-width of its 95 %
+confidence interval ``t_{0.975, n-1} s / sqrt(n)`` (Student t; NaN with one seed), and the
+change of the mean against 'none' in %, negative = lower = better for every metric
+(``100 (x - x_none) / x_none``; NaN when x_none is 0 or missing).  The paper's own numbers
+(Yuan & Ioannou, Tables II-V: 10 VISSIM runs on the real I-710) are printed beside ours for
+reference only: different simulator, network and demand.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from typing import Dict, List, Mapping, Optional, Sequence
+
+#: (record key, column title, decimals)
+METRICS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),
+           ('co2_g_per_veh_km', 'E (g/veh/km)', 1), ('onramp_queue_m', 'w_o (m)', 1),
+           ('arterial_queue_m', 'w_a (m)', 1))
+#: Extra column (not in the paper's tables): mainline trips counted.
+COUNT = ('vehicles', 'N_v', 0)
+
+#: The paper's Tables II-V (VISSIM, I-710): scenario -> controller -> (T_t, stops, E, w_o, w_a).
+#: It has no ALINEA-only row.
+PAPER = {
+    'moderate': {'none': (10.2, 0.3, 200.5, 0, 11.2), 'feedback': (10.2, 0.2, 199.8, 0, 11.9),
+                 'ql_uncoordinated': (10.2, 0.2, 199.4, 0, 12.5),
+                 'ql_coordinated': (10.2, 0.2, 200.0, 0, 11.6)},
+    'moderate_incident': {'none': (12.3, 0.7, 212.7, 0, 14.5),
+                          'feedback': (11.4, 0.5, 209.0, 13.1, 11.7),
+                          'ql_uncoordinated': (11.3, 0.5, 208.1, 15.9, 11.6),
+                          'ql_coordinated': (10.8, 0.3, 203.2, 16.4, 11.7)},
+    'high': {'none': (12.0, 2.1, 241.7, 25.3, 49.6), 'feedback': (11.7, 1.6, 233.7, 30.2, 49.3),
+             'ql_uncoordinated': (11.6, 1.7, 232.5, 44.1, 47.8),
+             'ql_coordinated': (11.3, 1.4, 225.5, 40.8, 45.6)},
+    'high_incident': {'none': (14.1, 4.9, 262.4, 33.0, 56.7),
+                      'feedback': (13.0, 2.9, 253.0, 35.9, 55.2),
+                      'ql_uncoordinated': (13.3, 3.2, 254.2, 48.7, 51.0),
+                      'ql_coordinated': (12.4, 2.4, 245.3, 47.0, 47.5)},
+}
+PAPER_TABLE = {'moderate': 'II', 'moderate_incident': 'III', 'high': 'IV',
+               'high_incident': 'V'}
+PAPER_NOTE = ('The paper\'s numbers (Yuan & Ioannou, Tables II-V) come from VISSIM on the '
+              'real I-710 with field demand, averaged over 10 runs; ours come from SUMO 1.28 '
+              'on a synthetic corridor of the same shape with synthetic demand '
+              '(docs/CORRIDOR.md). Only the direction and rough size of the changes compare, '
+              'not the absolute values.')
+
+# Student t quantiles t_{0.975, df}, df = 1..30.
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t975(df: int) -> float:
+    """Two-sided 95 % Student t quantile for ``df`` >= 1 degrees of freedom."""
+    if df < 1:
+        raise ValueError(f'df must be >= 1, got {df}')
+    if df <= len(_T975):
+        return _T975[df - 1]
+    z = 1.959964  # Cornish-Fisher expansion, error < 1e-3 beyond df = 30
+    return z + (z ** 3 + z) / (4 * df) + (5 * z ** 5 + 16 * z ** 3 + 3 * z) / (96 * df ** 2)
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float, int]:
+    """(mean, 95 % CI half-width, n) over the finite values (NaN half-width for n < 2)."""
+    xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    n = len(xs)
+    if n == 0:
+        return math.nan, math.nan, 0
+    m = sum(xs) / n
+    if n < 2:
+        return m, math.nan, n
+    s = math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1))
+    return m, t975(n - 1) * s / math.sqrt(n), n
+
+
+def pct_change(value: float, reference: float) -> float:
+    """100 (value - reference) / reference, %; NaN when the reference is 0 or not finite."""
+    if not (math.isfinite(value) and math.isfinite(reference)) or reference == 0:
+        return math.nan
+    return 100.0 * (value - reference) / reference
+
+
+def summarise(records: Sequence[dict]) -> Dict[str, Dict[str, dict]]:
+    """scenario -> controller -> {metric: {mean, ci95, n, pct_vs_none}, seeds: [...]}.
+
+    Only successful records count; scenarios and controllers keep the records' order.
+    """
+    out: Dict[str, Dict[str, dict]] = {}
+    for r in records:
+        if r.get('status') != 'ok':
+            continue
+        row = out.setdefault(r['scenario'], {}).setdefault(r['controller'], {'seeds': []})
+        row['seeds'].append(r['seed'])
+        for key, _, _ in METRICS + (COUNT,):
+            row.setdefault('_values', {}).setdefault(key, []).append(r['metrics'][key])
+    for scenario, rows in out.items():
+        for controller, row in rows.items():
+            values = row.pop('_values')
+            for key, _, _ in METRICS + (COUNT,):
+                m, ci, n = mean_ci(values[key])
+                row[key] = dict(mean=m, ci95=ci, n=n)
+        base = rows.get('none')
+        for controller, row in rows.items():
+            for key, _, _ in METRICS + (COUNT,):
+                ref = base[key]['mean'] if base else math.nan
+                row[key]['pct_vs_none'] = pct_change(row[key]['mean'], ref)
+    return out
+
+
+def _fmt(x: float, digits: int) -> str:
+    return '-' if not math.isfinite(x) else f'{x:.{digits}f}'
+
+
+def _cell(stat: dict, digits: int, controller: str) -> str:
+    text = _fmt(stat['mean'], digits)
+    if math.isfinite(stat['ci95']):
+        text += f' ± {_fmt(stat["ci95"], digits)}'
+    if controller != 'none' and math.isfinite(stat['pct_vs_none']):
+        text += f' ({stat["pct_vs_none"]:+.0f} %)'
+    return text
+
+
+def _paper_cell(value: float, base: Optional[float], controller: str) -> str:
+    text = f'{value:g}'
+    if controller != 'none' and base:
+        text += f' ({100 * (value - base) / base:+.0f} %)'
+    return text
+
+
+def markdown(summary: Mapping[str, Mapping[str, dict]], *,
+             descriptions: Optional[Mapping[str, str]] = None) -> str:
+    """One Markdown section per scenario: ours (mean ± 95 % CI (% vs none)), then the paper's."""
+    parts = []
+    for scenario, rows in summary.items():
+        title = f'### {scenario}'
+        if descriptions and scenario in descriptions:
+            title += f': {descriptions[scenario]}'
+        lines = [title, '',
+                 '| controller | seeds | ' + ' | '.join(t for _, t, _ in METRICS)
+                 + f' | {COUNT[1]} |',
+                 '|---|---:|' + '---:|' * (len(METRICS) + 1)]
+        for controller, row in rows.items():
+            cells = [_cell(row[k], d, controller) for k, _, d in METRICS]
+            cells.append(_fmt(row[COUNT[0]]['mean'], 0))
+            lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
+        paper = PAPER.get(scenario)
+        if paper:
+            lines += ['', f'Paper, Table {PAPER_TABLE[scenario]} (VISSIM, I-710, 10 runs; '
+                      '% computed from its printed means; for reference only):', '',
+                      '| controller | ' + ' | '.join(t for _, t, _ in METRICS) + ' |',
+                      '|---|' + '---:|' * len(METRICS)]
+            base = paper['none']
+            for controller, vals in paper.items():
+                lines.append(f'| {controller} | ' + ' | '.join(
+                    _paper_cell(v, b, controller) for v, b in zip(vals, base)) + ' |')
+        parts.append('\n'.join(lines))
+    return ('Mean ± 95 % confidence half-width (Student t over the seeds) and, in brackets, '
+            'the change of the mean against no control (negative = lower).\n\n'
+            + PAPER_NOTE + '\n\n' + '\n\n'.join(parts) + '\n')
+
+
+def csv_text(summary: Mapping[str, Mapping[str, dict]]) -> str:
+    """Long CSV: scenario, controller, metric, mean, ci95, n, pct_vs_none, paper, paper_pct."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(['scenario', 'controller', 'metric', 'mean', 'ci95', 'n', 'pct_vs_none',
+                'paper', 'paper_pct_vs_none'])
+    for scenario, rows in summary.items():
+        paper = PAPER.get(scenario, {})
+        for controller, row in rows.items():
+            for j, (key, _, _) in enumerate(METRICS + (COUNT,)):
+                st = row[key]
+                pv = paper.get(controller)
+                pval = pv[j] if pv and j < len(METRICS) else ''
+                ppct = ''
+                if pv and j < len(METRICS) and paper['none'][j]:
+                    ppct = f'{100 * (pv[j] - paper["none"][j]) / paper["none"][j]:.2f}'
+                w.writerow([scenario, controller, key, _num(st['mean']), _num(st['ci95']),
+                            st['n'], _num(st['pct_vs_none']), pval, ppct])
+    return buf.getvalue()
+
+
+def _num(x: float) -> str:
+    return '' if not math.isfinite(x) else f'{x:.6g}'
+
+
+def json_text(summary: Mapping[str, Mapping[str, dict]], meta: Mapping) -> str:
+    """JSON: {meta, note, results (NaN as null), paper}."""
+    def clean(o):
+        if isinstance(o, float):
+            return o if math.isfinite(o) else None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        return o
+    paper = {s: {c: dict(zip([k for k, _, _ in METRICS], v)) for c, v in rows.items()}
+             for s, rows in PAPER.items()}
+    return json.dumps(clean(dict(meta=dict(meta), note=PAPER_NOTE, results=summary,
+                                 paper=paper)), indent=1, allow_nan=False)
+
+
+def failures_markdown(failed: Sequence[dict]) -> str:
+    """A list of the failed runs with their seeds and errors ('' when none failed)."""
+    if not failed:
+        return ''
+    lines = ['### Failed runs', '']
+    for r in failed:
+        lines.append(f'- {r["scenario"]} / {r["controller"]} / seed {r["seed"]}: '
+                     f'{r.get("error")}')
+    return '\n'.join(lines) + '\n'

@@ -1,0 +1,157 @@
+"""Tests of the evaluation harness (ftc_eval): statistics, tables, bad input, a tiny real
+evaluation with figures, the cache, and crash tolerance."""
+import csv
+import io
+import json
+import math
+import os
+
+import pytest
+
+from ftc_eval import report
+from ftc_eval.cli import main, parse_seeds
+from ftc_eval.harness import EvaluationError, RunSpec, evaluate, grid
+from sim_ros.runner import NoControl
+
+
+# -- pure -----------------------------------------------------------------------------------
+
+def test_parse_seeds():
+    assert parse_seeds('1-10') == list(range(1, 11))
+    assert parse_seeds('1,3,5-6') == [1, 3, 5, 6]
+    assert parse_seeds('2,2') == [2]
+    for bad in ('', '5-1', 'x', '-1'):
+        with pytest.raises(ValueError):
+            parse_seeds(bad)
+
+
+def test_mean_ci_hand_computed():
+    m, ci, n = report.mean_ci([1.0, 2.0, 3.0])
+    # s = 1, t(0.975, 2) = 4.303: 4.303 / sqrt(3)
+    assert (m, n) == (2.0, 3) and ci == pytest.approx(4.303 / math.sqrt(3))
+    m, ci, n = report.mean_ci([5.0, float('nan')])
+    assert (m, n) == (5.0, 1) and math.isnan(ci)
+    assert report.t975(1) == 12.706 and report.t975(40) == pytest.approx(2.021, abs=2e-3)
+    assert report.t975(120) == pytest.approx(1.980, abs=1e-3)
+
+
+def test_pct_change():
+    assert report.pct_change(9.0, 10.0) == pytest.approx(-10.0)
+    assert math.isnan(report.pct_change(1.0, 0.0))
+
+
+def _record(scenario, controller, seed, tt):
+    return dict(status='ok', scenario=scenario, controller=controller, seed=seed,
+                metrics=dict(travel_time_min=tt, stops=1.0, co2_g_per_veh_km=200.0,
+                             onramp_queue_m=0.0, arterial_queue_m=10.0, vehicles=100))
+
+
+def test_summary_tables_csv_json():
+    recs = [_record('high', 'none', 1, 12.0), _record('high', 'none', 2, 14.0),
+            _record('high', 'feedback', 1, 11.0), _record('high', 'feedback', 2, 12.0),
+            dict(status='failed', scenario='high', controller='feedback', seed=3)]
+    s = report.summarise(recs)
+    fb = s['high']['feedback']
+    assert fb['seeds'] == [1, 2]
+    assert fb['travel_time_min']['mean'] == 11.5
+    assert fb['travel_time_min']['pct_vs_none'] == pytest.approx(100 * (11.5 - 13) / 13)
+    assert fb['travel_time_min']['ci95'] == pytest.approx(12.706 * math.sqrt(0.5) / math.sqrt(2))
+    md = report.markdown(s)
+    assert '| feedback | 2 | 11.50 ± 6.35 (-12 %) |' in md
+    assert 'Paper, Table IV' in md and '| feedback | 11.7 (-3 %) |' in md
+    assert 'VISSIM' in md and 'SUMO' in md
+    rows = list(csv.DictReader(io.StringIO(report.csv_text(s))))
+    tt = [r for r in rows if r['controller'] == 'feedback' and r['metric'] == 'travel_time_min']
+    assert float(tt[0]['mean']) == 11.5 and float(tt[0]['paper']) == 11.7
+    data = json.loads(report.json_text(s, dict(command='x')))
+    assert data['results']['high']['none']['travel_time_min']['pct_vs_none'] == 0.0
+    assert data['paper']['high']['ql_coordinated']['travel_time_min'] == 11.3
+
+
+# -- bad input: errors before any run --------------------------------------------------------
+
+def _missing_table():
+    from ftc_ros.uncoordinated import load_uncoordinated
+    return load_uncoordinated(os.devnull + '_no_such_folder')
+
+
+@pytest.mark.parametrize('scenario,controller,registry,match', [
+    ('moderate', 'bogus', None, "unknown controller 'bogus'"),
+    ('nowhere', 'none', None, "unknown scenario 'nowhere'"),
+    ('moderate', 'ql_uncoordinated', {'none': NoControl, 'ql_uncoordinated': _missing_table},
+     'qtable_uncoordinated_vsl.npz'),
+])
+def test_bad_input_fails_before_any_run(tmp_path, scenario, controller, registry, match):
+    with pytest.raises(EvaluationError, match=match):
+        evaluate(grid([scenario], ['none', controller], [1]), cache_dir=tmp_path,
+                 registry=registry)
+    assert not any(tmp_path.iterdir())
+
+
+def test_cli_bad_input_exit_2(tmp_path, capsys):
+    assert main(['--controller', 'bogus', '--seeds', '1', '--out', str(tmp_path / 'o'),
+                 '--cache-dir', str(tmp_path / 'c')]) == 2
+    assert 'bogus' in capsys.readouterr().err
+    assert main(['--seeds', '3-1', '--out', str(tmp_path / 'o')]) == 2
+
+
+# -- real SUMO --------------------------------------------------------------------------------
+
+@pytest.mark.requires_sumo
+@pytest.mark.slow
+def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
+    out, cache = tmp_path / 'out', tmp_path / 'cache'
+    args = ['--scenario', 'moderate', '--controller', 'none', '--controller', 'alinea',
+            '--seeds', '1-2', '--duration-override', '720', '--warmup-override', '0',
+            '--workers', '2', '--out', str(out), '--cache-dir', str(cache), '--no-progress']
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert '| none | 2 |' in printed and '| alinea | 2 |' in printed
+    for name in ('results.md', 'results.csv', 'results.json', 'runs.json',
+                 'density_moderate.png', 'improvements.png'):
+        assert (out / name).stat().st_size > 0
+    assert (out / 'density_moderate.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    data = json.loads((out / 'results.json').read_text())
+    tt = data['results']['moderate']['none']['travel_time_min']
+    assert tt['n'] == 2 and tt['mean'] > 0 and tt['ci95'] is not None
+    rows = list(csv.DictReader(io.StringIO((out / 'results.csv').read_text())))
+    assert {r['controller'] for r in rows} == {'none', 'alinea'}
+    runs = json.loads((out / 'runs.json').read_text())
+    assert sorted((r['controller'], r['seed']) for r in runs) == [
+        ('alinea', 1), ('alinea', 2), ('none', 1), ('none', 2)]
+    assert all(r['status'] == 'ok' and '4' in r['density_series'] for r in runs)
+    assert len(list(cache.glob('*.json'))) == 4
+    # Resumable: a second call runs nothing and gives the same records.
+    again = evaluate(grid(['moderate'], ['none', 'alinea'], [1, 2], duration_s=720,
+                          warmup_s=0), cache_dir=cache)
+    assert (again.ran, again.cached) == (0, 4)
+    assert [r['metrics'] for r in again.records] == [r['metrics'] for r in runs]
+
+
+class _Crashy(NoControl):
+    """Fails in seed 2 (a Python error) and kills its worker in seed 3 (like a SUMO crash)."""
+
+    name = 'crashy'
+
+    def reset(self, sim, plan):
+        if plan.seed == 2:
+            raise RuntimeError('boom in seed 2')
+        if plan.seed == 3:
+            os._exit(3)
+
+
+REGISTRY = {'none': NoControl, 'crashy': _Crashy}
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.slow
+def test_crashing_runs_are_reported_with_seed_and_do_not_stop_the_rest(tmp_path,
+                                                                       corridor_net):
+    specs = [RunSpec('moderate', 'crashy', s, 60.0, 0.0) for s in (1, 2, 3)]
+    result = evaluate(specs, workers=1, cache_dir=tmp_path, registry=REGISTRY)
+    status = {r['seed']: r['status'] for r in result.records}
+    assert status == {1: 'ok', 2: 'failed', 3: 'failed'}
+    errors = {r['seed']: r['error'] for r in result.failed}
+    assert 'boom in seed 2' in errors[2]
+    assert 'worker process died' in errors[3]
+    assert len(list(tmp_path.glob('*.json'))) == 1      # failed runs are not cached
