@@ -32,6 +32,11 @@ def _sumo_ready() -> bool:
 
 SUMO_READY = _sumo_ready()
 
+# DDS isolation for the ROS node tests when pytest is run directly (scripts/test.sh sets
+# both): localhost only, and a domain of this test run's own.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
 
 def pytest_runtest_setup(item):
     if item.get_closest_marker('requires_sumo') and not SUMO_READY:

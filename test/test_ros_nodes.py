@@ -1,0 +1,250 @@
+"""The ROS 2 nodes on real SUMO: lockstep identity, faults, bags, learning from bags.
+
+In-process tests run the nodes in one executor on a private ``rclpy`` Context; the
+multi-process test starts them as separate processes (``bringup``) talking over DDS.  DDS
+is isolated by ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` unique to
+the test run (``scripts/test.sh``; test/conftest.py sets one when it is missing).  The
+scenario is ``smoke``: the single-section network, 10 simulated minutes, 20 cycles.
+"""
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from ftc_ros import interface_codec as codec  # noqa: E402
+from ftc_ros import interfaces as itf  # noqa: E402
+
+pytestmark = pytest.mark.requires_sumo
+
+SCENARIO, SEED = 'smoke', 3
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def params(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+def spin_until(executor, done, timeout_s=120.0):
+    end = time.monotonic() + timeout_s
+    while not done():
+        assert time.monotonic() < end, 'timed out'
+        executor.spin_once(timeout_sec=0.05)
+
+
+def start(ctx, nodes):
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in nodes:
+        ex.add_node(n)
+    return ex
+
+
+@pytest.fixture(scope='module')
+def in_process():
+    """The smoke run in process with the shipped coordinated agent (greedy)."""
+    from ftc_ros.controller import load_controller
+    from sim_ros.runner import run_scenario
+    return run_scenario(SCENARIO, SEED, load_controller())
+
+
+def sim_node(ctx, **kw):
+    from sim_ros.sim_node import SimNode
+    return SimNode(context=ctx, parameter_overrides=params(scenario=SCENARIO, seed=SEED, **kw))
+
+
+def planner_node(ctx):
+    from arterial_ros.planner_node import PlannerNode
+    return PlannerNode(context=ctx, parameter_overrides=params(scenario=SCENARIO, seed=SEED,
+                                                               use_sim_time=True))
+
+
+def agent_node(ctx, **kw):
+    from ftc_ros.agent_node import AgentNode
+    return AgentNode(context=ctx, parameter_overrides=params(use_sim_time=True, **kw))
+
+
+def test_lockstep_gives_the_in_process_run_and_records_a_readable_sqlite3_bag(
+        context, in_process, tmp_path):
+    from ftc_ros.recorder_node import RecorderNode
+    bag = tmp_path / 'bag'
+    recorder = RecorderNode(context=context, parameter_overrides=params(
+        bag_path=str(bag), storage='sqlite3', use_sim_time=True))
+    nodes = [recorder, planner_node(context), agent_node(context),
+             sim_node(context, wait_for_subscribers=3)]
+    sim = nodes[-1]
+    ex = start(context, nodes)
+    spin_until(ex, lambda: sim.finished)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    for n in nodes:
+        n.destroy_node()
+    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.result.metrics == in_process.metrics       # bit for bit, densities included
+    assert [[r.speed_limit_kmh for r in c] for c in sim.result.section_log] == \
+        [[r.speed_limit_kmh for r in c] for c in in_process.section_log]
+    # the bag, read back with rosbags' own reader and typestore (not our bag module)
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        assert (bag / 'metadata.yaml').read_text().count('storage_identifier: sqlite3') == 1
+        conns = [c for c in reader.connections if c.topic == itf.SECTION_STATE.name]
+        times = {}
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            k = len(itf.SECTION_STATE.layout.fields)
+            assert msg.layout.dim[1].label == itf.SECTION_STATE.layout.fields_label
+            times[msg.data[1]] = msg.data[2]                  # time_s -> density
+    assert times == {c[0].time_s: c[0].density_veh_km for c in in_process.section_log}
+    assert k == 15
+
+
+class FakeAgent(Node):
+    """Answers each state with a scripted command, some of them invalid."""
+
+    def __init__(self, script, **kw):
+        super().__init__('fake_agent', **kw)
+        from std_msgs.msg import Float64MultiArray
+        self.msg_cls = Float64MultiArray
+        self.script = script
+        self.n = 0
+        self.sec = self.create_publisher(Float64MultiArray, itf.SECTION_COMMANDS.name,
+                                         itf.qos_profile(itf.SECTION_COMMANDS))
+        self.cor = self.create_publisher(Float64MultiArray, itf.CORRIDOR_COMMANDS.name,
+                                         itf.qos_profile(itf.CORRIDOR_COMMANDS))
+        self.create_subscription(Float64MultiArray, itf.SECTION_STATE.name, self.on_state,
+                                 itf.qos_profile(itf.SECTION_STATE))
+        self.answered = set()
+
+    def on_state(self, msg):
+        t = msg.data[1]
+        if t in self.answered:
+            return
+        self.answered.add(t)
+        kind, value = self.script[min(self.n, len(self.script) - 1)]
+        self.n += 1
+        self.cor.publish(itf.CORRIDOR_COMMANDS.layout.to_msg(
+            [dict(time_s=t, upstream_speed_limit_kmh=100.0, incident_lc_advice=0.0)]))
+        row = [1.0, t, value, 0.0, 0.0]
+        msg = itf.SECTION_COMMANDS.layout.to_msg([dict(zip(itf.SECTION_COMMANDS.layout.fields,
+                                                           [1.0, t, 100.0, 0.0, 0.0]))])
+        if kind == 'rows2':
+            msg.layout.dim[0].size = 2
+            msg.data = row + [2.0, t, value, 0.0, 0.0]
+        else:
+            msg.data = row                                       # NaN goes through as is
+        self.sec.publish(msg)
+
+
+def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
+    script = [('ok', 90.0), ('ok', float('nan')), ('ok', 130.0), ('rows2', 80.0),
+              ('ok', 60.0), ('ok', 80.0)]
+    fake = FakeAgent(script, context=context)
+    sim = sim_node(context, wait_for_subscribers=2, command_timeout_s=5.0)
+    nodes = [planner_node(context), fake, sim]
+    ex = start(context, nodes)
+    spin_until(ex, lambda: sim.finished)
+    for n in nodes:
+        n.destroy_node()
+    limits = [c[0].speed_limit_kmh for c in sim.result.section_log]
+    # cycle 1 runs before any command; then 90; NaN, 130 and two rows are rejected (90
+    # stays); 60 is cut to 80 by the +-10 km/h rule; 80 holds
+    assert limits[:7] == [100.0, 90.0, 90.0, 90.0, 90.0, 80.0, 80.0]
+    assert sim.rejected == 3 and sim.rate_limited == 1 and sim.failsafe_cycles == 0
+    assert "field 'speed_limit_kmh'" in sim.last_error or 'rows' in sim.last_error \
+        or 'layout' in sim.last_error
+
+
+def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
+    sim = sim_node(context, command_timeout_s=0.05, startup_timeout_s=2.0)
+    nodes = [planner_node(context), sim]
+    ex = start(context, nodes)
+    spin_until(ex, lambda: sim.finished)
+    for n in nodes:
+        n.destroy_node()
+    assert sim.failsafe_cycles == 19                 # every cycle after the first
+    assert sim.result.metrics.vehicles > 0
+    assert all(c[0].speed_limit_kmh == 100.0 for c in sim.result.section_log)
+
+
+def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
+        context, tmp_path):
+    from ftc_ros.qtable_io import load_qtable
+    save = tmp_path / 'online.npz'
+    agent = agent_node(context, learning=True, save_every_cycles=2, save_path=str(save))
+    sim = sim_node(context, wait_for_subscribers=2, command_timeout_s=0.3)
+    planner = planner_node(context)
+    ex = start(context, [planner, agent, sim])
+    spin_until(ex, lambda: agent.cycles >= 8)
+    assert save.exists()
+    saved = load_qtable(save).table
+    ex.remove_node(agent)
+    Node.destroy_node(agent)           # killed: no save at shutdown
+    spin_until(ex, lambda: sim.failsafe_cycles >= 1)
+    restarted = agent_node(context, learning=True, save_path=str(save))
+    table = restarted.controller.agent.table
+    assert len(table) == len(saved) > 0
+    state = next(iter(saved.states()))
+    assert np.array_equal(table.visits(state), saved.visits(state))
+    ex.add_node(restarted)
+    failsafe_at_restart = sim.failsafe_cycles
+    spin_until(ex, lambda: sim.finished)
+    for n in (planner, restarted, sim):
+        n.destroy_node()
+    assert restarted.cycles > 0
+    assert sim.failsafe_cycles <= failsafe_at_restart + 1
+
+
+@pytest.mark.slow
+def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
+        in_process, tmp_path):
+    from ftc_ros.bags import BagError, learn_from_bags, read_bag
+    from ftc_ros.bringup import bring_up
+    from ftc_ros.qtable_io import load_qtable
+    bag = tmp_path / 'run'
+    out = bring_up(SCENARIO, SEED, record=bag, log_dir=tmp_path / 'logs', timeout_s=300)
+    assert all(code == 0 for code in out['return_codes'].values()), out
+    m = in_process.metrics
+    assert (out['travel_time_min'], out['stops'], out['co2_g_veh_km'], out['trips']) == \
+        (m.travel_time_min, m.stops, m.co2_g_per_veh_km, m.vehicles)
+    assert out['failsafe_cycles'] == 0
+    run = read_bag(bag)
+    assert run.metrics['travel_time_min'] == m.travel_time_min
+    assert len([c for c in run.cycles if c.sections]) == 20
+    assert run.topics[itf.CLOCK_TOPIC.name] >= 20
+    # a truncated copy is an error, the good bag is still learnt
+    broken = tmp_path / 'broken'
+    shutil.copytree(bag, broken)
+    mcap = next(broken.glob('*.mcap'))
+    mcap.write_bytes(mcap.read_bytes()[:len(mcap.read_bytes()) // 3])
+    with pytest.raises(BagError, match='broken'):
+        read_bag(broken)
+    new = tmp_path / 'q.npz'
+    report = learn_from_bags([broken, bag], new)
+    assert 'error' in report['bags'][0] and report['bags'][1]['used'] == 16
+    assert report['bags'][1]['skipped'] == {'decided before the warm-up ended': 3}
+    from ftc_ros.agent_config import load_agent_config
+    shipped = load_qtable(load_agent_config().resolved_table_path()).table
+    learnt = load_qtable(new).table
+    changed = [s for s in learnt.states()
+               if s not in shipped or not np.array_equal(learnt.q_values(s),
+                                                         shipped.q_values(s))]
+    assert changed
