@@ -47,6 +47,7 @@ setup(
             'bringup = ftc_ros.bringup:main',
             'learn_from_bags = ftc_ros.bag_tools:learn_main',
             'analyse_bag = ftc_ros.bag_tools:analyse_main',
+            'online_learning = ftc_ros.online_learning:main',
             'evaluate = ftc_eval.cli:main',
         ],
     },

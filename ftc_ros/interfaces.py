@@ -268,3 +268,24 @@ def rows_by_index(rows: Iterable[Mapping[str, float]], key: str, topic: str
             raise InterfaceError(topic, f'duplicate {key} {int(v)}', row=r, field=key)
         out[int(v)] = dict(row)
     return out
+
+
+def markdown_table() -> str:
+    """The topic table of docs/INTERFACES.md (``python -m ftc_ros.interfaces``)."""
+    qos = {STATE: f'reliable, volatile, depth {STATE_DEPTH}',
+           LATCHED: 'reliable, TRANSIENT_LOCAL, depth 1', CLOCK_QOS: 'best effort, depth 1'}
+    lines = ['| topic | type | QoS | layout | what |', '|---|---|---|---|---|']
+    for t in TOPICS:
+        if t.layout is None:
+            shape = '-'
+        elif t.layout.row_label is None:
+            shape = f'1 record: `{t.layout.fields_label}`'
+        else:
+            shape = f'`{t.layout.row_label}` rows x `{t.layout.fields_label}`'
+        lines.append(f'| `{t.name}` | `{t.msg_type}` | {qos[t.qos]} | {shape} | '
+                     f'{t.description} |')
+    return '\n'.join(lines)
+
+
+if __name__ == '__main__':
+    print(markdown_table())

@@ -174,3 +174,9 @@ def test_command_rows_fill_unchanged_fields_from_the_settings_in_force():
     # what the agent sends, the simulator accepts and leaves unchanged
     out = codec.check_commands(rows, corridor, SECTIONS, current, 100.0, 100.0)
     assert out.commands.sections[2] == SectionCommand(None, None, None)
+
+
+def test_interfaces_doc_holds_the_current_topic_table():
+    from pathlib import Path
+    doc = (Path(__file__).resolve().parent.parent / 'docs' / 'INTERFACES.md').read_text()
+    assert itf.markdown_table() in doc, 'regenerate with python -m ftc_ros.interfaces'

@@ -248,3 +248,38 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
                if s not in shipped or not np.array_equal(learnt.q_values(s),
                                                          shipped.q_values(s))]
     assert changed
+
+
+def test_online_loop_convergence_rule():
+    from ftc_ros.online_learning import converged
+    h = [dict(travel_time_min=t, onramp_queue_m=q, arterial_queue_m=50.0)
+         for t, q in ((10.0, 20.0), (9.0, 19.0), (8.95, 18.9), (8.94, 18.95))]
+    assert not converged(h[:3], 0.01)       # 10 -> 9 is 10 %
+    assert converged(h, 0.01)               # the last three within 1 % of each other
+    assert not converged(h[:2], 0.01)
+
+
+@pytest.mark.slow
+def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
+    from ftc_ros.online_learning import iterate
+    from ftc_ros.qtable_io import load_qtable
+    report = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
+                     workers=1, base_domain=int(__import__('os').environ['ROS_DOMAIN_ID']))
+    assert [h['iteration'] for h in report['iterations']] == [0, 1]
+    learnt = json_load(tmp_path / 'iter_0' / 'learning.json')
+    assert learnt['used'] == 16 and learnt['bags'][0]['bag'].endswith('bag_smoke')
+    t0 = load_qtable(tmp_path / 'iter_0' / 'table.npz').table
+    t1 = load_qtable(tmp_path / 'iter_1' / 'table.npz').table
+    assert sum(int(t1.visits(s).sum()) for s in t1.states()) == \
+        sum(int(t0.visits(s).sum()) for s in t0.states()) + 16
+    stamp = (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns
+    again = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
+                    workers=1, base_domain=1)
+    assert (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns == stamp   # resumed
+    assert again['iterations'][1]['travel_time_min'] == \
+        report['iterations'][1]['travel_time_min']
+
+
+def json_load(path):
+    import json
+    return json.loads(Path(path).read_text())
