@@ -218,10 +218,11 @@ def cache_write(cache_dir: Path, record: dict) -> None:
 def grid(scenarios: Iterable[str], controllers: Iterable[str], seeds: Iterable[int], *,
          duration_s: Optional[float] = None, warmup_s: Optional[float] = None
          ) -> List[RunSpec]:
-    """All runs, scenario-major, then seed, then controller (so a partial evaluation has
-    every controller of its first seeds: common random numbers)."""
+    """All runs, seed-major, then scenario, then controller: an interrupted evaluation has
+    every scenario and controller of its first seeds (common random numbers), so its cache
+    already answers ``--seeds`` of those."""
     return [RunSpec(s, c, int(seed), duration_s, warmup_s)
-            for s in scenarios for seed in seeds for c in controllers]
+            for seed in seeds for s in scenarios for c in controllers]
 
 
 @dataclass

@@ -1,0 +1,58 @@
+"""Benchmark (not a test): wall time of an evaluation on 1 and on 2 worker processes.
+
+Runs the same grid twice through ``ftc_eval.harness.evaluate``, side by side in one call,
+each time into a fresh, empty cache (so every run really runs), first with 1 worker, then
+with 2, and prints both wall times and the speed-up (target >= 1.8x on 2 free cores).
+
+    .venv/bin/python benchmarks/bench_evaluation.py                  # default small grid
+    .venv/bin/python benchmarks/bench_evaluation.py --seeds 1-2 --duration 1200 \
+        --scenario moderate --scenario high --controller none --controller alinea
+
+The default grid is 2 scenarios x 2 controllers x 2 seeds = 8 runs of 20 simulated minutes.
+The two cores must be free for the figure to mean anything.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ftc_eval.cli import parse_seeds  # noqa: E402
+from ftc_eval.harness import evaluate, grid  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', action='append')
+    p.add_argument('--controller', action='append')
+    p.add_argument('--seeds', default='1-2')
+    p.add_argument('--duration', type=float, default=1200.0, help='simulated s per run')
+    p.add_argument('--warmup', type=float, default=600.0, help='warm-up s per run')
+    args = p.parse_args(argv)
+    specs = grid(args.scenario or ['moderate', 'high'], args.controller or ['none', 'alinea'],
+                 parse_seeds(args.seeds), duration_s=args.duration, warmup_s=args.warmup)
+    print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, '
+          f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
+    walls = {}
+    for workers in (1, 2):
+        cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
+        try:
+            t0 = time.perf_counter()
+            result = evaluate(specs, workers=workers, cache_dir=cache, use_cache=False)
+            walls[workers] = time.perf_counter() - t0
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+        print(f'workers={workers}: {walls[workers]:.1f} s wall, {result.ran} runs, '
+              f'{len(result.failed)} failed')
+    print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x (target >= 1.8x)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
