@@ -117,6 +117,8 @@ class SimNode(Node):
         self.upstream_kmh = self.freeway_kmh
         self.incident_lc = False
         self.failsafe_cycles = self.rejected = self.rate_limited = self.stale = 0
+        #: wall time spent waiting for plans and commands, and simulating, s
+        self.wait_s = self.simulate_s = 0.0
         self.last_error = ''
         self.finished = False
         self.result = None
@@ -295,7 +297,11 @@ class SimNode(Node):
 
     # -- stepping -----------------------------------------------------------------------
     def _step(self) -> None:
+        t0 = time.monotonic()
+        if self._started:
+            self.wait_s += t0 - self._waiting_since
         sections, inters = self.episode.step()
+        self.simulate_s += time.monotonic() - t0
         self._publish_clock()
         self._publish_state(sections, inters)
         self._waiting_since = time.monotonic()
@@ -316,7 +322,8 @@ class SimNode(Node):
             'done: T_t {travel_time_min:.2f} min, stops {stops:.2f}, E {co2_g_veh_km:.1f} '
             'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
             '{trips:.0f} trips; {failsafe_cycles:.0f} fail-safe cycles, '
-            '{rejected_commands:.0f} rejected commands'.format(**row))
+            '{rejected_commands:.0f} rejected commands'.format(**row)
+            + f'; wall {self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
         self.episode.close()
         self.finished = True
 
