@@ -14,7 +14,7 @@ import csv
 import io
 import json
 import math
-from typing import Dict, List, Mapping, Optional, Sequence
+from typing import Dict, Mapping, Optional, Sequence
 
 #: (record key, column title, decimals)
 METRICS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),

@@ -1,6 +1,5 @@
 """Baselines wired into runs: config/feedback.yaml, the controller registry, the queue
 override on a real (short) SUMO run."""
-import dataclasses
 
 import pytest
 

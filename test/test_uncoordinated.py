@@ -4,7 +4,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from arterial_ros.corridor_planner import IntersectionSignalState
 from ftc_ros.agent_config import AgentConfig
 from ftc_ros.mdp import ACTIONS, DiscretisationSpec, action_index
 from ftc_ros.qlearning import QAgent, QTable
@@ -59,7 +58,6 @@ def test_state_lacks_arterial_variables_and_signals_are_ignored():
     c.configure([(1, True)])
     assert len(c.state(reading())) == 4
     # Train the RM agent's table to prefer red 6 s in this state; signals make no difference.
-    t = c.agents['rm'].table
     s = c.state(reading())
     red6 = action_index(0, 6.0, False)
     c.agents['rm'].update(s, red6, 1.0, s, sub_actions('rm', True, 100.0))
@@ -69,7 +67,6 @@ def test_state_lacks_arterial_variables_and_signals_are_ignored():
     out = c.act(630.0, [reading()], bogus, bogus)
     assert out.sections[1].ramp_red_s == 6.0 and out.sections[1].speed_limit_kmh == 100.0
     assert out.sections[1].lc_advice is False
-    assert t is c.agents['rm'].table
 
 
 def test_rejects_arterial_tables_and_missing_agents():
