@@ -50,6 +50,8 @@ def main() -> int:
           f"{ros['trips']:.0f} | {ros['failsafe_cycles']:.0f} |")
     print(f'ratio ROS / in process: {wall_ros / wall_local:.3f} (target <= 1.25); '
           f'metrics identical: {same}')
+    print(f"inside the simulator node: {ros['wall_simulating_s']:.1f} s simulating, "
+          f"{ros['wall_waiting_s']:.1f} s waiting for plans and commands")
     return 0 if same else 1
 
 

@@ -315,6 +315,7 @@ class SimNode(Node):
         self._publish_diagnostics()
         if self.config.result_file:
             out = dict(row, scenario=self.plan.scenario.name, seed=self.plan.seed,
+                       wall_simulating_s=self.simulate_s, wall_waiting_s=self.wait_s,
                        density_series={str(k): v for k, v in
                                        self.result.metrics.density_series.items()})
             Path(self.config.result_file).write_text(json.dumps(out, indent=1))
