@@ -44,3 +44,19 @@ training:
   # The default table: relative paths are taken in the ftc_ros package folder, so this is
   # the table shipped with the package (made by train_agent, see docs/TRAINING.md).
   table_path: data/qtable.npz
+
+# The most upstream VSL sign (the paper's v0 and L0; ftc_ros.upstream_vsl.UpstreamVsl),
+# commanded by the coordinated agent in corridor runs.  Off by default: see docs/AGENT.md.
+upstream_vsl:
+  enabled: false
+  # Triangular fundamental diagram of our freeway (docs/BASELINES.md, measure_fd):
+  # capacity 2,090 veh/h/lane at 28.4 veh/km/lane, jam density 1000 m / 7.5 m per lane,
+  # so w = 2090 / (133.3 - 28.4) = 19.9 km/h.
+  backward_wave_speed_kmh: 19.9
+  jam_density_veh_km_lane: 133.3
+  # A section at or above this density per lane is an active bottleneck (v0 sized for C_b).
+  critical_density_veh_km_lane: 28.4
+  # L0 = margin x the paper's lower bound at the incident time ("slightly greater"), at
+  # least l0_min_m; it covers the last L0 of the 4 km upstream zone (all of it if longer).
+  l0_margin: 1.1
+  l0_min_m: 500

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Optional, Union
 
 from ftc_ros.mdp import DiscretisationSpec
+from ftc_ros.upstream_vsl import UpstreamVslConfig
 from sim_ros.config import ConfigError, Section, config_path, load_yaml
 
 __all__ = ['AgentConfig', 'ConfigError', 'load_agent_config']
@@ -37,6 +38,7 @@ class AgentConfig:
         seed: Default training seed.
         table_path: Default Q-table file; a relative path is taken relative to the ftc_ros
             package folder (so ``data/qtable.npz`` is the table shipped in the package).
+        upstream_vsl: The most upstream VSL sign (v0, L0).
         path: The file read ('' when built by hand).
     """
 
@@ -55,6 +57,7 @@ class AgentConfig:
     workers: int = 2
     seed: int = 1
     table_path: str = 'data/qtable.npz'
+    upstream_vsl: UpstreamVslConfig = UpstreamVslConfig()
     path: str = ''
 
     def resolved_table_path(self) -> Path:
@@ -73,7 +76,7 @@ class AgentConfig:
 
 
 def _read(top: Section) -> dict:
-    top.reject_unknown({'agent', 'convergence', 'training'})
+    top.reject_unknown({'agent', 'convergence', 'training', 'upstream_vsl'})
     agent = top.section('agent')
     agent.reject_unknown({'gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'coordinated',
                           'bottleneck_capacity_veh_h', 'capacity_drop_factor'})
@@ -110,6 +113,17 @@ def _read(top: Section) -> dict:
         seed=train.integer('seed', min=0),
         table_path=train.string('table_path'),
     )
+    if 'upstream_vsl' in top:
+        up = top.section('upstream_vsl')
+        up.reject_unknown({'enabled', 'backward_wave_speed_kmh', 'jam_density_veh_km_lane',
+                           'critical_density_veh_km_lane', 'l0_margin', 'l0_min_m'})
+        margin = up.number('l0_margin', min=1)
+        values['upstream_vsl'] = UpstreamVslConfig(
+            enabled=up.boolean('enabled'),
+            backward_wave_speed_kmh=up.number('backward_wave_speed_kmh', min=1),
+            jam_density_veh_km_lane=up.number('jam_density_veh_km_lane', min=1),
+            critical_density_veh_km_lane=up.number('critical_density_veh_km_lane', min=1),
+            l0_margin=margin, l0_min_m=up.number('l0_min_m', min=0))
     if not values['table_path']:
         raise train.error('must not be empty', 'table_path')
     return values

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Optional
 
 from rclpy.node import Node
@@ -31,11 +32,12 @@ from ftc_ros.node_support import declare, run_node
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
 DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
-QL_CONTROLLERS = ('ql_coordinated', 'ql_uncoordinated')
+QL_CONTROLLERS = ('ql_coordinated',)
 
 PARAMETERS = (
     ('controller', 'ql_coordinated', "Freeway controller: 'ql_coordinated' (the paper's "
-                                     "agent), or any name run_scenario knows."),
+                                     "agent, can learn), or any other name run_scenario "
+                                     "knows (e.g. feedback, alinea, ql_uncoordinated)."),
     ('table_path', '', 'Q-table to load; empty: the table of agent.yaml (the shipped one).'),
     ('agent_config', '', 'agent.yaml to read; empty: the shipped one.'),
     ('learning', False, 'Explore and update the table online (Q-learning controllers).'),
@@ -73,7 +75,7 @@ def build_controller(c: AgentNodeConfig):
         from ftc_ros.qlearning import QAgent
         from ftc_ros.qtable_io import load_qtable
         config = dataclasses.replace(load_agent_config(c.agent_config or None),
-                                     coordinated=c.controller == 'ql_coordinated')
+                                     coordinated=True)
         path = Path(c.table_path) if c.table_path else config.resolved_table_path()
         if c.learning and c.resolved_save_path().exists():
             path = c.resolved_save_path()  # resume from the last saved table
@@ -88,6 +90,17 @@ def build_controller(c: AgentNodeConfig):
         raise ValueError(f"parameter 'controller': unknown controller {c.controller!r}; "
                          f"known: {', '.join(CONTROLLERS)}")
     return CONTROLLERS[c.controller](), None
+
+
+def topic_layout(sections, scenario) -> tuple:
+    """The (sim, plan) pair that a runner controller's ``reset`` reads (the sections of the
+    layout and the warm-up), built from the layout and scenario topics."""
+    view = [SimpleNamespace(index=s.index, onramp=True if s.has_onramp else None,
+                            offramp=True if s.has_offramp else None,
+                            intersection=s.intersection, lanes=s.lanes, length_m=s.length_m)
+            for s in sections]
+    return (SimpleNamespace(layout=SimpleNamespace(sections=view)),
+            SimpleNamespace(scenario=SimpleNamespace(warmup_s=scenario.warmup_s)))
 
 
 class AgentNode(Node):
@@ -145,10 +158,7 @@ class AgentNode(Node):
     def _configure(self) -> None:
         if not self.ready:
             return
-        configure = getattr(self.controller, 'configure', None)
-        if configure is not None:
-            configure([(s.index, s.has_onramp, s.intersection) for s in self.sections],
-                      self.scenario.warmup_s)
+        self.controller.reset(*topic_layout(self.sections, self.scenario))
         self.answered_s = -1.0
         self.get_logger().info(f'{len(self.sections)} sections, warm-up '
                                f'{self.scenario.warmup_s:g} s')

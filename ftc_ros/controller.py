@@ -27,6 +27,10 @@ When learning, the reading of cycle t also gives the reward of the action chosen
 ``Transition(x_{t-1}, a_{t-1}, R_t, x_t, A(x_t))`` in :attr:`QLearningController.transitions`;
 with ``learn_online`` it also applies it at once.
 
+5. With ``upstream_vsl.enabled`` (``config/agent.yaml``) it also commands the most upstream
+   sign: v0 by the paper's three-case equation and L0 by its lower bound at the incident
+   time (:class:`ftc_ros.upstream_vsl.UpstreamVsl`).  Off by default, see docs/AGENT.md.
+
 Choices where the paper is silent:
 
 * rho* = ``desired_density(d, C_b, v_f)`` with d = q_i + r_i, the section's measured
@@ -54,6 +58,7 @@ from ftc_ros.mdp import (ACTIONS, SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH,
                          SPEED_LIMIT_STEP_KMH, SectionObservation, apply_vsl,
                          available_actions, desired_density, reward)
 from ftc_ros.qlearning import QAgent, Transition
+from ftc_ros.upstream_vsl import UpstreamVsl
 from sim_ros.runner import Commands, SectionCommand
 from sim_ros.sumo_seam import SectionReading
 
@@ -159,19 +164,35 @@ class QLearningController:
         self._warmup_s = 0.0
         self._limits: Dict[int, float] = {}
         self._previous: Dict[int, Tuple[Tuple[int, ...], int, float]] = {}
+        self._lanes: Dict[int, int] = {}
+        up = config.upstream_vsl
+        self.upstream = UpstreamVsl(
+            up, free_flow_speed_kmh=config.free_flow_speed_kmh,
+            capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
+            capacity_incident_veh_h=config.capacity_incident_veh_h,
+            capacity_drop_factor=config.capacity_drop_factor) if up.enabled else None
 
     def reset(self, sim, plan) -> None:
-        """Start an episode: read the layout (on-ramps, intersections) and the warm-up."""
-        self.configure([(s.index, bool(s.onramp), s.intersection) for s in sim.layout.sections],
-                       plan.scenario.warmup_s)
+        """Start an episode: read the layout (on-ramps, intersections, lanes) and the
+        warm-up."""
+        secs = sim.layout.sections
+        self.configure([(s.index, bool(s.onramp), s.intersection) for s in secs],
+                       plan.scenario.warmup_s, lanes={s.index: int(s.lanes) for s in secs})
 
-    def configure(self, sections: Sequence[Tuple[int, bool, int]], warmup_s: float = 0.0):
-        """Pure form of :meth:`reset`: (section index, has on-ramp, intersection beside).
+    def configure(self, sections: Sequence[Tuple[int, bool, int]], warmup_s: float = 0.0,
+                  lanes: Optional[Mapping[int, int]] = None):
+        """Pure form of :meth:`reset`: (section index, has on-ramp, intersection beside),
+        and the mainline lanes of each section (needed by the upstream VSL).
 
         Clears the recorded transitions and the per-section memory.
         """
         self._onramp = {int(i): bool(on) for i, on, _ in sections}
         self._beside = {int(i): int(k) for i, _, k in sections}
+        self._lanes = {int(i): int(n) for i, n in (lanes or {}).items()}
+        if self.upstream is not None:
+            if set(self._lanes) != set(self._onramp):
+                raise ValueError('the upstream VSL needs the lanes of every section')
+            self.upstream.reset()
         self._warmup_s = float(warmup_s)
         self._limits = {}
         self._previous = {}
@@ -215,7 +236,11 @@ class QLearningController:
             self._previous[i] = (state, action, float(time_s))
             commands[i] = command
         incident = any(r.closed_lanes > 0 for r in sections)
-        return Commands(sections=commands, incident_lc_advice=incident)
+        if self.upstream is None:
+            return Commands(sections=commands, incident_lc_advice=incident)
+        v0, l0 = self.upstream.step(sections, [self._lanes[r.index] for r in sections])
+        return Commands(sections=commands, incident_lc_advice=incident, upstream_speed_kmh=v0,
+                        upstream_length_m=l0)
 
     def _record(self, i: int, reading: SectionReading, state, available) -> None:
         previous = self._previous.get(i)

@@ -235,6 +235,7 @@ def command_rows(time_s: float, commands: Commands, sections: Sequence[SectionIn
                          lc_advice=float(bool(lc) and s.has_onramp)))
     up = commands.upstream_speed_kmh if commands.upstream_speed_kmh is not None else upstream_kmh
     corridor = dict(time_s=time_s, upstream_speed_limit_kmh=up,
+                    upstream_zone_length_m=commands.upstream_length_m or 0.0,
                     incident_lc_advice=float(bool(commands.incident_lc_advice)))
     return rows, corridor
 
@@ -313,8 +314,13 @@ def check_commands(section_rows: Sequence[Mapping[str, float]], corridor: Mappin
     up = _in_range(ctopic, None, 'upstream_speed_limit_kmh',
                    corridor['upstream_speed_limit_kmh'], SPEED_LIMIT_MIN_KMH, freeway_speed_kmh)
     inc = _flag(ctopic, None, 'incident_lc_advice', corridor['incident_lc_advice'])
-    commands = Commands(sections=out, incident_lc_advice=inc,
-                        upstream_speed_kmh=up if up != upstream_kmh else None)
+    length = corridor['upstream_zone_length_m']
+    if length < 0:
+        raise itf.InterfaceError(ctopic, f'{length!r} is negative',
+                                 field='upstream_zone_length_m')
+    # the seam leaves an unchanged upstream limit alone
+    commands = Commands(sections=out, incident_lc_advice=inc, upstream_speed_kmh=up,
+                        upstream_length_m=length or None)
     return CheckedCommands(commands, applied, up, inc, tuple(notes))
 
 
@@ -329,7 +335,7 @@ def failsafe_commands(sections: Sequence[SectionInfo], current: Mapping[int, Act
                  ramp_red_s=0.0, lc_advice=0.0) for s in sections]
     corridor = dict(time_s=0.0,
                     upstream_speed_limit_kmh=rate_limited_kmh(upstream_kmh, freeway_speed_kmh),
-                    incident_lc_advice=0.0)
+                    upstream_zone_length_m=0.0, incident_lc_advice=0.0)
     return check_commands(rows, corridor, sections, current, freeway_speed_kmh, upstream_kmh)
 
 

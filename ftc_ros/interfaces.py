@@ -190,9 +190,11 @@ SECTION_COMMANDS = Topic(
     '(agent -> simulator).')
 CORRIDOR_COMMANDS = Topic(
     '/ftc/commands/corridor', FLOAT64_MULTI_ARRAY, STATE,
-    ArrayLayout(('time_s', 'upstream_speed_limit_kmh', 'incident_lc_advice')),
-    'Corridor-wide commands for the next cycle: the upstream zone limit v0 (km/h) and the '
-    'LC advice in the closed lane upstream of an incident (agent -> simulator).')
+    ArrayLayout(('time_s', 'upstream_speed_limit_kmh', 'upstream_zone_length_m',
+                 'incident_lc_advice')),
+    'Corridor-wide commands for the next cycle: the upstream zone limit v0 (km/h) over the '
+    'last upstream_zone_length_m of the zone (L0, m; 0 = all of it), and the LC advice in '
+    'the closed lane upstream of an incident (agent -> simulator).')
 LAYOUT = Topic(
     '/ftc/layout', FLOAT64_MULTI_ARRAY, LATCHED,
     ArrayLayout(('section', 'length_m', 'lanes', 'has_onramp', 'has_offramp',

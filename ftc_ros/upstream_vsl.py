@@ -20,7 +20,8 @@ from __future__ import annotations
 import enum
 import math
 import numbers
-from typing import Optional
+from dataclasses import dataclass
+from typing import Optional, Sequence
 
 from ftc_ros.mdp import SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH
 
@@ -173,3 +174,121 @@ def l0_lower_bound_km(*, free_flow_speed_kmh: float, mean_density_veh_km: float,
                          '<= 0: the upstream flow reaches the dropped capacity, no L0 bound '
                          'exists')
     return (v_f * rho_bar - dropped) * v0 * l_b / denominator
+
+
+def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
+                    closed_lanes: Sequence[int],
+                    critical_density_veh_km_lane: float) -> BottleneckCase:
+    """The corridor's bottleneck situation from one cycle of section readings.
+
+    A closed lane (the incident) is a bottleneck with capacity drop; otherwise a section
+    whose density reaches its critical density (per lane x lanes) is an active bottleneck
+    without capacity drop; otherwise there is none.
+    """
+    if any(c > 0 for c in closed_lanes):
+        return BottleneckCase.CAPACITY_DROP
+    if any(d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)):
+        return BottleneckCase.NO_CAPACITY_DROP
+    return BottleneckCase.NONE
+
+
+@dataclass(frozen=True)
+class UpstreamVslConfig:
+    """Parameters of the upstream sign (``config/agent.yaml: upstream_vsl``).
+
+    Attributes:
+        enabled: Command v0 (else the upstream zone keeps the freeway speed).
+        backward_wave_speed_kmh: w of the triangular fundamental diagram, km/h.
+        jam_density_veh_km_lane: rho_j per lane, veh/km/lane.
+        critical_density_veh_km_lane: density per lane at capacity, veh/km/lane.
+        l0_margin: L0 = margin x its lower bound ("slightly greater"), > 1.
+        l0_min_m: L0 when the bound is below it (or <= 0), m.
+    """
+
+    enabled: bool = False
+    backward_wave_speed_kmh: float = 19.9
+    jam_density_veh_km_lane: float = 133.3
+    critical_density_veh_km_lane: float = 28.4
+    l0_margin: float = 1.1
+    l0_min_m: float = 500.0
+
+
+class UpstreamVsl:
+    """v0 every cycle (eq. ``eq:v0_VSLcommand``) and L0 once, at the incident time t0.
+
+    v0 is sized for the bottleneck case of the cycle (:func:`bottleneck_case`), snapped down
+    to the VSL grid, and changed by at most 10 km/h per cycle like every limit.  L0 (eq.
+    ``eq:l0_bound``) is computed at the first cycle that reports a closed lane, with
+    rho_bar(t0) the mean density of the sections up to the incident, rho_0(t0) estimated as
+    the inflow of section 1 over v_f (the upstream zone is not detected) and L_b the length
+    of the sections up to and including the incident's; it is then kept (it places the
+    sign).  Before the incident (or without one), v0 covers the whole upstream zone
+    (``length_m`` None).
+    """
+
+    def __init__(self, config: UpstreamVslConfig, *, free_flow_speed_kmh: float,
+                 capacity_no_incident_veh_h: float, capacity_incident_veh_h: float,
+                 capacity_drop_factor: float):
+        self.config = config
+        self.v_f = float(free_flow_speed_kmh)
+        self.c_merge = float(capacity_no_incident_veh_h)
+        self.c_incident = float(capacity_incident_veh_h)
+        self.eps0 = float(capacity_drop_factor)
+        self.reset()
+
+    def reset(self) -> None:
+        self.speed_kmh = self.v_f
+        self.length_m: Optional[float] = None
+        self.case = BottleneckCase.NONE
+        self._placed = False
+
+    def step(self, sections, lanes: Sequence[int]) -> tuple[float, Optional[float]]:
+        """(v0 km/h, L0 m or None for the whole zone) for the next cycle.
+
+        Args:
+            sections: The cycle's readings (objects with ``density_veh_km``,
+                ``closed_lanes``, ``inflow_veh_h``, ``length_m``), in section order.
+            lanes: The mainline lanes of each section, same order.
+        """
+        c = self.config
+        lanes = list(lanes)
+        case = bottleneck_case([r.density_veh_km for r in sections], lanes,
+                               [r.closed_lanes for r in sections],
+                               c.critical_density_veh_km_lane)
+        c_b = self.c_incident if case is BottleneckCase.CAPACITY_DROP else self.c_merge
+        rho_j = c.jam_density_veh_km_lane * max(lanes)
+        try:
+            raw = upstream_speed_limit_kmh(
+                case, free_flow_speed_kmh=self.v_f,
+                backward_wave_speed_kmh=c.backward_wave_speed_kmh, jam_density_veh_km=rho_j,
+                bottleneck_capacity_veh_h=c_b, capacity_drop_factor=self.eps0)
+        except ValueError:
+            raw = SPEED_LIMIT_MIN_KMH     # no finite v0 holds the flow: the lowest limit
+        wanted = snap_to_vsl_grid(raw, rounding='down')
+        self.speed_kmh = min(self.speed_kmh + SPEED_LIMIT_STEP_KMH,
+                             max(self.speed_kmh - SPEED_LIMIT_STEP_KMH, wanted))
+        if case is BottleneckCase.CAPACITY_DROP and not self._placed:
+            self.length_m = self._l0_m(sections, c_b, rho_j)
+            self._placed = True
+        self.case = case
+        return self.speed_kmh, self.length_m
+
+    def _l0_m(self, sections, c_b: float, rho_j: float) -> Optional[float]:
+        k = next(j for j, r in enumerate(sections) if r.closed_lanes > 0)
+        upto = sections[:k + 1]
+        c = self.config
+        v0 = snap_to_vsl_grid(upstream_speed_limit_kmh(
+            BottleneckCase.CAPACITY_DROP, free_flow_speed_kmh=self.v_f,
+            backward_wave_speed_kmh=c.backward_wave_speed_kmh, jam_density_veh_km=rho_j,
+            bottleneck_capacity_veh_h=c_b, capacity_drop_factor=self.eps0), rounding='down')
+        try:
+            bound_km = l0_lower_bound_km(
+                free_flow_speed_kmh=self.v_f,
+                mean_density_veh_km=sum(r.density_veh_km for r in upto) / len(upto),
+                bottleneck_capacity_veh_h=c_b, capacity_drop_factor=self.eps0,
+                upstream_speed_limit_kmh=v0,
+                upstream_density_veh_km=sections[0].inflow_veh_h / self.v_f,
+                bottleneck_distance_km=sum(r.length_m for r in upto) / 1000.0)
+        except ValueError:
+            return None                   # no finite bound: the whole zone
+        return max(c.l0_min_m, c.l0_margin * bound_km * 1000.0)

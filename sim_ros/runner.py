@@ -39,7 +39,10 @@ class SectionCommand:
 class Commands:
     sections: dict[int, SectionCommand] = field(default_factory=dict)
     incident_lc_advice: bool | None = None
+    #: limit v0 of the upstream VSL zone, km/h, over its last ``upstream_length_m`` (L0, m;
+    #: None: the whole zone)
     upstream_speed_kmh: float | None = None
+    upstream_length_m: float | None = None
 
 
 class Controller(Protocol):
@@ -88,7 +91,7 @@ def apply_commands(sim: Simulation, commands: Commands) -> None:
     if commands.incident_lc_advice is not None:
         sim.set_incident_lc_advice(commands.incident_lc_advice)
     if commands.upstream_speed_kmh is not None:
-        sim.set_upstream_speed_limit(commands.upstream_speed_kmh)
+        sim.set_upstream_speed_limit(commands.upstream_speed_kmh, commands.upstream_length_m)
 
 
 def cycle_model(settings: SimulationSettings):

@@ -188,6 +188,8 @@ class Simulation:
         self._boundary_prev: list[set[str]] = []
         self._incident_active = False
         self._incident_lc_on = False
+        #: the upstream zone's (limit km/h, covered length m or None = all) in force
+        self._upstream: tuple = (self.layout.freeway_speed_kmh, None)
         self._incident_zone: list[tuple[str, int]] = []
         self._incident_vehicles: list[str] = []
         self._closed_lane: str | None = None
@@ -524,7 +526,14 @@ class Simulation:
             self._apply_rubbernecking()
 
     def set_upstream_speed_limit(self, speed_kmh: float, length_m: float | None = None) -> None:
-        """Speed limit v0 over the last ``length_m`` of the upstream zone (all of it: None)."""
+        """Speed limit v0 over the last ``length_m`` of the upstream zone (all of it: None),
+        km/h and m; the same limit again is a no-op."""
+        if not math.isfinite(speed_kmh) or speed_kmh <= 0:
+            raise ValueError(f'upstream speed limit {speed_kmh!r} km/h is invalid')
+        wanted = (float(speed_kmh), None if length_m is None else float(length_m))
+        if wanted == self._upstream:
+            return
+        self._upstream = wanted
         edges = list(self.layout.upstream_edges)
         if length_m is not None:
             keep, total = [], 0.0

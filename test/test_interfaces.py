@@ -110,7 +110,8 @@ def test_plan_rows_round_trip_and_checks():
 def commands(sec1=(90.0, 2.0, 1.0), sec2=(100.0, 0.0, 0.0), up=100.0, inc=0.0):
     rows = [dict(section=i, time_s=30.0, speed_limit_kmh=v, ramp_red_s=r, lc_advice=lc)
             for i, (v, r, lc) in ((1, sec1), (2, sec2))]
-    return rows, dict(time_s=30.0, upstream_speed_limit_kmh=up, incident_lc_advice=inc)
+    return rows, dict(time_s=30.0, upstream_speed_limit_kmh=up, upstream_zone_length_m=0.0,
+                      incident_lc_advice=inc)
 
 
 def check(rows, corridor, current=None):
@@ -122,7 +123,8 @@ def test_check_commands_applies_only_what_changes():
     out = check(*commands())
     assert out.commands.sections[1] == SectionCommand(90.0, 2.0, True)
     assert out.commands.sections[2] == SectionCommand(None, None, None)
-    assert out.commands.upstream_speed_kmh is None and out.commands.incident_lc_advice is False
+    assert out.commands.upstream_speed_kmh == 100.0 and out.commands.upstream_length_m is None
+    assert out.commands.incident_lc_advice is False
     assert out.applied[1] == codec.Actuators(90.0, 2.0, True) and out.notes == ()
 
 
@@ -170,7 +172,7 @@ def test_command_rows_fill_unchanged_fields_from_the_settings_in_force():
     assert rows[1] == dict(section=2, time_s=60.0, speed_limit_kmh=90.0, ramp_red_s=0.0,
                            lc_advice=0.0)
     assert corridor == dict(time_s=60.0, upstream_speed_limit_kmh=100.0,
-                            incident_lc_advice=0.0)
+                            upstream_zone_length_m=0.0, incident_lc_advice=0.0)
     # what the agent sends, the simulator accepts and leaves unchanged
     out = codec.check_commands(rows, corridor, SECTIONS, current, 100.0, 100.0)
     assert out.commands.sections[2] == SectionCommand(None, None, None)

@@ -142,7 +142,8 @@ class FakeAgent(Node):
         kind, value = self.script[min(self.n, len(self.script) - 1)]
         self.n += 1
         self.cor.publish(itf.CORRIDOR_COMMANDS.layout.to_msg(
-            [dict(time_s=t, upstream_speed_limit_kmh=100.0, incident_lc_advice=0.0)]))
+            [dict(time_s=t, upstream_speed_limit_kmh=100.0, upstream_zone_length_m=0.0,
+                  incident_lc_advice=0.0)]))
         row = [1.0, t, value, 0.0, 0.0]
         msg = itf.SECTION_COMMANDS.layout.to_msg([dict(zip(itf.SECTION_COMMANDS.layout.fields,
                                                            [1.0, t, 100.0, 0.0, 0.0]))])
@@ -283,3 +284,19 @@ def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
 def json_load(path):
     import json
     return json.loads(Path(path).read_text())
+
+
+@pytest.mark.parametrize('name', ['feedback', 'ql_uncoordinated'])
+def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
+    from sim_ros.cli import CONTROLLERS
+    from sim_ros.runner import run_scenario
+    expected = run_scenario(SCENARIO, SEED, CONTROLLERS[name]()).metrics
+    nodes = [planner_node(context), agent_node(context, controller=name),
+             sim_node(context, wait_for_subscribers=2)]
+    sim = nodes[-1]
+    ex = start(context, nodes)
+    spin_until(ex, lambda: sim.finished)
+    for n in nodes:
+        n.destroy_node()
+    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.result.metrics == expected

@@ -123,3 +123,51 @@ def test_l0_bound_does_not_exist_when_denominator_not_positive():
         l0_lower_bound_km(**dict(L0_ARGS, capacity_drop_factor=1.0))
     with pytest.raises(ValueError, match='bottleneck_distance_km'):
         l0_lower_bound_km(**dict(L0_ARGS, bottleneck_distance_km=-1.0))
+
+
+# -- the upstream sign in runs: bottleneck case, v0 per cycle, L0 once ---------------------
+from types import SimpleNamespace  # noqa: E402
+
+from ftc_ros.upstream_vsl import (UpstreamVsl, UpstreamVslConfig,  # noqa: E402
+                                  bottleneck_case)
+
+
+def _reading(density, closed=0, inflow=6000.0, length=1600.0):
+    return SimpleNamespace(density_veh_km=density, closed_lanes=closed, inflow_veh_h=inflow,
+                           length_m=length)
+
+
+def _sign():
+    return UpstreamVsl(UpstreamVslConfig(enabled=True), free_flow_speed_kmh=100.0,
+                       capacity_no_incident_veh_h=10250.0, capacity_incident_veh_h=5900.0,
+                       capacity_drop_factor=0.07)
+
+
+def test_bottleneck_case_from_readings():
+    assert bottleneck_case([100.0, 141.0], [5, 5], [0, 0], 28.4) is BottleneckCase.NONE
+    assert bottleneck_case([100.0, 142.0], [5, 5], [0, 0], 28.4) is \
+        BottleneckCase.NO_CAPACITY_DROP
+    assert bottleneck_case([10.0, 10.0], [5, 5], [0, 1], 28.4) is BottleneckCase.CAPACITY_DROP
+
+
+def test_upstream_sign_v0_follows_the_case_at_10_kmh_per_cycle():
+    sign = _sign()
+    assert sign.step([_reading(50.0), _reading(60.0)], [5, 5]) == (100.0, None)
+    # merge bottleneck: w C_b / (w rho_j - C_b) = 19.9 * 10250 / (19.9 * 666.5 - 10250)
+    # = 67.6 km/h, snapped down to 60; reached 10 km/h per cycle
+    seen = [sign.step([_reading(50.0), _reading(150.0)], [5, 5])[0] for _ in range(5)]
+    assert seen == [90.0, 80.0, 70.0, 60.0, 60.0]
+    assert sign.case is BottleneckCase.NO_CAPACITY_DROP
+    assert [sign.step([_reading(50.0), _reading(60.0)], [5, 5])[0] for _ in range(2)] == \
+        [70.0, 80.0]
+
+
+def test_upstream_sign_l0_is_placed_once_at_the_incident():
+    sign = _sign()
+    v, l0 = sign.step([_reading(80.0), _reading(90.0, closed=1)], [5, 5])
+    # v0 for (1 - 0.07) 5900 = 5487 veh/h is 14.0 km/h -> 60 (the lowest limit); L0 bound
+    # (100 * 85 - 5487) * 60 * 3.2 / ((5487 - 60 * 60) * 100) = 3.0652 km; x 1.1
+    bound = (100 * 85 - 5487) * 60 * 3.2 / ((5487 - 60 * 60) * 100)
+    assert v == 90.0 and l0 == pytest.approx(1.1 * bound * 1000)
+    assert sign.step([_reading(10.0), _reading(10.0, closed=1)], [5, 5])[1] == l0
+    assert sign.step([_reading(10.0), _reading(10.0)], [5, 5]) == (90.0, l0)
