@@ -153,6 +153,8 @@ class CalibrationSettings:
         y_strata: inner edges of the Y strata that share the points (see
             :func:`sample_design`); empty: plain rejection of Y >= max_y.
         levels_veh_h: demand levels per approach [veh/h].
+        left_phase: phase 5's flow-ratio rule, 'paper' or 'per_lane' (both the Y of the
+            regression and the splits; :func:`arterial_ros.planner.flow_ratios`).
     """
 
     n_points: int = DEFAULT_POINTS
@@ -165,6 +167,7 @@ class CalibrationSettings:
     max_y: float = DEFAULT_MAX_Y
     y_strata: Tuple[float, ...] = DEFAULT_Y_STRATA
     levels_veh_h: Tuple[int, ...] = DEMAND_LEVELS_VEH_H
+    left_phase: str = 'paper'
 
     def __post_init__(self):
         for name in ('n_points', 'reps'):
@@ -265,6 +268,7 @@ def sample_design(
     max_y: float = DEFAULT_MAX_Y,
     y_strata: Sequence[float] = (),
     levels_veh_h: Sequence[int] = DEMAND_LEVELS_VEH_H,
+    left_phase: str = 'paper',
 ) -> Design:
     """Draw the design: Latin hypercube candidates, accepted by Y stratum, Y < ``max_y``.
 
@@ -303,7 +307,8 @@ def sample_design(
         for demands in latin_hypercube_design(len(levels), _derived_seed(
                 seed, _SEED_DESIGN, block), levels):
             n_candidates += 1
-            ratios = flow_ratios(ApproachDemands.from_mapping(demands), turning_ratios)
+            ratios = flow_ratios(ApproachDemands.from_mapping(demands), turning_ratios,
+                                 left_phase=left_phase)
             y_total = float(sum(ratios))
             if y_total >= max_y:
                 n_over_max += 1
@@ -748,7 +753,8 @@ def calibrate(settings: CalibrationSettings, *, workers: int = DEFAULT_WORKERS,
     sim_settings = load_scenarios().settings
     lost_time_s = sim_settings.lost_time_s
     design = sample_design(settings.n_points, settings.seed, ratios, max_y=settings.max_y,
-                           y_strata=settings.y_strata, levels_veh_h=settings.levels_veh_h)
+                           y_strata=settings.y_strata, levels_veh_h=settings.levels_veh_h,
+                           left_phase=settings.left_phase)
     load_network(NETWORK)  # build (or check) the cache once, before the workers read it
     specs = build_specs(settings, design, ratios, lost_time_s, sim_settings.step_length_s)
 
@@ -804,6 +810,7 @@ def result_document(result: CalibrationResult) -> dict:
             'n_points': s.n_points,
             'reps': s.reps,
             'demand_levels_veh_h': list(s.levels_veh_h),
+            'left_phase_ratio': s.left_phase,
             'max_y': s.max_y,
             'y_strata_edges': list(d.y_edges),
             'candidates_drawn': d.n_candidates,
@@ -963,7 +970,8 @@ def format_summary(result: CalibrationResult) -> str:
     lines = [
         f'Cycle model calibration on {NETWORK} (SUMO {result.sumo_version})',
         f'design: seed {s.seed}, {s.n_points} points from Latin hypercube blocks over '
-        f'{s.levels_veh_h[0]}-{s.levels_veh_h[-1]} veh/h, Y strata {strata}',
+        f'{s.levels_veh_h[0]}-{s.levels_veh_h[-1]} veh/h, Y strata {strata}, '
+        f'phase 5 ratio {s.left_phase!r}',
         f'  {d.n_candidates} candidates drawn: {len(d.points)} accepted, {d.n_over_max_y} '
         f'rejected with Y >= {s.max_y:g} ({d.n_over_1} of them Y >= 1), '
         f'{d.n_stratum_full} rejected as their stratum was full',
@@ -1064,6 +1072,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--cycles', type=int, nargs='+', metavar='S',
                    help='cycles to simulate, s (default 40 50 ... 180; quick 40 60 120); '
                         f'must include {BASE_CYCLE_S}')
+    p.add_argument('--left-phase', choices=('paper', 'per_lane'), default='paper',
+                   help="phase 5's flow ratio: the paper's sum over the approach (default) "
+                        'or its critical lane (docs/SIGNALS.md)')
     p.add_argument('--quick', action='store_true',
                    help='smoke-sized run (3 points x 3 cycles x 1 rep of 5 min); writes '
                         'files only where --out / --plot are given')
@@ -1090,7 +1101,7 @@ def settings_from_args(args: argparse.Namespace) -> CalibrationSettings:
         duration_s=pick(args.duration_s, DEFAULT_DURATION_S, QUICK['duration_s']),
         warmup_s=pick(args.warmup_s, DEFAULT_WARMUP_S, QUICK['warmup_s']),
         drain_max_s=pick(args.drain_max_s, DEFAULT_DRAIN_MAX_S, QUICK['drain_max_s']),
-        max_y=args.max_y, y_strata=tuple(args.y_strata))
+        max_y=args.max_y, y_strata=tuple(args.y_strata), left_phase=args.left_phase)
 
 
 def main(argv: Optional[List[str]] = None) -> int:

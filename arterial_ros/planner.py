@@ -58,6 +58,10 @@ N_PHASES = 5
 """Number of phases of the paper's default signal plan."""
 
 SATURATION_FLOW_VEH_H = 7200.0
+#: Lanes of an approach (left, 2 through, right) sharing ``SATURATION_FLOW_VEH_H``.
+APPROACH_LANES = 4
+#: Rules for phase 5's flow ratio: the paper's sum over the approach, or the critical lane.
+LEFT_PHASE_RULES = ('paper', 'per_lane')
 """Saturation flow of one approach [veh/h] (paper: 7200 veh/h for all directions)."""
 
 LOST_TIME_S = 16.0
@@ -364,6 +368,7 @@ def flow_ratios(
     saturation_flow_veh_h: float = SATURATION_FLOW_VEH_H,
     intersection: Optional[int] = None,
     tolerance: float = RATIO_TOLERANCE,
+    left_phase: str = 'paper',
 ) -> Tuple[float, ...]:
     """Return the flow ratios (Y1, ..., Y5) [-] of the five phases (eq. calcflowratio).
 
@@ -377,6 +382,11 @@ def flow_ratios(
 
     Their sum Y is the degree of saturation of the intersection.
 
+    ``left_phase='per_lane'`` (not the paper's) sizes phase 5 by its critical lane: each
+    left turn has one of the approach's :data:`APPROACH_LANES` lanes, and the two lefts run
+    side by side, so ``Y5 = max(yW,l d~W, yE,l d~E) / (qs / 4)`` (docs/SIGNALS.md, "Why the
+    curve is flat").
+
     Args:
         demands: estimated approach demands [veh/h].
         turning_ratios: mapping approach -> movement -> ratio [-].
@@ -389,6 +399,9 @@ def flow_ratios(
     """
     qs = _check_value(saturation_flow_veh_h, 'saturation flow', _where(intersection),
                       allow_zero=False)
+    if left_phase not in LEFT_PHASE_RULES:
+        raise PlannerInputError(f'left_phase must be one of {LEFT_PHASE_RULES}, got '
+                                f'{left_phase!r}')
     y = validate_turning_ratios(turning_ratios, intersection=intersection, tolerance=tolerance)
     d = demands
     return (
@@ -396,7 +409,8 @@ def flow_ratios(
         (y['S']['r'] + y['S']['t']) * d['S'] / qs + (y['N']['r'] + y['N']['t']) * d['N'] / qs,
         d['N'] / qs,
         (y['W']['r'] + y['W']['t']) * d['W'] / qs + (y['E']['r'] + y['E']['t']) * d['E'] / qs,
-        y['W']['l'] * d['W'] / qs + y['E']['l'] * d['E'] / qs,
+        (y['W']['l'] * d['W'] / qs + y['E']['l'] * d['E'] / qs) if left_phase == 'paper'
+        else max(y['W']['l'] * d['W'], y['E']['l'] * d['E']) / (qs / APPROACH_LANES),
     )
 
 
@@ -651,6 +665,7 @@ class PlannerConfig:
         min_green_s: minimum green per phase [s] (default 0, as in the paper); must lie on
             the ``green_step_s`` grid.
         ratio_tolerance: allowed ``|sum - 1|`` of each approach's turning ratios.
+        left_phase: phase 5's flow ratio rule, 'paper' or 'per_lane' (:func:`flow_ratios`).
     """
 
     cycle_model: CycleModel = PAPER_CYCLE_MODEL
@@ -659,6 +674,7 @@ class PlannerConfig:
     green_step_s: Optional[float] = GREEN_STEP_S
     min_green_s: float = 0.0
     ratio_tolerance: float = RATIO_TOLERANCE
+    left_phase: str = 'paper'
 
     def __post_init__(self):
         if not isinstance(self.cycle_model, CycleModel):
@@ -670,6 +686,9 @@ class PlannerConfig:
         set_(self, 'cycle_options_s', options)
         set_(self, 'min_green_s', _check_value(self.min_green_s, 'minimum green', ''))
         set_(self, 'ratio_tolerance', _check_value(self.ratio_tolerance, 'ratio tolerance', ''))
+        if self.left_phase not in LEFT_PHASE_RULES:
+            raise PlannerInputError(f'left_phase must be one of {LEFT_PHASE_RULES}, got '
+                                    f'{self.left_phase!r}')
         lost_s = self.cycle_model.lost_time_s
         if N_PHASES * self.min_green_s > options[0] - lost_s + 1e-9:
             raise PlannerInputError(
@@ -738,7 +757,8 @@ def plan_intersection(
         demands = ApproachDemands.from_mapping(demands, intersection)
     ratios = flow_ratios(demands, turning_ratios,
                          saturation_flow_veh_h=config.saturation_flow_veh_h,
-                         intersection=intersection, tolerance=config.ratio_tolerance)
+                         intersection=intersection, tolerance=config.ratio_tolerance,
+                         left_phase=config.left_phase)
     y_total = float(sum(ratios))
     cycle_s = select_cycle_s(y_total, config.cycle_model, config.cycle_options_s,
                              intersection=intersection)

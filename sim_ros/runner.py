@@ -108,7 +108,7 @@ def signal_control(plan: RunPlan, book: ScenarioBook, net: BuiltNetwork,
     s = book.settings
     if s.signal_control != 'planner' or not net.layout.intersections:
         return None
-    config = PlannerConfig(cycle_model=cycle_model(s))
+    config = PlannerConfig(cycle_model=cycle_model(s), left_phase=s.left_phase_ratio)
     planner = build_planner(net, table or load_demand_table(), plan.demand_factor, config)
     return SignalControl(planner, s.signal_planning_period_s)
 

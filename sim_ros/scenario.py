@@ -78,6 +78,8 @@ class SimulationSettings:
     meter_green_s: float
     vehicle: VehicleModel
     incident_model: IncidentModel
+    #: phase 5's flow-ratio rule: 'paper' or 'per_lane' (arterial_ros.planner.flow_ratios)
+    left_phase_ratio: str = 'paper'
 
     @property
     def lost_time_s(self) -> float:
@@ -135,7 +137,7 @@ def _read_settings(top: Section) -> SimulationSettings:
     sim.reject_unknown({'step_length_s', 'control_period_s', 'time_to_teleport_s',
                         'sample_period_s', 'default_signal_plan', 'yellow_s', 'all_red_s',
                         'signal_control', 'signal_planning_period_s', 'cycle_model',
-                        'meter_green_s'})
+                        'meter_green_s', 'left_phase_ratio'})
     step = sim.number('step_length_s', min=0.05, max=1.0)
     period = sim.number('control_period_s', min=1)
     if abs(period / step - round(period / step)) > 1e-9:
@@ -152,6 +154,8 @@ def _read_settings(top: Section) -> SimulationSettings:
         signal_control=sim.string('signal_control', choices=('planner', 'fixed')),
         signal_planning_period_s=sim.number('signal_planning_period_s', min=period),
         cycle_model=sim.string('cycle_model', choices=('paper', 'calibrated')),
+        left_phase_ratio=sim.string('left_phase_ratio', 'paper',
+                                    choices=('paper', 'per_lane')),
         yellow_s=sim.number('yellow_s', min=0), all_red_s=sim.number('all_red_s', min=0),
         meter_green_s=sim.number('meter_green_s', min=step),
         vehicle=_read_vehicle(top.section('vehicle')),

@@ -449,3 +449,21 @@ def test_core_modules_import_no_ros_sumo_or_yaml():
         roots |= {node.module.split('.')[0] for node in ast.walk(tree)
                   if isinstance(node, ast.ImportFrom) and node.module}
         assert not roots & {'rclpy', 'libsumo', 'traci', 'sumolib', 'yaml'}, module.__name__
+
+
+def test_per_lane_left_phase_sizes_phase_5_by_its_critical_lane():
+    from arterial_ros.planner import ApproachDemands, PlannerConfig, flow_ratios
+    ratios = {d: {'l': 0.2, 't': 0.6, 'r': 0.2} for d in 'ESWN'}
+    demands = ApproachDemands(eastbound_veh_h=900.0, southbound_veh_h=300.0,
+                              westbound_veh_h=600.0, northbound_veh_h=300.0)
+    paper = flow_ratios(demands, ratios)
+    lane = flow_ratios(demands, ratios, left_phase='per_lane')
+    assert paper[:4] == lane[:4]
+    assert paper[4] == pytest.approx((0.2 * 600 + 0.2 * 900) / 7200)    # 0.0417
+    assert lane[4] == pytest.approx(0.2 * 900 / 1800)                   # 0.1
+    with pytest.raises(PlannerInputError, match='left_phase'):
+        flow_ratios(demands, ratios, left_phase='lanes')
+    with pytest.raises(PlannerInputError, match='left_phase'):
+        PlannerConfig(left_phase='x')
+    plan = plan_intersection(demands, ratios, PlannerConfig(left_phase='per_lane'))
+    assert plan.flow_ratios[4] == pytest.approx(0.1)
