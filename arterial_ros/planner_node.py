@@ -17,12 +17,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import rclpy
 from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, run_node
+from ftc_ros.node_support import declare, decoded, publishers, run_node, subscribe
 from sim_ros.config import ConfigError
 from sim_ros.network import load_network
 from sim_ros.runner import signal_control
@@ -56,34 +55,22 @@ class PlannerNode(Node):
         self._sections = {}
         self._inters = {}
         self._last_rows = codec.plan_rows(0.0, 0.0, self.signals.state)
-        self._pub = self.create_publisher(itf.message_class(itf.SIGNAL_PLAN),
-                                          itf.SIGNAL_PLAN.name, itf.qos_profile(itf.SIGNAL_PLAN))
-        for topic, cb in ((itf.SECTION_STATE, self._on_sections),
-                          (itf.INTERSECTION_STATE, self._on_intersections)):
-            self.create_subscription(itf.message_class(topic), topic.name, cb,
-                                     itf.qos_profile(topic))
+        self._pub = publishers(self, [itf.SIGNAL_PLAN])[itf.SIGNAL_PLAN.name]
+        subscribe(self, [(itf.SECTION_STATE, self._on_sections),
+                         (itf.INTERSECTION_STATE, self._on_intersections)])
         self._pub.publish(itf.SIGNAL_PLAN.layout.to_msg(self._last_rows))
         self.get_logger().info(f'{len(self.signals.state)} intersections, replanning every '
                                f'{self.signals.period_s:g} s')
 
     def _on_sections(self, msg) -> None:
-        try:
-            readings, _ = codec.readings_from_rows(
-                itf.SECTION_STATE.layout.decode(msg, itf.SECTION_STATE.name))
-        except itf.InterfaceError as exc:
-            self.get_logger().error(f'ignored: {exc}')
-            return
+        readings = decoded(self, itf.SECTION_STATE, msg,
+                           lambda rows: codec.readings_from_rows(rows)[0])
         if readings:
             self._sections[readings[0].time_s] = readings
             self._try_plan(readings[0].time_s)
 
     def _on_intersections(self, msg) -> None:
-        try:
-            inters = codec.intersections_from_rows(
-                itf.INTERSECTION_STATE.layout.decode(msg, itf.INTERSECTION_STATE.name))
-        except itf.InterfaceError as exc:
-            self.get_logger().error(f'ignored: {exc}')
-            return
+        inters = decoded(self, itf.INTERSECTION_STATE, msg, codec.intersections_from_rows)
         if inters:
             self._inters[inters[0].time_s] = inters
             self._try_plan(inters[0].time_s)

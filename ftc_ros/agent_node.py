@@ -28,7 +28,7 @@ from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, run_node
+from ftc_ros.node_support import declare, decoded, publishers, run_node, subscribe
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
 DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
@@ -120,36 +120,26 @@ class AgentNode(Node):
         self._plans = {}
         self._last_msgs = None
         self._upstream_kmh: Optional[float] = None
-        self._pubs = {t.name: self.create_publisher(itf.message_class(t), t.name,
-                                                    itf.qos_profile(t))
-                      for t in (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS)}
-        for topic, cb in ((itf.LAYOUT, self._on_layout), (itf.SCENARIO, self._on_scenario),
-                          (itf.SECTION_STATE, self._on_state),
-                          (itf.SIGNAL_PLAN, self._on_plan)):
-            self.create_subscription(itf.message_class(topic), topic.name, cb,
-                                     itf.qos_profile(topic))
+        self._pubs = publishers(self, (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS))
+        subscribe(self, [(itf.LAYOUT, self._on_layout), (itf.SCENARIO, self._on_scenario),
+                         (itf.SECTION_STATE, self._on_state), (itf.SIGNAL_PLAN, self._on_plan)])
         self.get_logger().info(f'controller {self.config.controller}'
                                + (f', table {loaded}' if loaded else '')
                                + (', learning' if self.config.learning else ''))
 
     # -- set-up -------------------------------------------------------------------------
     def _on_layout(self, msg) -> None:
-        try:
-            self.sections = codec.sections_from_rows(itf.LAYOUT.layout.decode(msg, itf.LAYOUT.name))
-        except itf.InterfaceError as exc:
-            self.get_logger().error(f'ignored: {exc}')
-            return
-        self._configure()
+        sections = decoded(self, itf.LAYOUT, msg, codec.sections_from_rows)
+        if sections is not None:
+            self.sections = sections
+            self._configure()
 
     def _on_scenario(self, msg) -> None:
-        try:
-            self.scenario = codec.scenario_from_row(
-                itf.SCENARIO.layout.decode(msg, itf.SCENARIO.name)[0])
-        except itf.InterfaceError as exc:
-            self.get_logger().error(f'ignored: {exc}')
-            return
-        self._upstream_kmh = self.scenario.freeway_speed_kmh
-        self._configure()
+        scenario = decoded(self, itf.SCENARIO, msg, lambda rows: codec.scenario_from_row(rows[0]))
+        if scenario is not None:
+            self.scenario = scenario
+            self._upstream_kmh = scenario.freeway_speed_kmh
+            self._configure()
 
     @property
     def ready(self) -> bool:
@@ -165,12 +155,8 @@ class AgentNode(Node):
 
     # -- acting -------------------------------------------------------------------------
     def _on_state(self, msg) -> None:
-        try:
-            readings, acts = codec.readings_from_rows(
-                itf.SECTION_STATE.layout.decode(msg, itf.SECTION_STATE.name))
-        except itf.InterfaceError as exc:
-            self.get_logger().error(f'ignored: {exc}')
-            return
+        readings, acts = decoded(self, itf.SECTION_STATE, msg, codec.readings_from_rows) \
+            or ((), {})
         if not readings:
             return
         t = readings[0].time_s
@@ -183,12 +169,10 @@ class AgentNode(Node):
         self._try_act(t)
 
     def _on_plan(self, msg) -> None:
-        try:
-            t, _, states = codec.signal_states_from_rows(
-                itf.SIGNAL_PLAN.layout.decode(msg, itf.SIGNAL_PLAN.name))
-        except itf.InterfaceError as exc:
-            self.get_logger().error(f'ignored: {exc}')
+        plan = decoded(self, itf.SIGNAL_PLAN, msg, codec.signal_states_from_rows)
+        if plan is None:
             return
+        t, _, states = plan
         self._plans[t] = states
         for old in [k for k in self._plans if k < t]:
             del self._plans[old]

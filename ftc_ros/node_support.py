@@ -49,3 +49,30 @@ def run_node(factory: Callable, args=None, spin: Optional[Callable] = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def publishers(node, topics) -> dict:
+    """A publisher per interface topic (its type and QoS from :mod:`ftc_ros.interfaces`),
+    by topic name."""
+    from ftc_ros import interfaces as itf
+    return {t.name: node.create_publisher(itf.message_class(t), t.name, itf.qos_profile(t))
+            for t in topics}
+
+
+def subscribe(node, handlers, *, depth: Optional[int] = None, raw: bool = False) -> None:
+    """Subscribe ``node`` to each (topic, callback) with the topic's type and QoS."""
+    from ftc_ros import interfaces as itf
+    for topic, callback in handlers:
+        node.create_subscription(itf.message_class(topic), topic.name, callback,
+                                 itf.qos_profile(topic, depth), raw=raw)
+
+
+def decoded(node, topic, msg, convert: Callable = lambda rows: rows):
+    """``convert`` of the message's rows, or None (logged) when it does not match the
+    topic's layout or the conversion rejects it."""
+    from ftc_ros.interfaces import InterfaceError
+    try:
+        return convert(topic.layout.decode(msg, topic.name))
+    except InterfaceError as exc:
+        node.get_logger().error(f'ignored: {exc}')
+        return None

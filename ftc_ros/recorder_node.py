@@ -17,7 +17,7 @@ from pathlib import Path
 from rclpy.node import Node
 
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, run_node
+from ftc_ros.node_support import declare, run_node, subscribe
 
 STORAGES = ('mcap', 'sqlite3')
 
@@ -61,10 +61,8 @@ class RecorderNode(Node):
             self._connections[topic.name] = self.writer.add_connection(
                 topic.name, topic.msg_type, typestore=store)
             self.counts[topic.name] = 0
-            self.create_subscription(itf.message_class(topic), topic.name,
-                                     self._callback(topic.name),
-                                     itf.qos_profile(topic, itf.RECORDER_DEPTH),
-                                     raw=True)
+        subscribe(self, [(t, self._callback(t.name)) for t in itf.TOPICS],
+                  depth=itf.RECORDER_DEPTH, raw=True)
         self.get_logger().info(f'recording {len(itf.TOPICS)} topics to {self.path} '
                                f'({values["storage"]})')
 

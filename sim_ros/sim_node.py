@@ -39,7 +39,7 @@ from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, run_node
+from ftc_ros.node_support import declare, publishers, run_node, subscribe
 from sim_ros.config import ConfigError
 from sim_ros.runner import Episode, apply_commands
 from sim_ros.scenario import load_scenarios, realise
@@ -128,16 +128,12 @@ class SimNode(Node):
         self._started = False
         self._state_msgs: list = []
 
-        self._pubs = {t.name: self.create_publisher(itf.message_class(t), t.name,
-                                                    itf.qos_profile(t))
-                      for t in (itf.CLOCK_TOPIC, itf.LAYOUT, itf.SCENARIO, itf.SECTION_STATE,
-                                itf.SECTION_REWARD, itf.INTERSECTION_STATE, itf.METRICS,
-                                itf.DIAGNOSTICS)}
-        for topic, cb in ((itf.SECTION_COMMANDS, self._on_sections),
-                          (itf.CORRIDOR_COMMANDS, self._on_corridor),
-                          (itf.SIGNAL_PLAN, self._on_plan)):
-            self.create_subscription(itf.message_class(topic), topic.name, cb,
-                                     itf.qos_profile(topic))
+        self._pubs = publishers(self, (itf.CLOCK_TOPIC, itf.LAYOUT, itf.SCENARIO,
+                                       itf.SECTION_STATE, itf.SECTION_REWARD,
+                                       itf.INTERSECTION_STATE, itf.METRICS, itf.DIAGNOSTICS))
+        subscribe(self, [(itf.SECTION_COMMANDS, self._on_sections),
+                         (itf.CORRIDOR_COMMANDS, self._on_corridor),
+                         (itf.SIGNAL_PLAN, self._on_plan)])
         self._publish_rows(itf.LAYOUT, codec.layout_rows(layout))
         self._publish_rows(itf.SCENARIO, [codec.scenario_row(self.plan, book.settings,
                                                              self.freeway_kmh)])
@@ -216,23 +212,26 @@ class SimNode(Node):
             return False
         return True
 
-    def _on_sections(self, msg) -> None:
+    def _received(self, topic: itf.Topic, msg):
+        """The rows of a command for this cycle, 'rejected', or None (stale, or done)."""
         if self.finished:
-            return
-        rows = self._decode(itf.SECTION_COMMANDS, msg)
+            return None
+        rows = self._decode(topic, msg)
         if rows is None:
-            self._pending_sections = 'rejected'
-        elif self._current_time(rows, itf.SECTION_COMMANDS) or self.config.mode != 'lockstep':
+            return 'rejected'
+        if self._current_time(rows, topic) or self.config.mode != 'lockstep':
+            return rows
+        return None
+
+    def _on_sections(self, msg) -> None:
+        rows = self._received(itf.SECTION_COMMANDS, msg)
+        if rows is not None:
             self._pending_sections = rows
 
     def _on_corridor(self, msg) -> None:
-        if self.finished:
-            return
-        rows = self._decode(itf.CORRIDOR_COMMANDS, msg)
-        if rows is None:
-            self._pending_corridor = 'rejected'
-        elif self._current_time(rows, itf.CORRIDOR_COMMANDS) or self.config.mode != 'lockstep':
-            self._pending_corridor = rows[0]
+        rows = self._received(itf.CORRIDOR_COMMANDS, msg)
+        if rows is not None:
+            self._pending_corridor = rows if rows == 'rejected' else rows[0]
 
     def _on_plan(self, msg) -> None:
         if self.finished:
