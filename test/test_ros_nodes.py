@@ -300,3 +300,19 @@ def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
         n.destroy_node()
     assert sim.failsafe_cycles == 0 and sim.rejected == 0
     assert sim.result.metrics == expected
+
+
+def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):
+    nodes = [planner_node(context), agent_node(context),
+             sim_node(context, mode='free_running', real_time_factor=600.0)]
+    sim = nodes[-1]
+    ex = start(context, nodes)
+    t0 = time.monotonic()
+    spin_until(ex, lambda: sim.finished)
+    wall = time.monotonic() - t0
+    for n in nodes:
+        n.destroy_node()
+    # 20 cycles of 30 s at 600x take at least 20 x 0.05 s; nothing waits for the agent
+    assert wall >= 1.0
+    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.result.metrics.vehicles > 0 and nodes[1].cycles >= 10
