@@ -22,7 +22,6 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from ftc_ros import interface_codec as codec  # noqa: E402
 from ftc_ros import interfaces as itf  # noqa: E402
 
 pytestmark = pytest.mark.requires_sumo
