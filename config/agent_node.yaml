@@ -7,6 +7,7 @@ ftc_agent:
     table_path: ''              # empty: the table of config/agent.yaml (the shipped one)
     agent_config: ''            # empty: the shipped config/agent.yaml
     learning: false             # explore and learn online
+    explore: false              # explore without learning (learn from the bag afterwards)
     save_path: ''               # learning table; empty: ~/.ros/ftc_ros/qtable_online.npz
     save_every_cycles: 20       # save the learning table every N control cycles
     exploration_seed: 0

@@ -15,6 +15,11 @@ Learning (``learning: true``): epsilon-greedy exploration with the seeded genera
 (``exploration_seed``) and the Q-update of every transition as it is observed.  The table is
 saved atomically to ``save_path`` every ``save_every_cycles`` cycles and at shutdown; a
 restarted agent with ``learning`` resumes from ``save_path`` when it exists.
+
+Exploring (``explore: true``, without ``learning``): the same epsilon-greedy choices, but the
+table is not updated: the run is recorded and learnt from afterwards (``learn_from_bags``;
+the paper's online loop, ``online_learning``).  A greedy agent that learns only from its
+own greedy runs never changes its policy, so the loop explores.
 """
 from __future__ import annotations
 
@@ -41,6 +46,8 @@ PARAMETERS = (
     ('table_path', '', 'Q-table to load; empty: the table of agent.yaml (the shipped one).'),
     ('agent_config', '', 'agent.yaml to read; empty: the shipped one.'),
     ('learning', False, 'Explore and update the table online (Q-learning controllers).'),
+    ('explore', False, 'Explore (epsilon-greedy) without updating the table (learn from '
+                       'the recorded bag afterwards).'),
     ('save_path', '', 'Where a learning agent saves (and resumes) its table; empty: '
                       '~/.ros/ftc_ros/qtable_online.npz.'),
     ('save_every_cycles', 20, 'Save the learning table every this many control cycles.'),
@@ -56,6 +63,7 @@ class AgentNodeConfig:
     table_path: str
     agent_config: str
     learning: bool
+    explore: bool
     save_path: str
     save_every_cycles: int
     exploration_seed: int
@@ -81,10 +89,11 @@ def build_controller(c: AgentNodeConfig):
             path = c.resolved_save_path()  # resume from the last saved table
         table = load_qtable(path, expected_spec=config.spec()).table
         agent = QAgent(table, np.random.default_rng(c.exploration_seed))
-        return QLearningController(agent, config, learning=c.learning,
+        return QLearningController(agent, config, learning=c.learning or c.explore,
                                    learn_online=c.learning), path
-    if c.learning:
-        raise ValueError(f'controller {c.controller!r} does not learn; set learning false')
+    if c.learning or c.explore:
+        raise ValueError(f'controller {c.controller!r} does not learn; set learning and '
+                         'explore false')
     from sim_ros.cli import CONTROLLERS
     if c.controller not in CONTROLLERS:
         raise ValueError(f"parameter 'controller': unknown controller {c.controller!r}; "
@@ -125,7 +134,8 @@ class AgentNode(Node):
                          (itf.SECTION_STATE, self._on_state), (itf.SIGNAL_PLAN, self._on_plan)])
         self.get_logger().info(f'controller {self.config.controller}'
                                + (f', table {loaded}' if loaded else '')
-                               + (', learning' if self.config.learning else ''))
+                               + (', learning' if self.config.learning else
+                                  ', exploring' if self.config.explore else ''))
 
     # -- set-up -------------------------------------------------------------------------
     def _on_layout(self, msg) -> None:

@@ -78,7 +78,8 @@ def stop(processes: Sequence[Process], grace_s: float = 15.0) -> None:
 
 def bring_up(scenario: str, seed: int, *, record: Optional[Path] = None,
              storage: str = 'mcap', controller: str = 'ql_coordinated',
-             learning: bool = False, table: Optional[Path] = None,
+             learning: bool = False, explore: bool = False, exploration_seed: int = 0,
+             table: Optional[Path] = None,
              save_path: Optional[Path] = None, scenarios_file: Optional[Path] = None,
              timeout_s: float = 3600.0, log_dir: Optional[Path] = None) -> dict:
     """Run one scenario through the ROS nodes; the simulator's metrics (and return codes).
@@ -93,7 +94,8 @@ def bring_up(scenario: str, seed: int, *, record: Optional[Path] = None,
     common = [('scenario', scenario), ('seed', seed)]
     if scenarios_file:
         common.append(('scenarios_file', str(scenarios_file)))
-    agent = [('controller', controller), ('learning', learning)]
+    agent = [('controller', controller), ('learning', learning), ('explore', explore),
+             ('exploration_seed', exploration_seed)]
     if table:
         agent.append(('table_path', str(table)))
     if save_path:

@@ -4,8 +4,14 @@
                     [--max-iterations 10] [--workers 2]
 
 Iteration i runs every scenario (default: the paper's four) through the ROS nodes
-(:func:`ftc_ros.bringup.bring_up`, lockstep, the agent greedy on table i), records each run
-to a bag, and learns table i + 1 from those bags (:func:`ftc_ros.bags.learn_from_bags`).
+(:func:`ftc_ros.bringup.bring_up`, lockstep, the agent on table i, exploring with the
+adaptive epsilon-greedy rule and an exploration seed of the iteration's own), records each
+run to a bag, and learns table i + 1 from those bags (:func:`ftc_ros.bags.learn_from_bags`).
+The metrics are those of the exploring runs, as the paper measures its continuously
+learning deployment.  ``--greedy`` deploys without exploring instead; a greedy agent that
+learns only from its own runs keeps its policy (the taken action's value only moves
+towards the rewards, which are >= 0, while the others stay 0), so that loop stops at
+once.
 It stops when the mean travel time T_t, the mean on-ramp queue w_o and the mean arterial
 queue w_a over the scenarios each changed by less than ``--tolerance`` (1 %) between the
 iterations of the last three pairs (three consecutive iterations), or after
@@ -32,13 +38,14 @@ WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
 
 
 def _run_one(job: tuple) -> dict:
-    scenario, seed, table, bag, logs, domain = job
+    scenario, seed, table, bag, logs, domain, explore, exploration_seed = job
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     from ftc_ros.bringup import bring_up
     if bag.exists():  # a half-written bag of an interrupted run
         shutil.rmtree(bag)
-    out = bring_up(scenario, seed, record=bag, table=table, log_dir=logs)
+    out = bring_up(scenario, seed, record=bag, table=table, log_dir=logs, explore=explore,
+                   exploration_seed=exploration_seed)
     return {k: out[k] for k in ('scenario', 'seed', *WATCHED, 'stops', 'co2_g_veh_km',
                                 'trips', 'failsafe_cycles', 'rejected_commands')}
 
@@ -61,7 +68,8 @@ def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool
 
 
 def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path],
-            max_iterations: int, tolerance: float, workers: int, base_domain: int) -> dict:
+            max_iterations: int, tolerance: float, workers: int, base_domain: int,
+            explore: bool = True) -> dict:
     """Run the loop (see the module docstring); returns the report."""
     from ftc_ros.agent_config import load_agent_config
     from ftc_ros.bags import learn_from_bags
@@ -78,7 +86,7 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path
             runs = json.loads(done.read_text())
         else:
             jobs = [(sc, seed, folder / 'table.npz', folder / f'bag_{sc}', folder / f'log_{sc}',
-                     base_domain + j) for j, sc in enumerate(scenarios)]
+                     base_domain + j, explore, 1000 * i + j) for j, sc in enumerate(scenarios)]
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 runs = list(pool.map(_run_one, jobs))
             done.write_text(json.dumps(runs, indent=1))
@@ -97,7 +105,7 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path
             if learnt['table_out'] is None:
                 raise RuntimeError(f'iteration {i}: nothing learnt from the bags '
                                    f'({folder / "learning.json"})')
-    report = dict(scenarios=list(scenarios), seed=seed, tolerance=tolerance,
+    report = dict(scenarios=list(scenarios), seed=seed, tolerance=tolerance, explore=explore,
                   converged=converged(history, tolerance), iterations=history)
     (out / 'report.json').write_text(json.dumps(report, indent=1))
     return report
@@ -112,6 +120,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument('--max-iterations', type=int, default=10)
     p.add_argument('--tolerance', type=float, default=0.01)
     p.add_argument('--workers', type=int, default=1)
+    p.add_argument('--greedy', action='store_true', help='deploy without exploring')
     p.add_argument('--base-domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0))
                    + 1, help='ROS domain of the first parallel run (default: ours + 1)')
     args = p.parse_args(argv)
@@ -123,7 +132,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for sc in scenarios:
             book.get(sc)
         report = iterate(args.out, scenarios, args.seed, args.table, args.max_iterations,
-                         args.tolerance, args.workers, args.base_domain)
+                         args.tolerance, args.workers, args.base_domain,
+                         explore=not args.greedy)
     except (ConfigError, RuntimeError, FileNotFoundError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
