@@ -71,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
                    help='seed (repeat for several runs; default 1)')
     p.add_argument('--scenarios-file', type=Path, help='alternative scenarios.yaml')
     p.add_argument('--json', type=Path, help='also write the metrics to this JSON file')
+    p.add_argument('--agent-config', type=Path,
+                   help="ql_coordinated: an agent.yaml other than the shipped one (e.g. with "
+                        "upstream_vsl enabled)")
     args = p.parse_args(argv)
     try:
         book = load_scenarios(args.scenarios_file)
@@ -79,7 +82,13 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f'--controller: unknown controller {args.controller!r}; '
                               f'known: {", ".join(CONTROLLERS)}')
         try:
-            controller = CONTROLLERS[args.controller]()
+            if args.agent_config is not None:
+                if args.controller != 'ql_coordinated':
+                    raise ConfigError('--agent-config applies to --controller ql_coordinated')
+                from ftc_ros.controller import load_controller
+                controller = load_controller(config_path=args.agent_config)
+            else:
+                controller = CONTROLLERS[args.controller]()
         except (ValueError, FileNotFoundError) as exc:  # a missing or mismatched Q-table
             raise ConfigError(f'--controller {args.controller}: {exc}') from exc
         net = load_network(scenario.network)
