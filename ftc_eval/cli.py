@@ -97,6 +97,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     specs = grid(scenarios, controllers, seeds, duration_s=args.duration_override,
                  warmup_s=args.warmup_override)
     started = time.strftime('%Y-%m-%d %H:%M:%S')
+    revision = git_revision()  # of the code the runs start with, not of the tree at the end
     try:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
                           use_cache=not args.no_cache, progress=not args.no_progress)
@@ -108,7 +109,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from sim_ros.scenario import load_scenarios
     book = load_scenarios()
     descriptions = {s: book.get(s).description for s in scenarios}
-    meta = dict(command=command.strip(), revision=git_revision(), started=started,
+    meta = dict(command=command.strip(), revision=revision, started=started,
                 runs=len(specs), ran=result.ran, cached=result.cached,
                 failed=len(result.failed), workers=args.workers,
                 wall_s=round(result.wall_s, 1), seeds=seeds, scenarios=scenarios,
