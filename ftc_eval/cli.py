@@ -98,6 +98,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                  warmup_s=args.warmup_override)
     started = time.strftime('%Y-%m-%d %H:%M:%S')
     revision = git_revision()  # of the code the runs start with, not of the tree at the end
+    from ftc_ros.agent_config import load_agent_config
+    from sim_ros.config import ConfigError
+    try:
+        # Read now (rho* of the density plots), so a long evaluation does not meet a config
+        # edited while it ran with the code it started with.
+        agent_config = load_agent_config()
+    except ConfigError as exc:
+        print(f'evaluate: {exc}', file=sys.stderr)
+        return 2
     try:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
                           use_cache=not args.no_cache, progress=not args.no_progress)
@@ -127,15 +136,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     (args.out / 'results.csv').write_text(report.csv_text(summary))
     (args.out / 'results.json').write_text(report.json_text(summary, meta))
     (args.out / 'runs.json').write_text(json.dumps(result.records, indent=None))
+    print(text, flush=True)
     figures = []
     for scenario in scenarios:
         path = plots.density_plot(result.records, scenario,
-                                  args.out / f'density_{scenario}.png', section=args.section)
+                                  args.out / f'density_{scenario}.png', section=args.section,
+                                  agent_config=agent_config)
         if path is not None:
             figures.append(path)
     if summary:
         figures.append(plots.improvement_bars(summary, args.out / 'improvements.png'))
-    print(text)
     print('Figures: ' + ', '.join(str(f) for f in figures), file=sys.stderr)
     for r in result.failed:
         print(f'evaluate: run failed: {r["scenario"]} / {r["controller"]} / seed {r["seed"]}: '
