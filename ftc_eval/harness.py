@@ -6,7 +6,9 @@
   controller's own inputs (its Q-table files or ``config/feedback.yaml``) and
   :data:`EVAL_VERSION`; a finished run is cached as ``<cache>/<hash>.json`` (written
   atomically), so an interrupted evaluation picks up where it stopped and a changed input
-  reruns only what it touches.  Failed runs are not cached.
+  reruns only what it touches.  Failed runs are not cached.  The code is not in the hash:
+  after changing a controller's or the simulator's code, run with ``--no-cache`` (or bump
+  :data:`EVAL_VERSION`).
 * Common random numbers: the seed alone fixes the demand draw, the incident draw and
   SUMO's seed (``sim_ros.runner``), and every controller is run with the same seeds.
 * Runs go to a ``concurrent.futures.ProcessPoolExecutor`` ('spawn', one libsumo per
