@@ -26,19 +26,31 @@ def run_node(factory: Callable, args=None, spin: Optional[Callable] = None,
              errors: Tuple[type, ...] = ()) -> int:
     """``main()`` of a node, after ros2/demos@jazzy: init, spin, clean shutdown.
 
+    SIGINT and SIGTERM only ask the node to stop (rclpy's own handlers are off): the spin
+    loop ends after the callback in progress, and ``destroy_node`` runs in full, so the
+    recorder closes its bag and a learning agent saves its table, never cut mid-write.
+
     Args:
         factory: Builds the node (after ``rclpy.init``).
-        spin: Spins it (default ``rclpy.spin``).
+        spin: ``spin(node, stop)`` spins until it is done or ``stop`` (a
+            ``threading.Event``) is set; default :func:`spin_until_stopped`.
         errors: Exceptions that mean bad configuration: printed as one ``error:`` line,
             exit status 2.
     """
+    import signal
+    import threading
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = factory()
-        (spin or rclpy.spin)(node)
+        (spin or spin_until_stopped)(node, stop)
         return 0
     except errors as exc:
         print(f'error: {exc}', flush=True)
@@ -49,6 +61,21 @@ def run_node(factory: Callable, args=None, spin: Optional[Callable] = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def spin_until_stopped(node, stop, done: Callable[[], bool] = lambda: False) -> None:
+    """Spin ``node`` until ``stop`` is set or ``done()`` is true."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while rclpy.ok(context=node.context) and not stop.is_set() and not done():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
 
 
 def publishers(node, topics) -> dict:

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-import rclpy
 from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
@@ -374,13 +373,13 @@ class SimNode(Node):
         return super().destroy_node()
 
 
-def spin_until_finished(node, linger_s: float = 1.0) -> None:
-    """Spin ``node`` until it sets ``finished``, then ``linger_s`` more (delivery)."""
-    while rclpy.ok(context=node.context) and not node.finished:
-        rclpy.spin_once(node, timeout_sec=0.1)
+def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:
+    """Spin ``node`` until it sets ``finished`` (or ``stop`` is set), then ``linger_s``
+    more wall seconds, so that the last messages are delivered."""
+    from ftc_ros.node_support import spin_until_stopped
+    spin_until_stopped(node, stop, done=lambda: node.finished)
     end = time.monotonic() + linger_s
-    while rclpy.ok(context=node.context) and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    spin_until_stopped(node, stop, done=lambda: time.monotonic() > end)
 
 
 def main(args=None) -> int:
