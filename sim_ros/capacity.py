@@ -85,6 +85,33 @@ BEDS = {
 FILL_MIN = 5
 
 
+def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: float,
+                    max_veh_h: float, onramp_veh_h: float, incident: bool,
+                    ramp_veh_h_per_min: float):
+    """Run a ramp bed on the single-section network; yield (simulation, section reading)
+    after every control cycle.
+
+    The mainline demand ramps from ``start_veh_h`` up by ``ramp_veh_h_per_min`` each minute
+    to ``max_veh_h`` (veh/h), with ``onramp_veh_h`` on the on-ramp; ``incident`` blocks the
+    incident lane from the start.  The run's files are removed at the end.
+    """
+    net = load_network('single_section')
+    run_dir = Path(tempfile.mkdtemp(prefix='ftc-bed-'))
+    try:
+        routes = run_dir / 'ramp.rou.xml'
+        _ramp_routes(routes, net.layout, settings.vehicle.vtype_xml(), start_veh_h=start_veh_h,
+                     ramp_veh_h_per_min=ramp_veh_h_per_min, max_veh_h=max_veh_h,
+                     onramp_veh_h=onramp_veh_h, duration_s=duration_s)
+        with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
+            if incident:
+                sim.block_incident_lane()
+            while sim.time_s + 1e-9 < duration_s:
+                sim.advance()
+                yield sim, sim.read_sections()[0]
+    finally:
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
 def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
             rubbernecking_kmh: float | None = None, blockage: str | None = None,
@@ -101,25 +128,13 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, blockage=blockage))
     start, top, onramp, incident, upstream = BEDS[bed]
-    net = load_network('single_section')
-    run_dir = Path(tempfile.mkdtemp(prefix='ftc-capacity-'))
-    try:
-        routes = run_dir / 'ramp.rou.xml'
-        _ramp_routes(routes, net.layout, settings.vehicle.vtype_xml(), start_veh_h=start,
-                     ramp_veh_h_per_min=ramp_veh_h_per_min, max_veh_h=top,
-                     onramp_veh_h=onramp, duration_s=duration_s)
-        flows, speeds = [], []
-        with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
-            if incident:
-                sim.block_incident_lane()
-            while sim.time_s + 1e-9 < duration_s:
-                sim.advance()
-                sec = sim.read_sections()[0]
-                flows.append(sec.outflow_veh_h)
-                speeds.append(sim.mean_speed_kmh(upstream))
-            lanes = sim.layout.sections[0].lanes
-    finally:
-        shutil.rmtree(run_dir, ignore_errors=True)
+    flows, speeds = [], []
+    for sim, sec in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
+                                    max_veh_h=top, onramp_veh_h=onramp, incident=incident,
+                                    ramp_veh_h_per_min=ramp_veh_h_per_min):
+        flows.append(sec.outflow_veh_h)
+        speeds.append(sim.mean_speed_kmh(upstream))
+        lanes = sim.layout.sections[0].lanes
     breakdown = None
     for m in range(FILL_MIN, len(speeds) - 3):
         if all(v < breakdown_speed_kmh for v in speeds[m:m + 3]):

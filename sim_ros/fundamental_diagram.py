@@ -31,17 +31,13 @@ import argparse
 import dataclasses
 import json
 import math
-import shutil
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Sequence
 
-from .capacity import _ramp_routes
-from .network import load_network
+from .capacity import ramp_bed_cycles
 from .scenario import load_scenarios
-from .sumo_seam import Simulation
 
 #: bed -> (start veh/h, max veh/h, on-ramp veh/h, incident)
 BEDS = {'merge': (3000.0, 11000.0, 1500.0, False),
@@ -69,27 +65,15 @@ def sample(bed: str, seed: int, *, duration_s: float = 2400.0,
     start, top, onramp, incident = BEDS[bed]
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
-    net = load_network('single_section')
-    run_dir = Path(tempfile.mkdtemp(prefix='ftc-fd-'))
-    try:
-        routes = run_dir / 'ramp.rou.xml'
-        _ramp_routes(routes, net.layout, settings.vehicle.vtype_xml(), start_veh_h=start,
-                     ramp_veh_h_per_min=ramp_veh_h_per_min, max_veh_h=top,
-                     onramp_veh_h=onramp, duration_s=duration_s)
-        density, flow = [], []
-        with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
-            if incident:
-                sim.block_incident_lane()
-            lanes = sim.layout.sections[0].lanes
-            while sim.time_s + 1e-9 < duration_s:
-                sim.advance()
-                r = sim.read_sections()[0]
-                q_in = r.inflow_veh_h + r.onramp_flow_veh_h
-                q_out = r.outflow_veh_h + r.offramp_flow_veh_h
-                density.append(r.density_veh_km / lanes)
-                flow.append(0.5 * (q_in + q_out) / lanes)
-    finally:
-        shutil.rmtree(run_dir, ignore_errors=True)
+    density, flow = [], []
+    for sim, r in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
+                                  max_veh_h=top, onramp_veh_h=onramp, incident=incident,
+                                  ramp_veh_h_per_min=ramp_veh_h_per_min):
+        lanes = sim.layout.sections[0].lanes
+        q_in = r.inflow_veh_h + r.onramp_flow_veh_h
+        q_out = r.outflow_veh_h + r.offramp_flow_veh_h
+        density.append(r.density_veh_km / lanes)
+        flow.append(0.5 * (q_in + q_out) / lanes)
     return FdSeries(bed, seed, lanes, density[FILL_MIN:], flow[FILL_MIN:])
 
 
