@@ -139,6 +139,9 @@ def analyse_main(argv: Optional[Sequence[str]] = None) -> int:
              if sc else ''))
     if run.bad_messages:
         print(f'messages that did not decode: {dict(run.bad_messages)}')
+    if run.filled_plans:
+        print(f'{run.filled_plans} cycle(s) without a recorded signal plan: the plan in force '
+              'was filled in')
     w_o, w_a = queue_check(run)
     m = run.metrics
     if m is None:

@@ -60,6 +60,8 @@ class BagRun:
     #: messages that did not decode, by topic
     bad_messages: Counter = field(default_factory=Counter)
     topics: Dict[str, int] = field(default_factory=dict)
+    #: cycles whose plan was not recorded and was filled in (:func:`fill_missing_plans`)
+    filled_plans: int = 0
 
 
 def _open_messages(path: Path):
@@ -128,8 +130,32 @@ def read_bag(path) -> BagRun:
                        f'{dict(topics) or "none"})')
     if sections is None:
         raise BagError(f'{path}: no {itf.LAYOUT.name} message')
-    return BagRun(path, sections, scenario, [cycles[t] for t in sorted(cycles)], metrics,
-                  bad, dict(topics))
+    ordered = [cycles[t] for t in sorted(cycles)]
+    filled = fill_missing_plans(ordered)
+    return BagRun(path, sections, scenario, ordered, metrics, bad, dict(topics), filled)
+
+
+def fill_missing_plans(cycles: Sequence[Cycle]) -> int:
+    """Give each cycle without a recorded plan the plan that was in force; the count.
+
+    The plan topic keeps only its latest message (TRANSIENT_LOCAL, depth 1), so a
+    recorder that falls behind can miss one.  Plans change only at a replan, and each
+    message says when its plan was made (``planned_at_s``): the plan in force after cycle
+    t is the next recorded one if that was planned at or before t, else the last recorded
+    one before t.  This is exact; a cycle with neither stays without a plan.
+    """
+    with_plan = [c for c in cycles if c.signals]
+    filled = 0
+    for c in cycles:
+        if c.signals or not c.sections:
+            continue
+        nxt = next((p for p in with_plan if p.time_s > c.time_s), None)
+        prev = next((p for p in reversed(with_plan) if p.time_s < c.time_s), None)
+        src = nxt if nxt is not None and nxt.planned_at_s <= c.time_s + 1e-9 else prev
+        if src is not None:
+            c.signals, c.planned_at_s = src.signals, src.planned_at_s
+            filled += 1
+    return filled
 
 
 def _signal_beside(c: Cycle, info: codec.SectionInfo):
@@ -223,7 +249,7 @@ def learn_from_bags(paths: Sequence, out_path, table_path=None, config_path=None
         transitions, skipped = transitions_from_run(run, agent.table.spec, config)
         agent.apply_transitions(transitions)
         entry.update(used=len(transitions), skipped=dict(skipped),
-                     bad_messages=dict(run.bad_messages))
+                     bad_messages=dict(run.bad_messages), filled_plans=run.filled_plans)
         report['used'] += len(transitions)
         report['skipped'] += sum(skipped.values())
         report['bags'].append(entry)

@@ -182,3 +182,17 @@ def test_interfaces_doc_holds_the_current_topic_table():
     from pathlib import Path
     doc = (Path(__file__).resolve().parent.parent / 'docs' / 'INTERFACES.md').read_text()
     assert itf.markdown_table() in doc, 'regenerate with python -m ftc_ros.interfaces'
+
+
+def test_missing_plans_in_a_bag_are_filled_with_the_plan_in_force():
+    from ftc_ros.bags import Cycle, fill_missing_plans
+    a, b = ('plan A',), ('plan B',)
+    cycles = [Cycle(30.0, sections=[1], signals=a, planned_at_s=0.0),
+              Cycle(60.0, sections=[1]),                       # lost; A still in force
+              Cycle(90.0, sections=[1], signals=a, planned_at_s=0.0),
+              Cycle(120.0, sections=[1]),                      # lost; B made at 120
+              Cycle(150.0, sections=[1], signals=b, planned_at_s=120.0),
+              Cycle(180.0, sections=[1])]                      # lost, last: B
+    assert fill_missing_plans(cycles) == 3
+    assert [c.signals for c in cycles] == [a, a, a, b, b, b]
+    assert cycles[3].planned_at_s == 120.0
