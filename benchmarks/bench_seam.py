@@ -6,7 +6,8 @@ side by side in this one process run:
 1. the plain ``sumo`` binary on the files (the incident as the same stopped vehicles and a
    variable speed sign for the rubbernecking, written as XML);
 2. the project's in-process run (libsumo through ``sim_ros.sumo_seam``, readings every
-   control cycle, the metrics, no control).
+   control cycle, the metrics, no control), with the same fixed signal plans (the signal
+   planner is switched off for the comparison).
 
 The ratio wall(seam) / wall(plain) is the cost of the seam; the target is <= 1.10.
 
@@ -15,6 +16,7 @@ The ratio wall(seam) / wall(plain) is the cost of the seam; the target is <= 1.1
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shutil
 import subprocess
 import sys
@@ -79,6 +81,10 @@ def main(argv=None) -> int:
     p.add_argument('--seed', type=int, default=1)
     args = p.parse_args(argv)
     book = load_scenarios()
+    # The plain binary runs the default fixed signal plans from the additional file, so the
+    # seam runs them too: the signal planner would change the programs, and so the traffic.
+    book = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
+                                                                  signal_control='fixed'))
     print('| scenario | plain sumo wall (s) | seam wall (s) | ratio | sim-s per wall-s (seam) '
           '| peak vehicles |')
     print('|---|---:|---:|---:|---:|---:|')
