@@ -162,6 +162,40 @@ def _nan_to_none(value: float):
     return None if not np.isfinite(value) else float(value)
 
 
+def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: int,
+                    batch_episodes: int, runner: Callable, workers: int, *,
+                    desc: Optional[str] = None, postfix: Optional[Callable[[], dict]] = None):
+    """Run episodes ``first`` .. ``last - 1`` in batches; yield (tasks, results) per batch.
+
+    ``batch_tasks(start, stop)`` makes a batch's tasks (on a table frozen for the batch);
+    they run in ``workers`` spawned processes (in this one for 1), and the results come
+    back in episode order, so the learner applies them in the same order on any worker
+    count.  With ``desc`` a tqdm bar counts the episodes (``postfix()`` after each batch).
+    The pool and the bar are closed at the end, also on error.
+    """
+    bar = None
+    if desc is not None:
+        from tqdm import tqdm
+        bar = tqdm(total=last - first, unit='episode', desc=desc)
+    pool = multiprocessing.get_context('spawn').Pool(workers) if workers > 1 else None
+    try:
+        for start in range(first, last, batch_episodes):
+            tasks = batch_tasks(start, min(start + batch_episodes, last))
+            results = pool.map(runner, tasks, chunksize=1) if pool else [runner(t)
+                                                                         for t in tasks]
+            yield tasks, sorted(results, key=lambda r: r.episode)
+            if bar is not None:
+                bar.update(len(tasks))
+                if postfix is not None:
+                    bar.set_postfix(**postfix())
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+        if bar is not None:
+            bar.close()
+
+
 def train(config: AgentConfig, episodes: int, *, seed: int, workers: int = 1,
           table: Optional[QTable] = None, episodes_done: int = 0,
           scenario=None, book=None, out: Optional[Path] = None,
@@ -203,42 +237,28 @@ def train(config: AgentConfig, episodes: int, *, seed: int, workers: int = 1,
     started = time.monotonic()
     reports: List[BatchReport] = []
     first, last = episodes_done, episodes_done + episodes
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=episodes, unit='episode', desc='train_agent')
-    pool = None
-    if workers > 1:
-        pool = multiprocessing.get_context('spawn').Pool(workers)
     metadata: dict = {}
-    try:
-        for start in range(first, last, config.batch_episodes):
-            frozen = table.copy()
-            tasks = [EpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
-                     for e in range(start, min(start + config.batch_episodes, last))]
-            results = pool.map(runner, tasks, chunksize=1) if pool else [runner(t)
-                                                                         for t in tasks]
-            results = sorted(results, key=lambda r: r.episode)
-            batch: List[Transition] = [tr for r in results for tr in r.transitions]
-            agent.apply_transitions(batch)
-            mean_reward = float(np.mean([t.reward for t in batch])) if batch else float('nan')
-            conv = table.convergence_report(config.window).as_dict()
-            done = tasks[-1].episode + 1
-            reports.append(BatchReport(done, mean_reward, len(batch), conv))
-            metadata = _metadata(config, seed, done, episodes, scenario, reports, conv,
-                                 prior_wall_s + time.monotonic() - started, prior_rewards)
-            if out is not None:
-                save_qtable(out, table, metadata)
-            if bar is not None:
-                bar.update(len(tasks))
-                bar.set_postfix(reward=f'{mean_reward:.3f}',
-                                converged=f'{conv["share_converged"]:.1%}')
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
-        if bar is not None:
-            bar.close()
+    postfix: dict = {}
+
+    def batch_tasks(start: int, stop: int) -> List[EpisodeTask]:
+        frozen = table.copy()
+        return [EpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
+                for e in range(start, stop)]
+
+    for tasks, results in episode_batches(batch_tasks, first, last, config.batch_episodes,
+                                          runner, workers, desc='train_agent' if progress
+                                          else None, postfix=lambda: postfix):
+        batch: List[Transition] = [tr for r in results for tr in r.transitions]
+        agent.apply_transitions(batch)
+        mean_reward = float(np.mean([t.reward for t in batch])) if batch else float('nan')
+        conv = table.convergence_report(config.window).as_dict()
+        done = tasks[-1].episode + 1
+        reports.append(BatchReport(done, mean_reward, len(batch), conv))
+        metadata = _metadata(config, seed, done, episodes, scenario, reports, conv,
+                             prior_wall_s + time.monotonic() - started, prior_rewards)
+        if out is not None:
+            save_qtable(out, table, metadata)
+        postfix.update(reward=f'{mean_reward:.3f}', converged=f'{conv["share_converged"]:.1%}')
     return TrainingResult(table, last, tuple(reports), time.monotonic() - started, metadata)
 
 

@@ -265,10 +265,9 @@ def train_uncoordinated(config: AgentConfig, episodes: int, *, seed: int, worker
     Returns:
         (tables by sub-agent, metadata of the last save).
     """
-    import multiprocessing
 
     from ftc_ros.qtable_io import save_qtable
-    from ftc_ros.training import episode_seed
+    from ftc_ros.training import episode_batches, episode_seed
     from sim_ros.network import load_network
     from sim_ros.scenario import load_scenarios
 
@@ -284,52 +283,39 @@ def train_uncoordinated(config: AgentConfig, episodes: int, *, seed: int, worker
     load_network(scenario.network)
     started = time.monotonic()
     rewards_per_batch: List[Optional[float]] = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=episodes, unit='episode', desc='train_agent --uncoordinated')
-    pool = multiprocessing.get_context('spawn').Pool(workers) if workers > 1 else None
     metadata: dict = {}
-    first, last = episodes_done, episodes_done + episodes
-    try:
-        for start in range(first, last, config.batch_episodes):
-            frozen = {k: t.copy() for k, t in tables.items()}
-            tasks = [SubEpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
-                     for e in range(start, min(start + config.batch_episodes, last))]
-            results = pool.map(runner, tasks, chunksize=1) if pool else [runner(t)
-                                                                         for t in tasks]
-            results = sorted(results, key=lambda r: r.episode)
-            for kind in SUB_AGENTS:
-                learners[kind].apply_transitions([tr for r in results
-                                                  for tr in r.transitions[kind]])
-            rewards = [x for r in results for x in r.rewards]
-            mean = float(np.mean(rewards)) if rewards else None
-            rewards_per_batch.append(mean)
-            done = tasks[-1].episode + 1
-            metadata = dict(
-                trainer='ftc_ros.uncoordinated', seed=int(seed), episodes=int(done),
-                budget=dict(episodes_this_run=int(episodes),
-                            batch_episodes=config.batch_episodes),
-                scenario=dataclasses.asdict(scenario) if dataclasses.is_dataclass(scenario)
-                else str(scenario),
-                mean_reward_per_batch=rewards_per_batch,
-                wall_time_s=float(prior_wall_s + time.monotonic() - started),
-                agent=dict(gamma=config.gamma, free_flow_speed_kmh=config.free_flow_speed_kmh,
-                           reference_queue_m=config.reference_queue_m,
-                           capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
-                           capacity_incident_veh_h=config.capacity_incident_veh_h,
-                           coordinated=False, config_file=config.path))
-            if out_dir is not None:
-                for kind, path in table_paths(out_dir).items():
-                    conv = tables[kind].convergence_report(config.window).as_dict()
-                    save_qtable(path, tables[kind], dict(metadata, sub_agent=kind,
-                                                         convergence=conv))
-            if bar is not None:
-                bar.update(len(tasks))
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
-        if bar is not None:
-            bar.close()
+
+    def batch_tasks(start: int, stop: int) -> List[SubEpisodeTask]:
+        frozen = {k: t.copy() for k, t in tables.items()}
+        return [SubEpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
+                for e in range(start, stop)]
+
+    for tasks, results in episode_batches(
+            batch_tasks, episodes_done, episodes_done + episodes, config.batch_episodes,
+            runner, workers, desc='train_agent --uncoordinated' if progress else None):
+        for kind in SUB_AGENTS:
+            learners[kind].apply_transitions([tr for r in results
+                                              for tr in r.transitions[kind]])
+        rewards = [x for r in results for x in r.rewards]
+        mean = float(np.mean(rewards)) if rewards else None
+        rewards_per_batch.append(mean)
+        done = tasks[-1].episode + 1
+        metadata = dict(
+            trainer='ftc_ros.uncoordinated', seed=int(seed), episodes=int(done),
+            budget=dict(episodes_this_run=int(episodes),
+                        batch_episodes=config.batch_episodes),
+            scenario=dataclasses.asdict(scenario) if dataclasses.is_dataclass(scenario)
+            else str(scenario),
+            mean_reward_per_batch=rewards_per_batch,
+            wall_time_s=float(prior_wall_s + time.monotonic() - started),
+            agent=dict(gamma=config.gamma, free_flow_speed_kmh=config.free_flow_speed_kmh,
+                       reference_queue_m=config.reference_queue_m,
+                       capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
+                       capacity_incident_veh_h=config.capacity_incident_veh_h,
+                       coordinated=False, config_file=config.path))
+        if out_dir is not None:
+            for kind, path in table_paths(out_dir).items():
+                conv = tables[kind].convergence_report(config.window).as_dict()
+                save_qtable(path, tables[kind], dict(metadata, sub_agent=kind,
+                                                     convergence=conv))
     return tables, metadata
