@@ -44,6 +44,8 @@ from sim_ros.runner import Episode, apply_commands
 from sim_ros.scenario import load_scenarios, realise
 
 MODES = ('lockstep', 'free_running')
+#: A command received for this cycle but rejected: the cycle is answered, nothing applies.
+REJECTED = object()
 
 
 @dataclass(frozen=True)
@@ -212,12 +214,12 @@ class SimNode(Node):
         return True
 
     def _received(self, topic: itf.Topic, msg):
-        """The rows of a command for this cycle, 'rejected', or None (stale, or done)."""
+        """The rows of a command for this cycle, REJECTED, or None (stale, or done)."""
         if self.finished:
             return None
         rows = self._decode(topic, msg)
         if rows is None:
-            return 'rejected'
+            return REJECTED
         if self._current_time(rows, topic) or self.config.mode != 'lockstep':
             return rows
         return None
@@ -230,7 +232,7 @@ class SimNode(Node):
     def _on_corridor(self, msg) -> None:
         rows = self._received(itf.CORRIDOR_COMMANDS, msg)
         if rows is not None:
-            self._pending_corridor = rows if rows == 'rejected' else rows[0]
+            self._pending_corridor = rows if rows is REJECTED else rows[0]
 
     def _on_plan(self, msg) -> None:
         if self.finished:
@@ -283,7 +285,7 @@ class SimNode(Node):
             self._apply_checked(codec.failsafe_commands(
                 self.sections, self.applied, self.freeway_kmh, self.upstream_kmh))
             return
-        if secs in (None, 'rejected') or corr in (None, 'rejected'):
+        if secs is None or corr is None or REJECTED in (secs, corr):
             return  # a rejected command: keep the last valid ones
         try:
             checked = codec.check_commands(secs, corr, self.sections, self.applied,
