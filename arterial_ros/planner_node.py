@@ -21,7 +21,8 @@ from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, decoded, publishers, run_node, subscribe
+from ftc_ros.node_support import (SubscriberGate, declare, decoded, publishers, run_node,
+                                  subscribe)
 from sim_ros.config import ConfigError
 from sim_ros.network import load_network
 from sim_ros.runner import signal_control
@@ -31,6 +32,9 @@ PARAMETERS = (
     ('scenario', 'high_incident', 'Scenario name in scenarios.yaml (demand level, network).'),
     ('seed', 1, 'Seed of the run (its demand factor).'),
     ('scenarios_file', '', 'Alternative scenarios.yaml; empty: the shipped one.'),
+    ('wait_for_subscribers', 0, 'Answer no state until the plan topic has this many '
+                                'matched subscribers (or wait_timeout_s has passed).'),
+    ('wait_timeout_s', 60.0, 'Wall seconds wait_for_subscribers waits at most.'),
 )
 
 
@@ -56,6 +60,8 @@ class PlannerNode(Node):
         self._inters = {}
         self._last_rows = codec.plan_rows(0.0, 0.0, self.signals.state)
         self._pub = publishers(self, [itf.SIGNAL_PLAN])[itf.SIGNAL_PLAN.name]
+        self._gate = SubscriberGate(self, [self._pub], values['wait_for_subscribers'],
+                                    values['wait_timeout_s'])
         subscribe(self, [(itf.SECTION_STATE, self._on_sections),
                          (itf.INTERSECTION_STATE, self._on_intersections)])
         self._pub.publish(itf.SIGNAL_PLAN.layout.to_msg(self._last_rows))
@@ -78,7 +84,7 @@ class PlannerNode(Node):
     def _try_plan(self, t: float) -> None:
         if t <= self.answered_s:
             if t == self.answered_s:  # a re-sent state: the same answer again
-                self._pub.publish(itf.SIGNAL_PLAN.layout.to_msg(self._last_rows))
+                self._publish()
             self._sections.pop(t, None)
             self._inters.pop(t, None)
             return
@@ -90,11 +96,15 @@ class PlannerNode(Node):
             self.replans += 1
         self.answered_s = t
         self._last_rows = codec.plan_rows(t, self.planned_at_s, self.signals.state)
-        self._pub.publish(itf.SIGNAL_PLAN.layout.to_msg(self._last_rows))
+        self._publish()
         for old in [k for k in self._sections if k < t]:
             del self._sections[old]
         for old in [k for k in self._inters if k < t]:
             del self._inters[old]
+
+    def _publish(self) -> None:
+        if self._gate.is_open():
+            self._pub.publish(itf.SIGNAL_PLAN.layout.to_msg(self._last_rows))
 
 
 def main(args=None) -> int:

@@ -11,4 +11,6 @@ ftc_agent:
     save_path: ''               # learning table; empty: ~/.ros/ftc_ros/qtable_online.npz
     save_every_cycles: 20       # save the learning table every N control cycles
     exploration_seed: 0
+    wait_for_subscribers: 0     # matched subscribers of the commands to wait for (0: none)
+    wait_timeout_s: 60.0        # wall s that wait waits at most
     sync_signal_plan: true      # wait for the plan of the same cycle (coordinated agent)

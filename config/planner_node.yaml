@@ -6,3 +6,5 @@ ftc_signal_planner:
     scenario: high_incident     # turning ratios, historical demand, planning period
     seed: 1
     scenarios_file: ''
+    wait_for_subscribers: 0     # matched subscribers of the plan to wait for (0: none)
+    wait_timeout_s: 60.0        # wall s that wait waits at most

@@ -33,7 +33,8 @@ from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, decoded, publishers, run_node, subscribe
+from ftc_ros.node_support import (SubscriberGate, declare, decoded, publishers, run_node,
+                                  subscribe)
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
 DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
@@ -52,6 +53,9 @@ PARAMETERS = (
                       '~/.ros/ftc_ros/qtable_online.npz.'),
     ('save_every_cycles', 20, 'Save the learning table every this many control cycles.'),
     ('exploration_seed', 0, 'Seed of the exploration generator.'),
+    ('wait_for_subscribers', 0, 'Answer no state until both command topics have this many '
+                                'matched subscribers (or wait_timeout_s has passed).'),
+    ('wait_timeout_s', 60.0, 'Wall seconds wait_for_subscribers waits at most.'),
     ('sync_signal_plan', True, 'Act only once the signal plan of the same cycle has '
                                'arrived (coordinated agent).'),
 )
@@ -67,6 +71,8 @@ class AgentNodeConfig:
     save_path: str
     save_every_cycles: int
     exploration_seed: int
+    wait_for_subscribers: int
+    wait_timeout_s: float
     sync_signal_plan: bool
 
     def resolved_save_path(self) -> Path:
@@ -130,6 +136,9 @@ class AgentNode(Node):
         self._last_msgs = None
         self._upstream_kmh: Optional[float] = None
         self._pubs = publishers(self, (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS))
+        self._gate = SubscriberGate(self, self._pubs.values(),
+                                    self.config.wait_for_subscribers,
+                                    self.config.wait_timeout_s)
         subscribe(self, [(itf.LAYOUT, self._on_layout), (itf.SCENARIO, self._on_scenario),
                          (itf.SECTION_STATE, self._on_state), (itf.SIGNAL_PLAN, self._on_plan)])
         self.get_logger().info(f'controller {self.config.controller}'
@@ -223,6 +232,8 @@ class AgentNode(Node):
             self.save()
 
     def _publish(self, msgs) -> None:
+        if not self._gate.is_open():
+            return  # the simulator re-sends the state: answered then
         rows, corridor = msgs
         # corridor first: the simulator moves on once it holds both
         self._pubs[itf.CORRIDOR_COMMANDS.name].publish(

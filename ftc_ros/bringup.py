@@ -100,7 +100,12 @@ def bring_up(scenario: str, seed: int, *, record: Optional[Path] = None,
         agent.append(('table_path', str(table)))
     if save_path:
         agent.append(('save_path', str(save_path)))
-    plan = [('signal_planner', common)] if uses_planner(scenario, scenarios_file) else []
+    # each node holds its answers until every listener of its topics has matched (a
+    # subscriber that matches late loses what was published before)
+    recorders = 1 if record else 0
+    agent.append(('wait_for_subscribers', 1 + recorders))  # the simulator, the recorder
+    plan = ([('signal_planner', common + [('wait_for_subscribers', 2 + recorders)])]
+            if uses_planner(scenario, scenarios_file) else [])  # + the agent
     order = ([('recorder', [('bag_path', str(record)), ('storage', storage)])]
              if record else []) + plan + [('agent', agent)]
     sim = common + [('result_file', str(result_file)),

@@ -6,7 +6,8 @@ by the node into a dataclass that the core receives.
 """
 from __future__ import annotations
 
-from typing import Callable, Iterable, Optional, Tuple
+import time
+from typing import Callable, Iterable, Optional, Sequence, Tuple
 
 #: A parameter: (name, default value (its type is the parameter's type), description).
 Parameter = Tuple[str, object, str]
@@ -84,6 +85,37 @@ def publishers(node, topics) -> dict:
     from ftc_ros import interfaces as itf
     return {t.name: node.create_publisher(itf.message_class(t), t.name, itf.qos_profile(t))
             for t in topics}
+
+
+class SubscriberGate:
+    """Holds a node's first publications until its publishers are matched.
+
+    A message published before a subscriber's DDS endpoint has matched is lost to it (a
+    TRANSIENT_LOCAL topic of depth 1 keeps only the latest), so a recorder that started
+    first can still miss the first cycles of a plan or command topic.  The gate opens, and
+    stays open, once every publisher has at least ``count`` matched subscriptions, or once
+    ``timeout_s`` (wall) has passed since it was made; ``count`` 0 opens it at once.  In
+    lockstep a closed gate costs nothing but time: the simulator re-sends the state, and
+    the node answers once the gate opens.
+    """
+
+    def __init__(self, node, pubs: Sequence, count: int, timeout_s: float):
+        self._node, self._pubs, self._count = node, list(pubs), count
+        self._deadline = time.monotonic() + timeout_s
+        self._open = count <= 0
+
+    def is_open(self) -> bool:
+        """True once the publishers are matched or the timeout has passed."""
+        if not self._open:
+            matched = min(p.get_subscription_count() for p in self._pubs)
+            if matched >= self._count:
+                self._open = True
+            elif time.monotonic() > self._deadline:
+                self._open = True
+                self._node.get_logger().warn(
+                    f'publishing with {matched} of {self._count} expected subscribers '
+                    '(timeout)')
+        return self._open
 
 
 def subscribe(node, handlers, *, depth: Optional[int] = None, raw: bool = False) -> None:

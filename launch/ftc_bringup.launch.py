@@ -15,17 +15,29 @@ from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandle
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+
+def listeners(base: int, record):
+    """``base`` subscribers, + 1 for the recorder when recording (wait_for_subscribers)."""
+    return ParameterValue(PythonExpression([str(base), ' + ("', record, '" == "true")']),
+                          value_type=int)
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory('ftc_ros'), 'config')
     scenario = LaunchConfiguration('scenario')
     seed = LaunchConfiguration('seed')
+    record = LaunchConfiguration('record')
     common = {'scenario': scenario, 'seed': seed}
+    # every node holds its first answers until the listeners of its topics have matched:
+    # the section state has the planner and the agent (and the recorder), the plan the
+    # simulator and the agent, the commands the simulator
     sim = Node(package='ftc_ros', executable='sim', name='ftc_sim', output='screen',
-               parameters=[os.path.join(config, 'sim_node.yaml'), common])
+               parameters=[os.path.join(config, 'sim_node.yaml'), common,
+                           {'wait_for_subscribers': listeners(2, record)}])
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='high_incident'),
         DeclareLaunchArgument('seed', default_value='1'),
@@ -33,12 +45,13 @@ def generate_launch_description():
         DeclareLaunchArgument('learning', default_value='false'),
         Node(package='ftc_ros', executable='recorder', name='ftc_recorder', output='screen',
              parameters=[os.path.join(config, 'recorder_node.yaml')],
-             condition=IfCondition(LaunchConfiguration('record'))),
+             condition=IfCondition(record)),
         Node(package='ftc_ros', executable='signal_planner', name='ftc_signal_planner',
              output='screen', parameters=[os.path.join(config, 'planner_node.yaml'), common]),
         Node(package='ftc_ros', executable='agent', name='ftc_agent', output='screen',
              parameters=[os.path.join(config, 'agent_node.yaml'),
-                         {'learning': LaunchConfiguration('learning')}]),
+                         {'learning': LaunchConfiguration('learning'),
+                          'wait_for_subscribers': listeners(1, record)}]),
         sim,
         RegisterEventHandler(OnProcessExit(target_action=sim,
                                            on_exit=[EmitEvent(event=Shutdown())])),

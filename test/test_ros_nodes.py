@@ -230,6 +230,10 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     assert run.metrics['travel_time_min'] == m.travel_time_min
     assert len([c for c in run.cycles if c.sections]) == 20
     assert run.topics[itf.CLOCK_TOPIC.name] >= 20
+    # the nodes held their first answers until the recorder had matched: nothing missed
+    assert run.filled_plans == 0
+    for topic in (itf.SIGNAL_PLAN, itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS):
+        assert run.topics[topic.name] >= 20, topic.name
     # a truncated copy is an error, the good bag is still learnt
     broken = tmp_path / 'broken'
     shutil.copytree(bag, broken)
@@ -248,6 +252,26 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
                if s not in shipped or not np.array_equal(learnt.q_values(s),
                                                          shipped.q_values(s))]
     assert changed
+
+
+def test_the_subscriber_gate_opens_when_matched_or_at_the_timeout(context):
+    from std_msgs.msg import Float64MultiArray
+
+    from ftc_ros.node_support import SubscriberGate
+    node = Node('gate_test', context=context)
+    pub = node.create_publisher(Float64MultiArray, '/gate_test', 10)
+    gate = SubscriberGate(node, [pub], 1, timeout_s=60.0)
+    assert not gate.is_open()
+    node.create_subscription(Float64MultiArray, '/gate_test', lambda _: None, 10)
+    ex = start(context, [node])
+    spin_until(ex, gate.is_open, timeout_s=10.0)
+    assert pub.get_subscription_count() == 1
+    waiting = SubscriberGate(node, [pub], 3, timeout_s=0.2)
+    assert not waiting.is_open()
+    time.sleep(0.25)
+    assert waiting.is_open() and waiting.is_open()      # the timeout opens it for good
+    assert SubscriberGate(node, [pub], 0, timeout_s=60.0).is_open()
+    node.destroy_node()
 
 
 def test_online_loop_convergence_rule():
