@@ -114,11 +114,13 @@ def signal_control(plan: RunPlan, book: ScenarioBook, net: BuiltNetwork,
 
 
 def prepare_run(plan: RunPlan, book: ScenarioBook, run_dir: Path, *,
-                net: BuiltNetwork | None = None, demand_path: Path | None = None,
+                net: BuiltNetwork | None = None, demand: DemandTable | None = None,
                 tripinfo_file: Path | None = None) -> Simulation:
-    """Build the network (cached), draw the run's demand, write its routes: a Simulation."""
+    """Build the network (cached), draw the run's demand, write its routes: a Simulation.
+
+    ``demand`` is the demand table (default: the shipped ``demand.yaml``)."""
     net = net or load_network(plan.scenario.network)
-    table = load_demand_table(demand_path)
+    table = demand or load_demand_table()
     check_table_covers(table, net.spec)
     rng = np.random.default_rng([plan.seed, 0xD3A4D])
     drawn = draw_demand(table, plan.demand_factor, rng)
@@ -146,10 +148,12 @@ class Episode:
     """
 
     def __init__(self, plan: RunPlan, book: ScenarioBook | None = None, *,
-                 net: BuiltNetwork | None = None, tripinfo_file: Path | None = None):
+                 net: BuiltNetwork | None = None, demand: DemandTable | None = None,
+                 tripinfo_file: Path | None = None):
         self.plan = plan
         self.book = book or load_scenarios()
         self._net = net
+        self.demand = demand
         self._tripinfo_file = tripinfo_file
         self.sim: Simulation | None = None
         self.section_log: list[list[SectionReading]] = []
@@ -161,7 +165,7 @@ class Episode:
         self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
         try:
             self.sim = prepare_run(self.plan, self.book, self._run_dir, net=self._net,
-                                   tripinfo_file=self._tripinfo_file)
+                                   demand=self.demand, tripinfo_file=self._tripinfo_file)
             self.sim.start()
         except BaseException:
             self.close()
@@ -218,14 +222,17 @@ class Episode:
 
 
 def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = None,
-        net: BuiltNetwork | None = None, tripinfo_file: Path | None = None,
+        net: BuiltNetwork | None = None, demand: DemandTable | None = None,
+        tripinfo_file: Path | None = None,
         progress: Callable[[float, float], None] | None = None,
         on_cycle: Callable[[Simulation, list, list], None] | None = None) -> RunResult:
-    """Run ``plan`` with ``controller``; returns the metrics and the per-cycle readings."""
+    """Run ``plan`` with ``controller``; returns the metrics and the per-cycle readings.
+
+    ``net`` and ``demand`` replace the scenario's network and the shipped demand table."""
     book = book or load_scenarios()
-    with Episode(plan, book, net=net, tripinfo_file=tripinfo_file) as episode:
+    with Episode(plan, book, net=net, demand=demand, tripinfo_file=tripinfo_file) as episode:
         sim = episode.sim
-        signals = signal_control(plan, book, sim.net)
+        signals = signal_control(plan, book, sim.net, demand)
         if signals is not None:
             signals.start(sim)
         controller.reset(sim, plan)
