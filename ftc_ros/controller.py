@@ -108,6 +108,23 @@ def section_reward(reading: SectionReading, config: AgentConfig) -> Optional[flo
                   config.free_flow_speed_kmh, rho_star, config.reference_queue_m)
 
 
+def due_reward(previous, reading: SectionReading, warmup_s: float,
+               config: AgentConfig) -> Optional[float]:
+    """Reward owed to the section's last decision, or None when there is none to learn.
+
+    Args:
+        previous: (state, action(s), decided at (s)) of the last decision, or None.
+        reading: The reading of the cycle that decision acted on.
+        warmup_s: Decisions taken before this time (s) are not learnt.
+    Returns:
+        None when there was no decision, it was taken in the warm-up, or the section had
+        no demand (:func:`section_reward`); else R.
+    """
+    if previous is None or previous[2] + 1e-9 < warmup_s:
+        return None
+    return section_reward(reading, config)
+
+
 def snap_speed_limit_kmh(speed_kmh: float) -> float:
     """Nearest speed limit on the VSL grid {60, 70, ..., 100} km/h."""
     if not math.isfinite(speed_kmh):
@@ -244,14 +261,10 @@ class QLearningController:
 
     def _record(self, i: int, reading: SectionReading, state, available) -> None:
         previous = self._previous.get(i)
-        if previous is None:
-            return
-        prev_state, prev_action, decided_s = previous
-        if decided_s + 1e-9 < self._warmup_s:
-            return
-        r = section_reward(reading, self.config)
+        r = due_reward(previous, reading, self._warmup_s, self.config)
         if r is None:
             return
+        prev_state, prev_action, _ = previous
         tr = Transition(prev_state, prev_action, r, state, available)
         self.transitions.append(tr)
         self.rewards.append(r)

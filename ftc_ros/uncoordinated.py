@@ -37,7 +37,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ftc_ros.agent_config import AgentConfig
-from ftc_ros.controller import (action_command, build_observation, section_reward,
+from ftc_ros.controller import (action_command, build_observation, due_reward,
                                 snap_speed_limit_kmh)
 from ftc_ros.mdp import ACTIONS, action_index, available_actions
 from ftc_ros.qlearning import QAgent, QTable, Transition
@@ -165,14 +165,10 @@ class UncoordinatedController:
 
     def _record(self, i: int, reading, state, available: Mapping[str, Tuple[int, ...]]):
         previous = self._previous.get(i)
-        if previous is None:
-            return
-        prev_state, prev_actions, decided_s = previous
-        if decided_s + 1e-9 < self._warmup_s:
-            return
-        r = section_reward(reading, self.config)
+        r = due_reward(previous, reading, self._warmup_s, self.config)
         if r is None:
             return
+        prev_state, prev_actions, _ = previous
         self.rewards.append(r)
         for kind in SUB_AGENTS:
             if kind != 'vsl' and not self._onramp[i]:
