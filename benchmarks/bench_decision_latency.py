@@ -15,7 +15,7 @@ import statistics
 import time
 
 from ftc_ros.controller import load_controller
-from sim_ros.runner import Episode, apply_commands, signal_control
+from sim_ros.runner import ControlLayout, Episode, apply_commands, signal_control
 from sim_ros.scenario import load_scenarios, realise
 
 
@@ -31,7 +31,7 @@ def main() -> int:
     with Episode(plan, book) as ep:
         signals = signal_control(plan, book, ep.sim.net)
         signals.start(ep.sim)
-        controller.reset(ep.sim, plan)
+        controller.reset(ControlLayout.of_run(ep.sim, plan))
         while not ep.done:
             t0 = time.perf_counter()
             sections, inters = ep.step()

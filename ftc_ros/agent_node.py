@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Optional
 
 from rclpy.node import Node
@@ -35,6 +34,7 @@ from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
 from ftc_ros.node_support import (SubscriberGate, declare, decoded, publishers, run_node,
                                   subscribe)
+from sim_ros.runner import ControlLayout
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
 DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
@@ -107,17 +107,6 @@ def build_controller(c: AgentNodeConfig):
     return CONTROLLERS[c.controller](), None
 
 
-def topic_layout(sections, scenario) -> tuple:
-    """The (sim, plan) pair that a runner controller's ``reset`` reads (the sections of the
-    layout and the warm-up), built from the layout and scenario topics."""
-    view = [SimpleNamespace(index=s.index, onramp=True if s.has_onramp else None,
-                            offramp=True if s.has_offramp else None,
-                            intersection=s.intersection, lanes=s.lanes, length_m=s.length_m)
-            for s in sections]
-    return (SimpleNamespace(layout=SimpleNamespace(sections=view)),
-            SimpleNamespace(scenario=SimpleNamespace(warmup_s=scenario.warmup_s)))
-
-
 class AgentNode(Node):
     """The agent node (see the module docstring)."""
 
@@ -167,7 +156,8 @@ class AgentNode(Node):
     def _configure(self) -> None:
         if not self.ready:
             return
-        self.controller.reset(*topic_layout(self.sections, self.scenario))
+        self.controller.reset(ControlLayout(tuple(self.sections), self.scenario.warmup_s,
+                                            self.scenario.seed))
         self.answered_s = -1.0
         self.get_logger().info(f'{len(self.sections)} sections, warm-up '
                                f'{self.scenario.warmup_s:g} s')

@@ -59,7 +59,7 @@ from ftc_ros.mdp import (ACTIONS, SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH,
                          available_actions, desired_density, reward)
 from ftc_ros.qlearning import QAgent, Transition
 from ftc_ros.upstream_vsl import UpstreamVsl
-from sim_ros.runner import Commands, SectionCommand
+from sim_ros.runner import Commands, ControlLayout, SectionCommand
 from sim_ros.sumo_seam import SectionReading
 
 
@@ -189,28 +189,15 @@ class QLearningController:
             capacity_incident_veh_h=config.capacity_incident_veh_h,
             capacity_drop_factor=config.capacity_drop_factor) if up.enabled else None
 
-    def reset(self, sim, plan) -> None:
-        """Start an episode: read the layout (on-ramps, intersections, lanes) and the
-        warm-up."""
-        secs = sim.layout.sections
-        self.configure([(s.index, bool(s.onramp), s.intersection) for s in secs],
-                       plan.scenario.warmup_s, lanes={s.index: int(s.lanes) for s in secs})
-
-    def configure(self, sections: Sequence[Tuple[int, bool, int]], warmup_s: float = 0.0,
-                  lanes: Optional[Mapping[int, int]] = None):
-        """Pure form of :meth:`reset`: (section index, has on-ramp, intersection beside),
-        and the mainline lanes of each section (needed by the upstream VSL).
-
-        Clears the recorded transitions and the per-section memory.
-        """
-        self._onramp = {int(i): bool(on) for i, on, _ in sections}
-        self._beside = {int(i): int(k) for i, _, k in sections}
-        self._lanes = {int(i): int(n) for i, n in (lanes or {}).items()}
+    def reset(self, layout: ControlLayout) -> None:
+        """Start an episode: the sections (on-ramps, intersections beside, lanes) and the
+        warm-up.  Clears the recorded transitions and the per-section memory."""
+        self._onramp = {s.index: s.has_onramp for s in layout.sections}
+        self._beside = {s.index: s.intersection for s in layout.sections}
+        self._lanes = {s.index: s.lanes for s in layout.sections}
         if self.upstream is not None:
-            if set(self._lanes) != set(self._onramp):
-                raise ValueError('the upstream VSL needs the lanes of every section')
             self.upstream.reset()
-        self._warmup_s = float(warmup_s)
+        self._warmup_s = layout.warmup_s
         self._limits = {}
         self._previous = {}
         self.transitions = []

@@ -89,11 +89,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, Mapping, Optional, Sequence, Tuple
+from typing import Dict, Mapping, Optional, Sequence
 
 from ftc_ros.mdp import (CONTROL_CYCLE_S, RM_GREEN_S, RM_RED_S, SPEED_LIMIT_MAX_KMH,
                          SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH)
-from sim_ros.runner import Commands, SectionCommand
+from sim_ros.runner import Commands, ControlLayout, SectionCommand
 from sim_ros.sumo_seam import SectionReading
 
 #: Miles to km.
@@ -349,16 +349,11 @@ class AlineaController:
         self._warmup_s = 0.0
         self._ramps: Dict[int, _RampState] = {}
 
-    def reset(self, sim, plan) -> None:
-        """Start a run: read the layout (on-ramps, lanes) and the warm-up."""
-        self.configure([(s.index, bool(s.onramp), int(s.lanes)) for s in sim.layout.sections],
-                       plan.scenario.warmup_s)
-
-    def configure(self, sections: Sequence[Tuple[int, bool, int]], warmup_s: float = 0.0):
-        """Pure form of :meth:`reset`: (section index, has on-ramp, mainline lanes)."""
-        self._onramp = {int(i): bool(on) for i, on, _ in sections}
-        self._lanes = {int(i): int(n) for i, _, n in sections}
-        self._warmup_s = float(warmup_s)
+    def reset(self, layout: ControlLayout) -> None:
+        """Start a run: the sections (on-ramps, lanes) and the warm-up; forgets the rates."""
+        self._onramp = {s.index: s.has_onramp for s in layout.sections}
+        self._lanes = {s.index: s.lanes for s in layout.sections}
+        self._warmup_s = layout.warmup_s
         self._ramps = {i: _RampState(self.config.rate_max_veh_h)
                        for i, on in self._onramp.items() if on}
 
@@ -424,8 +419,8 @@ class FeedbackController(AlineaController):
         super().__init__(config)
         self._limits: Dict[int, float] = {}
 
-    def configure(self, sections: Sequence[Tuple[int, bool, int]], warmup_s: float = 0.0):
-        super().configure(sections, warmup_s)
+    def reset(self, layout: ControlLayout) -> None:
+        super().reset(layout)
         self._limits = {}
 
     def _bottleneck(self, reading: SectionReading,

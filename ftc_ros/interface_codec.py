@@ -19,7 +19,7 @@ from arterial_ros.corridor_planner import IntersectionSignalState
 from arterial_ros.planner import ApproachDemands, SignalPlan
 from ftc_ros import interfaces as itf
 from ftc_ros.mdp import RM_RED_S, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH
-from sim_ros.runner import Commands, SectionCommand
+from sim_ros.runner import Commands, ControlledSection, SectionCommand
 from sim_ros.sumo_seam import IntersectionReading, SectionReading
 
 #: Largest ramp-meter red time a command may ask for, s (the paper's set ends at 6 s).
@@ -28,16 +28,8 @@ RED_MAX_S = max(RM_RED_S)
 VSL_MAX_CHANGE_KMH = SPEED_LIMIT_STEP_KMH
 
 
-@dataclass(frozen=True)
-class SectionInfo:
-    """A freeway section as the layout topic describes it."""
-
-    index: int
-    length_m: float
-    lanes: int
-    has_onramp: bool
-    has_offramp: bool
-    intersection: int
+#: A freeway section as the layout topic describes it: what a controller sees of it.
+SectionInfo = ControlledSection
 
 
 @dataclass(frozen=True)

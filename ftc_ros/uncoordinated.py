@@ -32,7 +32,7 @@ import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from ftc_ros.controller import (action_command, build_observation, due_reward,
                                 snap_speed_limit_kmh)
 from ftc_ros.mdp import ACTIONS, action_index, available_actions
 from ftc_ros.qlearning import QAgent, QTable, Transition
-from sim_ros.runner import Commands
+from sim_ros.runner import Commands, ControlLayout
 
 #: The sub-agents, in the order their exploration generators are salted.
 SUB_AGENTS: Tuple[str, ...] = ('vsl', 'rm', 'lc')
@@ -118,15 +118,10 @@ class UncoordinatedController:
         self._limits: Dict[int, float] = {}
         self._previous: Dict[int, Tuple[Tuple[int, ...], Dict[str, int], float]] = {}
 
-    def reset(self, sim, plan) -> None:
-        """Start a run: read the layout (on-ramps) and the warm-up."""
-        self.configure([(s.index, bool(s.onramp)) for s in sim.layout.sections],
-                       plan.scenario.warmup_s)
-
-    def configure(self, sections: Sequence[Tuple[int, bool]], warmup_s: float = 0.0) -> None:
-        """Pure form of :meth:`reset`: (section index, has on-ramp); clears all memory."""
-        self._onramp = {int(i): bool(on) for i, on in sections}
-        self._warmup_s = float(warmup_s)
+    def reset(self, layout: ControlLayout) -> None:
+        """Start a run: the sections (on-ramps) and the warm-up; clears all memory."""
+        self._onramp = {s.index: s.has_onramp for s in layout.sections}
+        self._warmup_s = layout.warmup_s
         self._limits = {}
         self._previous = {}
         self.transitions = {k: [] for k in SUB_AGENTS}

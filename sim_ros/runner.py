@@ -45,10 +45,44 @@ class Commands:
     upstream_length_m: float | None = None
 
 
+@dataclass(frozen=True)
+class ControlledSection:
+    """A freeway section as a controller sees it (lengths m)."""
+
+    index: int
+    length_m: float
+    lanes: int              # mainline lanes, without auxiliary lanes
+    has_onramp: bool
+    has_offramp: bool
+    intersection: int       # the intersection beside it (1-based)
+
+
+@dataclass(frozen=True)
+class ControlLayout:
+    """What a controller is told when a run starts: its sections, the warm-up (s; the
+    decisions taken in it are not learnt) and the run's seed.
+
+    The in-process runner builds it from the network (:meth:`of_run`); the agent node from
+    the layout and scenario topics.  Controllers read nothing else of the run.
+    """
+
+    sections: tuple[ControlledSection, ...]
+    warmup_s: float = 0.0
+    seed: int = 0
+
+    @classmethod
+    def of_run(cls, sim: Simulation, plan: RunPlan) -> 'ControlLayout':
+        return cls(tuple(ControlledSection(s.index, float(s.length_m), int(s.lanes),
+                                           s.onramp is not None, s.offramp is not None,
+                                           int(s.intersection))
+                         for s in sim.layout.sections),
+                   float(plan.scenario.warmup_s), int(plan.seed))
+
+
 class Controller(Protocol):
     name: str
 
-    def reset(self, sim: Simulation, plan: RunPlan) -> None: ...
+    def reset(self, layout: ControlLayout) -> None: ...
 
     def act(self, time_s: float, sections: list[SectionReading],
             intersections: list[IntersectionReading],
@@ -60,7 +94,7 @@ class NoControl:
 
     name = 'none'
 
-    def reset(self, sim: Simulation, plan: RunPlan) -> None:
+    def reset(self, layout: ControlLayout) -> None:
         pass
 
     def act(self, time_s, sections, intersections, signals) -> Commands:
@@ -235,7 +269,7 @@ def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = No
         signals = signal_control(plan, book, sim.net, demand)
         if signals is not None:
             signals.start(sim)
-        controller.reset(sim, plan)
+        controller.reset(ControlLayout.of_run(sim, plan))
         while not episode.done:
             sections, inters = episode.step()
             if signals is not None:

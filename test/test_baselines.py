@@ -8,6 +8,7 @@ from ftc_ros.feedback_config import load_feedback_config
 from sim_ros.cli import CONTROLLERS
 from sim_ros.config import ConfigError
 from sim_ros.runner import run
+from helpers import control_layout
 
 
 def test_shipped_feedback_config():
@@ -95,7 +96,7 @@ def test_shipped_constants_hand_computed_steps():
     """The shipped config, by hand: k_c 28.4 x 5 lanes = rho* 142 veh/km, delta2 3.107."""
     cfg = load_feedback_config()
     c = FeedbackController(cfg)
-    c.configure([(1, True, 5), (2, False, 5)], warmup_s=0.0)
+    c.reset(control_layout((1, True, 5), (2, False, 5)))
     rho_star = 5 * cfg.critical_density_veh_km_lane
     # Section 2 two veh/km above rho* - delta2: v_des = 100 - 112.654 x 2 / 12.427 = 81.9
     # -> grid 80, at most -10 a cycle: 90 then 80.  Section 1 (density 150 / 5 lanes x 7.5 m

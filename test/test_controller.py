@@ -13,6 +13,7 @@ from ftc_ros.mdp import (DiscretisationSpec, SectionObservation, action_index,
                          available_actions, desired_density, reward)
 from ftc_ros.qlearning import QAgent, QTable
 from sim_ros.sumo_seam import SectionReading
+from helpers import control_layout
 
 CONFIG = AgentConfig()
 
@@ -39,7 +40,7 @@ def controller(seed=0, *, learning=False, learn_online=False, sections=((1, True
     table = table if table is not None else QTable(spec or DiscretisationSpec(), gamma=0.8)
     ctl = QLearningController(QAgent(table, np.random.default_rng(seed)), CONFIG,
                               learning=learning, learn_online=learn_online)
-    ctl.configure(list(sections), warmup_s)
+    ctl.reset(control_layout(*[(i, on, 5, k) for i, on, k in sections], warmup_s=warmup_s))
     return ctl
 
 
@@ -179,7 +180,7 @@ def test_warmup_and_learn_online():
         ctl.act(t, [reading(time_s=t)], (), (signal(),))
     assert len(ctl.transitions) == 2          # decisions at 60 and 90 s
     assert len(ctl.agent.table) >= 1          # applied online
-    ctl.configure([(1, True, 1)])
+    ctl.reset(control_layout((1, True)))
     assert ctl.transitions == [] and ctl.rewards == []
     with pytest.raises(ValueError, match='learn_online'):
         QLearningController(ctl.agent, CONFIG, learn_online=True)

@@ -81,7 +81,7 @@ def test_the_program_sumo_runs_is_the_planned_one(single_section_net):
 class _NoControl:
     name = 'none'
 
-    def reset(self, sim, plan):
+    def reset(self, layout):
         pass
 
     def act(self, time_s, sections, intersections, signals):

@@ -133,10 +133,10 @@ class _Crashy(NoControl):
 
     name = 'crashy'
 
-    def reset(self, sim, plan):
-        if plan.seed == 2:
+    def reset(self, layout):
+        if layout.seed == 2:
             raise RuntimeError('boom in seed 2')
-        if plan.seed == 3:
+        if layout.seed == 3:
             os._exit(3)
 
 

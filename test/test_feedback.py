@@ -11,6 +11,7 @@ from ftc_ros.feedback import (ZHANG_DELTA1_VEH_KM, ZHANG_DELTA2_VEH_KM, ZHANG_LA
                               target_density_veh_km, vsl_target_kmh)
 from sim_ros.runner import Commands
 from sim_ros.sumo_seam import SectionReading
+from helpers import control_layout
 
 # Critical density 22 veh/km/lane: o_set = 22 x 7.5 m / 1000 x 100 = 16.5 %.
 CONFIG = FeedbackConfig(critical_density_veh_km_lane=22.0)
@@ -162,7 +163,7 @@ def test_incident_lc_advice():
 
 def alinea(config=CONFIG, sections=((1, True, 5), (2, False, 5)), warmup_s=0.0):
     c = AlineaController(config)
-    c.configure(sections, warmup_s)
+    c.reset(control_layout(*sections, warmup_s=warmup_s))
     return c
 
 
@@ -228,7 +229,7 @@ def test_alinea_controller_warmup_and_unknown_section():
 
 def feedback(config=ROUND, sections=((1, True, 5), (2, True, 5), (3, False, 5))):
     c = FeedbackController(config)
-    c.configure(sections, 0.0)
+    c.reset(control_layout(*sections))
     return c
 
 
@@ -291,11 +292,11 @@ def test_feedback_controller_own_density_option():
 
 def test_feedback_controller_warmup_and_reset():
     c = FeedbackController(ROUND)
-    c.configure(((1, True, 5),), warmup_s=600.0)
+    c.reset(control_layout((1, True, 5), warmup_s=600.0))
     assert c.act(300.0, [reading(1, density=150.0)]) == Commands()
     out = c.act(630.0, [reading(1, density=150.0)])
     assert out.sections[1].speed_limit_kmh == 90.0
-    c.configure(((1, True, 5),), warmup_s=0.0)           # forgets the limit and the rate
+    c.reset(control_layout((1, True, 5)))                 # forgets the limit and the rate
     out = c.act(630.0, [reading(1, density=150.0, limit=100.0)])
     assert out.sections[1].speed_limit_kmh == 90.0
     assert c.rate_veh_h(1) == pytest.approx(1800.0 - 70 * (22.5 - 16.5))

@@ -13,6 +13,7 @@ from ftc_ros.uncoordinated import (SUB_AGENTS, UncoordinatedController, compose,
                                    train_uncoordinated)
 from sim_ros.scenario import IncidentSpec
 from sim_ros.sumo_seam import SectionReading
+from helpers import control_layout
 
 SPEC = DiscretisationSpec(include_arterial=False)
 CONFIG = AgentConfig(coordinated=False)
@@ -55,14 +56,14 @@ def test_state_lacks_arterial_variables_and_signals_are_ignored():
     assert c.spec.state_fields == ('density_veh_km', 'net_flow_veh_h', 'onramp_queue_m',
                                    'closed_lanes')
     assert len(DiscretisationSpec().state_fields) == 9   # the coordinated one has n_p, d x 4
-    c.configure([(1, True)])
+    c.reset(control_layout((1, True)))
     assert len(c.state(reading())) == 4
     # Train the RM agent's table to prefer red 6 s in this state; signals make no difference.
     s = c.state(reading())
     red6 = action_index(0, 6.0, False)
     c.agents['rm'].update(s, red6, 1.0, s, sub_actions('rm', True, 100.0))
     assert c.act(630.0, [reading()], (), ()).sections[1].ramp_red_s == 6.0
-    c.configure([(1, True)])
+    c.reset(control_layout((1, True)))
     bogus = (object(),)  # never read: an uncoordinated agent does not look at the arterial
     out = c.act(630.0, [reading()], bogus, bogus)
     assert out.sections[1].ramp_red_s == 6.0 and out.sections[1].speed_limit_kmh == 100.0
@@ -84,7 +85,7 @@ def test_missing_tables_named(tmp_path):
 
 def test_learning_records_per_sub_agent():
     c = UncoordinatedController(agents(), CONFIG, learning=True)
-    c.configure([(1, True), (2, False)], warmup_s=600.0)
+    c.reset(control_layout((1, True), (2, False), warmup_s=600.0))
     assert c.act(300.0, [reading(1), reading(2)]).sections == {}
     c.act(630.0, [reading(1), reading(2)])
     c.act(660.0, [reading(1), reading(2)])
