@@ -9,7 +9,11 @@ side by side in this one process run:
    control cycle, the metrics, no control), with the same fixed signal plans (the signal
    planner is switched off for the comparison).
 
-The ratio wall(seam) / wall(plain) is the cost of the seam; the target is <= 1.10.
+The ratio wall(seam) / wall(plain) is the cost of the seam; the target is <= 1.10.  The
+plain binary computes no metric that way, so each scenario also runs it a second time with
+what it needs to give the paper's metrics itself, ``--tripinfo-output`` with the HBEFA4
+emissions device on every vehicle (T_t, stops and E are read from that file), and prints
+the seam's ratio to that run as well.
 
     .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1]
 """
@@ -56,11 +60,14 @@ def incident_xml(net, book, plan) -> tuple[str, str]:
     return vehicles, '\n'.join(lines) + '\n'
 
 
-def plain_run(plan, book, net) -> float:
+def plain_run(plan, book, net, metrics_output: bool = False) -> float:
+    """Wall s of the plain binary on the run's files; ``metrics_output`` adds the tripinfo
+    file with the emissions device (what plain SUMO needs to give T_t, stops and E)."""
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bench-'))
     t0 = time.perf_counter()  # like the seam run, this includes writing the run's files
     try:
-        sim = prepare_run(plan, book, run_dir, net=net)
+        sim = prepare_run(plan, book, run_dir, net=net,
+                          tripinfo_file=run_dir / 'tripinfo.xml' if metrics_output else None)
         cmd = sim.command('sumo') + ['--end', str(plan.scenario.duration_s)]
         if plan.incident is not None:
             vehicles, sign = incident_xml(net, book, plan)
@@ -85,20 +92,23 @@ def main(argv=None) -> int:
     # seam runs them too: the signal planner would change the programs, and so the traffic.
     book = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
                                                                   signal_control='fixed'))
-    print('| scenario | plain sumo wall (s) | seam wall (s) | ratio | sim-s per wall-s (seam) '
-          '| peak vehicles |')
-    print('|---|---:|---:|---:|---:|---:|')
+    print('| scenario | plain sumo wall (s) | plain + tripinfo/emissions wall (s) | '
+          'seam wall (s) | ratio to plain | ratio to plain + tripinfo | '
+          'sim-s per wall-s (seam) | peak vehicles |')
+    print('|---|---:|---:|---:|---:|---:|---:|---:|')
     rows = []
     for name in args.scenarios:
         sc = book.get(name)
         plan = realise(sc, args.seed)
         net = load_network(sc.network)
         plain = plain_run(plan, book, net)
+        with_metrics = plain_run(plan, book, net, metrics_output=True)
         t0 = time.perf_counter()
         result = run(plan, NoControl(), book=book, net=net)
         seam = time.perf_counter() - t0
-        print(f'| {name} | {plain:.1f} | {seam:.1f} | {seam / plain:.2f} | '
-              f'{sc.duration_s / seam:.0f} | {result.peak_vehicles} |', flush=True)
+        print(f'| {name} | {plain:.1f} | {with_metrics:.1f} | {seam:.1f} | '
+              f'{seam / plain:.2f} | {seam / with_metrics:.2f} | {sc.duration_s / seam:.0f} | '
+              f'{result.peak_vehicles} |', flush=True)
         rows.append((f'{name} / none / seed {args.seed}', result.metrics))
     print('\nMetrics of the seam runs (no control):\n')
     print(format_table(rows))
