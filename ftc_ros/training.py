@@ -34,7 +34,7 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import Callable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -199,8 +199,7 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
 def train(config: AgentConfig, episodes: int, *, seed: int, workers: int = 1,
           table: Optional[QTable] = None, episodes_done: int = 0,
           scenario=None, book=None, out: Optional[Path] = None,
-          prior_wall_s: float = 0.0, prior_rewards: Sequence[Optional[float]] = (),
-          progress: bool = False,
+          prior: Optional[Mapping] = None, progress: bool = False,
           runner: Callable[[EpisodeTask], EpisodeResult] = run_episode) -> TrainingResult:
     """Train for ``episodes`` more episodes; return the table and the batch reports.
 
@@ -214,8 +213,8 @@ def train(config: AgentConfig, episodes: int, *, seed: int, workers: int = 1,
         scenario: Training scenario; None reads ``config.scenario`` from the book.
         book: Scenario book; None loads ``scenarios.yaml``.
         out: If given, the table is saved there after every batch (atomically).
-        prior_wall_s: Wall time of earlier runs, s (for the metadata).
-        prior_rewards: Mean reward per batch of earlier runs (for the metadata).
+        prior: Metadata of the table being resumed: its wall time and per-batch history
+            continue in the new metadata.
         progress: Show a tqdm bar (episodes, mean reward, share converged).
         runner: Episode runner (a picklable top-level function for workers > 1).
     """
@@ -255,7 +254,7 @@ def train(config: AgentConfig, episodes: int, *, seed: int, workers: int = 1,
         done = tasks[-1].episode + 1
         reports.append(BatchReport(done, mean_reward, len(batch), conv))
         metadata = _metadata(config, seed, done, episodes, scenario, reports, conv,
-                             prior_wall_s + time.monotonic() - started, prior_rewards)
+                             time.monotonic() - started, prior or {})
         if out is not None:
             save_qtable(out, table, metadata)
         postfix.update(reward=f'{mean_reward:.3f}', converged=f'{conv["share_converged"]:.1%}')
@@ -264,7 +263,9 @@ def train(config: AgentConfig, episodes: int, *, seed: int, workers: int = 1,
 
 def _metadata(config: AgentConfig, seed: int, done: int, budget: int, scenario,
               reports: Sequence[BatchReport], conv: dict, wall_s: float,
-              prior_rewards: Sequence[Optional[float]]) -> dict:
+              prior: Mapping) -> dict:
+    """The table's training metadata; ``wall_s`` is this run's, ``prior`` the resumed
+    table's metadata (its wall time and per-batch lists are continued)."""
     return dict(
         trainer='ftc_ros.training', seed=int(seed), episodes=int(done),
         budget=dict(episodes_this_run=int(budget), batch_episodes=config.batch_episodes),
@@ -272,9 +273,13 @@ def _metadata(config: AgentConfig, seed: int, done: int, budget: int, scenario,
         else str(scenario),
         convergence=conv,
         mean_reward_last_batch=_nan_to_none(reports[-1].mean_reward),
-        mean_reward_per_batch=list(prior_rewards)
+        mean_reward_per_batch=list(prior.get('mean_reward_per_batch', []))
         + [_nan_to_none(r.mean_reward) for r in reports],
-        wall_time_s=float(wall_s),
+        # how the table grew: [episodes, states, state-action pairs, converged pairs]
+        table_per_batch=list(prior.get('table_per_batch', []))
+        + [[r.episodes_done, r.convergence['states_visited'], r.convergence['pairs_visited'],
+            r.convergence['pairs_converged']] for r in reports],
+        wall_time_s=float(prior.get('wall_time_s', 0.0)) + float(wall_s),
         agent=dict(gamma=config.gamma, free_flow_speed_kmh=config.free_flow_speed_kmh,
                    reference_queue_m=config.reference_queue_m,
                    capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
@@ -306,21 +311,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from ftc_ros.qtable_io import QTableError
     try:
         config = load_agent_config(args.config)
-        table, done, prior_wall, prior_rewards, seed = None, 0, 0.0, [], args.seed
+        table, done, prior, seed = None, 0, {}, args.seed
         if args.resume is not None:
             loaded = load_qtable(args.resume, expected_spec=config.spec())
             table = loaded.table
             done = int(loaded.metadata.get('episodes', 0))
-            prior_wall = float(loaded.metadata.get('wall_time_s', 0.0))
-            prior_rewards = list(loaded.metadata.get('mean_reward_per_batch', []))
+            prior = loaded.metadata
             if seed is None:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
         out = args.out or args.resume or config.resolved_table_path()
         result = train(config, args.episodes or config.episodes, seed=seed,
                        workers=args.workers or config.workers, table=table,
-                       episodes_done=done, out=out, prior_wall_s=prior_wall,
-                       prior_rewards=prior_rewards, progress=not args.no_progress)
+                       episodes_done=done, out=out, prior=prior,
+                       progress=not args.no_progress)
     except (ConfigError, QTableError, FileNotFoundError, ValueError) as exc:
         print(f'train_agent: {exc}', file=sys.stderr)
         return 2

@@ -123,6 +123,10 @@ def test_cli_trains_and_resumes(book, single_section_net, tmp_path, capsys):
     assert len(second.metadata['mean_reward_per_batch']) == 2
     assert second.metadata['mean_reward_per_batch'][0] == \
         first.metadata['mean_reward_per_batch'][0]
+    growth = second.metadata['table_per_batch']      # [episodes, states, pairs, converged]
+    assert [row[0] for row in growth] == [1, 2]
+    assert growth[0] == first.metadata['table_per_batch'][0]
+    assert growth[1][1] == len(second.table) and growth[1][2] >= growth[0][2]
     assert arrays(second.table)[2].sum() > arrays(first.table)[2].sum()
     assert main(['--config', str(cfg), '--resume', str(tmp_path / 'none.npz')]) == 2
     assert 'no such Q-table file' in capsys.readouterr().err
