@@ -115,7 +115,10 @@ def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: floa
 def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
             rubbernecking_kmh: float | None = None, blockage: str | None = None,
-            lookahead_m: float | None = None) -> BedResult:
+            lookahead_m: float | None = None, onramp_veh_h: float | None = None,
+            max_veh_h: float | None = None) -> BedResult:
+    """Run bed ``bed`` with ``seed``; the overrides replace the incident model's, the
+    drivers' look-ahead and the bed's on-ramp demand and top mainline demand (veh/h)."""
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     if rubbernecking_kmh is not None:
@@ -128,6 +131,8 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, blockage=blockage))
     start, top, onramp, incident, upstream = BEDS[bed]
+    onramp = onramp if onramp_veh_h is None else onramp_veh_h
+    top = top if max_veh_h is None else max_veh_h
     flows, speeds = [], []
     for sim, sec in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
@@ -187,9 +192,14 @@ def main(argv: list[str] | None = None) -> int:
                    help='override the incident model\'s blockage')
     p.add_argument('--lookahead-m', type=float,
                    help='override the drivers\' strategic look-ahead (m)')
+    p.add_argument('--onramp-veh-h', type=float,
+                   help='override the bed\'s on-ramp demand (veh/h; merge: 1500)')
+    p.add_argument('--max-veh-h', type=float,
+                   help='override the top of the mainline demand ramp (veh/h)')
     args = p.parse_args(argv)
     results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
-                       blockage=args.blockage, lookahead_m=args.lookahead_m)
+                       blockage=args.blockage, lookahead_m=args.lookahead_m,
+                       onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h)
                for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

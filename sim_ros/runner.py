@@ -37,6 +37,9 @@ class SectionCommand:
 
 @dataclass(frozen=True)
 class Commands:
+    """A controller's answer for the next cycle: per-section commands by section index, and
+    the corridor-wide ones (None = unchanged)."""
+
     sections: dict[int, SectionCommand] = field(default_factory=dict)
     incident_lc_advice: bool | None = None
     #: limit v0 of the upstream VSL zone, km/h, over its last ``upstream_length_m`` (L0, m;
