@@ -116,11 +116,14 @@ def _fmt(x: float, digits: int) -> str:
     return '-' if not math.isfinite(x) else f'{x:.{digits}f}'
 
 
-def _cell(stat: dict, digits: int, controller: str) -> str:
+def _cell(stat: dict, digits: int, controller: str, reference: Optional[dict]) -> str:
+    """``mean ± ci (% vs none)``; the % is left out when no control's mean shows as 0 at
+    these digits (a change against 0.004 m of queue says nothing)."""
     text = _fmt(stat['mean'], digits)
     if math.isfinite(stat['ci95']):
         text += f' ± {_fmt(stat["ci95"], digits)}'
-    if controller != 'none' and math.isfinite(stat['pct_vs_none']):
+    shown_zero = reference is None or not abs(reference['mean']) >= 0.5 * 10 ** -digits
+    if controller != 'none' and math.isfinite(stat['pct_vs_none']) and not shown_zero:
         text += f' ({stat["pct_vs_none"]:+.0f} %)'
     return text
 
@@ -145,7 +148,9 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
                  + f' | {COUNT[1]} |',
                  '|---|---:|' + '---:|' * (len(METRICS) + 1)]
         for controller, row in rows.items():
-            cells = [_cell(row[k], d, controller) for k, _, d in METRICS]
+            base = rows.get('none')
+            cells = [_cell(row[k], d, controller, base[k] if base else None)
+                     for k, _, d in METRICS]
             cells.append(_fmt(row[COUNT[0]]['mean'], 0))
             lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
         paper = PAPER.get(scenario)

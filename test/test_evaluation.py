@@ -46,6 +46,16 @@ def _record(scenario, controller, seed, tt):
                              onramp_queue_m=0.0, arterial_queue_m=10.0, vehicles=100))
 
 
+def test_no_percentage_against_a_reference_that_shows_as_zero():
+    recs = [_record('high', 'none', 1, 12.0), _record('high', 'alinea', 1, 12.0)]
+    recs[0]['metrics']['onramp_queue_m'] = 0.004     # shows as 0.0 m
+    recs[1]['metrics']['onramp_queue_m'] = 9.0
+    s = report.summarise(recs)
+    assert s['high']['alinea']['onramp_queue_m']['pct_vs_none'] > 1000  # kept in the JSON
+    row = next(l for l in report.markdown(s).splitlines() if l.startswith('| alinea |'))
+    assert '| 9.0 |' in row and '| 10.0 (+0 %) |' in row   # w_o without %, w_a with it
+
+
 def test_summary_tables_csv_json():
     recs = [_record('high', 'none', 1, 12.0), _record('high', 'none', 2, 14.0),
             _record('high', 'feedback', 1, 11.0), _record('high', 'feedback', 2, 12.0),
