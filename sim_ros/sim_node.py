@@ -38,7 +38,7 @@ from rclpy.node import Node
 
 from ftc_ros import interface_codec as codec
 from ftc_ros import interfaces as itf
-from ftc_ros.node_support import declare, publishers, run_node, subscribe
+from ftc_ros.node_support import SubscriberGate, declare, publishers, run_node, subscribe
 from sim_ros.config import ConfigError
 from sim_ros.runner import Episode, apply_commands
 from sim_ros.scenario import load_scenarios, realise
@@ -141,6 +141,8 @@ class SimNode(Node):
         self._publish_clock()
         self._waiting_since = time.monotonic()
         self._last_send = self._waiting_since
+        self._listeners = SubscriberGate(self, [self._pubs[itf.SECTION_STATE.name]],
+                                         c.wait_for_subscribers, c.startup_timeout_s)
         period = book.settings.control_period_s
         if c.mode == 'lockstep':
             self.create_timer(0.02, self._lockstep_tick)
@@ -336,8 +338,7 @@ class SimNode(Node):
         timeout = self.config.startup_timeout_s if first else self.config.command_timeout_s
         late = now - self._waiting_since > timeout
         if first:
-            subs = self._pubs[itf.SECTION_STATE.name].get_subscription_count()
-            if subs < self.config.wait_for_subscribers and not late:
+            if not self._listeners.is_open():
                 return
             if self.expect_plans and self._pending_plan is None and not late:
                 return
