@@ -64,6 +64,8 @@ class PlannerNode(Node):
                                     values['wait_timeout_s'])
         subscribe(self, [(itf.SECTION_STATE, self._on_sections),
                          (itf.INTERSECTION_STATE, self._on_intersections)])
+        # the historical plans, not gated: the topic keeps its latest message for late
+        # joiners, and the simulator's first cycle waits for them
         self._pub.publish(itf.SIGNAL_PLAN.layout.to_msg(self._last_rows))
         self.get_logger().info(f'{len(self.signals.state)} intersections, replanning every '
                                f'{self.signals.period_s:g} s')

@@ -190,7 +190,7 @@ class Episode:
         self.plan = plan
         self.book = book or load_scenarios()
         self._net = net
-        self.demand = demand
+        self._demand = demand
         self._tripinfo_file = tripinfo_file
         self.sim: Simulation | None = None
         self.section_log: list[list[SectionReading]] = []
@@ -202,7 +202,7 @@ class Episode:
         self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
         try:
             self.sim = prepare_run(self.plan, self.book, self._run_dir, net=self._net,
-                                   demand=self.demand, tripinfo_file=self._tripinfo_file)
+                                   demand=self._demand, tripinfo_file=self._tripinfo_file)
             self.sim.start()
         except BaseException:
             self.close()
