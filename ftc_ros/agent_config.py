@@ -6,11 +6,11 @@ unknown key, a wrong type or an out-of-range value raises
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Optional, Union
 
-from ftc_ros.mdp import DiscretisationSpec
+from ftc_ros.mdp import DiscretisationSpec, bin_grid
 from ftc_ros.upstream_vsl import UpstreamVslConfig
 from sim_ros.config import ConfigError, Section, config_path, load_yaml
 
@@ -39,6 +39,8 @@ class AgentConfig:
         table_path: Default Q-table file; a relative path is taken relative to the ftc_ros
             package folder (so ``data/qtable.npz`` is the table shipped in the package).
         upstream_vsl: The most upstream VSL sign (v0, L0).
+        state_bins: Bin values of the continuous state variables (its ``include_arterial``
+            is ignored: :attr:`coordinated` decides); default the paper's.
         path: The file read ('' when built by hand).
     """
 
@@ -58,6 +60,7 @@ class AgentConfig:
     seed: int = 1
     table_path: str = 'data/qtable.npz'
     upstream_vsl: UpstreamVslConfig = UpstreamVslConfig()
+    state_bins: DiscretisationSpec = DiscretisationSpec()
     path: str = ''
 
     def resolved_table_path(self) -> Path:
@@ -66,8 +69,9 @@ class AgentConfig:
         return p if p.is_absolute() else Path(__file__).resolve().parent / p
 
     def spec(self) -> DiscretisationSpec:
-        """The paper's discretisation, with or without the arterial variables."""
-        return DiscretisationSpec(include_arterial=self.coordinated)
+        """The state discretisation (:attr:`state_bins`), with or without the arterial
+        variables as :attr:`coordinated` says."""
+        return replace(self.state_bins, include_arterial=self.coordinated)
 
     def bottleneck_capacity_veh_h(self, closed_lanes: int) -> float:
         """C_b for a section with ``closed_lanes`` closed lanes, veh/h."""
@@ -76,7 +80,7 @@ class AgentConfig:
 
 
 def _read(top: Section) -> dict:
-    top.reject_unknown({'agent', 'convergence', 'training', 'upstream_vsl'})
+    top.reject_unknown({'agent', 'convergence', 'training', 'upstream_vsl', 'state_bins'})
     agent = top.section('agent')
     agent.reject_unknown({'gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'coordinated',
                           'bottleneck_capacity_veh_h', 'capacity_drop_factor'})
@@ -126,7 +130,36 @@ def _read(top: Section) -> dict:
             l0_margin=margin, l0_min_m=up.number('l0_min_m', min=0))
     if not values['table_path']:
         raise train.error('must not be empty', 'table_path')
+    if 'state_bins' in top:
+        values['state_bins'] = _state_bins(top.section('state_bins'))
     return values
+
+
+# state_bins key -> DiscretisationSpec field; each value is [first, last, step].
+_STATE_BIN_KEYS = {'density_veh_km': 'density_bins_veh_km',
+                   'net_flow_veh_h': 'net_flow_bins_veh_h',
+                   'demand_veh_h': 'demand_bins_veh_h',
+                   'onramp_queue_m': 'onramp_queue_bins_m'}
+
+
+def _state_bins(section: Section) -> DiscretisationSpec:
+    """The optional ``state_bins`` section: ``key: [first, last, step]`` per variable; an
+    absent key keeps the paper's bins."""
+    section.reject_unknown(set(_STATE_BIN_KEYS))
+    grids = {}
+    for key, field in _STATE_BIN_KEYS.items():
+        if key not in section:
+            continue
+        first, last, step = section.numbers(key, length=3, min=0)
+        if step <= 0 or last <= first:
+            raise section.error(f'[{first}, {last}, {step}] needs first < last and a step '
+                                '> 0', key)
+        count = (last - first) / step
+        if abs(count - round(count)) > 1e-9:
+            raise section.error(f'last - first = {last - first} is not a multiple of the '
+                                f'step {step}', key)
+        grids[field] = bin_grid(first, last, step)
+    return DiscretisationSpec(**grids)
 
 
 def load_agent_config(path: Optional[Union[str, Path]] = None) -> AgentConfig:

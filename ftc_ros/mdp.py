@@ -188,7 +188,8 @@ class SectionObservation:
 
 # -- Discretisation ---------------------------------------------------------------------
 
-def _grid(start: float, stop: float, step: float) -> Tuple[float, ...]:
+def bin_grid(start: float, stop: float, step: float) -> Tuple[float, ...]:
+    """Bin values start, start + step, ..., stop (``stop - start`` a multiple of ``step``)."""
     count = int(round((stop - start) / step)) + 1
     return tuple(float(start + i * step) for i in range(count))
 
@@ -223,10 +224,10 @@ class DiscretisationSpec:
             agent) or not (the paper's "QL without coordination").
     """
 
-    density_bins_veh_km: Tuple[float, ...] = _grid(20.0, 150.0, 10.0)
-    net_flow_bins_veh_h: Tuple[float, ...] = _grid(0.0, 4000.0, 100.0)
-    demand_bins_veh_h: Tuple[float, ...] = _grid(0.0, 4000.0, 100.0)
-    onramp_queue_bins_m: Tuple[float, ...] = _grid(0.0, 500.0, 50.0)
+    density_bins_veh_km: Tuple[float, ...] = bin_grid(20.0, 150.0, 10.0)
+    net_flow_bins_veh_h: Tuple[float, ...] = bin_grid(0.0, 4000.0, 100.0)
+    demand_bins_veh_h: Tuple[float, ...] = bin_grid(0.0, 4000.0, 100.0)
+    onramp_queue_bins_m: Tuple[float, ...] = bin_grid(0.0, 500.0, 50.0)
     include_arterial: bool = True
 
     def __post_init__(self):

@@ -220,6 +220,27 @@ def test_agent_config_errors_name_file_and_key(tmp_path):
         load_agent_config(bad)
 
 
+def test_state_bins_section_sets_the_spec_and_names_a_bad_key(tmp_path):
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    path = tmp_path / 'agent.yaml'
+    path.write_text(text + '\nstate_bins:\n  net_flow_veh_h: [0, 4000, 500]\n'
+                    '  demand_veh_h: [0, 3000, 1000]\n')
+    spec = load_agent_config(path).spec()
+    assert spec.net_flow_bins_veh_h == (0, 500, 1000, 1500, 2000, 2500, 3000, 3500, 4000)
+    assert spec.demand_bins_veh_h == (0, 1000, 2000, 3000)
+    assert spec.density_bins_veh_km == DiscretisationSpec().density_bins_veh_km  # absent key
+    assert spec != DiscretisationSpec() and spec.include_arterial
+    for body, message in (('  net_flow_veh_h: [0, 4000, 300]', r'not a multiple of the step'),
+                          ('  net_flow_veh_h: [0, 4000]', r'expected 3 values'),
+                          ('  density_veh_km: [50, 20, 10]', r'needs first < last'),
+                          ('  flow_veh_h: [0, 4000, 500]', r"unknown key\(s\) 'flow_veh_h'")):
+        path.write_text(text + '\nstate_bins:\n' + body + '\n')
+        with pytest.raises(ConfigError, match=r'agent\.yaml: state_bins'):
+            load_agent_config(path)
+        with pytest.raises(ConfigError, match=message):
+            load_agent_config(path)
+
+
 def test_load_controller_reads_a_saved_table_and_refuses_a_missing_or_mismatched_one(tmp_path):
     from ftc_ros.agent_config import load_agent_config
     from ftc_ros.controller import load_controller
