@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .network import load_network
-from .scenario import load_scenarios
+from .scenario import VehicleModel, load_scenarios
 from .sumo_seam import Simulation
 
 
@@ -116,11 +116,16 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
             rubbernecking_kmh: float | None = None, blockage: str | None = None,
             lookahead_m: float | None = None, onramp_veh_h: float | None = None,
-            max_veh_h: float | None = None) -> BedResult:
+            max_veh_h: float | None = None,
+            vehicle: dict[str, object] | None = None) -> BedResult:
     """Run bed ``bed`` with ``seed``; the overrides replace the incident model's, the
-    drivers' look-ahead and the bed's on-ramp demand and top mainline demand (veh/h)."""
+    drivers' look-ahead, the bed's on-ramp demand and top mainline demand (veh/h) and, in
+    ``vehicle``, fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2)."""
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
+    if vehicle:
+        settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
+            settings.vehicle, **vehicle))
     if rubbernecking_kmh is not None:
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, rubbernecking_speed_kmh=rubbernecking_kmh))
@@ -180,6 +185,29 @@ def markdown(results: list[BedResult], command: str) -> str:
     return f'Command: `{command}`\n\n' + '\n'.join(lines) + '\n'
 
 
+def vehicle_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
+    """``FIELD=VALUE`` strings as typed ``VehicleModel`` field overrides; a bad one is a
+    parser error that names it."""
+    types = {f.name: f.type for f in dataclasses.fields(VehicleModel)}
+    out: dict[str, object] = {}
+    for item in items:
+        name, sep, text = item.partition('=')
+        if not sep or name not in types:
+            parser.error(f'--vehicle {item!r}: expected FIELD=VALUE with FIELD one of '
+                         f'{", ".join(types)}')
+        if types[name] in ('str', str):
+            out[name] = text
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            parser.error(f'--vehicle {item!r}: {name} needs a finite number')
+        out[name] = value
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='measure_capacity', description=__doc__.splitlines()[0])
     p.add_argument('--seeds', type=int, nargs='+', default=[1, 2, 3])
@@ -196,10 +224,15 @@ def main(argv: list[str] | None = None) -> int:
                    help='override the bed\'s on-ramp demand (veh/h; merge: 1500)')
     p.add_argument('--max-veh-h', type=float,
                    help='override the top of the mainline demand ramp (veh/h)')
+    p.add_argument('--vehicle', action='append', default=[], metavar='FIELD=VALUE',
+                   help='override a field of the driver model (config/scenarios.yaml '
+                        'vehicle:, e.g. accel=1.5); repeatable')
     args = p.parse_args(argv)
+    vehicle = vehicle_overrides(args.vehicle, p)
     results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
                        blockage=args.blockage, lookahead_m=args.lookahead_m,
-                       onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h)
+                       onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
+                       vehicle=vehicle)
                for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))
