@@ -87,13 +87,14 @@ FILL_MIN = 5
 
 def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: float,
                     max_veh_h: float, onramp_veh_h: float, incident: bool,
-                    ramp_veh_h_per_min: float):
+                    ramp_veh_h_per_min: float, queue_memory: tuple | None = None):
     """Run a ramp bed on the single-section network; yield (simulation, section reading)
     after every control cycle.
 
     The mainline demand ramps from ``start_veh_h`` up by ``ramp_veh_h_per_min`` each minute
     to ``max_veh_h`` (veh/h), with ``onramp_veh_h`` on the on-ramp; ``incident`` blocks the
-    incident lane from the start.  The run's files are removed at the end.
+    incident lane from the start; ``queue_memory`` = (tau factor, hold s) switches on
+    :meth:`Simulation.set_queue_memory`.  The run's files are removed at the end.
     """
     net = load_network('single_section')
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bed-'))
@@ -105,6 +106,8 @@ def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: floa
         with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
             if incident:
                 sim.block_incident_lane()
+            if queue_memory is not None:
+                sim.set_queue_memory(*queue_memory)
             while sim.time_s + 1e-9 < duration_s:
                 sim.advance()
                 yield sim, sim.read_sections()[0]
@@ -117,10 +120,13 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
             rubbernecking_kmh: float | None = None, blockage: str | None = None,
             lookahead_m: float | None = None, onramp_veh_h: float | None = None,
             max_veh_h: float | None = None,
-            vehicle: dict[str, object] | None = None) -> BedResult:
+            vehicle: dict[str, object] | None = None,
+            queue_memory: tuple[float, float] | None = None) -> BedResult:
     """Run bed ``bed`` with ``seed``; the overrides replace the incident model's, the
     drivers' look-ahead, the bed's on-ramp demand and top mainline demand (veh/h) and, in
-    ``vehicle``, fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2)."""
+    ``vehicle``, fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2);
+    ``queue_memory`` = (tau factor, hold s) gives drivers a memory of the queue
+    (:meth:`sim_ros.sumo_seam.Simulation.set_queue_memory`)."""
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     if vehicle:
@@ -141,7 +147,8 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
     flows, speeds = [], []
     for sim, sec in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
-                                    ramp_veh_h_per_min=ramp_veh_h_per_min):
+                                    ramp_veh_h_per_min=ramp_veh_h_per_min,
+                                    queue_memory=queue_memory):
         flows.append(sec.outflow_veh_h)
         speeds.append(sim.mean_speed_kmh(upstream))
         lanes = sim.layout.sections[0].lanes
@@ -227,12 +234,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--vehicle', action='append', default=[], metavar='FIELD=VALUE',
                    help='override a field of the driver model (config/scenarios.yaml '
                         'vehicle:, e.g. accel=1.5); repeatable')
+    p.add_argument('--queue-memory', type=float, metavar='TAU_FACTOR',
+                   help='drivers leave a queue with tau x this factor (>= 1)')
+    p.add_argument('--memory-hold-s', type=float, default=60.0,
+                   help='how long the longer time gap lasts after the queue, s (default 60)')
     args = p.parse_args(argv)
     vehicle = vehicle_overrides(args.vehicle, p)
+    memory = None
+    if args.queue_memory is not None:
+        if not (math.isfinite(args.queue_memory) and args.queue_memory >= 1
+                and math.isfinite(args.memory_hold_s) and args.memory_hold_s >= 0):
+            p.error('--queue-memory needs a factor >= 1 and --memory-hold-s >= 0')
+        memory = (args.queue_memory, args.memory_hold_s)
     results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
                        blockage=args.blockage, lookahead_m=args.lookahead_m,
                        onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
-                       vehicle=vehicle)
+                       vehicle=vehicle, queue_memory=memory)
                for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

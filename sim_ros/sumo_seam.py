@@ -12,6 +12,7 @@ small, named API:
 * actuators :meth:`set_speed_limit` (km/h), :meth:`set_ramp_red` (s, fixed green),
   :meth:`set_lc_advice` (on/off per section), :meth:`block_incident_lane` /
   :meth:`clear_incident`, :meth:`set_signal_plan` (cycle and the 5 greens, s);
+* driver behaviour :meth:`set_queue_memory` (a longer time gap after a queue);
 * :attr:`trips` - finished freeway mainline trips, for the metrics.
 
 Units: time s, speed km/h (m/s only inside), length m, flow veh/h, density veh/km.
@@ -196,6 +197,9 @@ class Simulation:
         self._allowed_before: list[str] = []
         self._sumo = None
         self.peak_vehicles = 0
+        #: queue memory: (tau factor, hold s, jam speed m/s), or None when off
+        self._memory: tuple[float, float, float] | None = None
+        self._remembering: dict[str, float] = {}  # vehicle -> last time it was in a queue, s
         self._lanes = {e.get('id'): len(e.findall('lane'))
                        for e in ET.parse(net.net_file).getroot().iter('edge')
                        if e.get('function') != 'internal'}
@@ -345,6 +349,8 @@ class Simulation:
                 self._sample(ls)
             if step_no % lc_every == 0:
                 self._enforce_lc(ls)
+                if self._memory is not None:
+                    self._update_memory(ls, now)
         return ls.simulation.getTime()
 
     def _track_trips(self, ls, now: float) -> None:
@@ -646,6 +652,59 @@ class Simulation:
         for ln in range(ls.edge.getLaneNumber(sec.incident_edge)):
             if ln != self.layout.incident_lane:
                 ls.lane.setMaxSpeed(f'{sec.incident_edge}_{ln}', v / 3.6)
+
+    # -- driver behaviour -----------------------------------------------------------------
+    def set_queue_memory(self, tau_factor: float, hold_s: float = 60.0,
+                         jam_speed_kmh: float = 30.0) -> None:
+        """Drivers who have been in a queue keep a longer time gap for a while.
+
+        The memory effect of Treiber and Helbing (2003; SUMO's IDMM has it for the IDM): a
+        mainline driver whose speed falls below ``jam_speed_kmh`` gets the vehicle type's
+        tau x ``tau_factor``, and keeps it until ``hold_s`` after the last second spent
+        below that speed. So a queue discharges with longer gaps than the flow that
+        formed it: a capacity drop. Checked once a simulated second, on the mainline edges
+        whose mean speed is below 2 x ``jam_speed_kmh``. ``tau_factor`` 1 turns it off.
+
+        Args:
+            tau_factor: Time-gap factor after a queue, >= 1.
+            hold_s: How long the longer gap lasts after the driver leaves the queue, s.
+            jam_speed_kmh: Below this speed a driver is in a queue, km/h.
+        """
+        values = (tau_factor, hold_s, jam_speed_kmh)
+        if not all(math.isfinite(v) for v in values) or tau_factor < 1 or hold_s < 0 \
+                or jam_speed_kmh <= 0:
+            raise ValueError(f'queue memory needs tau_factor >= 1, hold_s >= 0 and '
+                             f'jam_speed_kmh > 0, got {values}')
+        ls = self._sumo
+        live = set(ls.vehicle.getIDList())
+        for vid in self._remembering:
+            if vid in live:
+                ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
+        self._remembering = {}
+        self._memory = None if tau_factor == 1 else (tau_factor, hold_s, jam_speed_kmh / 3.6)
+        self._memory_edges = self.layout.mainline_edges()
+
+    def _update_memory(self, ls, now: float) -> None:
+        factor, hold_s, jam = self._memory
+        for edge in self._memory_edges:
+            if ls.edge.getLastStepVehicleNumber(edge) == 0 \
+                    or ls.edge.getLastStepMeanSpeed(edge) >= 2 * jam:
+                continue
+            for vid in ls.edge.getLastStepVehicleIDs(edge):
+                if ls.vehicle.getSpeed(vid) < jam and not vid.startswith('incident_'):
+                    if vid not in self._remembering:
+                        ls.vehicle.setTau(vid, factor * ls.vehicletype.getTau(
+                            ls.vehicle.getTypeID(vid)))
+                    self._remembering[vid] = now
+        if not self._remembering:
+            return
+        live = set(ls.vehicle.getIDList())
+        for vid, last in list(self._remembering.items()):
+            if vid not in live:
+                del self._remembering[vid]
+            elif now - last > hold_s:
+                ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
+                del self._remembering[vid]
 
     # -- lane-change advice ---------------------------------------------------------------
     def _zone_upstream(self, edge: str, lane: int, include: bool = False

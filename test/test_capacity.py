@@ -3,7 +3,8 @@ import argparse
 
 import pytest
 
-from sim_ros.capacity import markdown, measure, vehicle_overrides
+from sim_ros.capacity import markdown, measure, ramp_bed_cycles, vehicle_overrides
+from sim_ros.scenario import load_scenarios
 
 
 def test_vehicle_overrides_are_typed_and_a_bad_one_names_itself():
@@ -27,5 +28,25 @@ def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override()
         assert 0 < r.pre_queue_capacity_veh_h <= max(r.flows_veh_h)
     # Same seed and demand, other acceleration: the override reaches SUMO.
     assert slow.flows_veh_h != shipped.flows_veh_h
+    # Drivers stopped behind the blockage remember the queue: the flows change too.
+    remembering = measure('incident', 1, duration_s=900.0, queue_memory=(1.2, 60.0))
+    assert remembering.flows_veh_h != shipped.flows_veh_h
     table = markdown([shipped], 'measure_capacity --bed incident --seeds 1')
     assert '| incident | 1 |' in table and '(4 lanes)' in table
+
+
+def test_queue_memory_refuses_a_factor_below_one_or_a_nan():
+    cycles = ramp_bed_cycles(load_scenarios().settings, 1, 120.0, start_veh_h=2000,
+                             max_veh_h=2000, onramp_veh_h=0, incident=False,
+                             ramp_veh_h_per_min=0)
+    sim, _ = next(cycles)
+    try:
+        for bad in ((0.9, 60.0, 30.0), (1.2, -1.0, 30.0), (float('nan'), 60.0, 30.0),
+                    (1.2, 60.0, 0.0)):
+            with pytest.raises(ValueError, match='queue memory needs'):
+                sim.set_queue_memory(*bad)
+        sim.set_queue_memory(1.2)
+        sim.set_queue_memory(1.0)      # off again
+        sim.advance()
+    finally:
+        cycles.close()
