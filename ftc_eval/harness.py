@@ -108,13 +108,22 @@ def plan_for(spec: RunSpec, book):
     return realise(sc, spec.seed)
 
 
+def _without_unset(value):
+    """``value`` with the None entries of its dicts left out, recursively: an optional
+    setting left unset does not change the key of a run made before it existed."""
+    if isinstance(value, dict):
+        return {k: _without_unset(v) for k, v in value.items() if v is not None}
+    return value
+
+
 def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
             common: Mapping[str, str]) -> str:
     """Config hash of a run (hex sha256, 24 characters); see the module docstring."""
     plan = plan_for(spec, book)
     blob = dict(version=EVAL_VERSION, spec=dataclasses.asdict(spec),
                 scenario=dataclasses.asdict(plan.scenario),
-                settings=dataclasses.asdict(book.settings), controller_inputs=dict(inputs),
+                settings=_without_unset(dataclasses.asdict(book.settings)),
+                controller_inputs=dict(inputs),
                 config_files=dict(common))
     text = json.dumps(blob, sort_keys=True, default=str)
     return hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]

@@ -17,6 +17,15 @@ from .config import ConfigError, Section, config_path, load_yaml
 
 
 @dataclass(frozen=True)
+class QueueMemory:
+    """Drivers who were in a queue keep a longer time gap for a while (the seam's
+    :meth:`sim_ros.sumo_seam.Simulation.set_queue_memory`; docs/CAPACITY.md)."""
+    tau_factor: float          # time-gap factor after a queue, >= 1
+    hold_s: float = 60.0       # how long it lasts after the last second in the queue, s
+    jam_speed_kmh: float = 30.0  # below this speed a driver is in a queue, km/h
+
+
+@dataclass(frozen=True)
 class VehicleModel:
     car_following: str
     accel: float
@@ -35,6 +44,8 @@ class VehicleModel:
     lc_keep_right: float
     #: how far ahead drivers plan strategic lane changes (lane ends, exits), m
     lc_strategic_lookahead_m: float = 3000.0
+    #: queue memory of the drivers, None = off (``vehicle.queue_memory`` in the YAML)
+    queue_memory: QueueMemory | None = None
 
     def vtype_xml(self, vtype_id: str = 'car') -> str:
         """The SUMO ``<vType>`` element for this model."""
@@ -129,7 +140,16 @@ def _read_vehicle(s: Section) -> VehicleModel:
         lc_cooperative=s.number('lc_cooperative', min=0, max=1),
         lc_speed_gain=s.number('lc_speed_gain', min=0),
         lc_keep_right=s.number('lc_keep_right', min=0),
-        lc_strategic_lookahead_m=s.number('lc_strategic_lookahead_m', 3000.0, min=50))
+        lc_strategic_lookahead_m=s.number('lc_strategic_lookahead_m', 3000.0, min=50),
+        queue_memory=_read_queue_memory(s.section('queue_memory'))
+        if 'queue_memory' in s else None)
+
+
+def _read_queue_memory(s: Section) -> QueueMemory:
+    s.reject_unknown(set(QueueMemory.__dataclass_fields__))
+    return QueueMemory(tau_factor=s.number('tau_factor', min=1),
+                       hold_s=s.number('hold_s', 60.0, min=0),
+                       jam_speed_kmh=s.number('jam_speed_kmh', 30.0, min=1))
 
 
 def _read_settings(top: Section) -> SimulationSettings:

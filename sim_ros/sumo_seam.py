@@ -307,6 +307,9 @@ class Simulation:
                 ls.trafficlight.setProgram(sec.meter_tls, 'meter')
         for inter in self.layout.intersections:
             ls.trafficlight.setProgram(inter.tls, 'plan')
+        memory = self.settings.vehicle.queue_memory
+        if memory is not None:
+            self.set_queue_memory(memory.tau_factor, memory.hold_s, memory.jam_speed_kmh)
         return self
 
     def close(self) -> None:

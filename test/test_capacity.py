@@ -3,8 +3,10 @@ import argparse
 
 import pytest
 
-from sim_ros.capacity import markdown, measure, ramp_bed_cycles, vehicle_overrides
-from sim_ros.scenario import load_scenarios
+import dataclasses
+
+from sim_ros.capacity import BEDS, markdown, measure, ramp_bed_cycles, vehicle_overrides
+from sim_ros.scenario import QueueMemory, load_scenarios
 
 
 def test_vehicle_overrides_are_typed_and_a_bad_one_names_itself():
@@ -31,6 +33,16 @@ def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override()
     # Drivers stopped behind the blockage remember the queue: the flows change too.
     remembering = measure('incident', 1, duration_s=900.0, queue_memory=(1.2, 60.0))
     assert remembering.flows_veh_h != shipped.flows_veh_h
+    # The same memory from the driver model's settings (vehicle.queue_memory) gives the
+    # same run.
+    settings = load_scenarios().settings
+    settings = dataclasses.replace(settings, control_period_s=60.0, vehicle=dataclasses.replace(
+        settings.vehicle, queue_memory=QueueMemory(1.2, 60.0, 30.0)))
+    start, top, onramp, incident, _ = BEDS['incident']
+    flows = [sec.outflow_veh_h for _, sec in ramp_bed_cycles(
+        settings, 1, 900.0, start_veh_h=start, max_veh_h=top, onramp_veh_h=onramp,
+        incident=incident, ramp_veh_h_per_min=100.0)]
+    assert flows == remembering.flows_veh_h
     table = markdown([shipped], 'measure_capacity --bed incident --seeds 1')
     assert '| incident | 1 |' in table and '(4 lanes)' in table
 

@@ -179,6 +179,12 @@ CASES = [
     ('scenarios.yaml', 'simulation.step_lenght_s', 0.5, 'simulation',
      "unknown key(s) 'step_lenght_s'"),
     ('scenarios.yaml', 'vehicle.acel', 2.6, 'vehicle', "unknown key(s) 'acel'"),
+    ('scenarios.yaml', 'vehicle.queue_memory', {'tau_factor': 0.8},
+     'vehicle.queue_memory.tau_factor', 'below the minimum 1'),
+    ('scenarios.yaml', 'vehicle.queue_memory', {'tau_factor': 1.2, 'hold': 60},
+     'vehicle.queue_memory', "unknown key(s) 'hold'"),
+    ('scenarios.yaml', 'vehicle.queue_memory', {'hold_s': 60},
+     'vehicle.queue_memory.tau_factor', 'missing required key'),
     ('networks.yaml', 'networks.single_section.freeway.lane', 5,
      'networks.single_section.freeway', "unknown key(s) 'lane'"),
     ('networks.yaml', 'networks.single_section.incidnet', {}, 'networks.single_section',
@@ -250,3 +256,12 @@ def test_section_paths_and_defaults():
         inner.number('d')
     with pytest.raises(ConfigError, match=r'^f\.yaml: n: 3 is above the maximum 2$'):
         s.integer('n', max=2)
+
+
+def test_queue_memory_is_off_unless_the_vehicle_section_sets_it(tmp_path):
+    from sim_ros.scenario import QueueMemory
+    assert load_scenarios().settings.vehicle.queue_memory is None   # the shipped file
+    data = shipped('scenarios.yaml')
+    data['vehicle']['queue_memory'] = {'tau_factor': 1.2}
+    book = load_scenarios(write(tmp_path, 'scenarios.yaml', data))
+    assert book.settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
