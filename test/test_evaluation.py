@@ -25,6 +25,24 @@ def test_parse_seeds():
             parse_seeds(bad)
 
 
+def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
+    import dataclasses
+
+    from ftc_eval.harness import _without_unset, run_key
+    from sim_ros.scenario import QueueMemory, load_scenarios
+
+    assert _without_unset({'a': 1, 'b': None, 'c': {'d': None, 'e': [None]}}) == \
+        {'a': 1, 'c': {'e': [None]}}
+    book = load_scenarios()
+    spec = RunSpec('moderate', 'none', 1)
+    key = run_key(spec, book, {}, {})
+    assert key == run_key(spec, book, {}, {})          # deterministic
+    vehicle = dataclasses.replace(book.settings.vehicle, queue_memory=QueueMemory(1.2))
+    remembering = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
+                                                                         vehicle=vehicle))
+    assert run_key(spec, remembering, {}, {}) != key
+
+
 def test_mean_ci_hand_computed():
     m, ci, n = report.mean_ci([1.0, 2.0, 3.0])
     # s = 1, t(0.975, 2) = 4.303: 4.303 / sqrt(3)
