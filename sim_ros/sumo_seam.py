@@ -386,6 +386,9 @@ class Simulation:
                         trip.fuel_mg += res[fuel_k] * dt
                         trip.distance_m = res[dist_k]
         arrived = ls.simulation.getArrivedIDList()
+        if self._remembering:
+            for vid in arrived:
+                self._remembering.pop(vid, None)
         for vid in arrived:
             trip = self._open.pop(vid, None)
             if trip is not None:
@@ -679,10 +682,8 @@ class Simulation:
             raise ValueError(f'queue memory needs tau_factor >= 1, hold_s >= 0 and '
                              f'jam_speed_kmh > 0, got {values}')
         ls = self._sumo
-        live = set(ls.vehicle.getIDList())
-        for vid in self._remembering:
-            if vid in live:
-                ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
+        for vid in self._remembering:   # all still in the network (see _update_memory)
+            ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
         self._remembering = {}
         self._memory = None if tau_factor == 1 else (tau_factor, hold_s, jam_speed_kmh / 3.6)
         self._memory_edges = self.layout.mainline_edges()
@@ -699,15 +700,11 @@ class Simulation:
                         ls.vehicle.setTau(vid, factor * ls.vehicletype.getTau(
                             ls.vehicle.getTypeID(vid)))
                     self._remembering[vid] = now
-        if not self._remembering:
-            return
-        live = set(ls.vehicle.getIDList())
-        for vid, last in list(self._remembering.items()):
-            if vid not in live:
-                del self._remembering[vid]
-            elif now - last > hold_s:
-                ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
-                del self._remembering[vid]
+        # (vehicles that left the network were dropped on arrival, in _track_trips)
+        expired = [vid for vid, last in self._remembering.items() if now - last > hold_s]
+        for vid in expired:
+            ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
+            del self._remembering[vid]
 
     # -- lane-change advice ---------------------------------------------------------------
     def _zone_upstream(self, edge: str, lane: int, include: bool = False
