@@ -82,6 +82,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                    help='warm-up per run, s (short test runs)')
     p.add_argument('--section', type=int, default=4, help='section of the density plots')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--scenarios-file', type=Path, default=None,
+                   help='a scenarios.yaml to use instead of the shipped one (e.g. another '
+                        'driver model); its runs are cached under their own keys')
     args = p.parse_args(argv)
     command = 'evaluate ' + ' '.join(shlex.quote(a) for a in
                                      (argv if argv is not None else sys.argv[1:]))
@@ -109,21 +112,23 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     try:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
-                          use_cache=not args.no_cache, progress=not args.no_progress)
+                          use_cache=not args.no_cache, progress=not args.no_progress,
+                          scenarios_file=args.scenarios_file)
     except EvaluationError as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     summary = report.summarise(result.records)
     from sim_ros.scenario import load_scenarios
-    book = load_scenarios()
+    book = load_scenarios(args.scenarios_file)
     descriptions = {s: book.get(s).description for s in scenarios}
     meta = dict(command=command.strip(), revision=revision, started=started,
                 runs=len(specs), ran=result.ran, cached=result.cached,
                 failed=len(result.failed), workers=args.workers,
                 wall_s=round(result.wall_s, 1), seeds=seeds, scenarios=scenarios,
                 controllers=controllers, duration_override_s=args.duration_override,
-                warmup_override_s=args.warmup_override)
+                warmup_override_s=args.warmup_override,
+                scenarios_file=None if args.scenarios_file is None else str(args.scenarios_file))
     head = (f'Command: `{meta["command"]}` at revision {meta["revision"]} ({started}); '
             f'{len(specs)} runs ({result.ran} run now, {result.cached} from the cache, '
             f'{len(result.failed)} failed), {args.workers} worker(s), '

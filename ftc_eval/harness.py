@@ -129,9 +129,14 @@ def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
     return hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]
 
 
-def _common_digests() -> Dict[str, str]:
+def _common_digests(scenarios_file: Optional[Path] = None) -> Dict[str, str]:
+    """Digests of the shared config files (``scenarios_file`` in place of the shipped
+    ``scenarios.yaml`` when given)."""
     from sim_ros.config import config_path
-    return {n: _file_digest(config_path(n)) for n in _COMMON_FILES if config_path(n).is_file()}
+    paths = {n: config_path(n) for n in _COMMON_FILES}
+    if scenarios_file is not None:
+        paths['scenarios.yaml'] = Path(scenarios_file)
+    return {n: _file_digest(p) for n, p in paths.items() if p.is_file()}
 
 
 def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
@@ -155,9 +160,11 @@ def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
 
 # -- One run (in a worker process) ------------------------------------------------------------
 
-def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] = None
-            ) -> dict:
-    """Run ``spec`` in this process; the record (never raises for a failed run)."""
+def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] = None,
+            scenarios_file: Optional[Path] = None) -> dict:
+    """Run ``spec`` in this process; the record (never raises for a failed run).
+
+    ``scenarios_file`` replaces the shipped ``scenarios.yaml`` (settings and scenarios)."""
     started = time.monotonic()
     record = dict(key=key, scenario=spec.scenario, controller=spec.controller, seed=spec.seed,
                   duration_s=spec.duration_s, warmup_s=spec.warmup_s)
@@ -167,7 +174,7 @@ def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] 
         from sim_ros.scenario import load_scenarios
         if registry is None:
             from sim_ros.cli import CONTROLLERS as registry
-        book = load_scenarios()
+        book = load_scenarios(scenarios_file)
         plan = plan_for(spec, book)
         controller = registry[spec.controller]()
         result = run(plan, controller, book=book, net=load_network(plan.scenario.network))
@@ -190,8 +197,7 @@ def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] 
 
 
 def _execute_packed(args) -> dict:
-    spec, key, registry = args
-    return execute(spec, key, registry)
+    return execute(*args)
 
 
 # -- Cache -------------------------------------------------------------------------------------
@@ -250,7 +256,8 @@ class EvaluationResult:
 def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[Path] = None,
              use_cache: bool = True, progress: bool = False,
              registry: Optional[Mapping[str, Callable]] = None,
-             on_record: Optional[Callable[[dict], None]] = None) -> EvaluationResult:
+             on_record: Optional[Callable[[dict], None]] = None,
+             scenarios_file: Optional[Path] = None) -> EvaluationResult:
     """Run ``specs`` (cache first), ``workers`` processes; never raises for a failed run.
 
     Args:
@@ -262,6 +269,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
         registry: Controller factories by name (default ``sim_ros.cli.CONTROLLERS``); must
             be importable by the workers (module-level callables).
         on_record: Called in the parent with each new record as it arrives.
+        scenarios_file: A ``scenarios.yaml`` to use instead of the shipped one (settings,
+            driver model, scenarios); it is part of every run's key.
 
     Raises:
         EvaluationError: Bad input, before any run (see :func:`check_inputs`).
@@ -271,11 +280,15 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
         raise EvaluationError(f'--workers must be >= 1, got {workers}')
     if registry is None:
         from sim_ros.cli import CONTROLLERS as registry
-    book = load_scenarios()
+    from sim_ros.config import ConfigError
+    try:
+        book = load_scenarios(scenarios_file)
+    except ConfigError as exc:
+        raise EvaluationError(str(exc)) from exc
     check_inputs(sorted({s.scenario for s in specs}), sorted({s.controller for s in specs}),
                  book, registry)
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    common = _common_digests()
+    common = _common_digests(scenarios_file)
     inputs = {c: controller_inputs(c) for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
     started = time.monotonic()
@@ -301,7 +314,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
             lost: List[int] = []
             with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
                                         max_tasks_per_child=1) as pool:
-                futures = {pool.submit(_execute_packed, (specs[i], keys[i], registry)): i
+                futures = {pool.submit(_execute_packed,
+                                       (specs[i], keys[i], registry, scenarios_file)): i
                            for i in todo}
                 for fut in cf.as_completed(futures):
                     i = futures[fut]

@@ -121,6 +121,11 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
                  '--cache-dir', str(tmp_path / 'c')]) == 2
     assert 'bogus' in capsys.readouterr().err
     assert main(['--seeds', '3-1', '--out', str(tmp_path / 'o')]) == 2
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('simulation: [1\n')
+    assert main(['--scenarios-file', str(broken), '--seeds', '1',
+                 '--out', str(tmp_path / 'o')]) == 2
+    assert f'{broken}: malformed YAML' in capsys.readouterr().err
 
 
 # -- real SUMO --------------------------------------------------------------------------------
@@ -154,6 +159,25 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
                           warmup_s=0), cache_dir=cache)
     assert (again.ran, again.cached) == (0, 4)
     assert [r['metrics'] for r in again.records] == [r['metrics'] for r in runs]
+    # Another scenarios.yaml (here drivers with a longer time gap): its own keys, a new
+    # run, other results; the file is named in the results' metadata.
+    import yaml
+
+    from sim_ros.config import config_path
+    data = yaml.safe_load(config_path('scenarios.yaml').read_text())
+    data['vehicle']['tau'] = 1.3
+    other = tmp_path / 'scenarios_tau.yaml'
+    other.write_text(yaml.safe_dump(data))
+    out2 = tmp_path / 'out2'
+    assert main(['--scenario', 'moderate', '--controller', 'none', '--seeds', '1',
+                 '--duration-override', '720', '--warmup-override', '0', '--out', str(out2),
+                 '--cache-dir', str(cache), '--no-progress',
+                 '--scenarios-file', str(other)]) == 0
+    meta = json.loads((out2 / 'results.json').read_text())['meta']
+    assert (meta['ran'], meta['cached'], meta['scenarios_file']) == (1, 0, str(other))
+    run2 = json.loads((out2 / 'runs.json').read_text())[0]
+    shipped_run = next(r for r in runs if (r['controller'], r['seed']) == ('none', 1))
+    assert run2['key'] != shipped_run['key'] and run2['metrics'] != shipped_run['metrics']
 
 
 class _Crashy(NoControl):
