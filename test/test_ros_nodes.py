@@ -327,7 +327,7 @@ def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
 
 def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):
     nodes = [planner_node(context), agent_node(context),
-             sim_node(context, mode='free_running', real_time_factor=600.0)]
+             sim_node(context, mode='free_running', real_time_factor=100.0)]
     sim = nodes[-1]
     ex = start(context, nodes)
     t0 = time.monotonic()
@@ -335,7 +335,9 @@ def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):
     wall = time.monotonic() - t0
     for n in nodes:
         n.destroy_node()
-    # 20 cycles of 30 s at 600x take at least 20 x 0.05 s; nothing waits for the agent
-    assert wall >= 1.0
+    # 20 cycles of 30 s at 100x take at least 20 x 0.3 s; nothing waits for the agent. At
+    # 0.3 s a cycle the agent answers most of them even on a loaded machine (at 600x, with
+    # an evaluation running on both cores, it once answered only 9).
+    assert wall >= 6.0
     assert sim.failsafe_cycles == 0 and sim.rejected == 0
     assert sim.result.metrics.vehicles > 0 and nodes[1].cycles >= 10
