@@ -35,7 +35,7 @@ from ftc_ros.agent_config import load_agent_config
 from ftc_ros.mdp import ACTIONS, bin_grid, nearest_bin
 from ftc_ros.qlearning import QTable, learning_rate
 from ftc_ros.qtable_io import load_qtable
-from ftc_ros.training import EpisodeTask, episode_seed, run_episode
+from ftc_ros.training import EpisodeTask, episode_batches, episode_seed, run_episode
 from sim_ros.network import load_network
 from sim_ros.scenario import load_scenarios
 
@@ -52,14 +52,13 @@ def reward_noise(episodes: int, seed: int, workers: int) -> Tuple[float, int]:
     scenario = book.get(config.scenario)
     load_network(scenario.network)  # build the network once, before the workers
     table = QTable(config.spec(), config.gamma, config.tolerance)
-    tasks = [EpisodeTask(e, episode_seed(seed, e), table, config, scenario, book)
-             for e in range(episodes)]
-    if workers > 1:
-        import multiprocessing
-        with multiprocessing.get_context('spawn').Pool(workers) as pool:
-            results = pool.map(run_episode, tasks)
-    else:
-        results = [run_episode(t) for t in tasks]
+
+    def tasks(start: int, stop: int) -> List[EpisodeTask]:
+        return [EpisodeTask(e, episode_seed(seed, e), table, config, scenario, book)
+                for e in range(start, stop)]
+
+    # one batch of all the episodes, through the trainer's worker pool
+    [(_, results)] = episode_batches(tasks, 0, episodes, episodes, run_episode, workers)
     diffs: List[float] = []
     for r in results:
         rewards = np.array([t.reward for t in r.transitions])

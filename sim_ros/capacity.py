@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .network import load_network
-from .scenario import VehicleModel, load_scenarios
+from .scenario import QueueMemory, VehicleModel, load_scenarios
 from .sumo_seam import Simulation
 
 
@@ -87,14 +87,13 @@ FILL_MIN = 5
 
 def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: float,
                     max_veh_h: float, onramp_veh_h: float, incident: bool,
-                    ramp_veh_h_per_min: float, queue_memory: tuple | None = None):
+                    ramp_veh_h_per_min: float):
     """Run a ramp bed on the single-section network; yield (simulation, section reading)
     after every control cycle.
 
     The mainline demand ramps from ``start_veh_h`` up by ``ramp_veh_h_per_min`` each minute
     to ``max_veh_h`` (veh/h), with ``onramp_veh_h`` on the on-ramp; ``incident`` blocks the
-    incident lane from the start; ``queue_memory`` = (tau factor, hold s) switches on
-    :meth:`Simulation.set_queue_memory`.  The run's files are removed at the end.
+    incident lane from the start.  The run's files are removed at the end.
     """
     net = load_network('single_section')
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bed-'))
@@ -106,8 +105,6 @@ def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: floa
         with Simulation(net, settings, routes, seed=seed, run_dir=run_dir) as sim:
             if incident:
                 sim.block_incident_lane()
-            if queue_memory is not None:
-                sim.set_queue_memory(*queue_memory)
             while sim.time_s + 1e-9 < duration_s:
                 sim.advance()
                 yield sim, sim.read_sections()[0]
@@ -125,10 +122,13 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
     """Run bed ``bed`` with ``seed``; the overrides replace the incident model's, the
     drivers' look-ahead, the bed's on-ramp demand and top mainline demand (veh/h) and, in
     ``vehicle``, fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2);
-    ``queue_memory`` = (tau factor, hold s) gives drivers a memory of the queue
-    (:meth:`sim_ros.sumo_seam.Simulation.set_queue_memory`)."""
+    ``queue_memory`` = (tau factor, hold s) gives drivers a memory of the queue (the driver
+    model's ``queue_memory``, :class:`sim_ros.scenario.QueueMemory`)."""
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
+    vehicle = dict(vehicle or {})
+    if queue_memory is not None:
+        vehicle['queue_memory'] = QueueMemory(*queue_memory)
     if vehicle:
         settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
             settings.vehicle, **vehicle))
@@ -147,8 +147,7 @@ def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
     flows, speeds = [], []
     for sim, sec in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
-                                    ramp_veh_h_per_min=ramp_veh_h_per_min,
-                                    queue_memory=queue_memory):
+                                    ramp_veh_h_per_min=ramp_veh_h_per_min):
         flows.append(sec.outflow_veh_h)
         speeds.append(sim.mean_speed_kmh(upstream))
         lanes = sim.layout.sections[0].lanes
@@ -193,9 +192,10 @@ def markdown(results: list[BedResult], command: str) -> str:
 
 
 def vehicle_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
-    """``FIELD=VALUE`` strings as typed ``VehicleModel`` field overrides; a bad one is a
-    parser error that names it."""
-    types = {f.name: f.type for f in dataclasses.fields(VehicleModel)}
+    """``FIELD=VALUE`` strings as typed overrides of the scalar ``VehicleModel`` fields
+    (queue memory has its own option); a bad one is a parser error that names it."""
+    types = {f.name: f.type for f in dataclasses.fields(VehicleModel)
+             if f.type in ('str', 'float', str, float)}
     out: dict[str, object] = {}
     for item in items:
         name, sep, text = item.partition('=')
