@@ -199,7 +199,9 @@ class Simulation:
         self.peak_vehicles = 0
         #: queue memory: (tau factor, hold s, jam speed m/s), or None when off
         self._memory: tuple[float, float, float] | None = None
-        self._remembering: dict[str, float] = {}  # vehicle -> last time it was in a queue, s
+        #: vehicle -> [last time it was in a queue s, its own tau s]
+        self._remembering: dict[str, list[float]] = {}
+        self._memory_edges = self.layout.mainline_edges()
         self._lanes = {e.get('id'): len(e.findall('lane'))
                        for e in ET.parse(net.net_file).getroot().iter('edge')
                        if e.get('function') != 'internal'}
@@ -386,10 +388,8 @@ class Simulation:
                         trip.fuel_mg += res[fuel_k] * dt
                         trip.distance_m = res[dist_k]
         arrived = ls.simulation.getArrivedIDList()
-        if self._remembering:
-            for vid in arrived:
-                self._remembering.pop(vid, None)
         for vid in arrived:
+            self._remembering.pop(vid, None)
             trip = self._open.pop(vid, None)
             if trip is not None:
                 trip.arrive_s = now - self._dt  # SUMO's arrival time: the step it began
@@ -682,11 +682,11 @@ class Simulation:
             raise ValueError(f'queue memory needs tau_factor >= 1, hold_s >= 0 and '
                              f'jam_speed_kmh > 0, got {values}')
         ls = self._sumo
-        for vid in self._remembering:   # all still in the network (see _update_memory)
-            ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
+        # all still in the network (arrivals are dropped in _track_trips)
+        for vid, (_, tau) in self._remembering.items():
+            ls.vehicle.setTau(vid, tau)
         self._remembering = {}
         self._memory = None if tau_factor == 1 else (tau_factor, hold_s, jam_speed_kmh / 3.6)
-        self._memory_edges = self.layout.mainline_edges()
 
     def _update_memory(self, ls, now: float) -> None:
         factor, hold_s, jam = self._memory
@@ -696,15 +696,19 @@ class Simulation:
                 continue
             for vid in ls.edge.getLastStepVehicleIDs(edge):
                 if ls.vehicle.getSpeed(vid) < jam and not vid.startswith('incident_'):
-                    if vid not in self._remembering:
-                        ls.vehicle.setTau(vid, factor * ls.vehicletype.getTau(
-                            ls.vehicle.getTypeID(vid)))
-                    self._remembering[vid] = now
+                    entry = self._remembering.get(vid)
+                    if entry is not None:
+                        entry[0] = now
+                    else:
+                        # the vehicle's own tau, kept to restore: setTau gives the vehicle
+                        # a type of its own, so its type's tau is the changed one
+                        tau = ls.vehicle.getTau(vid)
+                        ls.vehicle.setTau(vid, factor * tau)
+                        self._remembering[vid] = [now, tau]
         # (vehicles that left the network were dropped on arrival, in _track_trips)
-        expired = [vid for vid, last in self._remembering.items() if now - last > hold_s]
+        expired = [vid for vid, (last, _) in self._remembering.items() if now - last > hold_s]
         for vid in expired:
-            ls.vehicle.setTau(vid, ls.vehicletype.getTau(ls.vehicle.getTypeID(vid)))
-            del self._remembering[vid]
+            ls.vehicle.setTau(vid, self._remembering.pop(vid)[1])
 
     # -- lane-change advice ---------------------------------------------------------------
     def _zone_upstream(self, edge: str, lane: int, include: bool = False

@@ -62,3 +62,26 @@ def test_queue_memory_refuses_a_factor_below_one_or_a_nan():
         sim.advance()
     finally:
         cycles.close()
+
+
+@pytest.mark.slow
+def test_queue_memory_gives_the_drivers_their_own_time_gap_back():
+    import libsumo
+    settings = load_scenarios().settings
+    settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
+        settings.vehicle, queue_memory=QueueMemory(1.2, hold_s=0.0)))
+    start, top, onramp, incident, _ = BEDS['incident']
+    cycles = ramp_bed_cycles(settings, 1, 1500.0, start_veh_h=start, max_veh_h=top,
+                             onramp_veh_h=onramp, incident=incident, ramp_veh_h_per_min=100.0)
+    try:
+        for _ in range(45):        # 22.5 min: the blocked lane has queued for a while
+            next(cycles)
+        taus = {v: (libsumo.vehicle.getTau(v), libsumo.vehicle.getSpeed(v) * 3.6)
+                for v in libsumo.vehicle.getIDList() if not v.startswith('incident_')}
+    finally:
+        cycles.close()
+    # Never compounded, and given back within a second of leaving the queue (hold 0 s):
+    # nobody can be above 60 km/h a second after driving below 30 km/h.
+    assert all(abs(t - 1.0) < 1e-9 or abs(t - 1.2) < 1e-9 for t, _ in taus.values())
+    assert any(abs(t - 1.2) < 1e-9 for t, _ in taus.values())
+    assert all(abs(t - 1.0) < 1e-9 for t, v in taus.values() if v > 60)
