@@ -15,6 +15,11 @@ what it needs to give the paper's metrics itself, ``--tripinfo-output`` with the
 emissions device on every vehicle (T_t, stops and E are read from that file), and prints
 the seam's ratio to that run as well.
 
+The plain binary has no drivers' queue memory (``vehicle.queue_memory``, a seam feature),
+so the compared seam run switches it off too; a fourth run, the seam with the shipped
+memory, gives what the memory costs on top (its traffic differs, so that ratio holds the
+memory's bookkeeping and SUMO stepping a different, more congested network).
+
     .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1]
 """
 from __future__ import annotations
@@ -87,15 +92,21 @@ def main(argv=None) -> int:
                    default=['moderate', 'moderate_incident', 'high', 'high_incident'])
     p.add_argument('--seed', type=int, default=1)
     args = p.parse_args(argv)
-    book = load_scenarios()
+    shipped = load_scenarios()
     # The plain binary runs the default fixed signal plans from the additional file, so the
     # seam runs them too: the signal planner would change the programs, and so the traffic.
-    book = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
-                                                                  signal_control='fixed'))
+    shipped = dataclasses.replace(shipped, settings=dataclasses.replace(
+        shipped.settings, signal_control='fixed'))
+    # ... and it has plain Krauss drivers, without the seam's queue memory.
+    book = dataclasses.replace(shipped, settings=dataclasses.replace(
+        shipped.settings, vehicle=dataclasses.replace(shipped.settings.vehicle,
+                                                      queue_memory=None)))
+    memory = shipped.settings.vehicle.queue_memory is not None
     print('| scenario | plain sumo wall (s) | plain + tripinfo/emissions wall (s) | '
           'seam wall (s) | ratio to plain | ratio to plain + tripinfo | '
-          'sim-s per wall-s (seam) | peak vehicles |')
-    print('|---|---:|---:|---:|---:|---:|---:|---:|')
+          'sim-s per wall-s (seam) | peak vehicles | seam + queue memory wall (s) | '
+          'memory ratio |')
+    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
     rows = []
     for name in args.scenarios:
         sc = book.get(name)
@@ -106,10 +117,17 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         result = run(plan, NoControl(), book=book, net=net)
         seam = time.perf_counter() - t0
+        rows.append((f'{name} / none / seed {args.seed}', result.metrics))
+        remembering, with_memory = '-', '-'
+        if memory:
+            t0 = time.perf_counter()
+            mem_result = run(plan, NoControl(), book=shipped, net=net)
+            wall = time.perf_counter() - t0
+            remembering, with_memory = f'{wall:.1f}', f'{wall / seam:.2f}'
+            rows.append((f'{name} / none / seed {args.seed} / queue memory', mem_result.metrics))
         print(f'| {name} | {plain:.1f} | {with_metrics:.1f} | {seam:.1f} | '
               f'{seam / plain:.2f} | {seam / with_metrics:.2f} | {sc.duration_s / seam:.0f} | '
-              f'{result.peak_vehicles} |', flush=True)
-        rows.append((f'{name} / none / seed {args.seed}', result.metrics))
+              f'{result.peak_vehicles} | {remembering} | {with_memory} |', flush=True)
     print('\nMetrics of the seam runs (no control):\n')
     print(format_table(rows))
     return 0

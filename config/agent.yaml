@@ -16,17 +16,18 @@ agent:
   # agent.  false gives the paper's "QL without coordination".
   coordinated: true
   # Bottleneck capacity C_b of rho*, veh/h (all lanes), measured in docs/CAPACITY.md
-  # (measure_capacity, seeds 1-3, SUMO 1.28):
+  # (measure_capacity --seeds 1 2 3, SUMO 1.28, drivers with queue memory as shipped in
+  # config/scenarios.yaml); the lowest seed, so that 0.95 C_b stays below what the
+  # bottleneck carried in every seed:
   bottleneck_capacity_veh_h:
-    # 5-lane on-ramp merge: pre-queue capacity 10,248-10,716 veh/h; the lowest seed, so
-    # that 0.95 C_b stays below what the merge carried in every seed.
-    no_incident: 10250
-    # Incident (side lane blocked, 4 open lanes): discharge 5,912-5,942 veh/h, pre-queue
-    # 5,916-6,060 veh/h.
-    incident: 5900
-  # Capacity-drop factor eps0 in (0, 1): the merge bed's measured drop (7.2 %, the one
-  # seed that broke down); the incident showed about 1 % (docs/CAPACITY.md).
-  capacity_drop_factor: 0.07
+    # 5-lane on-ramp merge: pre-queue capacity 9,948-10,572 veh/h.
+    no_incident: 9950
+    # Incident (side lane blocked, 4 open lanes): pre-queue capacity 5,616-5,808 veh/h,
+    # discharge 5,357-5,387 veh/h.
+    incident: 5600
+  # Capacity-drop factor eps0 in (0, 1): the incident's measured drop, 4.1-7.8 % over the
+  # 3 seeds (mean 5.9 %); the merge's one breakdown dropped 6.2 % (docs/CAPACITY.md).
+  capacity_drop_factor: 0.06
 
 convergence:
   # A pair is converged when each of its last `window` updates changed Q by < tolerance.
@@ -50,12 +51,12 @@ training:
 upstream_vsl:
   enabled: false
   # Triangular fundamental diagram of our freeway (docs/BASELINES.md, measure_fd):
-  # capacity 2,090 veh/h/lane at 28.4 veh/km/lane, jam density 1000 m / 7.5 m per lane,
-  # so w = 2090 / (133.3 - 28.4) = 19.9 km/h.
-  backward_wave_speed_kmh: 19.9
+  # capacity 2,070 veh/h/lane at 28.0 veh/km/lane, jam density 1000 m / 7.5 m per lane,
+  # so w = 2070 / (133.3 - 28.0) = 19.7 km/h.
+  backward_wave_speed_kmh: 19.7
   jam_density_veh_km_lane: 133.3
   # A section at or above this density per lane is an active bottleneck (v0 sized for C_b).
-  critical_density_veh_km_lane: 28.4
+  critical_density_veh_km_lane: 28.0
   # L0 = margin x the paper's lower bound at the incident time ("slightly greater"), at
   # least l0_min_m; it covers the last L0 of the 4 km upstream zone (all of it if longer).
   l0_margin: 1.1

@@ -4,11 +4,11 @@
 
 feedback:
   # Density per lane at which a section carries its capacity, veh/km/lane, MEASURED on our
-  # fundamental diagram (measure_fd --seeds 1 2, docs/BASELINES.md): the best 5-minute
-  # flow of the merge bed came at 26.5 (seed 1) and 30.3 (seed 2) veh/km/lane, 2069-2113
-  # veh/h/lane; this is their mean. It is the VSL target rho* (x open lanes) and, through
-  # occupancy = density x 7.5 m, ALINEA's set-point (21.3 %).
-  critical_density_veh_km_lane: 28.4
+  # fundamental diagram (measure_fd --seeds 1 2, docs/BASELINES.md, drivers with queue
+  # memory): the best 5-minute flow of the merge bed came at 26.7 (seed 1) and 29.3 (seed 2)
+  # veh/km/lane, 2035-2108 veh/h/lane; this is their mean. It is the VSL target rho*
+  # (x open lanes) and, through occupancy = density x 7.5 m, ALINEA's set-point (21.0 %).
+  critical_density_veh_km_lane: 28.0
   alinea:
     # K_R of r(k) = r(k-1) + K_R (o_set - o_out(k)), veh/h per % occupancy (Papageorgiou).
     gain_veh_h_per_percent: 70

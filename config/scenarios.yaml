@@ -21,7 +21,8 @@ simulation:
 
 # Driver model, calibrated with `measure_capacity` (docs/CAPACITY.md). Krauss with a 1 s
 # action step on a 0.5 s simulation step is the setting that produced a capacity drop at
-# forced merges on these machines (shared/reference/sumo-measurements.md).
+# forced merges on these machines (shared/reference/sumo-measurements.md).  Queue memory
+# gives the incident its capacity drop (4.1-7.8 % over seeds 1-3, docs/CAPACITY.md).
 vehicle:
   car_following: Krauss
   accel: 2.6
@@ -38,6 +39,10 @@ vehicle:
   lc_cooperative: 1.0
   lc_speed_gain: 1.0
   lc_keep_right: 1.0
+  # Drivers' memory of a queue (Treiber & Helbing's memory effect): a mainline driver who
+  # has driven below jam_speed_kmh keeps tau x tau_factor until hold_s after it; leave the
+  # block out for SUMO's plain Krauss drivers (no drop at the incident, about 1 %).
+  queue_memory: {tau_factor: 1.2, hold_s: 60, jam_speed_kmh: 30}
 
 # How drivers meet an incident: stopped vehicles block the side lane over the network's
 # incident stretch (a short edge), so drivers see it late and merge out close to it, and the

@@ -206,9 +206,9 @@ class UpstreamVslConfig:
     """
 
     enabled: bool = False
-    backward_wave_speed_kmh: float = 19.9
+    backward_wave_speed_kmh: float = 19.7
     jam_density_veh_km_lane: float = 133.3
-    critical_density_veh_km_lane: float = 28.4
+    critical_density_veh_km_lane: float = 28.0
     l0_margin: float = 1.1
     l0_min_m: float = 500.0
 

@@ -234,12 +234,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--vehicle', action='append', default=[], metavar='FIELD=VALUE',
                    help='override a field of the driver model (config/scenarios.yaml '
                         'vehicle:, e.g. accel=1.5); repeatable')
-    p.add_argument('--queue-memory', type=float, metavar='TAU_FACTOR',
-                   help='drivers leave a queue with tau x this factor (>= 1)')
+    memory_group = p.add_mutually_exclusive_group()
+    memory_group.add_argument('--queue-memory', type=float, metavar='TAU_FACTOR',
+                              help='drivers leave a queue with tau x this factor (>= 1; '
+                                   'replaces config/scenarios.yaml vehicle.queue_memory)')
+    memory_group.add_argument('--no-queue-memory', action='store_true',
+                              help='plain Krauss drivers: switch the configured queue '
+                                   'memory off')
     p.add_argument('--memory-hold-s', type=float, default=60.0,
                    help='how long the longer time gap lasts after the queue, s (default 60)')
     args = p.parse_args(argv)
     vehicle = vehicle_overrides(args.vehicle, p)
+    if args.no_queue_memory:
+        vehicle['queue_memory'] = None
     memory = None
     if args.queue_memory is not None:
         if not (math.isfinite(args.queue_memory) and args.queue_memory >= 1

@@ -274,6 +274,9 @@ class Layout:
         return Layout(**d)
 
     def mainline_edges(self) -> list[str]:
+        """The freeway's edges from its entry to its exit; none on a network without one."""
+        if self.entry_edge is None:
+            return []
         edges = [self.entry_edge] + self.upstream_edges
         for s in self.sections:
             edges += s.edges

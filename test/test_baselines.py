@@ -93,19 +93,19 @@ def _reading(index, density, limit=100.0):
 
 
 def test_shipped_constants_hand_computed_steps():
-    """The shipped config, by hand: k_c 28.4 x 5 lanes = rho* 142 veh/km, delta2 3.107."""
+    """The shipped config, by hand: k_c 28.0 x 5 lanes = rho* 140 veh/km, delta2 3.107."""
     cfg = load_feedback_config()
     c = FeedbackController(cfg)
     c.reset(control_layout((1, True, 5), (2, False, 5)))
     rho_star = 5 * cfg.critical_density_veh_km_lane
     # Section 2 two veh/km above rho* - delta2: v_des = 100 - 112.654 x 2 / 12.427 = 81.9
     # -> grid 80, at most -10 a cycle: 90 then 80.  Section 1 (density 150 / 5 lanes x 7.5 m
-    # = 22.5 % occupancy): ALINEA r = 1800 + 70 (21.3 - 22.5) = 1716 veh/h -> red 0 (off).
+    # = 22.5 % occupancy): ALINEA r = 1800 + 70 (21.0 - 22.5) = 1695 veh/h -> red 0 (off).
     seq = [_reading(1, 150.0), _reading(2, rho_star - cfg.vsl_margin_veh_km + 2.0)]
     out = c.act(630.0, seq)
     assert out.sections[1].speed_limit_kmh == 90.0
     assert c.rate_veh_h(1) == pytest.approx(1800.0 + 70.0 * (cfg.setpoint_percent() - 22.5))
-    assert 1700.0 < c.rate_veh_h(1) < 1800.0
+    assert c.rate_veh_h(1) == pytest.approx(1695.0)
     assert out.sections[1].ramp_red_s == 0.0
     out = c.act(660.0, seq)
     assert out.sections[1].speed_limit_kmh == 80.0

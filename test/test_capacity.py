@@ -20,9 +20,12 @@ def test_vehicle_overrides_are_typed_and_a_bad_one_names_itself():
 
 @pytest.mark.slow
 def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override():
+    # The shipped driver model remembers the queue (config/scenarios.yaml vehicle.queue_memory).
+    assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
     shipped = measure('incident', 1, duration_s=900.0)
     slow = measure('incident', 1, duration_s=900.0, vehicle={'accel': 0.8})
-    for r in (shipped, slow):
+    plain = measure('incident', 1, duration_s=900.0, vehicle={'queue_memory': None})
+    for r in (shipped, slow, plain):
         assert len(r.flows_veh_h) == len(r.speeds_kmh) == 15      # one per minute
         assert r.lanes_downstream == 5 and all(f >= 0 for f in r.flows_veh_h)
         # The ramp starts below the incident's capacity: traffic gets through from the
@@ -30,19 +33,11 @@ def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override()
         assert 0 < r.pre_queue_capacity_veh_h <= max(r.flows_veh_h)
     # Same seed and demand, other acceleration: the override reaches SUMO.
     assert slow.flows_veh_h != shipped.flows_veh_h
-    # Drivers stopped behind the blockage remember the queue: the flows change too.
+    # Drivers without the memory of the queue (--no-queue-memory) drive another run.
+    assert plain.flows_veh_h != shipped.flows_veh_h
+    # --queue-memory with the shipped factor and hold gives the shipped run.
     remembering = measure('incident', 1, duration_s=900.0, queue_memory=(1.2, 60.0))
-    assert remembering.flows_veh_h != shipped.flows_veh_h
-    # The same memory from the driver model's settings (vehicle.queue_memory) gives the
-    # same run.
-    settings = load_scenarios().settings
-    settings = dataclasses.replace(settings, control_period_s=60.0, vehicle=dataclasses.replace(
-        settings.vehicle, queue_memory=QueueMemory(1.2, 60.0, 30.0)))
-    start, top, onramp, incident, _ = BEDS['incident']
-    flows = [sec.outflow_veh_h for _, sec in ramp_bed_cycles(
-        settings, 1, 900.0, start_veh_h=start, max_veh_h=top, onramp_veh_h=onramp,
-        incident=incident, ramp_veh_h_per_min=100.0)]
-    assert flows == remembering.flows_veh_h
+    assert remembering.flows_veh_h == shipped.flows_veh_h
     table = markdown([shipped], 'measure_capacity --bed incident --seeds 1')
     assert '| incident | 1 |' in table and '(4 lanes)' in table
 

@@ -258,10 +258,14 @@ def test_section_paths_and_defaults():
         s.integer('n', max=2)
 
 
-def test_queue_memory_is_off_unless_the_vehicle_section_sets_it(tmp_path):
+def test_queue_memory_is_shipped_and_off_without_its_block(tmp_path):
     from sim_ros.scenario import QueueMemory
-    assert load_scenarios().settings.vehicle.queue_memory is None   # the shipped file
+    # the shipped file
+    assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
     data = shipped('scenarios.yaml')
-    data['vehicle']['queue_memory'] = {'tau_factor': 1.2}
+    del data['vehicle']['queue_memory']
+    assert load_scenarios(write(tmp_path, 'scenarios.yaml', data)).settings.vehicle \
+        .queue_memory is None
+    data['vehicle']['queue_memory'] = {'tau_factor': 1.5}       # hold and jam speed default
     book = load_scenarios(write(tmp_path, 'scenarios.yaml', data))
-    assert book.settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
+    assert book.settings.vehicle.queue_memory == QueueMemory(1.5, 60.0, 30.0)

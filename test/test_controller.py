@@ -151,7 +151,7 @@ def test_reward_recorded_matches_mdp_reward_by_hand():
     ctl.act(60.0, [second], (), (signal(),))
     assert len(ctl.transitions) == 1
     tr = ctl.transitions[0]
-    rho_star = min(6500.0 + 700.0, 0.95 * 10250.0) / 100.0            # 72 veh/km
+    rho_star = min(6500.0 + 700.0, 0.95 * 9950.0) / 100.0             # 72 veh/km
     by_hand = max(0.0, (1 - 120.0 / 300.0) * min(1.0, 3600 * 1.6 / (64.0 * 100.0))
                   - (70.0 / rho_star - 1) ** 2)
     assert tr.reward == pytest.approx(by_hand)
@@ -167,8 +167,8 @@ def test_incident_capacity_and_no_crossing():
     r = reading(closed=1, inflow=7000.0, onramp=500.0, density=60.0, tts=())
     assert section_reward(r, CONFIG) == 0.0                     # no travel time -> R = 0
     r = dataclasses.replace(r, travel_times_s=(70.0,))
-    rho_star = desired_density(7500.0, 5900.0, 100.0)            # 0.95 * 5900 / 100 = 56.05
-    assert rho_star == pytest.approx(56.05)
+    rho_star = desired_density(7500.0, 5600.0, 100.0)            # 0.95 * 5600 / 100 = 53.2
+    assert rho_star == pytest.approx(53.2)
     assert section_reward(r, CONFIG) == pytest.approx(
         reward(60.0, 20.0, 70.0, 1.6, 100.0, rho_star, 300.0))
     assert section_reward(reading(inflow=0.0, onramp=0.0), CONFIG) is None
@@ -214,7 +214,7 @@ def test_agent_config_errors_name_file_and_key(tmp_path):
     bad.write_text(text.replace('  window: 3', '  window: 3\n  windwo: 4'))
     with pytest.raises(ConfigError, match=r"convergence: unknown key\(s\) 'windwo'"):
         load_agent_config(bad)
-    bad.write_text(text.replace('    incident: 5900\n', ''))
+    bad.write_text(text.replace('    incident: 5600\n', ''))
     with pytest.raises(ConfigError, match=r'agent\.bottleneck_capacity_veh_h\.incident: '
                                           r'missing'):
         load_agent_config(bad)

@@ -37,10 +37,14 @@ def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
     spec = RunSpec('moderate', 'none', 1)
     key = run_key(spec, book, {}, {})
     assert key == run_key(spec, book, {}, {})          # deterministic
-    vehicle = dataclasses.replace(book.settings.vehicle, queue_memory=QueueMemory(1.2))
-    remembering = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
-                                                                         vehicle=vehicle))
-    assert run_key(spec, remembering, {}, {}) != key
+    # The shipped drivers remember queues; without the memory (None, unset) or with another
+    # one the runs are others.
+    assert book.settings.vehicle.queue_memory is not None
+    for memory in (None, QueueMemory(1.5)):
+        vehicle = dataclasses.replace(book.settings.vehicle, queue_memory=memory)
+        other = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
+                                                                       vehicle=vehicle))
+        assert run_key(spec, other, {}, {}) != key
 
 
 def test_mean_ci_hand_computed():

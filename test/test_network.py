@@ -160,7 +160,7 @@ def test_every_intersection_has_16_signal_links(corridor_net, isolated_net):
 def test_isolated_intersection(isolated_net):
     net = read(isolated_net)
     lay = isolated_net.layout
-    assert lay.sections == [] and lay.entry_edge is None
+    assert lay.sections == [] and lay.entry_edge is None and lay.mainline_edges() == []
     assert [t.getID() for t in net.getTrafficLights()] == ['J1']
     assert not any(e.startswith(('fw_', 'on', 'off', 's1_')) for e in edge_ids(net))
     for d in DIRECTIONS:

@@ -138,7 +138,11 @@ def _reading(density, closed=0, inflow=6000.0, length=1600.0):
 
 
 def _sign():
-    return UpstreamVsl(UpstreamVslConfig(enabled=True), free_flow_speed_kmh=100.0,
+    # explicit constants (the hand-worked figures below), not the shipped ones
+    config = UpstreamVslConfig(enabled=True, backward_wave_speed_kmh=19.9,
+                               jam_density_veh_km_lane=133.3,
+                               critical_density_veh_km_lane=28.4)
+    return UpstreamVsl(config, free_flow_speed_kmh=100.0,
                        capacity_no_incident_veh_h=10250.0, capacity_incident_veh_h=5900.0,
                        capacity_drop_factor=0.07)
 
