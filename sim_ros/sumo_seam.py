@@ -41,6 +41,11 @@ PHASE_MOVEMENTS: tuple[frozenset[tuple[str, str]], ...] = (
 LC_ZONE_M = 800.0
 #: How long one lane-change advice holds, s; it is renewed while the vehicle is in the zone.
 LC_ADVICE_HOLD_S = 3.0
+#: SUMO lane-change mode of an advised driver: SUMO's default (1621) but for the advice, a
+#: TraCI request, which the driver follows into a safe gap without braking to make one
+#: (bits 9-8 = 11; the default 10 brakes, and every driver in the lane braking at once
+#: makes stops of its own). Advice, not an order: docs/CORRIDOR.md.
+LC_ADVICE_MODE = 0b0111_0101_0101
 MAINLINE_PREFIX = 'mainline.'
 VEH_SPACE_M = 7.5
 
@@ -147,6 +152,13 @@ class _SectionState:
     red_s: float = 0.0
 
 
+@dataclass(frozen=True)
+class LcZone:
+    """An LC-advice zone: the right (or closed) lane over LC_ZONE_M upstream of an edge."""
+    end_edge: str                          #: the merge or incident edge the zone leads to
+    lanes: list[tuple[str, int]]           #: (lane id, target lane index), downstream first
+
+
 class SimulationError(RuntimeError):
     """SUMO could not start or failed while running."""
 
@@ -191,8 +203,12 @@ class Simulation:
         self._incident_lc_on = False
         #: the upstream zone's (limit km/h, covered length m or None = all) in force
         self._upstream: tuple = (self.layout.freeway_speed_kmh, None)
-        self._incident_zone: list[tuple[str, int]] = []
+        self._incident_zone: LcZone | None = None
         self._incident_vehicles: list[str] = []
+        #: vehicles given LC_ADVICE_MODE (once each), and the edges of each advised-zone
+        #: vehicle's route (until it arrives)
+        self._advised: set[str] = set()
+        self._routes: dict[str, frozenset[str]] = {}
         self._closed_lane: str | None = None
         self._allowed_before: list[str] = []
         self._sumo = None
@@ -302,7 +318,8 @@ class Simulation:
         if self.layout.sections:
             self._boundaries.append(self.layout.exit_edge)
         self._boundary_prev = [set() for _ in self._boundaries]
-        self._lc_zones = {sec.index: self._zone_upstream(sec.merge_edge, lane=0)
+        self._lc_zones = {sec.index: LcZone(sec.merge_edge,
+                                            self._zone_upstream(sec.merge_edge, lane=0))
                           for sec in self.layout.sections if sec.merge_edge}
         for sec in self.layout.sections:
             if sec.meter_tls:
@@ -390,6 +407,7 @@ class Simulation:
         arrived = ls.simulation.getArrivedIDList()
         for vid in arrived:
             self._remembering.pop(vid, None)
+            self._routes.pop(vid, None)
             trip = self._open.pop(vid, None)
             if trip is not None:
                 trip.arrive_s = now - self._dt  # SUMO's arrival time: the step it began
@@ -573,12 +591,14 @@ class Simulation:
                           meter_phases(red_s, self.settings.meter_green_s))
 
     def set_lc_advice(self, section: int, on: bool) -> None:
-        """Lane-change advice upstream of the section's on-ramp merge (d_LC = 800 m)."""
+        """Lane-change advice upstream of the section's on-ramp merge (d_LC = 800 m): the
+        drivers in the right lane there move left where a safe gap is (``LC_ADVICE_MODE``)."""
         sec, st = self._section(section)
         st.lc_on = bool(on) and sec.merge_edge is not None
 
     def set_incident_lc_advice(self, on: bool) -> None:
-        """Lane-change advice for the closed lane upstream of the incident (d_LC = 800 m)."""
+        """Lane-change advice for the closed lane upstream of the incident (d_LC = 800 m),
+        followed into safe gaps as at the merges (``LC_ADVICE_MODE``)."""
         self._incident_lc_on = bool(on)
 
     def set_signal_plan(self, intersection: int, cycle_s: float, greens_s: list[float]) -> None:
@@ -633,7 +653,7 @@ class Simulation:
             self._incident_vehicles.append(vid)
         self._incident_active = True
         self._apply_rubbernecking()
-        self._incident_zone = self._zone_upstream(edge, lane=lane, include=True)
+        self._incident_zone = LcZone(edge, self._zone_upstream(edge, lane=lane, include=True))
 
     def clear_incident(self) -> None:
         """End the incident: remove the blockage and the rubbernecking slowdown."""
@@ -734,13 +754,23 @@ class Simulation:
     def _enforce_lc(self, ls) -> None:
         zones = [self._lc_zones[sec.index] for sec, st in
                  zip(self.layout.sections, self._sections) if st.lc_on]
-        if self._incident_active and self._incident_lc_on:
+        if self._incident_active and self._incident_lc_on and self._incident_zone:
             zones.append(self._incident_zone)
+        advised, routes = self._advised, self._routes
         for zone in zones:
-            for lane_id, target in zone:
+            for lane_id, target in zone.lanes:
                 for vid in ls.lane.getLastStepVehicleIDs(lane_id):
-                    if not vid.startswith('incident_'):
-                        ls.vehicle.changeLane(vid, target, LC_ADVICE_HOLD_S)
+                    if vid.startswith('incident_'):
+                        continue
+                    route = routes.get(vid)
+                    if route is None:
+                        route = routes[vid] = frozenset(ls.vehicle.getRoute(vid))
+                    if zone.end_edge not in route:
+                        continue        # it leaves at an off-ramp first: not its advice
+                    if vid not in advised:
+                        ls.vehicle.setLaneChangeMode(vid, LC_ADVICE_MODE)
+                        advised.add(vid)
+                    ls.vehicle.changeLane(vid, target, LC_ADVICE_HOLD_S)
 
 
 def sumo_available() -> bool:

@@ -240,6 +240,47 @@ def test_set_speed_limit_applies_to_the_section_edges(make_sim, single_section_n
         assert max_speeds('fw_entry') == pytest.approx([100 / 3.6] * 5, abs=0.01)
 
 
+@pytest.mark.requires_sumo
+def test_lc_advice_moves_right_lane_drivers_left_into_safe_gaps(book, make_plan,
+                                                                single_section_net, tmp_path):
+    """Advice on: fewer drivers keep to the right lane of the 800 m zone before the merge;
+    each advised driver has the advice lane-change mode (into safe gaps, no braking to
+    make one), drivers bound for the off-ramp in the zone are not advised, and none stops."""
+    from sim_ros.runner import prepare_run
+    from sim_ros.sumo_seam import LC_ADVICE_MODE
+    plan = make_plan(1, duration_s=300, warmup_s=0, factor=1.2)
+    merge = single_section_net.layout.sections[0].merge_edge
+
+    def right_lane(on: bool):
+        run_dir = tmp_path / f'advice-{on}'
+        run_dir.mkdir()
+        sim = prepare_run(plan, book, run_dir, net=single_section_net)
+        with sim:
+            ls = sim._sumo
+            zone = sim._lc_zones[1]
+            assert zone.end_edge == merge and len(zone.lanes) >= 2    # 800 m of lanes
+            sim.advance(60)
+            sim.set_lc_advice(1, on)
+            count, stopped, modes = 0, 0, {True: set(), False: set()}
+            for second in range(240):
+                sim.advance(1)
+                vids = [v for lane_id, _ in zone.lanes
+                        for v in ls.lane.getLastStepVehicleIDs(lane_id)]
+                if second >= 60:          # the first minute of advice moves the drivers over
+                    count += len(vids)
+                stopped += sum(ls.vehicle.getSpeed(v) < 0.1 for v in vids)
+                for v in vids:
+                    modes[merge in ls.vehicle.getRoute(v)].add(ls.vehicle.getLaneChangeMode(v))
+            return count, stopped, modes
+    off, off_stopped, off_modes = right_lane(False)
+    on, stopped, modes = right_lane(True)
+    assert off > 500 and off_stopped == 0 and LC_ADVICE_MODE not in off_modes[True]
+    assert on < 0.6 * off
+    assert modes[True] == {LC_ADVICE_MODE}                 # through drivers: advised
+    assert modes[False] and LC_ADVICE_MODE not in modes[False]   # off-ramp drivers: not
+    assert stopped == 0
+
+
 # -- Readings ------------------------------------------------------------------------------
 
 def finite_non_negative(*values) -> bool:
