@@ -129,6 +129,10 @@ CYCLE_MODEL_NAME = 'sumo-calibrated'
 MODEL_FILE = 'cycle_model.yaml'
 """File name of the fitted model in ``config/``."""
 
+PER_LANE_MODEL_FILE = 'cycle_model_per_lane.yaml'
+"""File name in ``config/`` of the model fitted with phase 5 sized by its critical lane
+(``calibrate_signals --left-phase per_lane``; docs/SIGNALS.md)."""
+
 _SEED_DESIGN, _SEED_RUN, _SEED_SUMO = 0xD5, 0xA7, 0x5E  # stream tags of the derived seeds
 _ROOT = Path(__file__).resolve().parent.parent  # repository root (source checkout)
 
@@ -892,7 +896,9 @@ def load_cycle_model(path: Optional[Path] = None) -> CycleModel:
 
 
 def cycle_model_by_name(name: str, path: Optional[Path] = None) -> CycleModel:
-    """``'paper'``: :data:`PAPER_CYCLE_MODEL`; ``'calibrated'``: :func:`load_cycle_model`.
+    """``'paper'``: :data:`PAPER_CYCLE_MODEL`; ``'calibrated'``: :func:`load_cycle_model`;
+    ``'calibrated_per_lane'``: the model of :data:`PER_LANE_MODEL_FILE` (``path`` replaces
+    either file).
 
     Raises:
         ConfigError: an unknown name, or the calibrated file cannot be read.
@@ -901,7 +907,10 @@ def cycle_model_by_name(name: str, path: Optional[Path] = None) -> CycleModel:
         return PAPER_CYCLE_MODEL
     if name == 'calibrated':
         return load_cycle_model(path)
-    raise ConfigError(f'unknown cycle model {name!r}; expected paper or calibrated')
+    if name == 'calibrated_per_lane':
+        return load_cycle_model(path if path is not None else config_path(PER_LANE_MODEL_FILE))
+    raise ConfigError(f'unknown cycle model {name!r}; expected paper, calibrated or '
+                      f'calibrated_per_lane')
 
 
 def model_cycles_s(model: CycleModel, y_values: Sequence[float],

@@ -132,11 +132,12 @@ def apply_commands(sim: Simulation, commands: Commands) -> None:
 
 
 def cycle_model(settings: SimulationSettings):
-    """The cycle model the settings name: the paper's preset or our SUMO calibration."""
+    """The cycle model the settings name: the paper's preset or one of our SUMO
+    calibrations (:func:`arterial_ros.calibration.cycle_model_by_name`)."""
     if settings.cycle_model == 'paper':
         return PAPER_CYCLE_MODEL
-    from arterial_ros.calibration import load_cycle_model
-    return load_cycle_model()
+    from arterial_ros.calibration import cycle_model_by_name
+    return cycle_model_by_name(settings.cycle_model)
 
 
 def signal_control(plan: RunPlan, book: ScenarioBook, net: BuiltNetwork,

@@ -152,6 +152,11 @@ def _read_queue_memory(s: Section) -> QueueMemory:
                        jam_speed_kmh=s.number('jam_speed_kmh', 30.0, min=1))
 
 
+#: ``simulation.cycle_model`` -> the phase-5 rule its coefficients were fitted with (None:
+#: any; the paper's preset is a reference for either rule).  docs/SIGNALS.md.
+_CYCLE_MODEL_LEFT_PHASE = {'paper': None, 'calibrated': 'paper', 'calibrated_per_lane': 'per_lane'}
+
+
 def _read_settings(top: Section) -> SimulationSettings:
     sim = top.section('simulation')
     sim.reject_unknown({'step_length_s', 'control_period_s', 'time_to_teleport_s',
@@ -173,7 +178,7 @@ def _read_settings(top: Section) -> SimulationSettings:
         default_signal_plan=SignalPlanSpec(plan.number('cycle_s', min=20), greens),
         signal_control=sim.string('signal_control', choices=('planner', 'fixed')),
         signal_planning_period_s=sim.number('signal_planning_period_s', min=period),
-        cycle_model=sim.string('cycle_model', choices=('paper', 'calibrated')),
+        cycle_model=sim.string('cycle_model', choices=tuple(_CYCLE_MODEL_LEFT_PHASE)),
         left_phase_ratio=sim.string('left_phase_ratio', 'paper',
                                     choices=('paper', 'per_lane')),
         yellow_s=sim.number('yellow_s', min=0), all_red_s=sim.number('all_red_s', min=0),
@@ -187,6 +192,11 @@ def _read_settings(top: Section) -> SimulationSettings:
     if abs(total - settings.default_signal_plan.cycle_s) > 1e-6:
         raise plan.error(f'greens ({sum(greens)} s) plus the lost time '
                          f'({settings.lost_time_s} s) must equal the cycle', 'greens_s')
+    fitted_with = _CYCLE_MODEL_LEFT_PHASE[settings.cycle_model]
+    if fitted_with not in (None, settings.left_phase_ratio):
+        raise sim.error(f'{settings.cycle_model!r} was fitted with left_phase_ratio '
+                        f'{fitted_with!r}, but left_phase_ratio is '
+                        f'{settings.left_phase_ratio!r}', 'cycle_model')
     return settings
 
 

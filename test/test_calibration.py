@@ -4,6 +4,7 @@ The pure tests need no SUMO; the ``requires_sumo`` ones run a quick calibration 
 3 cycles x 1 rep of 5 simulated minutes, in this process) and a few 2-minute runs with one
 and with two worker processes.
 """
+import dataclasses
 import math
 from collections import Counter
 
@@ -31,7 +32,7 @@ from arterial_ros.calibration import (
 )
 from arterial_ros.calibration_design import CalibrationInputError, isolated_y_total
 from arterial_ros.planner import APPROACHES, PAPER_CYCLE_MODEL, CycleModel
-from sim_ros.config import ConfigError
+from sim_ros.config import ConfigError, config_path, load_yaml
 from sim_ros.demand import load_demand_table, mean_turning_ratios
 
 RATIOS = mean_turning_ratios(load_demand_table())[1]
@@ -177,11 +178,22 @@ def test_load_cycle_model_round_trip_and_errors(tmp_path):
         assert str(path) in str(err.value)
 
 
-def test_the_shipped_model_loads():
+def test_the_shipped_models_load():
     model = load_cycle_model()
     assert math.isfinite(model.alpha1) and math.isfinite(model.alpha2)
     assert model.lost_time_s == 16.0
     assert 40.0 <= min(180.0, max(40.0, model.raw_cycle_s(0.5))) <= 180.0
+    # the fit with phase 5 sized by its critical lane (docs/SIGNALS.md), another file
+    per_lane = cycle_model_by_name('calibrated_per_lane')
+    assert per_lane.lost_time_s == 16.0 and per_lane.alpha1 != model.alpha1
+    assert load_yaml(config_path('cycle_model_per_lane.yaml')).section('design').string(
+        'left_phase_ratio') == 'per_lane'
+    # the runs find it by the settings' name
+    from sim_ros.runner import cycle_model
+    from sim_ros.scenario import load_scenarios
+    settings = dataclasses.replace(load_scenarios().settings, cycle_model='calibrated_per_lane',
+                                   left_phase_ratio='per_lane')
+    assert cycle_model(settings) == per_lane
 
 
 # -- Real SUMO runs ------------------------------------------------------------------------

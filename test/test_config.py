@@ -269,3 +269,18 @@ def test_queue_memory_is_shipped_and_off_without_its_block(tmp_path):
     data['vehicle']['queue_memory'] = {'tau_factor': 1.5}       # hold and jam speed default
     book = load_scenarios(write(tmp_path, 'scenarios.yaml', data))
     assert book.settings.vehicle.queue_memory == QueueMemory(1.5, 60.0, 30.0)
+
+
+def test_a_calibrated_cycle_model_needs_the_left_phase_rule_it_was_fitted_with(tmp_path):
+    data = shipped('scenarios.yaml')
+    for model, rule in (('calibrated_per_lane', 'paper'), ('calibrated', 'per_lane')):
+        data['simulation'].update(cycle_model=model, left_phase_ratio=rule)
+        with pytest.raises(ConfigError, match=r"simulation\.cycle_model: .*fitted with "
+                                              r"left_phase_ratio") as info:
+            load_scenarios(write(tmp_path, 'scenarios.yaml', data))
+        assert 'scenarios.yaml' in str(info.value)
+    for model, rule in (('calibrated_per_lane', 'per_lane'), ('paper', 'per_lane'),
+                        ('calibrated', 'paper')):
+        data['simulation'].update(cycle_model=model, left_phase_ratio=rule)
+        settings = load_scenarios(write(tmp_path, 'scenarios.yaml', data)).settings
+        assert (settings.cycle_model, settings.left_phase_ratio) == (model, rule)
