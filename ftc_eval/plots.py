@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
-from .report import METRICS
+from .report import METRICS, shown_pct
 
 
 def _plt():
@@ -82,16 +82,18 @@ def density_plot(records: Sequence[dict], scenario: str, path: Path, *, section:
 
 
 def improvement_bars(summary: Mapping[str, Mapping[str, dict]], path: Path) -> Path:
-    """% change vs no control of every metric, per scenario (one panel each); PNG."""
+    """% change vs no control of every metric, per scenario (one panel each); PNG. A metric
+    whose no-control mean shows as 0 in the tables gets no bar (:func:`shown_pct`)."""
     plt = _plt()
     scenarios = list(summary)
     fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.8 * len(scenarios)),
                              squeeze=False)
     for ax, scenario in zip(axes[:, 0], scenarios):
+        base = summary[scenario].get('none')
         rows = {c: r for c, r in summary[scenario].items() if c != 'none'}
         width = 0.8 / max(1, len(rows))
         for j, (c, row) in enumerate(rows.items()):
-            vals = [row[k]['pct_vs_none'] for k, _, _ in METRICS]
+            vals = [shown_pct(row[k], base and base[k], d) for k, _, d in METRICS]
             vals = [0.0 if not math.isfinite(v) else v for v in vals]
             xs = [i + (j - (len(rows) - 1) / 2) * width for i in range(len(METRICS))]
             ax.bar(xs, vals, width=width, label=c)

@@ -116,15 +116,22 @@ def _fmt(x: float, digits: int) -> str:
     return '-' if not math.isfinite(x) else f'{x:.{digits}f}'
 
 
+def shown_pct(stat: dict, reference: Optional[dict], digits: int) -> float:
+    """``stat``'s % vs none as the tables and plots show it: NaN when no control's mean
+    shows as 0 at ``digits`` (a change against 0.004 m of queue says nothing)."""
+    if reference is None or not abs(reference['mean']) >= 0.5 * 10 ** -digits:
+        return math.nan
+    return stat['pct_vs_none']
+
+
 def _cell(stat: dict, digits: int, controller: str, reference: Optional[dict]) -> str:
-    """``mean ± ci (% vs none)``; the % is left out when no control's mean shows as 0 at
-    these digits (a change against 0.004 m of queue says nothing)."""
+    """``mean ± ci (% vs none)``; the % is left out where :func:`shown_pct` gives none."""
     text = _fmt(stat['mean'], digits)
     if math.isfinite(stat['ci95']):
         text += f' ± {_fmt(stat["ci95"], digits)}'
-    shown_zero = reference is None or not abs(reference['mean']) >= 0.5 * 10 ** -digits
-    if controller != 'none' and math.isfinite(stat['pct_vs_none']) and not shown_zero:
-        text += f' ({stat["pct_vs_none"]:+.0f} %)'
+    pct = shown_pct(stat, reference, digits)
+    if controller != 'none' and math.isfinite(pct):
+        text += f' ({pct:+.0f} %)'
     return text
 
 

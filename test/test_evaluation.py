@@ -76,6 +76,10 @@ def test_no_percentage_against_a_reference_that_shows_as_zero():
     assert s['high']['alinea']['onramp_queue_m']['pct_vs_none'] > 1000  # kept in the JSON
     row = next(l for l in report.markdown(s).splitlines() if l.startswith('| alinea |'))
     assert '| 9.0 |' in row and '| 10.0 (+0 %) |' in row   # w_o without %, w_a with it
+    # the plots show what the tables show
+    w_o, w_a = s['high']['alinea']['onramp_queue_m'], s['high']['alinea']['arterial_queue_m']
+    assert math.isnan(report.shown_pct(w_o, s['high']['none']['onramp_queue_m'], 1))
+    assert report.shown_pct(w_a, s['high']['none']['arterial_queue_m'], 1) == 0.0
 
 
 def test_summary_tables_csv_json():
