@@ -245,18 +245,18 @@ def main(argv: list[str] | None = None) -> int:
                    help='how long the longer time gap lasts after the queue, s (default 60)')
     args = p.parse_args(argv)
     vehicle = vehicle_overrides(args.vehicle, p)
+    # both memory options replace the driver model's vehicle.queue_memory
     if args.no_queue_memory:
         vehicle['queue_memory'] = None
-    memory = None
     if args.queue_memory is not None:
         if not (math.isfinite(args.queue_memory) and args.queue_memory >= 1
                 and math.isfinite(args.memory_hold_s) and args.memory_hold_s >= 0):
             p.error('--queue-memory needs a factor >= 1 and --memory-hold-s >= 0')
-        memory = (args.queue_memory, args.memory_hold_s)
+        vehicle['queue_memory'] = QueueMemory(args.queue_memory, args.memory_hold_s)
     results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
                        blockage=args.blockage, lookahead_m=args.lookahead_m,
                        onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
-                       vehicle=vehicle, queue_memory=memory)
+                       vehicle=vehicle)
                for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

@@ -205,8 +205,8 @@ class Simulation:
         self._upstream: tuple = (self.layout.freeway_speed_kmh, None)
         self._incident_zone: LcZone | None = None
         self._incident_vehicles: list[str] = []
-        #: vehicles given LC_ADVICE_MODE (once each), and the edges of each advised-zone
-        #: vehicle's route (until it arrives)
+        #: vehicles given LC_ADVICE_MODE (once each), and the edges of the route of each
+        #: vehicle met in an advice zone; both until it arrives
         self._advised: set[str] = set()
         self._routes: dict[str, frozenset[str]] = {}
         self._closed_lane: str | None = None
@@ -408,6 +408,7 @@ class Simulation:
         for vid in arrived:
             self._remembering.pop(vid, None)
             self._routes.pop(vid, None)
+            self._advised.discard(vid)
             trip = self._open.pop(vid, None)
             if trip is not None:
                 trip.arrive_s = now - self._dt  # SUMO's arrival time: the step it began
@@ -754,7 +755,7 @@ class Simulation:
     def _enforce_lc(self, ls) -> None:
         zones = [self._lc_zones[sec.index] for sec, st in
                  zip(self.layout.sections, self._sections) if st.lc_on]
-        if self._incident_active and self._incident_lc_on and self._incident_zone:
+        if self._incident_active and self._incident_lc_on:   # the zone is set with it
             zones.append(self._incident_zone)
         advised, routes = self._advised, self._routes
         for zone in zones:
