@@ -4,8 +4,8 @@ On a ROS 2 Jazzy install: ``colcon build`` then ``ros2 run ftc_ros <executable>`
 Without ROS tooling: ``pip install -e .`` puts the same executables on PATH.
 """
 from glob import glob
-import xml.etree.ElementTree as ET
 from pathlib import Path
+import xml.etree.ElementTree as ET
 
 from setuptools import find_packages, setup
 
@@ -38,16 +38,16 @@ setup(
             'build_networks = sim_ros.cli:build_networks_main',
             'measure_capacity = sim_ros.capacity:main',
             'measure_fd = sim_ros.fundamental_diagram:main',
-            'calibrate_signals = arterial_ros.calibration:main',
-            'train_agent = ftc_ros.training:main',
+            'calibrate_signals = arterial_ros.calibration.cli:main',
+            'train_agent = ftc_ros.training.cli:main',
             'sim = sim_ros.sim_node:main',
-            'agent = ftc_ros.agent_node:main',
+            'agent = ftc_ros.ros.agent_node:main',
             'signal_planner = arterial_ros.planner_node:main',
-            'recorder = ftc_ros.recorder_node:main',
-            'bringup = ftc_ros.bringup:main',
-            'learn_from_bags = ftc_ros.bag_tools:learn_main',
-            'analyse_bag = ftc_ros.bag_tools:analyse_main',
-            'online_learning = ftc_ros.online_learning:main',
+            'recorder = ftc_ros.ros.recorder_node:main',
+            'bringup = ftc_ros.ros.bringup:main',
+            'learn_from_bags = ftc_ros.ros.bag_tools:learn_main',
+            'analyse_bag = ftc_ros.ros.bag_tools:analyse_main',
+            'online_learning = ftc_ros.ros.online_learning:main',
             'evaluate = ftc_eval.cli:main',
         ],
     },

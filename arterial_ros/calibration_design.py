@@ -23,14 +23,8 @@ from typing import Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
-from arterial_ros.planner import (
-    APPROACHES,
-    LOST_TIME_S,
-    SATURATION_FLOW_VEH_H,
-    ApproachDemands,
-    CycleModel,
-    flow_ratios,
-)
+from arterial_ros.planner import (APPROACHES, LOST_TIME_S, SATURATION_FLOW_VEH_H, ApproachDemands,
+                                  CycleModel, flow_ratios)
 
 DEMAND_LEVELS_VEH_H: Tuple[int, ...] = tuple(range(400, 2001, 100))
 """The paper's demand space per approach {400, 500, ..., 2000} veh/h (17 levels)."""

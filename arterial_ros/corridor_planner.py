@@ -21,8 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
-from .planner import (APPROACHES, DEFAULT_CONFIG, ApproachDemands, PlannerConfig,
-                      SignalPlan, estimate_demands, plan_intersection)
+from ftc_contracts.signals import IntersectionSignalState
+
+from .planner import (APPROACHES, DEFAULT_CONFIG, ApproachDemands, PlannerConfig, SignalPlan,
+                      estimate_demands, plan_intersection)
 
 
 @dataclass(frozen=True)
@@ -33,15 +35,6 @@ class EntranceDemands:
     west_veh_h: tuple[float, ...]     # d^W_k, westbound input (off-ramp traffic excluded)
     north_end_veh_h: float            # d^S_1
     south_end_veh_h: float            # d^N_K
-
-
-@dataclass(frozen=True)
-class IntersectionSignalState:
-    """Plan and estimated approach demands of intersection ``index`` (1-based)."""
-
-    index: int
-    plan: SignalPlan
-    estimated: ApproachDemands
 
 
 def entrance_demands_from_counts(counts_veh_h: Sequence[Mapping[str, float]],

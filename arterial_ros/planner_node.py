@@ -19,13 +19,13 @@ from pathlib import Path
 
 from rclpy.node import Node
 
-from ftc_ros import interface_codec as codec
-from ftc_ros import interfaces as itf
-from ftc_ros.node_support import (SubscriberGate, declare, decoded, publishers, run_node,
-                                  subscribe)
-from sim_ros.config import ConfigError
-from sim_ros.network import load_network
-from sim_ros.runner import signal_control
+from ftc_contracts.config import ConfigError
+from ftc_contracts.ros import codec
+from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers, run_node,
+                                    subscribe)
+from sim_ros.network import NetworkBuildError, load_network
+from sim_ros.runner import RunSetup, signal_control
 from sim_ros.scenario import load_scenarios, realise
 
 PARAMETERS = (
@@ -48,7 +48,7 @@ class PlannerNode(Node):
                               else None)
         plan = realise(book.get(values['scenario']), values['seed'])
         net = load_network(plan.scenario.network)
-        self.signals = signal_control(plan, book, net)
+        self.signals = signal_control(RunSetup(plan, book, net=net), net)
         if self.signals is None:
             raise ConfigError(f"scenario {plan.scenario.name!r}: signal_control is not "
                               "'planner' or the network has no intersections; nothing to plan")
@@ -110,7 +110,6 @@ class PlannerNode(Node):
 
 
 def main(args=None) -> int:
-    from sim_ros.network import NetworkBuildError
     return run_node(PlannerNode, args, errors=(ConfigError, NetworkBuildError))
 
 

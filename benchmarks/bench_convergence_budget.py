@@ -31,11 +31,13 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from ftc_ros.agent_config import load_agent_config
-from ftc_ros.mdp import ACTIONS, bin_grid, nearest_bin
-from ftc_ros.qlearning import QTable, learning_rate
-from ftc_ros.qtable_io import load_qtable
-from ftc_ros.training import EpisodeTask, episode_batches, episode_seed, run_episode
+from ftc_ros.agent.config import load_agent_config
+from ftc_ros.agent.mdp import ACTIONS, bin_grid, nearest_bin
+from ftc_ros.agent.qlearning import QTable, learning_rate
+from ftc_ros.agent.qtable_io import load_qtable
+from ftc_ros.training.coordinated import EpisodeTask, run_episode
+from ftc_ros.training.loop import episode_batches
+from ftc_ros.training.seeds import episode_seed
 from sim_ros.network import load_network
 from sim_ros.scenario import load_scenarios
 

@@ -20,19 +20,20 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+from pathlib import Path
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sim_ros.config import config_path  # noqa: E402
+from ftc_contracts.config import config_path  # noqa: E402
+from ftc_contracts.control import NoControl  # noqa: E402
 from sim_ros.demand import load_demand_table  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
-from sim_ros.runner import NoControl, run  # noqa: E402
+from sim_ros.runner import RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
 
 #: The shipped corridor's sections that repeat (1-5, each with an on-ramp); its section 6
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
             net = load_network(name, path=networks)
             table = load_demand_table(demand_file)
             t0 = time.perf_counter()
-            result = run(plan, NoControl(), book=book, net=net, demand=table)
+            result = run(RunSetup(plan, book, net=net, demand=table), NoControl())
             wall = time.perf_counter() - t0
             km = sum(s.length_m for s in net.layout.sections) / 1000.0
             per = wall / (n * args.duration / 3600.0)

@@ -14,8 +14,8 @@ import argparse
 import statistics
 import time
 
-from ftc_ros.controller import load_controller
-from sim_ros.runner import ControlLayout, Episode, apply_commands, signal_control
+from ftc_ros.agent.controller import load_controller
+from sim_ros.runner import Episode, RunSetup, apply_commands, control_layout, signal_control
 from sim_ros.scenario import load_scenarios, realise
 
 
@@ -28,10 +28,11 @@ def main() -> int:
     plan = realise(book.get(args.scenario), args.seed)
     controller = load_controller()
     decide, simulate = [], []
-    with Episode(plan, book) as ep:
-        signals = signal_control(plan, book, ep.sim.net)
+    setup = RunSetup(plan, book)
+    with Episode(setup) as ep:
+        signals = signal_control(setup, ep.sim.net)
         signals.start(ep.sim)
-        controller.reset(ControlLayout.of_run(ep.sim, plan))
+        controller.reset(control_layout(ep.sim, plan))
         while not ep.done:
             t0 = time.perf_counter()
             sections, inters = ep.step()

@@ -4,7 +4,7 @@ Side by side in one run, with the same scenario, seed and controller (the shippe
 coordinated Q-learning agent, greedy):
 
 1. in process: ``sim_ros.runner.run`` (one Python process, no ROS);
-2. through ROS: ``ftc_ros.bringup.bring_up`` - the simulator, signal-planner and agent
+2. through ROS: ``ftc_ros.ros.bringup.bring_up`` - the simulator, signal-planner and agent
    nodes as three processes talking over DDS in lockstep (no recorder).
 
 It prints both wall times, their ratio (target <= 1.25) and whether the metrics are
@@ -19,8 +19,8 @@ import argparse
 import os
 import time
 
-from ftc_ros.bringup import bring_up
-from ftc_ros.controller import load_controller
+from ftc_ros.agent.controller import load_controller
+from ftc_ros.ros.bringup import bring_up
 from sim_ros.runner import run_scenario
 
 

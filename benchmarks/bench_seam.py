@@ -26,16 +26,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from pathlib import Path
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
+from ftc_contracts.control import NoControl
 from sim_ros.metrics import format_table
 from sim_ros.network import load_network
-from sim_ros.runner import NoControl, prepare_run, run
+from sim_ros.runner import RunSetup, prepare_run, run
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import INCIDENT_ROUTE, incident_blockers
 
@@ -71,8 +72,8 @@ def plain_run(plan, book, net, metrics_output: bool = False) -> float:
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bench-'))
     t0 = time.perf_counter()  # like the seam run, this includes writing the run's files
     try:
-        sim = prepare_run(plan, book, run_dir, net=net,
-                          tripinfo_file=run_dir / 'tripinfo.xml' if metrics_output else None)
+        sim = prepare_run(RunSetup(plan, book, net=net, tripinfo_file=run_dir / 'tripinfo.xml'
+                                   if metrics_output else None), run_dir)
         cmd = sim.command('sumo') + ['--end', str(plan.scenario.duration_s)]
         if plan.incident is not None:
             vehicles, sign = incident_xml(net, book, plan)
@@ -115,13 +116,13 @@ def main(argv=None) -> int:
         plain = plain_run(plan, book, net)
         with_metrics = plain_run(plan, book, net, metrics_output=True)
         t0 = time.perf_counter()
-        result = run(plan, NoControl(), book=book, net=net)
+        result = run(RunSetup(plan, book, net=net), NoControl())
         seam = time.perf_counter() - t0
         rows.append((f'{name} / none / seed {args.seed}', result.metrics))
         remembering, with_memory = '-', '-'
         if memory:
             t0 = time.perf_counter()
-            mem_result = run(plan, NoControl(), book=shipped, net=net)
+            mem_result = run(RunSetup(plan, shipped, net=net), NoControl())
             wall = time.perf_counter() - t0
             remembering, with_memory = f'{wall:.1f}', f'{wall / seam:.2f}'
             rows.append((f'{name} / none / seed {args.seed} / queue memory', mem_result.metrics))

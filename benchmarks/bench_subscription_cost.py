@@ -9,18 +9,19 @@ is the subscription's share of the seam's cost.
 import dataclasses
 import time
 
-import sim_ros.sumo_seam as seam
-from sim_ros.runner import NoControl, run
+from ftc_contracts.control import NoControl
+from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
+from sim_ros.sumo_seam.trips import TripRecorder
 
 
 def main() -> None:
     book = load_scenarios()
     plan = realise(dataclasses.replace(book.get('moderate_incident'), duration_s=1200), 1)
     t0 = time.perf_counter()
-    run(plan, NoControl(), book=book)
+    run(RunSetup(plan, book), NoControl())
     with_subs = time.perf_counter() - t0
-    original = seam.Simulation._track_trips
+    original = TripRecorder._track_trips
 
     def without_subscriptions(self, ls, now):
         real = ls.vehicle.subscribe
@@ -30,11 +31,11 @@ def main() -> None:
         finally:
             ls.vehicle.subscribe = real
 
-    seam.Simulation._track_trips = without_subscriptions
+    TripRecorder._track_trips = without_subscriptions
     t0 = time.perf_counter()
-    run(plan, NoControl(), book=book)
+    run(RunSetup(plan, book), NoControl())
     without = time.perf_counter() - t0
-    seam.Simulation._track_trips = original
+    TripRecorder._track_trips = original
     print(f'20 min moderate_incident: {with_subs:.1f} s with the CO2 subscriptions, '
           f'{without:.1f} s without ({with_subs / without:.2f}x)')
 

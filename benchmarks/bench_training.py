@@ -1,6 +1,6 @@
 """Benchmark: offline training wall time on 1 and 2 worker processes, side by side.
 
-The same training (``ftc_ros.training.train``: the shipped agent config, ``--episodes``
+The same training (``ftc_ros.training.coordinated.train``: the shipped agent config, ``--episodes``
 episodes of the training scenario, seed 1, batches of 4 episodes on a frozen table) runs
 twice in one call, first with 1 worker and then with 2, from an empty table. It prints both
 wall times, the speed-up, the episodes per hour, and checks that the two tables are equal
@@ -15,8 +15,9 @@ import argparse
 
 import numpy as np
 
-from ftc_ros.agent_config import load_agent_config
-from ftc_ros.training import train
+from ftc_ros.agent.config import load_agent_config
+from ftc_ros.training.coordinated import train
+from ftc_ros.training.loop import TrainingOptions
 
 
 def same_table(a, b) -> bool:
@@ -31,7 +32,7 @@ def main() -> int:
     p.add_argument('--seed', type=int, default=1)
     args = p.parse_args()
     config = load_agent_config()
-    runs = {w: train(config, args.episodes, seed=args.seed, workers=w) for w in (1, 2)}
+    runs = {w: train(config, TrainingOptions(args.episodes, args.seed, w)) for w in (1, 2)}
     one, two = runs[1], runs[2]
     print(f'{args.episodes} episodes of {config.scenario!r}, seed {args.seed}, batches of '
           f'{config.batch_episodes}')

@@ -1,9 +1,9 @@
 # Parameters of the Q-learning freeway traffic control (FTC) agent, read by
-# ftc_ros.agent_config.  Yuan & Ioannou, subsection "Freeway Traffic Control Agent".
+# ftc_ros.agent.config.  Yuan & Ioannou, subsection "Freeway Traffic Control Agent".
 # Units are in the key names (km/h, veh/h, m, s).
 
 agent:
-  # Discount factor gamma (ftc_ros.qlearning: horizon 1 / (1 - gamma) = 5 cycles of 30 s).
+  # Discount factor gamma (ftc_ros.agent.qlearning: horizon 1 / (1 - gamma) = 5 cycles of 30 s).
   gamma: 0.8
   # Free-flow speed v_f of the reward and of rho* = min{d, 0.95 C_b} / v_f; the paper's 100.
   free_flow_speed_kmh: 100
@@ -46,7 +46,7 @@ training:
   # the table shipped with the package (made by train_agent, see docs/TRAINING.md).
   table_path: data/qtable.npz
 
-# The most upstream VSL sign (the paper's v0 and L0; ftc_ros.upstream_vsl.UpstreamVsl),
+# The most upstream VSL sign (the paper's v0 and L0; ftc_ros.agent.upstream_vsl.UpstreamVsl),
 # commanded by the coordinated agent in corridor runs.  Off by default: see docs/AGENT.md.
 upstream_vsl:
   enabled: false

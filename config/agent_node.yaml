@@ -1,4 +1,4 @@
-# Parameters of the freeway agent node (ftc_ros.agent_node; `ros2 run ftc_ros agent`).
+# Parameters of the freeway agent node (ftc_ros.ros.agent_node; `ros2 run ftc_ros agent`).
 # Load with: agent --ros-args --params-file config/agent_node.yaml
 ftc_agent:
   ros__parameters:

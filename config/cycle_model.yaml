@@ -1,7 +1,7 @@
 # Fitted cycle length model Tc = alpha1 ln(Tl / (1 - Y)) + alpha2 (Yuan & Ioannou,
 # eq. modifiedwebstermodel), calibrated in SUMO on the isolated intersection.
-# Written by calibrate_signals (arterial_ros/calibration.py); do not edit by hand: rerun
-# the command below. Read by arterial_ros.calibration.load_cycle_model. See docs/SIGNALS.md.
+# Written by calibrate_signals (arterial_ros.calibration); do not edit by hand: rerun
+# the command below. Read by arterial_ros.cycle_models.load_cycle_model. See docs/SIGNALS.md.
 alpha1: 7.590999709657889
 alpha2: 54.538288669159726
 lost_time_s: 16.0

@@ -1,5 +1,5 @@
 # Parameters of the decentralized feedback baselines ('feedback' and 'alinea' controllers),
-# read by ftc_ros.feedback_config; the laws are in ftc_ros/feedback.py and docs/BASELINES.md.
+# read by ftc_ros.baselines.feedback_config; the laws are in ftc_ros/baselines/feedback.py and docs/BASELINES.md.
 # Units are in the key names.
 
 feedback:

@@ -1,4 +1,4 @@
-# Parameters of the bag recorder node (ftc_ros.recorder_node; `recorder`).
+# Parameters of the bag recorder node (ftc_ros.ros.recorder_node; `recorder`).
 # Load with: recorder --ros-args --params-file config/recorder_node.yaml
 ftc_recorder:
   ros__parameters:

@@ -5,7 +5,6 @@ ftc_sim:
     scenario: high_incident     # config/scenarios.yaml
     seed: 1
     scenarios_file: ''          # empty: the shipped scenarios.yaml
-    agent_config: ''            # reward parameters of /ftc/sections/reward; empty: shipped
     mode: lockstep              # lockstep | free_running
     command_timeout_s: 10.0     # lockstep: wall s without commands before the fail-safe
     startup_timeout_s: 60.0     # lockstep: wall s to wait for the first plan/subscribers

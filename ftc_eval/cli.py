@@ -15,16 +15,20 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import shlex
 import subprocess
 import sys
 import time
-from pathlib import Path
 from typing import List, Optional, Sequence
 
-from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError,
-                      default_cache_dir, evaluate, grid)
+from ftc_contracts.config import ConfigError
+from ftc_ros.agent.config import load_agent_config
+from sim_ros.scenario import load_scenarios
+
 from . import plots, report
+from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, default_cache_dir,
+                      evaluate, grid)
 
 
 def parse_seeds(text: str) -> List[int]:
@@ -101,8 +105,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                  warmup_s=args.warmup_override)
     started = time.strftime('%Y-%m-%d %H:%M:%S')
     revision = git_revision()  # of the code the runs start with, not of the tree at the end
-    from ftc_ros.agent_config import load_agent_config
-    from sim_ros.config import ConfigError
     try:
         # Read now (rho* of the density plots), so a long evaluation does not meet a config
         # edited while it ran with the code it started with.
@@ -119,7 +121,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     summary = report.summarise(result.records)
-    from sim_ros.scenario import load_scenarios
     book = load_scenarios(args.scenarios_file)
     descriptions = {s: book.get(s).description for s in scenarios}
     meta = dict(command=command.strip(), revision=revision, started=started,

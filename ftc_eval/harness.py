@@ -23,16 +23,24 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+from dataclasses import dataclass
 import hashlib
 import json
 import multiprocessing
 import os
+from pathlib import Path
 import tempfile
 import time
 import traceback
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+
+from ftc_contracts.config import ConfigError, config_path
+from ftc_ros.agent.config import load_agent_config
+from ftc_ros.baselines.uncoordinated import table_paths
+from ftc_ros.registry import CONTROLLERS
+from sim_ros.network import load_network
+from sim_ros.runner import RunSetup, run
+from sim_ros.scenario import load_scenarios, realise
 
 #: Bump when the record layout or the way a run is made changes (invalidates the cache).
 #: 2 (2026-12-13): freeway-entry vehicles enter along the insertion stretch, and T_t counts
@@ -40,7 +48,7 @@ from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 EVAL_VERSION = 2
 #: The paper's four evaluation scenarios.
 DEFAULT_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
-#: The five controllers compared (sim_ros.cli.CONTROLLERS names).
+#: The five controllers compared (ftc_ros.registry.CONTROLLERS names).
 DEFAULT_CONTROLLERS = ('none', 'feedback', 'ql_uncoordinated', 'ql_coordinated', 'alinea')
 #: Config files whose content every run depends on (sim_ros/config/ or config/).
 _COMMON_FILES = ('scenarios.yaml', 'demand.yaml', 'networks.yaml')
@@ -83,13 +91,10 @@ def _file_digest(path: Path) -> str:
 
 def controller_inputs(name: str) -> Dict[str, str]:
     """Files a controller reads, as {path: sha256}: its tables or its config."""
-    from sim_ros.config import config_path
     paths: List[Path] = []
     if name == 'ql_coordinated':
-        from ftc_ros.agent_config import load_agent_config
         paths = [load_agent_config().resolved_table_path(), config_path('agent.yaml')]
     elif name == 'ql_uncoordinated':
-        from ftc_ros.uncoordinated import table_paths
         paths = list(table_paths().values()) + [config_path('agent.yaml')]
     elif name in ('feedback', 'alinea'):
         paths = [config_path('feedback.yaml')]
@@ -98,7 +103,6 @@ def controller_inputs(name: str) -> Dict[str, str]:
 
 def plan_for(spec: RunSpec, book):
     """The RunPlan of ``spec`` (scenario from ``book``, overrides applied)."""
-    from sim_ros.scenario import realise
     sc = book.get(spec.scenario)
     changes = {}
     if spec.duration_s is not None:
@@ -134,7 +138,6 @@ def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
 def _common_digests(scenarios_file: Optional[Path] = None) -> Dict[str, str]:
     """Digests of the shared config files (``scenarios_file`` in place of the shipped
     ``scenarios.yaml`` when given)."""
-    from sim_ros.config import config_path
     paths = {n: config_path(n) for n in _COMMON_FILES}
     if scenarios_file is not None:
         paths['scenarios.yaml'] = Path(scenarios_file)
@@ -171,15 +174,11 @@ def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] 
     record = dict(key=key, scenario=spec.scenario, controller=spec.controller, seed=spec.seed,
                   duration_s=spec.duration_s, warmup_s=spec.warmup_s)
     try:
-        from sim_ros.network import load_network
-        from sim_ros.runner import run
-        from sim_ros.scenario import load_scenarios
-        if registry is None:
-            from sim_ros.cli import CONTROLLERS as registry
+        registry = CONTROLLERS if registry is None else registry
         book = load_scenarios(scenarios_file)
         plan = plan_for(spec, book)
         controller = registry[spec.controller]()
-        result = run(plan, controller, book=book, net=load_network(plan.scenario.network))
+        result = run(RunSetup(plan, book, net=load_network(plan.scenario.network)), controller)
         metrics = result.metrics.as_dict()
         density = metrics.pop('density_series')
         record.update(
@@ -268,7 +267,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
         cache_dir: Result cache; default :func:`default_cache_dir`.
         use_cache: False reruns everything (the results are still written to the cache).
         progress: A tqdm bar over the runs.
-        registry: Controller factories by name (default ``sim_ros.cli.CONTROLLERS``); must
+        registry: Controller factories by name (default ``ftc_ros.registry.CONTROLLERS``); must
             be importable by the workers (module-level callables).
         on_record: Called in the parent with each new record as it arrives.
         scenarios_file: A ``scenarios.yaml`` to use instead of the shipped one (settings,
@@ -277,12 +276,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
     Raises:
         EvaluationError: Bad input, before any run (see :func:`check_inputs`).
     """
-    from sim_ros.scenario import load_scenarios
     if workers < 1:
         raise EvaluationError(f'--workers must be >= 1, got {workers}')
-    if registry is None:
-        from sim_ros.cli import CONTROLLERS as registry
-    from sim_ros.config import ConfigError
+    registry = CONTROLLERS if registry is None else registry
     try:
         book = load_scenarios(scenarios_file)
     except ConfigError as exc:

@@ -13,6 +13,8 @@ import math
 from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
+from ftc_ros.agent.config import load_agent_config
+
 from .report import METRICS, shown_pct
 
 
@@ -42,7 +44,6 @@ def density_plot(records: Sequence[dict], scenario: str, path: Path, *, section:
     Returns the path, or None when no record has that section.
     """
     if agent_config is None:
-        from ftc_ros.agent_config import load_agent_config
         agent_config = load_agent_config()
     rows = [r for r in records if r.get('status') == 'ok' and r['scenario'] == scenario
             and str(section) in r.get('density_series', {})]

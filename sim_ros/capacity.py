@@ -27,13 +27,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import json
 import math
+from pathlib import Path
 import shutil
 import sys
 import tempfile
-from dataclasses import dataclass
-from pathlib import Path
 from typing import NamedTuple
 
 from .network import load_network
@@ -132,51 +132,74 @@ def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: floa
         shutil.rmtree(run_dir, ignore_errors=True)
 
 
-def measure(bed: str, seed: int, *, duration_s: float = 3600.0,
-            ramp_veh_h_per_min: float = 100.0, breakdown_speed_kmh: float = 60.0,
-            rubbernecking_kmh: float | None = None, blockage: str | None = None,
-            lookahead_m: float | None = None, onramp_veh_h: float | None = None,
-            max_veh_h: float | None = None, depart_pos: str | None = None,
-            vehicle: dict[str, object] | None = None,
-            queue_memory: tuple[float, ...] | None = None) -> BedResult:
-    """Run bed ``bed`` with ``seed``; the overrides replace the incident model's, the
-    drivers' look-ahead, the bed's on-ramp demand and top mainline demand (veh/h), where its
-    mainline vehicles enter (``depart_pos``) and, in
-    ``vehicle``, fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2);
-    ``queue_memory`` = (tau factor, hold s[, jam speed km/h]) gives drivers a memory of
-    the queue (the driver model's ``queue_memory``, :class:`sim_ros.scenario.QueueMemory`).
+@dataclass(frozen=True)
+class BedOptions:
+    """How a capacity bed runs; None keeps the bed's or the shipped model's value.
+
+    Attributes:
+        duration_s: Simulated time, s.
+        ramp_veh_h_per_min: How fast the mainline demand rises, veh/h per minute.
+        breakdown_speed_kmh: Upstream speed below which (3 minutes running) the bottleneck
+            has broken down, km/h.
+        rubbernecking_kmh: The incident model's rubbernecking speed, km/h.
+        blockage: The incident model's blockage ('stopped_vehicles' or 'closed_lane').
+        lookahead_m: The drivers' strategic look-ahead, m.
+        onramp_veh_h: The bed's on-ramp demand, veh/h.
+        max_veh_h: The bed's top mainline demand, veh/h.
+        depart_pos: Where its mainline vehicles enter ('base' or 'free').
+        vehicle: Fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2).
+        queue_memory: (tau factor, hold s[, jam speed km/h]): the drivers' memory of the
+            queue (:class:`sim_ros.scenario.QueueMemory`).
     """
+
+    duration_s: float = 3600.0
+    ramp_veh_h_per_min: float = 100.0
+    breakdown_speed_kmh: float = 60.0
+    rubbernecking_kmh: float | None = None
+    blockage: str | None = None
+    lookahead_m: float | None = None
+    onramp_veh_h: float | None = None
+    max_veh_h: float | None = None
+    depart_pos: str | None = None
+    vehicle: dict[str, object] | None = None
+    queue_memory: tuple[float, ...] | None = None
+
+
+def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResult:
+    """Run bed ``bed`` with ``seed`` and ``options``: its pre-queue capacity, discharge and
+    capacity drop."""
+    o = options
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
-    vehicle = dict(vehicle or {})
-    if queue_memory is not None:
-        vehicle['queue_memory'] = QueueMemory(*queue_memory)
+    vehicle = dict(o.vehicle or {})
+    if o.queue_memory is not None:
+        vehicle['queue_memory'] = QueueMemory(*o.queue_memory)
     if vehicle:
         settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
             settings.vehicle, **vehicle))
-    if rubbernecking_kmh is not None:
+    if o.rubbernecking_kmh is not None:
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
-            settings.incident_model, rubbernecking_speed_kmh=rubbernecking_kmh))
-    if lookahead_m is not None:
+            settings.incident_model, rubbernecking_speed_kmh=o.rubbernecking_kmh))
+    if o.lookahead_m is not None:
         settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
-            settings.vehicle, lc_strategic_lookahead_m=lookahead_m))
-    if blockage is not None:
+            settings.vehicle, lc_strategic_lookahead_m=o.lookahead_m))
+    if o.blockage is not None:
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
-            settings.incident_model, blockage=blockage))
+            settings.incident_model, blockage=o.blockage))
     start, top, onramp, incident, upstream, pos = BEDS[bed]
-    onramp = onramp if onramp_veh_h is None else onramp_veh_h
-    top = top if max_veh_h is None else max_veh_h
-    pos = pos if depart_pos is None else depart_pos
+    onramp = onramp if o.onramp_veh_h is None else o.onramp_veh_h
+    top = top if o.max_veh_h is None else o.max_veh_h
+    pos = pos if o.depart_pos is None else o.depart_pos
     flows, speeds = [], []
-    for sim, sec in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
+    for sim, sec in ramp_bed_cycles(settings, seed, o.duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
-                                    ramp_veh_h_per_min=ramp_veh_h_per_min, depart_pos=pos):
+                                    ramp_veh_h_per_min=o.ramp_veh_h_per_min, depart_pos=pos):
         flows.append(sec.outflow_veh_h)
         speeds.append(sim.mean_speed_kmh(upstream))
         lanes = sim.layout.sections[0].lanes
     breakdown = None
     for m in range(FILL_MIN, len(speeds) - 3):
-        if all(v < breakdown_speed_kmh for v in speeds[m:m + 3]):
+        if all(v < o.breakdown_speed_kmh for v in speeds[m:m + 3]):
             breakdown = m
             break
     end_pre = breakdown if breakdown is not None else len(flows)
@@ -284,11 +307,11 @@ def main(argv: list[str] | None = None) -> int:
                     '--memory-jam-kmh > 0')
         vehicle['queue_memory'] = QueueMemory(args.queue_memory, args.memory_hold_s,
                                               args.memory_jam_kmh)
-    results = [measure(b, s, duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
-                       blockage=args.blockage, lookahead_m=args.lookahead_m,
-                       onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
-                       depart_pos=args.depart_pos, vehicle=vehicle)
-               for b in args.bed for s in args.seeds]
+    options = BedOptions(duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
+                         blockage=args.blockage, lookahead_m=args.lookahead_m,
+                         onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
+                         depart_pos=args.depart_pos, vehicle=vehicle)
+    results = [measure(b, s, options) for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))
     if args.json:

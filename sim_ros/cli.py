@@ -7,44 +7,19 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
-from .config import ConfigError
+from ftc_contracts.config import ConfigError
+from ftc_ros.agent.controller import load_controller
+from ftc_ros.registry import CONTROLLERS
+
 from .metrics import format_table
 from .network import NetworkBuildError, load_network, load_network_spec
-from .runner import NoControl, run
+from .runner import RunHooks, RunSetup, run
 from .scenario import load_scenarios, realise
 from .sumo_seam import SimulationError
-
-
-def _ql_coordinated():
-    from ftc_ros.controller import load_controller
-    return load_controller(coordinated=True)
-
-
-def _ql_uncoordinated():
-    from ftc_ros.uncoordinated import load_uncoordinated
-    return load_uncoordinated()
-
-
-def _feedback():
-    from ftc_ros.feedback import FeedbackController
-    from ftc_ros.feedback_config import load_feedback_config
-    return FeedbackController(load_feedback_config())
-
-
-def _alinea():
-    from ftc_ros.feedback import AlineaController
-    from ftc_ros.feedback_config import load_feedback_config
-    return AlineaController(load_feedback_config())
-
-
-#: Freeway controllers by name: each a factory, called once before the runs start.
-#: 'feedback' and 'alinea' read config/feedback.yaml; the QL ones their shipped tables.
-CONTROLLERS = {'none': NoControl, 'feedback': _feedback, 'ql_uncoordinated': _ql_uncoordinated,
-               'ql_coordinated': _ql_coordinated, 'alinea': _alinea}
 
 
 def _progress_bar(total: float, label: str):
@@ -85,7 +60,6 @@ def main(argv: list[str] | None = None) -> int:
             if args.agent_config is not None:
                 if args.controller != 'ql_coordinated':
                     raise ConfigError('--agent-config applies to --controller ql_coordinated')
-                from ftc_ros.controller import load_controller
                 controller = load_controller(config_path=args.agent_config)
             else:
                 controller = CONTROLLERS[args.controller]()
@@ -97,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             plan = realise(scenario, seed)
             bar, update = _progress_bar(scenario.duration_s, f'{scenario.name} seed {seed}')
             t0 = time.perf_counter()
-            result = run(plan, controller, book=book, net=net, progress=update)
+            result = run(RunSetup(plan, book, net=net), controller, RunHooks(progress=update))
             wall = time.perf_counter() - t0
             if bar is not None:
                 bar.close()

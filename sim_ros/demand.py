@@ -13,13 +13,14 @@ the metrics can tell them apart.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, Section, config_path, load_yaml
+from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
+
 from .network import APPROACHES, LEAVES_BY, MOVEMENTS, Layout, NetworkSpec
 
 Normal = tuple[float, float]

@@ -1,6 +1,6 @@
 """Sample the fundamental diagram of a freeway section and read off its critical density.
 
-The feedback baselines (``ftc_ros.feedback``) need the density per lane at which a section
+The feedback baselines (``ftc_ros.baselines.feedback``) need the density per lane at which a section
 carries its capacity: the VSL target rho* and, through ``occupancy_percent``, ALINEA's
 occupancy set-point o_set.  It is measured here, on our SUMO network and driver model, in
 the same quantity the controllers read (``SectionReading.density_veh_km``: vehicles on all
@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import json
 import math
-import sys
-from dataclasses import dataclass
 from pathlib import Path
+import sys
 from typing import List, Sequence
 
 from .capacity import ramp_bed_cycles

@@ -14,11 +14,13 @@
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
+import math
 from typing import Iterable
 
-from .sumo_seam import IntersectionReading, SectionReading, Trip
+from ftc_contracts.readings import IntersectionReading, SectionReading
+
+from .sumo_seam import Trip
 
 
 @dataclass(frozen=True)

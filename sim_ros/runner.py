@@ -1,107 +1,82 @@
 """Run one scenario with one freeway controller, in process, and compute the paper's metrics.
 
-A controller sees the readings of every control cycle and answers with one
-:class:`SectionCommand` per section (None leaves an actuator as it is). The runner applies
-the commands through the seam, starts and clears the incident, and records the readings.
+A controller (:class:`ftc_contracts.control.Controller`) sees the readings of every control
+cycle and answers with :class:`~ftc_contracts.control.Commands`. The runner applies them
+through the seam, starts and clears the incident, and records the readings. A run is
+described by one value, :class:`RunSetup`; :class:`RunHooks` observe it. Units: time s.
 """
 from __future__ import annotations
 
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Protocol
+import shutil
+import tempfile
+from typing import Callable
 
 import numpy as np
 
-from arterial_ros.corridor_planner import IntersectionSignalState
-from arterial_ros.planner import PAPER_CYCLE_MODEL, PlannerConfig
+from arterial_ros.cycle_models import cycle_model_by_name
+from arterial_ros.planner import PlannerConfig
+from ftc_contracts.control import Commands, ControlLayout, ControlledSection, Controller, NoControl
+from ftc_contracts.readings import IntersectionReading, SectionReading
 
-from .demand import DemandTable, build_routes, check_table_covers, draw_demand, \
-    load_demand_table, write_routes
+from .demand import (DemandTable, build_routes, check_table_covers, draw_demand, load_demand_table,
+                     write_routes)
 from .metrics import RunMetrics, run_metrics
 from .network import BuiltNetwork, load_network
-from .scenario import RunPlan, ScenarioBook, SimulationSettings, load_scenarios, realise
+from .scenario import RunPlan, ScenarioBook, load_scenarios, realise
 from .signal_control import SignalControl, build_planner
-from .sumo_seam import IntersectionReading, SectionReading, Simulation
+from .sumo_seam import Simulation
 
 
 @dataclass(frozen=True)
-class SectionCommand:
-    """Commands for one freeway section for the next control cycle (None = unchanged)."""
+class RunSetup:
+    """What one run is made of: the plan, its book and where its inputs and outputs are.
 
-    speed_limit_kmh: float | None = None
-    ramp_red_s: float | None = None
-    lc_advice: bool | None = None
-
-
-@dataclass(frozen=True)
-class Commands:
-    """A controller's answer for the next cycle: per-section commands by section index, and
-    the corridor-wide ones (None = unchanged)."""
-
-    sections: dict[int, SectionCommand] = field(default_factory=dict)
-    incident_lc_advice: bool | None = None
-    #: limit v0 of the upstream VSL zone, km/h, over its last ``upstream_length_m`` (L0, m;
-    #: None: the whole zone)
-    upstream_speed_kmh: float | None = None
-    upstream_length_m: float | None = None
-
-
-@dataclass(frozen=True)
-class ControlledSection:
-    """A freeway section as a controller sees it (lengths m)."""
-
-    index: int
-    length_m: float
-    lanes: int              # mainline lanes, without auxiliary lanes
-    has_onramp: bool
-    has_offramp: bool
-    intersection: int       # the intersection beside it (1-based)
-
-
-@dataclass(frozen=True)
-class ControlLayout:
-    """What a controller is told when a run starts: its sections, the warm-up (s; the
-    decisions taken in it are not learnt) and the run's seed.
-
-    The in-process runner builds it from the network (:meth:`of_run`); the agent node from
-    the layout and scenario topics.  Controllers read nothing else of the run.
+    Attributes:
+        plan: The realised scenario (seed, demand level, incident).
+        book: The scenario book (simulation settings).
+        net: The network; None builds (or reuses from the cache) the scenario's network.
+        demand: The demand table; None reads the shipped ``demand.yaml``.
+        tripinfo_file: If given, SUMO writes its tripinfo output (with emissions) there.
     """
 
-    sections: tuple[ControlledSection, ...]
-    warmup_s: float = 0.0
-    seed: int = 0
+    plan: RunPlan
+    book: ScenarioBook
+    net: BuiltNetwork | None = None
+    demand: DemandTable | None = None
+    tripinfo_file: Path | None = None
 
-    @classmethod
-    def of_run(cls, sim: Simulation, plan: RunPlan) -> 'ControlLayout':
-        return cls(tuple(ControlledSection(s.index, float(s.length_m), int(s.lanes),
-                                           s.onramp is not None, s.offramp is not None,
-                                           int(s.intersection))
-                         for s in sim.layout.sections),
-                   float(plan.scenario.warmup_s), int(plan.seed))
+    def network(self) -> BuiltNetwork:
+        """The run's network (:attr:`net`, or the scenario's, built or cached)."""
+        return self.net if self.net is not None else load_network(self.plan.scenario.network)
 
-
-class Controller(Protocol):
-    name: str
-
-    def reset(self, layout: ControlLayout) -> None: ...
-
-    def act(self, time_s: float, sections: list[SectionReading],
-            intersections: list[IntersectionReading],
-            signals: tuple[IntersectionSignalState, ...]) -> Commands: ...
+    def demand_table(self) -> DemandTable:
+        """The run's demand table (:attr:`demand`, or the shipped one)."""
+        return self.demand if self.demand is not None else load_demand_table()
 
 
-class NoControl:
-    """No freeway control: VSL, LC advice and ramp metering all inactive."""
+@dataclass(frozen=True)
+class RunHooks:
+    """Observers of a run, called by :func:`run`.
 
-    name = 'none'
+    Attributes:
+        progress: ``progress(time_s, duration_s)`` after every control cycle.
+        on_cycle: ``on_cycle(sim, sections, intersections)`` after every cycle's readings
+            and signal planning, before the controller acts.
+    """
 
-    def reset(self, layout: ControlLayout) -> None:
-        pass
+    progress: Callable[[float, float], None] | None = None
+    on_cycle: Callable[[Simulation, list, list], None] | None = None
 
-    def act(self, time_s, sections, intersections, signals) -> Commands:
-        return Commands()
+
+def control_layout(sim: Simulation, plan: RunPlan) -> ControlLayout:
+    """What a controller is told of the run when it starts (from the built network)."""
+    return ControlLayout(tuple(ControlledSection(s.index, float(s.length_m), int(s.lanes),
+                                                 s.onramp is not None, s.offramp is not None,
+                                                 int(s.intersection))
+                               for s in sim.layout.sections),
+                         float(plan.scenario.warmup_s), int(plan.seed))
 
 
 @dataclass
@@ -131,34 +106,22 @@ def apply_commands(sim: Simulation, commands: Commands) -> None:
         sim.set_upstream_speed_limit(commands.upstream_speed_kmh, commands.upstream_length_m)
 
 
-def cycle_model(settings: SimulationSettings):
-    """The cycle model the settings name: the paper's preset or one of our SUMO
-    calibrations (:func:`arterial_ros.calibration.cycle_model_by_name`)."""
-    if settings.cycle_model == 'paper':
-        return PAPER_CYCLE_MODEL
-    from arterial_ros.calibration import cycle_model_by_name
-    return cycle_model_by_name(settings.cycle_model)
-
-
-def signal_control(plan: RunPlan, book: ScenarioBook, net: BuiltNetwork,
-                   table: DemandTable | None = None) -> SignalControl | None:
-    """The run's signal planner, or None for fixed plans."""
-    s = book.settings
+def signal_control(setup: RunSetup, net: BuiltNetwork) -> SignalControl | None:
+    """The run's signal planner on ``net``, or None for fixed plans."""
+    s = setup.book.settings
     if s.signal_control != 'planner' or not net.layout.intersections:
         return None
-    config = PlannerConfig(cycle_model=cycle_model(s), left_phase=s.left_phase_ratio)
-    planner = build_planner(net, table or load_demand_table(), plan.demand_factor, config)
+    config = PlannerConfig(cycle_model=cycle_model_by_name(s.cycle_model),
+                           left_phase=s.left_phase_ratio)
+    planner = build_planner(net, setup.demand_table(), setup.plan.demand_factor, config)
     return SignalControl(planner, s.signal_planning_period_s)
 
 
-def prepare_run(plan: RunPlan, book: ScenarioBook, run_dir: Path, *,
-                net: BuiltNetwork | None = None, demand: DemandTable | None = None,
-                tripinfo_file: Path | None = None) -> Simulation:
-    """Build the network (cached), draw the run's demand, write its routes: a Simulation.
-
-    ``demand`` is the demand table (default: the shipped ``demand.yaml``)."""
-    net = net or load_network(plan.scenario.network)
-    table = demand or load_demand_table()
+def prepare_run(setup: RunSetup, run_dir: Path) -> Simulation:
+    """Build the network (cached), draw the run's demand, write its routes: a Simulation."""
+    plan, book = setup.plan, setup.book
+    net = setup.network()
+    table = setup.demand_table()
     check_table_covers(table, net.spec)
     rng = np.random.default_rng([plan.seed, 0xD3A4D])
     drawn = draw_demand(table, plan.demand_factor, rng)
@@ -168,7 +131,7 @@ def prepare_run(plan: RunPlan, book: ScenarioBook, run_dir: Path, *,
                  plan.scenario.duration_s)
     return Simulation(net, book.settings, routes_file, seed=plan.seed,
                       warmup_s=plan.scenario.warmup_s, run_dir=run_dir,
-                      tripinfo_file=tripinfo_file)
+                      tripinfo_file=setup.tripinfo_file)
 
 
 class Episode:
@@ -185,14 +148,10 @@ class Episode:
        the run's files.
     """
 
-    def __init__(self, plan: RunPlan, book: ScenarioBook | None = None, *,
-                 net: BuiltNetwork | None = None, demand: DemandTable | None = None,
-                 tripinfo_file: Path | None = None):
-        self.plan = plan
-        self.book = book or load_scenarios()
-        self._net = net
-        self._demand = demand
-        self._tripinfo_file = tripinfo_file
+    def __init__(self, setup: RunSetup):
+        self.setup = setup
+        self.plan = setup.plan
+        self.book = setup.book
         self.sim: Simulation | None = None
         self.section_log: list[list[SectionReading]] = []
         self.intersection_log: list[list[IntersectionReading]] = []
@@ -202,8 +161,7 @@ class Episode:
     def open(self) -> 'Episode':
         self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
         try:
-            self.sim = prepare_run(self.plan, self.book, self._run_dir, net=self._net,
-                                   demand=self._demand, tripinfo_file=self._tripinfo_file)
+            self.sim = prepare_run(self.setup, self._run_dir)
             self.sim.start()
         except BaseException:
             self.close()
@@ -259,36 +217,31 @@ class Episode:
                          list(signal_log or []))
 
 
-def run(plan: RunPlan, controller: Controller, *, book: ScenarioBook | None = None,
-        net: BuiltNetwork | None = None, demand: DemandTable | None = None,
-        tripinfo_file: Path | None = None,
-        progress: Callable[[float, float], None] | None = None,
-        on_cycle: Callable[[Simulation, list, list], None] | None = None) -> RunResult:
-    """Run ``plan`` with ``controller``; returns the metrics and the per-cycle readings.
-
-    ``net`` and ``demand`` replace the scenario's network and the shipped demand table."""
-    book = book or load_scenarios()
-    with Episode(plan, book, net=net, demand=demand, tripinfo_file=tripinfo_file) as episode:
+def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -> RunResult:
+    """Run ``setup`` with ``controller``; returns the metrics and the per-cycle readings."""
+    plan = setup.plan
+    with Episode(setup) as episode:
         sim = episode.sim
-        signals = signal_control(plan, book, sim.net, demand)
+        signals = signal_control(setup, sim.net)
         if signals is not None:
             signals.start(sim)
-        controller.reset(ControlLayout.of_run(sim, plan))
+        controller.reset(control_layout(sim, plan))
         while not episode.done:
             sections, inters = episode.step()
             if signals is not None:
                 signals.step(sim, sections, inters)
-            if on_cycle is not None:
-                on_cycle(sim, sections, inters)
+            if hooks.on_cycle is not None:
+                hooks.on_cycle(sim, sections, inters)
             state = signals.state if signals is not None else ()
             apply_commands(sim, controller.act(sim.time_s, sections, inters, state))
-            if progress is not None:
-                progress(sim.time_s, plan.scenario.duration_s)
+            if hooks.progress is not None:
+                hooks.progress(sim.time_s, plan.scenario.duration_s)
         return episode.result(controller.name, signals.log if signals is not None else [])
 
 
-def run_scenario(name: str, seed: int, controller: Controller | None = None, **kw) -> RunResult:
-    """Convenience: run scenario ``name`` from ``scenarios.yaml`` with ``seed``."""
-    book = kw.pop('book', None) or load_scenarios()
-    plan = realise(book.get(name), seed)
-    return run(plan, controller or NoControl(), book=book, **kw)
+def run_scenario(name: str, seed: int, controller: Controller | None = None, *,
+                 book: ScenarioBook | None = None, hooks: RunHooks = RunHooks()) -> RunResult:
+    """Convenience: run scenario ``name`` of ``book`` (default ``scenarios.yaml``) with
+    ``seed`` and ``controller`` (default no control)."""
+    book = book if book is not None else load_scenarios()
+    return run(RunSetup(realise(book.get(name), seed), book), controller or NoControl(), hooks)

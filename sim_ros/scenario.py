@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, Section, config_path, load_yaml
+from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 
 
 @dataclass(frozen=True)

@@ -2,13 +2,14 @@
 seam's readings each control cycle, and apply its plans every planning period."""
 from __future__ import annotations
 
-from arterial_ros.corridor_planner import CorridorSignalPlanner, EntranceDemands, \
-    IntersectionSignalState
+from arterial_ros.corridor_planner import CorridorSignalPlanner, EntranceDemands
 from arterial_ros.planner import MOVEMENTS, PlannerConfig
+from ftc_contracts.readings import IntersectionReading, SectionReading
+from ftc_contracts.signals import IntersectionSignalState
 
 from .demand import DemandTable, mean_turning_ratios
 from .network import BuiltNetwork
-from .sumo_seam import IntersectionReading, SectionReading, Simulation
+from .sumo_seam import Simulation
 
 
 def _mean(options: dict, key: str) -> float:

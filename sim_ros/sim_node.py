@@ -2,8 +2,7 @@
 
     sim --ros-args --params-file config/sim_node.yaml -p scenario:=moderate -p seed:=3
 
-Every control cycle it publishes ``/clock``, the section state, the section reward, the
-intersection state and ``/diagnostics`` (topics in :mod:`ftc_ros.interfaces`), and applies
+Every control cycle it publishes ``/clock``, the section state, the intersection state and ``/diagnostics`` (topics in :mod:`ftc_contracts.ros.interfaces`), and applies
 the signal plans and freeway commands it receives; at the start it publishes the layout and
 the scenario, at the end the run's metrics (all three TRANSIENT_LOCAL).
 
@@ -21,27 +20,30 @@ Modes (parameter ``mode``):
 * ``free_running``: one cycle every ``control_period_s / real_time_factor`` wall seconds
   (0: as fast as possible), with whatever commands and plans arrived last.
 
-Every command is checked (:func:`ftc_ros.interface_codec.check_commands`): a NaN,
+Every command is checked (:func:`ftc_contracts.ros.codec.check_commands`): a NaN,
 out-of-range or wrong-length command is rejected, logged and counted, and the last valid
 commands stay in force; a speed-limit change beyond +-10 km/h per cycle is cut to 10.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import json
 import math
-import time
-from dataclasses import dataclass
 from pathlib import Path
+import time
 from typing import Optional
 
 from rclpy.node import Node
 
-from ftc_ros import interface_codec as codec
-from ftc_ros import interfaces as itf
-from ftc_ros.node_support import SubscriberGate, declare, publishers, run_node, subscribe
-from sim_ros.config import ConfigError
-from sim_ros.runner import Episode, apply_commands
+from ftc_contracts.config import ConfigError
+from ftc_contracts.ros import codec
+from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_node,
+                                    spin_until_stopped, subscribe)
+from sim_ros.network import NetworkBuildError
+from sim_ros.runner import Episode, RunSetup, apply_commands
 from sim_ros.scenario import load_scenarios, realise
+from sim_ros.sumo_seam import SimulationError
 
 MODES = ('lockstep', 'free_running')
 #: A command received for this cycle but rejected: the cycle is answered, nothing applies.
@@ -55,7 +57,6 @@ class SimNodeConfig:
     scenario: str
     seed: int
     scenarios_file: str
-    agent_config: str
     mode: str
     command_timeout_s: float
     startup_timeout_s: float
@@ -79,8 +80,6 @@ PARAMETERS = (
     ('scenario', 'high_incident', 'Scenario name in scenarios.yaml.'),
     ('seed', 1, 'Seed of the run (demand draw, SUMO, incident).'),
     ('scenarios_file', '', 'Alternative scenarios.yaml; empty: the shipped one.'),
-    ('agent_config', '', 'agent.yaml whose reward parameters the reward topic uses; '
-                         'empty: the shipped one.'),
     ('mode', 'lockstep', "'lockstep' (wait for the commands of every cycle) or "
                          "'free_running'."),
     ('command_timeout_s', 10.0, 'Lockstep: wall seconds to wait for commands before the '
@@ -106,9 +105,7 @@ class SimNode(Node):
         c = self.config
         book = load_scenarios(Path(c.scenarios_file) if c.scenarios_file else None)
         self.plan = realise(book.get(c.scenario), c.seed)
-        from ftc_ros.agent_config import load_agent_config
-        self._agent_config = load_agent_config(c.agent_config or None)
-        self.episode = Episode(self.plan, book).open()
+        self.episode = Episode(RunSetup(self.plan, book)).open()
         layout = self.episode.sim.layout
         self.sections = codec.sections_from_rows(codec.layout_rows(layout))
         self.freeway_kmh = float(layout.freeway_speed_kmh)
@@ -130,8 +127,8 @@ class SimNode(Node):
         self._state_msgs: list = []
 
         self._pubs = publishers(self, (itf.CLOCK_TOPIC, itf.LAYOUT, itf.SCENARIO,
-                                       itf.SECTION_STATE, itf.SECTION_REWARD,
-                                       itf.INTERSECTION_STATE, itf.METRICS, itf.DIAGNOSTICS))
+                                       itf.SECTION_STATE, itf.INTERSECTION_STATE,
+                                       itf.METRICS, itf.DIAGNOSTICS))
         subscribe(self, [(itf.SECTION_COMMANDS, self._on_sections),
                          (itf.CORRIDOR_COMMANDS, self._on_corridor),
                          (itf.SIGNAL_PLAN, self._on_plan)])
@@ -168,7 +165,6 @@ class SimNode(Node):
     def _publish_state(self, sections, inters) -> None:
         self._state_msgs = [
             (itf.SECTION_STATE, codec.section_state_rows(sections, self.applied)),
-            (itf.SECTION_REWARD, codec.reward_rows(sections, self._agent_config)),
             (itf.INTERSECTION_STATE, codec.intersection_rows(inters))]
         self._resend_state()
         self._publish_diagnostics()
@@ -379,15 +375,12 @@ class SimNode(Node):
 def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:
     """Spin ``node`` until it sets ``finished`` (or ``stop`` is set), then ``linger_s``
     more wall seconds, so that the last messages are delivered."""
-    from ftc_ros.node_support import spin_until_stopped
     spin_until_stopped(node, stop, done=lambda: node.finished)
     end = time.monotonic() + linger_s
     spin_until_stopped(node, stop, done=lambda: time.monotonic() > end)
 
 
 def main(args=None) -> int:
-    from sim_ros.network import NetworkBuildError
-    from sim_ros.sumo_seam import SimulationError
     return run_node(SimNode, args, spin=spin_until_finished,
                     errors=(ConfigError, NetworkBuildError, SimulationError))
 

@@ -104,11 +104,11 @@ def make_plan(book):
 @pytest.fixture
 def make_sim(book, make_plan, tmp_path):
     """A prepared (not started) Simulation of a short smoke copy; use it as ``with sim:``."""
-    from sim_ros.runner import prepare_run
+    from sim_ros.runner import RunSetup, prepare_run
 
     def make(net, seed: int = 1, *, tripinfo_file: Path | None = None, **plan_kw):
         plan = make_plan(seed, network=net.spec.name, **plan_kw)
         run_dir = tmp_path / f'run-{net.spec.name}-{seed}'
         run_dir.mkdir()
-        return prepare_run(plan, book, run_dir, net=net, tripinfo_file=tripinfo_file)
+        return prepare_run(RunSetup(plan, book, net=net, tripinfo_file=tripinfo_file), run_dir)
     return make

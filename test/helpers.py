@@ -1,7 +1,7 @@
 """Small builders the tests share (importable: pytest puts test/ on sys.path)."""
 from __future__ import annotations
 
-from sim_ros.runner import ControlLayout, ControlledSection
+from ftc_contracts.control import ControlLayout, ControlledSection
 
 
 def control_layout(*sections: tuple, warmup_s: float = 0.0, seed: int = 0) -> ControlLayout:

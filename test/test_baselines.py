@@ -1,14 +1,15 @@
 """Baselines wired into runs: config/feedback.yaml, the controller registry, the queue
 override on a real (short) SUMO run."""
 
+from helpers import control_layout
 import pytest
 
-from ftc_ros.feedback import KM_PER_MILE, AlineaController, FeedbackConfig, FeedbackController
-from ftc_ros.feedback_config import load_feedback_config
-from sim_ros.cli import CONTROLLERS
-from sim_ros.config import ConfigError
-from sim_ros.runner import run
-from helpers import control_layout
+from ftc_contracts.config import ConfigError
+from ftc_ros.baselines.feedback import (KM_PER_MILE, AlineaController, FeedbackConfig,
+                                        FeedbackController)
+from ftc_ros.baselines.feedback_config import load_feedback_config
+from ftc_ros.registry import CONTROLLERS
+from sim_ros.runner import RunSetup, run
 
 
 def test_shipped_feedback_config():
@@ -74,7 +75,7 @@ def test_queue_override_caps_the_onramp_queue(make_plan, book, single_section_ne
         cfg = FeedbackConfig(28.4, occupancy_setpoint_percent=0.5, queue_override=override,
                              queue_max_m=w_max)
         c = AlineaController(cfg)
-        result = run(plan, c, book=book, net=single_section_net)
+        result = run(RunSetup(plan, book, net=single_section_net), c)
         queues = [cycle[0].onramp_queue_m for cycle in result.section_log]
         peaks[override] = max(queues)
         if not override:
@@ -85,7 +86,7 @@ def test_queue_override_caps_the_onramp_queue(make_plan, book, single_section_ne
 
 
 def _reading(index, density, limit=100.0):
-    from sim_ros.sumo_seam import SectionReading
+    from ftc_contracts.readings import SectionReading
     return SectionReading(index=index, time_s=630.0, density_veh_km=density,
                           inflow_veh_h=6000.0, outflow_veh_h=6000.0, onramp_flow_veh_h=600.0,
                           offramp_flow_veh_h=300.0, onramp_queue_m=0.0, closed_lanes=0,

@@ -4,35 +4,23 @@ The pure tests need no SUMO; the ``requires_sumo`` ones run a quick calibration 
 3 cycles x 1 rep of 5 simulated minutes, in this process) and a few 2-minute runs with one
 and with two worker processes.
 """
+from collections import Counter
 import dataclasses
 import math
-from collections import Counter
 
 import numpy as np
 import pytest
 import yaml
 
-from arterial_ros.calibration import (
-    CalibrationSettings,
-    CohortMeasure,
-    VehicleRecord,
-    build_specs,
-    cohort_measure,
-    cycle_model_by_name,
-    draw_departures,
-    load_cycle_model,
-    main,
-    movement_flows_veh_h,
-    plan_greens_s,
-    run_seeds,
-    run_specs,
-    sample_design,
-    strata_edges,
-    stratum_quotas,
-)
+from arterial_ros.calibration import (CalibrationSettings, CohortMeasure, VehicleRecord,
+                                      build_specs, cohort_measure, draw_departures,
+                                      movement_flows_veh_h, plan_greens_s, run_seeds, run_specs,
+                                      sample_design, strata_edges, stratum_quotas)
+from arterial_ros.calibration.cli import main
 from arterial_ros.calibration_design import CalibrationInputError, isolated_y_total
+from arterial_ros.cycle_models import cycle_model_by_name, load_cycle_model
 from arterial_ros.planner import APPROACHES, PAPER_CYCLE_MODEL, CycleModel
-from sim_ros.config import ConfigError, config_path, load_yaml
+from ftc_contracts.config import ConfigError, config_path, load_yaml
 from sim_ros.demand import load_demand_table, mean_turning_ratios
 
 RATIOS = mean_turning_ratios(load_demand_table())[1]
@@ -189,11 +177,10 @@ def test_the_shipped_models_load():
     assert load_yaml(config_path('cycle_model_per_lane.yaml')).section('design').string(
         'left_phase_ratio') == 'per_lane'
     # the runs find it by the settings' name
-    from sim_ros.runner import cycle_model
     from sim_ros.scenario import load_scenarios
     settings = dataclasses.replace(load_scenarios().settings, cycle_model='calibrated_per_lane',
                                    left_phase_ratio='per_lane')
-    assert cycle_model(settings) == per_lane
+    assert cycle_model_by_name(settings.cycle_model) == per_lane
 
 
 # -- Real SUMO runs ------------------------------------------------------------------------

@@ -4,7 +4,8 @@ import dataclasses
 
 import pytest
 
-from sim_ros.capacity import BEDS, main, markdown, measure, ramp_bed_cycles, vehicle_overrides
+from sim_ros.capacity import (BEDS, BedOptions, main, markdown, measure, ramp_bed_cycles,
+                              vehicle_overrides)
 from sim_ros.scenario import QueueMemory, load_scenarios
 
 
@@ -52,9 +53,9 @@ def test_the_merge_bed_lets_its_mainline_in_along_the_entry_edge(single_section_
 def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override():
     # The shipped driver model remembers the queue (config/scenarios.yaml vehicle.queue_memory).
     assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
-    shipped = measure('incident', 1, duration_s=900.0)
-    slow = measure('incident', 1, duration_s=900.0, vehicle={'accel': 0.8})
-    plain = measure('incident', 1, duration_s=900.0, vehicle={'queue_memory': None})
+    shipped = measure('incident', 1, BedOptions(duration_s=900.0))
+    slow = measure('incident', 1, BedOptions(duration_s=900.0, vehicle={'accel': 0.8}))
+    plain = measure('incident', 1, BedOptions(duration_s=900.0, vehicle={'queue_memory': None}))
     for r in (shipped, slow, plain):
         assert len(r.flows_veh_h) == len(r.speeds_kmh) == 15      # one per minute
         assert r.lanes_downstream == 5 and all(f >= 0 for f in r.flows_veh_h)
@@ -66,7 +67,7 @@ def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override()
     # Drivers without the memory of the queue (--no-queue-memory) drive another run.
     assert plain.flows_veh_h != shipped.flows_veh_h
     # --queue-memory with the shipped factor and hold gives the shipped run.
-    remembering = measure('incident', 1, duration_s=900.0, queue_memory=(1.2, 60.0))
+    remembering = measure('incident', 1, BedOptions(duration_s=900.0, queue_memory=(1.2, 60.0)))
     assert remembering.flows_veh_h == shipped.flows_veh_h
     table = markdown([shipped], 'measure_capacity --bed incident --seeds 1')
     assert '| incident | 1 |' in table and '(4 lanes)' in table

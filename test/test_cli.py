@@ -4,8 +4,8 @@ import json
 import pytest
 import yaml
 
+from ftc_contracts.config import config_path
 from sim_ros.cli import build_networks_main, main
-from sim_ros.config import config_path
 
 METRIC_KEYS = ('travel_time_min', 'stops', 'co2_g_per_veh_km', 'onramp_queue_m',
                'arterial_queue_m')

@@ -9,7 +9,7 @@ import re
 import pytest
 import yaml
 
-from sim_ros.config import ConfigError, Section, config_path, load_yaml
+from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 from sim_ros.demand import check_table_covers, load_demand_table
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
@@ -260,6 +260,7 @@ def test_section_paths_and_defaults():
 
 def test_queue_memory_is_shipped_and_off_without_its_block(tmp_path):
     from sim_ros.scenario import QueueMemory
+
     # the shipped file
     assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
     data = shipped('scenarios.yaml')

@@ -1,19 +1,19 @@
-"""Tests of ftc_ros.controller (pure: hand-made readings) and ftc_ros.agent_config."""
+"""Tests of ftc_ros.agent.controller (pure: hand-made readings) and ftc_ros.agent.config."""
 import dataclasses
 
+from helpers import control_layout
 import numpy as np
 import pytest
 
-from arterial_ros.corridor_planner import IntersectionSignalState
 from arterial_ros.planner import ApproachDemands, SignalPlan
-from ftc_ros.agent_config import AgentConfig, ConfigError, load_agent_config
-from ftc_ros.controller import (QLearningController, build_observation, section_reward,
-                                snap_speed_limit_kmh)
-from ftc_ros.mdp import (DiscretisationSpec, SectionObservation, action_index,
-                         available_actions, desired_density, reward)
-from ftc_ros.qlearning import QAgent, QTable
-from sim_ros.sumo_seam import SectionReading
-from helpers import control_layout
+from ftc_contracts.readings import SectionReading
+from ftc_contracts.signals import IntersectionSignalState
+from ftc_ros.agent.config import AgentConfig, ConfigError, load_agent_config
+from ftc_ros.agent.controller import (QLearningController, build_observation, section_reward,
+                                      snap_speed_limit_kmh)
+from ftc_ros.agent.mdp import (DiscretisationSpec, SectionObservation, action_index,
+                               available_actions, desired_density, reward)
+from ftc_ros.agent.qlearning import QAgent, QTable
 
 CONFIG = AgentConfig()
 
@@ -242,10 +242,10 @@ def test_state_bins_section_sets_the_spec_and_names_a_bad_key(tmp_path):
 
 
 def test_load_controller_reads_a_saved_table_and_refuses_a_missing_or_mismatched_one(tmp_path):
-    from ftc_ros.agent_config import load_agent_config
-    from ftc_ros.controller import load_controller
-    from ftc_ros.qlearning import QTable
-    from ftc_ros.qtable_io import QTableError, save_qtable
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.agent.controller import load_controller
+    from ftc_ros.agent.qlearning import QTable
+    from ftc_ros.agent.qtable_io import QTableError, save_qtable
 
     config = load_agent_config()
     path = tmp_path / 'q.npz'

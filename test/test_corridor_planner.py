@@ -1,8 +1,8 @@
 """The corridor signal planner: counts -> entrance demands -> plans, and its use in a run."""
 import pytest
 
-from arterial_ros.corridor_planner import CorridorSignalPlanner, EntranceDemands, \
-    entrance_demands_from_counts
+from arterial_ros.corridor_planner import (CorridorSignalPlanner, EntranceDemands,
+                                           entrance_demands_from_counts)
 from arterial_ros.planner import plan_corridor
 
 RATIOS = {'E': {'l': 0.2, 't': 0.6, 'r': 0.2}, 'S': {'l': 0.1, 't': 0.8, 'r': 0.1},
@@ -55,7 +55,7 @@ def test_the_program_sumo_runs_is_the_planned_one(single_section_net):
     """A run with the planner: at the end, SUMO runs exactly the planner's last plan."""
     import dataclasses
 
-    from sim_ros.runner import run
+    from sim_ros.runner import RunHooks, RunSetup, run
     from sim_ros.scenario import load_scenarios, realise
     from sim_ros.sumo_seam import signal_phases
 
@@ -68,7 +68,8 @@ def test_the_program_sumo_runs_is_the_planned_one(single_section_net):
         seen['links'] = sim.layout.intersections[0].links
 
     plan = realise(dataclasses.replace(book.get('smoke'), duration_s=330, warmup_s=0), 1)
-    result = run(plan, _NoControl(), book=book, net=single_section_net, on_cycle=on_cycle)
+    result = run(RunSetup(plan, book, net=single_section_net), _NoControl(),
+                 RunHooks(on_cycle=on_cycle))
     # replanned at t = 0 and t = 300 s
     assert [t for t, _ in result.signal_log] == [0.0, 300.0]
     last = result.signal_log[-1][1][0].plan
@@ -85,6 +86,6 @@ class _NoControl:
         pass
 
     def act(self, time_s, sections, intersections, signals):
-        from sim_ros.runner import Commands
+        from ftc_contracts.control import Commands
         assert len(signals) == 1 and 1 <= signals[0].plan.dominant_phase <= 5
         return Commands()

@@ -3,7 +3,6 @@ import re
 
 import numpy as np
 import pytest
-import sumolib
 
 from sim_ros import demand
 from sim_ros.demand import (MAINLINE_FLOW_ID, DemandTable, build_routes, draw_demand,
@@ -86,6 +85,7 @@ def single_routes(single_section_net, table):
 
 @pytest.mark.requires_sumo
 def test_single_section_routes_are_connected_paths(single_section_net, single_routes):
+    import sumolib  # requires_sumo: imported only where SUMO is there
     net = sumolib.net.readNet(str(single_section_net.net_file), withInternal=False)
     _, routes = single_routes
     assert len(routes) > 10
@@ -172,6 +172,7 @@ def ramps(route) -> list[str]:
 
 @pytest.mark.requires_sumo
 def test_corridor_routes_use_the_freeway_at_most_once(corridor_net, corridor_routes):
+    import sumolib  # requires_sumo: imported only where SUMO is there
     net = sumolib.net.readNet(str(corridor_net.net_file), withInternal=False)
     _, routes = corridor_routes
     for r in routes:

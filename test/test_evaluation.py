@@ -8,11 +8,10 @@ import os
 
 import pytest
 
+from ftc_contracts.control import NoControl
 from ftc_eval import report
 from ftc_eval.cli import main, parse_seeds
 from ftc_eval.harness import EvaluationError, RunSpec, evaluate, grid
-from sim_ros.runner import NoControl
-
 
 # -- pure -----------------------------------------------------------------------------------
 
@@ -143,7 +142,7 @@ def test_the_tables_show_the_vehicles_left_waiting_to_enter():
 # -- bad input: errors before any run --------------------------------------------------------
 
 def _missing_table():
-    from ftc_ros.uncoordinated import load_uncoordinated
+    from ftc_ros.baselines.uncoordinated import load_uncoordinated
     return load_uncoordinated(os.devnull + '_no_such_folder')
 
 
@@ -207,7 +206,7 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
     # run, other results; the file is named in the results' metadata.
     import yaml
 
-    from sim_ros.config import config_path
+    from ftc_contracts.config import config_path
     data = yaml.safe_load(config_path('scenarios.yaml').read_text())
     data['vehicle']['tau'] = 1.3
     other = tmp_path / 'scenarios_tau.yaml'

@@ -1,17 +1,18 @@
-"""Tests of ftc_ros.feedback: laws against hand-computed steps, controllers on readings."""
+"""Tests of ftc_ros.baselines.feedback: laws against hand-computed steps, controllers on readings."""
 import dataclasses
 
+from helpers import control_layout
 import pytest
 
-from ftc_ros.feedback import (ZHANG_DELTA1_VEH_KM, ZHANG_DELTA2_VEH_KM, ZHANG_LAMBDA_KMH,
-                              AlineaController, FeedbackConfig, FeedbackController,
-                              alinea_rate_veh_h, incident_lc_advice, next_speed_limit_kmh,
-                              occupancy_percent, queue_override_rate_veh_h, queue_vehicles,
-                              ramp_arrivals_veh_h, red_time_s, snap_to_grid_kmh,
-                              target_density_veh_km, vsl_target_kmh)
-from sim_ros.runner import Commands
-from sim_ros.sumo_seam import SectionReading
-from helpers import control_layout
+from ftc_contracts.control import Commands
+from ftc_contracts.readings import SectionReading
+from ftc_ros.baselines.feedback import (ZHANG_DELTA1_VEH_KM, ZHANG_DELTA2_VEH_KM, ZHANG_LAMBDA_KMH,
+                                        AlineaController, FeedbackConfig, FeedbackController,
+                                        alinea_rate_veh_h, incident_lc_advice,
+                                        next_speed_limit_kmh, occupancy_percent,
+                                        queue_override_rate_veh_h, queue_vehicles,
+                                        ramp_arrivals_veh_h, red_time_s, snap_to_grid_kmh,
+                                        target_density_veh_km, vsl_target_kmh)
 
 # Critical density 22 veh/km/lane: o_set = 22 x 7.5 m / 1000 x 100 = 16.5 %.
 CONFIG = FeedbackConfig(critical_density_veh_km_lane=22.0)

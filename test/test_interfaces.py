@@ -6,10 +6,10 @@ from types import SimpleNamespace
 
 import pytest
 
-from ftc_ros import interface_codec as codec
-from ftc_ros import interfaces as itf
-from sim_ros.runner import Commands, SectionCommand
-from sim_ros.sumo_seam import IntersectionReading, SectionReading
+from ftc_contracts.control import Commands, SectionCommand
+from ftc_contracts.readings import IntersectionReading, SectionReading
+from ftc_contracts.ros import codec
+from ftc_contracts.ros import interfaces as itf
 
 
 def as_msg(dims, data, offset=0):
@@ -94,8 +94,8 @@ def test_intersection_rows_round_trip():
 
 
 def test_plan_rows_round_trip_and_checks():
-    from arterial_ros.corridor_planner import IntersectionSignalState
     from arterial_ros.planner import ApproachDemands, SignalPlan
+    from ftc_contracts.signals import IntersectionSignalState
     st = IntersectionSignalState(1, SignalPlan(120.0, (20.0, 15.0, 20.0, 30.0, 19.0), 4,
                                                (0.1, 0.1, 0.1, 0.15, 0.05), 0.5),
                                  ApproachDemands(500.0, 200.0, 450.0, 180.0))
@@ -181,11 +181,11 @@ def test_command_rows_fill_unchanged_fields_from_the_settings_in_force():
 def test_interfaces_doc_holds_the_current_topic_table():
     from pathlib import Path
     doc = (Path(__file__).resolve().parent.parent / 'docs' / 'INTERFACES.md').read_text()
-    assert itf.markdown_table() in doc, 'regenerate with python -m ftc_ros.interfaces'
+    assert itf.markdown_table() in doc, 'regenerate with python -m ftc_contracts.ros.interfaces'
 
 
 def test_missing_plans_in_a_bag_are_filled_with_the_plan_in_force():
-    from ftc_ros.bags import Cycle, fill_missing_plans
+    from ftc_ros.ros.bags import Cycle, fill_missing_plans
     a, b = ('plan A',), ('plan B',)
     cycles = [Cycle(30.0, sections=[1], signals=a, planned_at_s=0.0),
               Cycle(60.0, sections=[1]),                       # lost; A still in force

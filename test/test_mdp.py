@@ -1,13 +1,13 @@
-"""Unit tests of ftc_ros.mdp: binning, observation checks, action sets, VSL, reward."""
+"""Unit tests of ftc_ros.agent.mdp: binning, observation checks, action sets, VSL, reward."""
 import json
 import math
 
 import pytest
 
-from ftc_ros import mdp
-from ftc_ros.mdp import (ACTIONS, CONTROL_CYCLE_S, N_ACTIONS, DiscretisationSpec,
-                         ObservationError, SectionObservation, action_index, apply_vsl,
-                         available_actions, desired_density, nearest_bin, reward)
+from ftc_ros.agent import mdp
+from ftc_ros.agent.mdp import (ACTIONS, CONTROL_CYCLE_S, N_ACTIONS, DiscretisationSpec,
+                               ObservationError, SectionObservation, action_index, apply_vsl,
+                               available_actions, desired_density, nearest_bin, reward)
 
 
 def make_obs(**overrides):

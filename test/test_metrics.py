@@ -3,9 +3,10 @@ import math
 
 import pytest
 
+from ftc_contracts.readings import IntersectionReading, SectionReading
 from sim_ros.metrics import (RunMetrics, arterial_queue_m, density_series, format_table,
                              onramp_queue_m, run_metrics, trip_metrics)
-from sim_ros.sumo_seam import IntersectionReading, SectionReading, Trip
+from sim_ros.sumo_seam import Trip
 
 
 def section(index, time_s, *, density=0.0, queue=0.0, q_in=0.0, q_out=0.0, r=0.0, s=0.0):

@@ -7,16 +7,16 @@ import os
 import sys
 
 import pytest
-import sumolib
 
-from sim_ros import network
-from sim_ros.network import (Layout, NetworkBuildError, build_network, cache_dir,
-                             find_binary, load_network_spec)
+from sim_ros.network import Layout, NetworkBuildError
+from sim_ros.network import build as network_build
+from sim_ros.network import build_network, cache_dir, find_binary, load_network_spec
 
 DIRECTIONS = ('E', 'S', 'W', 'N')
 
 
 def read(built):
+    import sumolib  # only the requires_sumo tests read a built network
     return sumolib.net.readNet(str(built.net_file), withInternal=False)
 
 
@@ -241,7 +241,7 @@ def test_a_folder_without_layout_is_rebuilt(tmp_path):
 
 @pytest.mark.requires_sumo
 def test_failing_netconvert_leaves_nothing_in_the_cache(tmp_path, monkeypatch):
-    monkeypatch.setattr(network, 'find_binary', lambda name: '/bin/false')
+    monkeypatch.setattr(network_build, 'find_binary', lambda name: '/bin/false')
     spec = load_network_spec('isolated_intersection')
     with pytest.raises(NetworkBuildError, match="netconvert failed for network "
                                                 "'isolated_intersection'"):
@@ -251,13 +251,13 @@ def test_failing_netconvert_leaves_nothing_in_the_cache(tmp_path, monkeypatch):
 
 @pytest.mark.requires_sumo
 def test_netconvert_rejecting_the_input_leaves_nothing(tmp_path, monkeypatch):
-    real_generate = network._generate
+    real_generate = network_build._generate
 
     def broken(spec, net_file):
         xml, layout = real_generate(spec, net_file)
         xml.edges.append('  <edge id="dangling" from="J1" to="nowhere" numLanes="1"/>')
         return xml, layout
-    monkeypatch.setattr(network, '_generate', broken)
+    monkeypatch.setattr(network_build, '_generate', broken)
     with pytest.raises(NetworkBuildError, match='nowhere'):
         build_network(load_network_spec('isolated_intersection'), cache=tmp_path)
     assert list((tmp_path / 'networks').iterdir()) == []

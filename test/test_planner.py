@@ -5,29 +5,12 @@ import math
 
 import pytest
 
-from arterial_ros.planner import (
-    APPROACHES,
-    CYCLE_OPTIONS_S,
-    DEFAULT_CONFIG,
-    MOVEMENTS,
-    PAPER_CYCLE_MODEL,
-    ApproachDemands,
-    CycleModel,
-    PlannerConfig,
-    PlannerInputError,
-    SignalPlan,
-    dominant_phase,
-    estimate_demands,
-    flow_ratios,
-    plan_corridor,
-    plan_intersection,
-    round_greens_s,
-    select_cycle_s,
-    snap_cycle_s,
-    split_greens_s,
-    turning_ratios_from_means,
-    validate_turning_ratios,
-)
+from arterial_ros.planner import (APPROACHES, CYCLE_OPTIONS_S, DEFAULT_CONFIG, MOVEMENTS,
+                                  PAPER_CYCLE_MODEL, ApproachDemands, CycleModel, PlannerConfig,
+                                  PlannerInputError, SignalPlan, dominant_phase, estimate_demands,
+                                  flow_ratios, plan_corridor, plan_intersection, round_greens_s,
+                                  select_cycle_s, snap_cycle_s, split_greens_s,
+                                  turning_ratios_from_means, validate_turning_ratios)
 
 LOGGER = 'arterial_ros.planner'
 

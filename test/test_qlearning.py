@@ -1,10 +1,10 @@
-"""Unit tests of ftc_ros.qlearning: learning rate, exploration, updates, convergence."""
+"""Unit tests of ftc_ros.agent.qlearning: learning rate, exploration, updates, convergence."""
 import numpy as np
 import pytest
 
-from ftc_ros.mdp import DiscretisationSpec, N_ACTIONS, available_actions
-from ftc_ros.qlearning import (QAgent, QTable, Transition, exploration_probability,
-                               learning_rate)
+from ftc_ros.agent.mdp import N_ACTIONS, DiscretisationSpec, available_actions
+from ftc_ros.agent.qlearning import (QAgent, QTable, Transition, exploration_probability,
+                                     learning_rate)
 
 SPEC = DiscretisationSpec(include_arterial=False)
 S = (2, 0, 3, 1)

@@ -1,14 +1,14 @@
-"""Unit tests of ftc_ros.qtable_io: round trip, refusals, atomic save."""
+"""Unit tests of ftc_ros.agent.qtable_io: round trip, refusals, atomic save."""
 import json
 import os
 
 import numpy as np
 import pytest
 
-from ftc_ros import qtable_io
-from ftc_ros.mdp import DiscretisationSpec, N_ACTIONS, available_actions
-from ftc_ros.qlearning import QAgent, QTable
-from ftc_ros.qtable_io import FORMAT_VERSION, QTableError, load_qtable, save_qtable
+from ftc_ros.agent import qtable_io
+from ftc_ros.agent.mdp import N_ACTIONS, DiscretisationSpec, available_actions
+from ftc_ros.agent.qlearning import QAgent, QTable
+from ftc_ros.agent.qtable_io import FORMAT_VERSION, QTableError, load_qtable, save_qtable
 
 ALL = tuple(range(N_ACTIONS))
 

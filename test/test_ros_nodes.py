@@ -8,9 +8,9 @@ scenario is ``smoke``: the single-section network, 10 simulated minutes, 20 cycl
 """
 from __future__ import annotations
 
+from pathlib import Path
 import shutil
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +22,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from ftc_ros import interfaces as itf  # noqa: E402
+from ftc_contracts.ros import interfaces as itf  # noqa: E402
 
 pytestmark = pytest.mark.requires_sumo
 
@@ -58,7 +58,7 @@ def start(ctx, nodes):
 @pytest.fixture(scope='module')
 def in_process():
     """The smoke run in process with the shipped coordinated agent (greedy)."""
-    from ftc_ros.controller import load_controller
+    from ftc_ros.agent.controller import load_controller
     from sim_ros.runner import run_scenario
     return run_scenario(SCENARIO, SEED, load_controller())
 
@@ -75,13 +75,13 @@ def planner_node(ctx):
 
 
 def agent_node(ctx, **kw):
-    from ftc_ros.agent_node import AgentNode
+    from ftc_ros.ros.agent_node import AgentNode
     return AgentNode(context=ctx, parameter_overrides=params(use_sim_time=True, **kw))
 
 
 def test_lockstep_gives_the_in_process_run_and_records_a_readable_sqlite3_bag(
         context, in_process, tmp_path):
-    from ftc_ros.recorder_node import RecorderNode
+    from ftc_ros.ros.recorder_node import RecorderNode
     bag = tmp_path / 'bag'
     recorder = RecorderNode(context=context, parameter_overrides=params(
         bag_path=str(bag), storage='sqlite3', use_sim_time=True))
@@ -187,7 +187,7 @@ def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
 
 def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
         context, tmp_path):
-    from ftc_ros.qtable_io import load_qtable
+    from ftc_ros.agent.qtable_io import load_qtable
     save = tmp_path / 'online.npz'
     agent = agent_node(context, learning=True, save_every_cycles=2, save_path=str(save))
     sim = sim_node(context, wait_for_subscribers=2, command_timeout_s=0.3)
@@ -216,11 +216,12 @@ def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
 @pytest.mark.slow
 def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
         in_process, tmp_path):
-    from ftc_ros.bags import BagError, learn_from_bags, read_bag
-    from ftc_ros.bringup import bring_up
-    from ftc_ros.qtable_io import load_qtable
+    from ftc_ros.agent.qtable_io import load_qtable
+    from ftc_ros.ros.bags import BagError, learn_from_bags, read_bag
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
     bag = tmp_path / 'run'
-    out = bring_up(SCENARIO, SEED, record=bag, log_dir=tmp_path / 'logs', timeout_s=300)
+    out = bring_up(SCENARIO, SEED, BringupOptions(record=bag, log_dir=tmp_path / 'logs',
+                                                  timeout_s=300))
     assert all(code == 0 for code in out['return_codes'].values()), out
     m = in_process.metrics
     assert (out['travel_time_min'], out['stops'], out['co2_g_veh_km'], out['trips']) == \
@@ -245,7 +246,7 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     report = learn_from_bags([broken, bag], new)
     assert 'error' in report['bags'][0] and report['bags'][1]['used'] == 16
     assert report['bags'][1]['skipped'] == {'decided before the warm-up ended': 3}
-    from ftc_ros.agent_config import load_agent_config
+    from ftc_ros.agent.config import load_agent_config
     shipped = load_qtable(load_agent_config().resolved_table_path()).table
     learnt = load_qtable(new).table
     changed = [s for s in learnt.states()
@@ -257,7 +258,7 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
 def test_the_subscriber_gate_opens_when_matched_or_at_the_timeout(context):
     from std_msgs.msg import Float64MultiArray
 
-    from ftc_ros.node_support import SubscriberGate
+    from ftc_contracts.ros.node import SubscriberGate
     node = Node('gate_test', context=context)
     pub = node.create_publisher(Float64MultiArray, '/gate_test', 10)
     gate = SubscriberGate(node, [pub], 1, timeout_s=60.0)
@@ -275,7 +276,7 @@ def test_the_subscriber_gate_opens_when_matched_or_at_the_timeout(context):
 
 
 def test_online_loop_convergence_rule():
-    from ftc_ros.online_learning import converged
+    from ftc_ros.ros.online_learning import converged
     h = [dict(travel_time_min=t, onramp_queue_m=q, arterial_queue_m=50.0)
          for t, q in ((10.0, 20.0), (9.0, 19.0), (8.95, 18.9), (8.94, 18.95))]
     assert not converged(h[:3], 0.01)       # 10 -> 9 is 10 %
@@ -285,8 +286,8 @@ def test_online_loop_convergence_rule():
 
 @pytest.mark.slow
 def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
-    from ftc_ros.online_learning import iterate
-    from ftc_ros.qtable_io import load_qtable
+    from ftc_ros.agent.qtable_io import load_qtable
+    from ftc_ros.ros.online_learning import iterate
     report = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
                      workers=1, base_domain=int(__import__('os').environ['ROS_DOMAIN_ID']))
     assert [h['iteration'] for h in report['iterations']] == [0, 1]
@@ -311,7 +312,7 @@ def json_load(path):
 
 @pytest.mark.parametrize('name', ['feedback', 'ql_uncoordinated'])
 def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
-    from sim_ros.cli import CONTROLLERS
+    from ftc_ros.registry import CONTROLLERS
     from sim_ros.runner import run_scenario
     expected = run_scenario(SCENARIO, SEED, CONTROLLERS[name]()).metrics
     nodes = [planner_node(context), agent_node(context, controller=name),

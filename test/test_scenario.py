@@ -1,6 +1,6 @@
 """Scenarios as data: realising a scenario with a seed (pure, no SUMO)."""
-import dataclasses
 from collections import Counter
+import dataclasses
 
 import pytest
 

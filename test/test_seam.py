@@ -5,20 +5,22 @@ libsumo, one simulation at a time, always closed by ``with sim:``.
 """
 import dataclasses
 import math
+from pathlib import Path
 import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
 
-from sim_ros.runner import NoControl, run
+from ftc_contracts.control import NoControl
+from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import IncidentSpec, realise
 from sim_ros.sumo_seam import (MAINLINE_PREFIX, PHASE_MOVEMENTS, Simulation, meter_phases,
                                signal_phases)
 
-PACKAGE = Path(__file__).resolve().parent.parent / 'sim_ros'
+ROOT = Path(__file__).resolve().parent.parent
+PROJECT_PACKAGES = ('ftc_contracts', 'ftc_ros', 'sim_ros', 'arterial_ros', 'ftc_eval')
 LINKS = [(d, m) for d in ('S', 'W', 'N', 'E') for m in ('r', 't', 't', 'l')]
 
 
@@ -56,8 +58,11 @@ def test_meter_phases():
 
 def test_only_the_seam_imports_libsumo():
     pattern = re.compile(r'^\s*(import|from)\s+(libsumo|traci)\b', re.M)
-    importers = sorted(p.name for p in PACKAGE.glob('*.py') if pattern.search(p.read_text()))
-    assert importers == ['sumo_seam.py']
+    files = [p for pkg in PROJECT_PACKAGES for p in (ROOT / pkg).rglob('*.py')]
+    assert len(files) > 20
+    importers = sorted(p.relative_to(ROOT).as_posix() for p in files
+                       if pattern.search(p.read_text()))
+    assert importers == ['sim_ros/sumo_seam/simulation.py']
 
 
 def test_importing_the_package_does_not_start_or_import_sumo():
@@ -119,7 +124,7 @@ def test_metrics_agree_with_sumo_tripinfo(book, single_section_net, tmp_path, in
         scenario = dataclasses.replace(scenario, incident=IncidentSpec(120, 600))
     plan = realise(scenario, 1)
     ti = tmp_path / 'ti.xml'
-    result = run(plan, NoControl(), book=book, net=single_section_net, tripinfo_file=ti)
+    result = run(RunSetup(plan, book, net=single_section_net, tripinfo_file=ti), NoControl())
     m = result.metrics
     tt, stops, co2, n = tripinfo_metrics(ti, scenario.warmup_s)
     assert n > 300
@@ -142,7 +147,7 @@ def test_high_freeway_demand_enters_the_corridor_without_a_hidden_backlog(book, 
     from sim_ros.runner import prepare_run
     sc = dataclasses.replace(book.get('high'), duration_s=600.0, warmup_s=0.0)
     plan = realise(sc, 9)
-    sim = prepare_run(plan, book, tmp_path, net=corridor_net)
+    sim = prepare_run(RunSetup(plan, book, net=corridor_net), tmp_path)
     with sim:
         while sim.time_s < 600:
             sim.advance()
@@ -308,10 +313,10 @@ def test_lc_advice_moves_right_lane_drivers_left_into_safe_gaps(book, make_plan,
     def right_lane(on: bool):
         run_dir = tmp_path / f'advice-{on}'
         run_dir.mkdir()
-        sim = prepare_run(plan, book, run_dir, net=single_section_net)
+        sim = prepare_run(RunSetup(plan, book, net=single_section_net), run_dir)
         with sim:
             ls = sim._sumo
-            zone = sim._lc_zones[1]
+            zone = sim._lc_advice.zones[1]
             assert zone.end_edge == merge and len(zone.lanes) >= 2    # 800 m of lanes
             sim.advance(60)
             sim.set_lc_advice(1, on)
@@ -452,7 +457,7 @@ def test_same_seed_same_metrics_other_seed_other_metrics(book, single_section_ne
     short = dataclasses.replace(book.get('smoke'), duration_s=300, warmup_s=60)
 
     def go(seed):
-        return run(realise(short, seed), NoControl(), book=book, net=single_section_net)
+        return run(RunSetup(realise(short, seed), book, net=single_section_net), NoControl())
     a, b, c = go(1), go(1), go(2)
     assert a.metrics.vehicles > 50
     assert a.metrics == b.metrics

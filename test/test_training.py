@@ -1,14 +1,17 @@
-"""Tests of ftc_ros.training: batching and seeds (pure), short real SUMO trainings."""
+"""Tests of ftc_ros.training.coordinated: batching and seeds (pure), short real SUMO trainings."""
 import dataclasses
 
 import numpy as np
 import pytest
 
-from ftc_ros.agent_config import AgentConfig, load_agent_config
-from ftc_ros.mdp import DiscretisationSpec
-from ftc_ros.qlearning import QTable, Transition
-from ftc_ros.qtable_io import load_qtable
-from ftc_ros.training import EpisodeResult, episode_seed, main, train
+from ftc_ros.agent.config import AgentConfig, load_agent_config
+from ftc_ros.agent.mdp import DiscretisationSpec
+from ftc_ros.agent.qlearning import QTable, Transition
+from ftc_ros.agent.qtable_io import load_qtable
+from ftc_ros.training.cli import main
+from ftc_ros.training.coordinated import EpisodeResult, train
+from ftc_ros.training.loop import TrainingOptions
+from ftc_ros.training.seeds import episode_seed
 from sim_ros.scenario import IncidentSpec
 
 CONFIG = dataclasses.replace(AgentConfig(), batch_episodes=2)
@@ -58,17 +61,19 @@ def fake_runner(task):
 @pytest.mark.requires_sumo
 def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(single_section_net):
     cfg = dataclasses.replace(CONFIG, coordinated=False)
-    kw = dict(seed=5, scenario=_Scenario(), book=object(), runner=fake_runner)
-    full = train(cfg, 6, **kw)
+    opts = TrainingOptions(6, seed=5, scenario=_Scenario(), book=object())
+    full = train(cfg, opts, runner=fake_runner)
     assert [r.episodes_done for r in full.reports] == [2, 4, 6]
-    half = train(cfg, 4, **kw)
-    rest = train(cfg, 2, table=half.table.copy(), episodes_done=4, **kw)
+    half = train(cfg, dataclasses.replace(opts, episodes=4), runner=fake_runner)
+    rest = train(cfg, dataclasses.replace(opts, episodes=2), table=half.table.copy(),
+                 episodes_done=4, runner=fake_runner)
     assert rest.episodes_done == 6
     assert_same_table(full.table, rest.table)
-    other = train(cfg, 6, **dict(kw, seed=6))
+    other = train(cfg, dataclasses.replace(opts, seed=6), runner=fake_runner)
     assert not np.array_equal(arrays(other.table)[1], arrays(full.table)[1])
     with pytest.raises(ValueError, match='another gamma'):
-        train(cfg, 1, table=QTable(cfg.spec(), gamma=0.5), **kw)
+        train(cfg, dataclasses.replace(opts, episodes=1), table=QTable(cfg.spec(), gamma=0.5),
+              runner=fake_runner)
 
 
 # -- Real SUMO runs ---------------------------------------------------------------------
@@ -77,7 +82,7 @@ def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(single_se
 def test_short_training_learns_saves_and_loads(book, single_section_net, tmp_path):
     scenario = short_training(book, duration_s=420.0, incident=(120.0, 360.0, 1.0))
     out = tmp_path / 'q.npz'
-    result = train(CONFIG, 2, seed=3, scenario=scenario, book=book, out=out)
+    result = train(CONFIG, TrainingOptions(2, 3, scenario=scenario, book=book, out=out))
     table = result.table
     _, q, visits, _ = arrays(table)
     assert len(table) > 0 and visits.sum() > 0 and np.any(q != 0)
@@ -97,8 +102,9 @@ def test_short_training_learns_saves_and_loads(book, single_section_net, tmp_pat
 @pytest.mark.requires_sumo
 def test_same_seed_same_table_on_one_or_two_workers(book, single_section_net):
     scenario = short_training(book)
-    one = train(CONFIG, 4, seed=11, scenario=scenario, book=book, workers=1)
-    two = train(CONFIG, 4, seed=11, scenario=scenario, book=book, workers=2, progress=True)
+    one = train(CONFIG, TrainingOptions(4, 11, 1, scenario=scenario, book=book))
+    two = train(CONFIG, TrainingOptions(4, 11, 2, scenario=scenario, book=book,
+                                         progress=True))
     assert len(one.reports) == 2 and len(one.table) > 0   # batch 2 explores a learnt table
     assert_same_table(one.table, two.table)
     assert [r.mean_reward for r in one.reports] == [r.mean_reward for r in two.reports]

@@ -1,19 +1,20 @@
-"""Tests of ftc_ros.uncoordinated: the three sub-agents without arterial state."""
+"""Tests of ftc_ros.baselines.uncoordinated: the three sub-agents without arterial state."""
 import dataclasses
 
+from helpers import control_layout
 import numpy as np
 import pytest
 
-from ftc_ros.agent_config import AgentConfig
-from ftc_ros.mdp import ACTIONS, DiscretisationSpec, action_index
-from ftc_ros.qlearning import QAgent, QTable
-from ftc_ros.qtable_io import load_qtable
-from ftc_ros.uncoordinated import (SUB_AGENTS, UncoordinatedController, compose,
-                                   load_uncoordinated, sub_actions, table_paths,
-                                   train_uncoordinated)
+from ftc_contracts.readings import SectionReading
+from ftc_ros.agent.config import AgentConfig
+from ftc_ros.agent.mdp import ACTIONS, DiscretisationSpec, action_index
+from ftc_ros.agent.qlearning import QAgent, QTable
+from ftc_ros.agent.qtable_io import load_qtable
+from ftc_ros.baselines.uncoordinated import (SUB_AGENTS, UncoordinatedController, compose,
+                                             load_uncoordinated, sub_actions, table_paths)
+from ftc_ros.training.loop import TrainingOptions
+from ftc_ros.training.uncoordinated import train_uncoordinated
 from sim_ros.scenario import IncidentSpec
-from sim_ros.sumo_seam import SectionReading
-from helpers import control_layout
 
 SPEC = DiscretisationSpec(include_arterial=False)
 CONFIG = AgentConfig(coordinated=False)
@@ -101,8 +102,8 @@ def test_short_real_training_writes_three_tables(book, single_section_net, tmp_p
     cfg = dataclasses.replace(CONFIG, batch_episodes=2)
     scenario = dataclasses.replace(book.get('training'), duration_s=240.0, warmup_s=60.0,
                                    incident=IncidentSpec(90.0, 210.0, 0.5))
-    tables, meta = train_uncoordinated(cfg, 2, seed=1, scenario=scenario, book=book,
-                                       out_dir=tmp_path)
+    tables, meta = train_uncoordinated(cfg, TrainingOptions(2, 1, scenario=scenario, book=book,
+                                                            out=tmp_path))
     assert meta['episodes'] == 2
     for kind, path in table_paths(tmp_path).items():
         loaded = load_qtable(path, expected_spec=SPEC)

@@ -1,11 +1,11 @@
-"""Unit tests of ftc_ros.upstream_vsl: v0 (eq:v0_VSLcommand) and the L0 bound (eq:l0_bound)."""
+"""Unit tests of ftc_ros.agent.upstream_vsl: v0 (eq:v0_VSLcommand) and the L0 bound (eq:l0_bound)."""
 import math
 
 import pytest
 
-from ftc_ros.upstream_vsl import (BottleneckCase, bottleneck_throughput_veh_h,
-                                  l0_lower_bound_km, snap_to_vsl_grid,
-                                  upstream_speed_limit_kmh)
+from ftc_ros.agent.upstream_vsl import (BottleneckCase, bottleneck_throughput_veh_h,
+                                        l0_lower_bound_km, snap_to_vsl_grid,
+                                        upstream_speed_limit_kmh)
 
 # w = 20 km/h, rho_j = 600 veh/km -> w rho_j = 12000 veh/h
 FD = dict(free_flow_speed_kmh=100.0, backward_wave_speed_kmh=20.0, jam_density_veh_km=600.0)
@@ -128,8 +128,8 @@ def test_l0_bound_does_not_exist_when_denominator_not_positive():
 # -- the upstream sign in runs: bottleneck case, v0 per cycle, L0 once ---------------------
 from types import SimpleNamespace  # noqa: E402
 
-from ftc_ros.upstream_vsl import (UpstreamVsl, UpstreamVslConfig,  # noqa: E402
-                                  bottleneck_case)
+from ftc_ros.agent.upstream_vsl import UpstreamVsl  # noqa: E402
+from ftc_ros.agent.upstream_vsl import UpstreamVslConfig, bottleneck_case
 
 
 def _reading(density, closed=0, inflow=6000.0, length=1600.0):

@@ -1,0 +1,137 @@
+"""What every node of the package shares: typed parameter declaration and the Jazzy main.
+
+Parameters are declared one by one with a description (never automatically from
+overrides, so a typo in a params file is an error, not a silent new parameter), and frozen
+by the node into a dataclass that the core receives.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, Iterable, Optional, Sequence, Tuple
+
+from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.interfaces import InterfaceError
+
+#: A parameter: (name, default value (its type is the parameter's type), description).
+Parameter = Tuple[str, object, str]
+
+
+def declare(node, parameters: Iterable[Parameter]) -> dict:
+    """Declare typed parameters with descriptions on ``node``; their values by name."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    values = {}
+    for name, default, description in parameters:
+        node.declare_parameter(name, default, ParameterDescriptor(description=description))
+        values[name] = node.get_parameter(name).value
+    return values
+
+
+def run_node(factory: Callable, args=None, spin: Optional[Callable] = None,
+             errors: Tuple[type, ...] = ()) -> int:
+    """``main()`` of a node, after ros2/demos@jazzy: init, spin, clean shutdown.
+
+    SIGINT and SIGTERM only ask the node to stop (rclpy's own handlers are off): the spin
+    loop ends after the callback in progress, and ``destroy_node`` runs in full, so the
+    recorder closes its bag and a learning agent saves its table, never cut mid-write.
+
+    Args:
+        factory: Builds the node (after ``rclpy.init``).
+        spin: ``spin(node, stop)`` spins until it is done or ``stop`` (a
+            ``threading.Event``) is set; default :func:`spin_until_stopped`.
+        errors: Exceptions that mean bad configuration: printed as one ``error:`` line,
+            exit status 2.
+    """
+    import signal
+    import threading
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        node = factory()
+        (spin or spin_until_stopped)(node, stop)
+        return 0
+    except errors as exc:
+        print(f'error: {exc}', flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def spin_until_stopped(node, stop, done: Callable[[], bool] = lambda: False) -> None:
+    """Spin ``node`` until ``stop`` is set or ``done()`` is true."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while rclpy.ok(context=node.context) and not stop.is_set() and not done():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+
+
+def publishers(node, topics) -> dict:
+    """A publisher per interface topic (its type and QoS from :mod:`ftc_contracts.ros.interfaces`),
+    by topic name."""
+    return {t.name: node.create_publisher(itf.message_class(t), t.name, itf.qos_profile(t))
+            for t in topics}
+
+
+class SubscriberGate:
+    """Holds a node's first publications until its publishers are matched.
+
+    A message published before a subscriber's DDS endpoint has matched is lost to it (a
+    TRANSIENT_LOCAL topic of depth 1 keeps only the latest), so a recorder that started
+    first can still miss the first cycles of a plan or command topic.  The gate opens, and
+    stays open, once every publisher has at least ``count`` matched subscriptions, or once
+    ``timeout_s`` (wall) has passed since it was made; ``count`` 0 opens it at once.  In
+    lockstep a closed gate costs nothing but time: the simulator re-sends the state, and
+    the node answers once the gate opens.
+    """
+
+    def __init__(self, node, pubs: Sequence, count: int, timeout_s: float):
+        self._node, self._pubs, self._count = node, list(pubs), count
+        self._deadline = time.monotonic() + timeout_s
+        self._open = count <= 0
+
+    def is_open(self) -> bool:
+        """True once the publishers are matched or the timeout has passed."""
+        if not self._open:
+            matched = min(p.get_subscription_count() for p in self._pubs)
+            if matched >= self._count:
+                self._open = True
+            elif time.monotonic() > self._deadline:
+                self._open = True
+                self._node.get_logger().warn(
+                    f'publishing with {matched} of {self._count} expected subscribers '
+                    '(timeout)')
+        return self._open
+
+
+def subscribe(node, handlers, *, depth: Optional[int] = None, raw: bool = False) -> None:
+    """Subscribe ``node`` to each (topic, callback) with the topic's type and QoS."""
+    for topic, callback in handlers:
+        node.create_subscription(itf.message_class(topic), topic.name, callback,
+                                 itf.qos_profile(topic, depth), raw=raw)
+
+
+def decoded(node, topic, msg, convert: Callable = lambda rows: rows):
+    """``convert`` of the message's rows, or None (logged) when it does not match the
+    topic's layout or the conversion rejects it."""
+    try:
+        return convert(topic.layout.decode(msg, topic.name))
+    except InterfaceError as exc:
+        node.get_logger().error(f'ignored: {exc}')
+        return None

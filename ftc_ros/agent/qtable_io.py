@@ -1,0 +1,218 @@
+"""Versioned, pickle-free persistence of the FTC Q-table.
+
+File format (``format_version`` 1): a NumPy ``.npz`` archive written with
+``numpy.savez_compressed`` and read with ``allow_pickle=False``, holding exactly
+
+=========  ===========================  =============================================
+array      dtype, shape                 content
+=========  ===========================  =============================================
+header     uint8 (n,)                   UTF-8 JSON object, see below
+states     int64 (S, L)                 state tuples (bin indices), ascending
+q          float64 (S, 48)              Q-values
+visits     int64 (S, 48)                update counts n(x, a)
+streak     int64 (S, 48)                current run of updates with |dQ| < tolerance
+=========  ===========================  =============================================
+
+The header holds ``format`` (``"ftc_ros.qtable"``), ``format_version``, ``spec``
+(:meth:`ftc_ros.agent.mdp.DiscretisationSpec.to_dict`), ``gamma``, ``tolerance``, ``actions``
+(the joint-action list, so a file from a build with another action order is refused)
+and free-form JSON ``metadata`` (training seed, episodes, convergence figures, ...).
+
+Why ``.npz`` and not JSON + gzip: the table can hold millions of floats; binary arrays are
+several times smaller and faster to read, round-trip float64 exactly, and ``np.load`` with
+``allow_pickle=False`` executes nothing from the file.  The small JSON header keeps the
+descriptive part human-readable (``python -c "import numpy, json; ..."``).
+
+Saving is atomic: the archive is written to a temporary file in the target directory,
+flushed and fsynced, then moved over the target with ``os.replace``; a crash or kill
+mid-save leaves the previous file intact (at worst a stray ``.*.tmp`` file after a kill).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import json
+import os
+from pathlib import Path
+import tempfile
+from typing import Any, Mapping, Optional, Union
+import zipfile
+import zlib
+
+import numpy as np
+
+from ftc_ros.agent.mdp import ACTIONS, DiscretisationSpec
+from ftc_ros.agent.qlearning import QAgent, QTable
+
+FORMAT_NAME = 'ftc_ros.qtable'
+FORMAT_VERSION = 1
+
+_ARRAYS = ('header', 'states', 'q', 'visits', 'streak')
+
+
+class QTableError(ValueError):
+    """A Q-table file cannot be used; the message names the file and the reason."""
+
+    def __init__(self, path: Union[str, os.PathLike], reason: str):
+        super().__init__(f'{os.fspath(path)}: {reason}')
+        self.path = os.fspath(path)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class LoadedQTable:
+    """Result of :func:`load_qtable`.
+
+    Attributes:
+        table: The Q-table (spec, gamma and tolerance from the file).
+        metadata: The free-form metadata saved with it.
+        format_version: Format version of the file.
+    """
+
+    table: QTable
+    metadata: dict = field(default_factory=dict)
+    format_version: int = FORMAT_VERSION
+
+
+def _actions_list() -> list:
+    return [dict(index=a.index, vsl_change_kmh=a.vsl_change_kmh, red_s=a.red_s,
+                 lc_on=a.lc_on) for a in ACTIONS]
+
+
+def save_qtable(path: Union[str, os.PathLike], agent_or_table: Union[QAgent, QTable],
+                metadata: Optional[Mapping[str, Any]] = None) -> Path:
+    """Write the Q-table atomically to ``path`` (conventionally ``*.npz``); return the path.
+
+    Args:
+        path: Target file; its directory must exist.  An existing file is replaced only
+            once the new one is complete on disk.
+        agent_or_table: A :class:`QAgent` (its table is saved) or a :class:`QTable`.
+        metadata: JSON-serialisable mapping (no NaN/inf) stored with the table.
+
+    Raises:
+        TypeError, ValueError: ``metadata`` is not JSON-serialisable.
+        OSError: Writing failed; the previous file, if any, is unchanged and the temporary
+            file is removed.
+    """
+    table = agent_or_table.table if isinstance(agent_or_table, QAgent) else agent_or_table
+    if not isinstance(table, QTable):
+        raise TypeError(f'expected a QAgent or QTable, got {type(agent_or_table).__name__}')
+    header = dict(format=FORMAT_NAME, format_version=FORMAT_VERSION,
+                  spec=table.spec.to_dict(), gamma=table.gamma, tolerance=table.tolerance,
+                  actions=_actions_list(), metadata=dict(metadata or {}))
+    header_bytes = json.dumps(header, allow_nan=False, sort_keys=True).encode('utf-8')
+    states, q, visits, streak = table.to_arrays()
+
+    target = Path(path)
+    directory = target.parent
+    fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f'.{target.name}.', suffix='.tmp')
+    try:
+        with os.fdopen(fd, 'wb') as handle:
+            np.savez_compressed(handle, header=np.frombuffer(header_bytes, dtype=np.uint8),
+                                states=states, q=q, visits=visits, streak=streak)
+            handle.flush()
+            os.fsync(handle.fileno())
+        mode = target.stat().st_mode & 0o777 if target.exists() else 0o644
+        os.chmod(tmp_name, mode)
+        os.replace(tmp_name, target)
+    except BaseException:
+        try:
+            os.unlink(tmp_name)
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_directory(directory)
+    return target
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make the rename durable where the platform allows it (POSIX)."""
+    try:
+        dir_fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dir_fd)
+    except OSError:
+        pass
+    finally:
+        os.close(dir_fd)
+
+
+def load_qtable(path: Union[str, os.PathLike],
+                expected_spec: Optional[DiscretisationSpec] = None) -> LoadedQTable:
+    """Read a Q-table written by :func:`save_qtable`.
+
+    Args:
+        path: The file.
+        expected_spec: If given, the file's discretisation must equal it.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        QTableError: Corrupt or truncated file, unexpected arrays or shapes, bad header,
+            unsupported format version, different action list, or spec mismatch.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f'{path}: no such Q-table file')
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            names = set(archive.files)
+            if names != set(_ARRAYS):
+                raise QTableError(path, f'not a Q-table archive: arrays {sorted(names)}, '
+                                  f'expected {sorted(_ARRAYS)}')
+            arrays = {name: archive[name] for name in _ARRAYS}
+    except QTableError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise QTableError(path, f'corrupt or truncated file ({type(exc).__name__}: {exc})') \
+            from exc
+
+    header = _read_header(path, arrays['header'])
+    version = header.get('format_version')
+    if header.get('format') != FORMAT_NAME:
+        raise QTableError(path, f'header format is {header.get("format")!r}, '
+                          f'expected {FORMAT_NAME!r}')
+    if version != FORMAT_VERSION:
+        raise QTableError(path, f'unsupported format_version {version!r} '
+                          f'(this code reads {FORMAT_VERSION})')
+    missing = {'spec', 'gamma', 'tolerance', 'actions', 'metadata'} - set(header)
+    if missing:
+        raise QTableError(path, f'header lacks {sorted(missing)}')
+    if header['actions'] != _actions_list():
+        raise QTableError(path, 'the action list in the file differs from ftc_ros.agent.mdp.ACTIONS')
+    if not isinstance(header['metadata'], dict):
+        raise QTableError(path, 'header metadata is not a JSON object')
+    try:
+        spec = DiscretisationSpec.from_dict(header['spec'])
+    except (TypeError, ValueError) as exc:
+        raise QTableError(path, f'bad discretisation spec: {exc}') from exc
+    if expected_spec is not None and spec != expected_spec:
+        raise QTableError(path, 'discretisation spec differs from the expected one: '
+                          + _spec_difference(spec, expected_spec))
+    try:
+        table = QTable.from_arrays(spec, header['gamma'], header['tolerance'],
+                                   arrays['states'], arrays['q'], arrays['visits'],
+                                   arrays['streak'])
+    except (TypeError, ValueError) as exc:
+        raise QTableError(path, f'bad table arrays: {exc}') from exc
+    return LoadedQTable(table=table, metadata=header['metadata'], format_version=version)
+
+
+def _read_header(path: Path, raw: np.ndarray) -> dict:
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise QTableError(path, f'header array has dtype {raw.dtype} and shape {raw.shape}, '
+                          'expected uint8 (n,)')
+    try:
+        header = json.loads(raw.tobytes().decode('utf-8'))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise QTableError(path, f'header is not valid UTF-8 JSON ({exc})') from exc
+    if not isinstance(header, dict):
+        raise QTableError(path, 'header is not a JSON object')
+    return header
+
+
+def _spec_difference(found: DiscretisationSpec, expected: DiscretisationSpec) -> str:
+    found_d, expected_d = found.to_dict(), expected.to_dict()
+    parts = [f'{key}: file {found_d[key]!r} != expected {expected_d[key]!r}'
+             for key in found_d if found_d[key] != expected_d[key]]
+    return '; '.join(parts)

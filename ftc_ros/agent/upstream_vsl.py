@@ -1,0 +1,294 @@
+"""Most-upstream VSL sign: its speed limit v0 and the lower bound of its distance L0.
+
+Yuan and Ioannou, subsection "Other Variables and Parameters", eqs. ``eq:v0_VSLcommand``
+and ``eq:l0_bound`` (after Yuan et al. 2022).  The Q-learning agent does not control the
+upstream zone; v0 is chosen so that the inflow q_1 does not exceed the bottleneck
+throughput.  With a triangular fundamental diagram the largest flow that a speed limit v0
+lets through is ``v0 w rho_j / (v0 + w)``; setting it equal to the throughput Q and
+solving for v0 gives ``v0 = w Q / (w rho_j - Q)`` with
+
+* Q = C (no bottleneck): the paper then simply uses v0 = v_f;
+* Q = C_b (bottleneck without capacity drop);
+* Q = (1 - eps0) C_b (bottleneck with capacity drop).
+
+Units: w in km/h, rho_j in veh/km over all lanes, C_b in veh/h over all lanes, so v0 is in
+km/h.  The formula does not cap v0 at v_f (a value above v_f means the sign does not
+bind); :func:`snap_to_vsl_grid` turns it into a displayable limit in [60, 100] km/h.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import enum
+import math
+import numbers
+from typing import Optional, Sequence
+
+from ftc_ros.agent.mdp import SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH
+
+
+class BottleneckCase(enum.Enum):
+    """Which throughput the upstream speed limit is sized for."""
+
+    NONE = 'none'
+    NO_CAPACITY_DROP = 'no_capacity_drop'
+    CAPACITY_DROP = 'capacity_drop'
+
+
+def _finite(name: str, value: Optional[float], *, positive: bool = False,
+            non_negative: bool = False) -> float:
+    if value is None or isinstance(value, bool) or not isinstance(value, numbers.Real) \
+            or not math.isfinite(float(value)):
+        raise ValueError(f'{name} must be a finite number, got {value!r}')
+    if positive and value <= 0:
+        raise ValueError(f'{name} must be > 0, got {value!r}')
+    if non_negative and value < 0:
+        raise ValueError(f'{name} must be >= 0, got {value!r}')
+    return float(value)
+
+
+def _capacity_drop(value: Optional[float]) -> float:
+    eps0 = _finite('capacity_drop_factor', value)
+    if not 0.0 < eps0 < 1.0:
+        raise ValueError(f'capacity_drop_factor must be in (0, 1), got {value!r}')
+    return eps0
+
+
+def bottleneck_throughput_veh_h(case: BottleneckCase, bottleneck_capacity_veh_h: float,
+                                capacity_drop_factor: Optional[float] = None) -> float:
+    """Throughput the upstream limit is sized for, veh/h: C_b or (1 - eps0) C_b.
+
+    Raises:
+        ValueError: ``case`` is NONE (no bottleneck throughput), or bad arguments.
+    """
+    c_b = _finite('bottleneck_capacity_veh_h', bottleneck_capacity_veh_h, positive=True)
+    if case is BottleneckCase.NO_CAPACITY_DROP:
+        return c_b
+    if case is BottleneckCase.CAPACITY_DROP:
+        return (1.0 - _capacity_drop(capacity_drop_factor)) * c_b
+    raise ValueError(f'no bottleneck throughput for case {case!r}')
+
+
+def upstream_speed_limit_kmh(case: BottleneckCase, *, free_flow_speed_kmh: float,
+                             backward_wave_speed_kmh: Optional[float] = None,
+                             jam_density_veh_km: Optional[float] = None,
+                             bottleneck_capacity_veh_h: Optional[float] = None,
+                             capacity_drop_factor: Optional[float] = None) -> float:
+    """Upstream speed limit v0, km/h, eq. ``eq:v0_VSLcommand``.
+
+    * ``NONE``: v_f.
+    * ``NO_CAPACITY_DROP``: ``w C_b / (w rho_j - C_b)``.
+    * ``CAPACITY_DROP``: ``w (1 - eps0) C_b / (w rho_j - (1 - eps0) C_b)``.
+
+    Args:
+        case: The bottleneck situation.
+        free_flow_speed_kmh: v_f, km/h.
+        backward_wave_speed_kmh: w, km/h (> 0); needed unless ``case`` is NONE.
+        jam_density_veh_km: rho_j, veh/km over all lanes; needed unless NONE.
+        bottleneck_capacity_veh_h: C_b, veh/h over all lanes; needed unless NONE.
+        capacity_drop_factor: eps0 in (0, 1); needed for CAPACITY_DROP.
+
+    Raises:
+        ValueError: A missing or invalid argument, or ``w rho_j <= Q`` (the throughput Q
+            is not below the wave capacity w rho_j, so no finite v0 limits the flow to Q).
+    """
+    if not isinstance(case, BottleneckCase):
+        raise ValueError(f'case must be a BottleneckCase, got {case!r}')
+    v_f = _finite('free_flow_speed_kmh', free_flow_speed_kmh, positive=True)
+    if case is BottleneckCase.NONE:
+        return v_f
+    w = _finite('backward_wave_speed_kmh', backward_wave_speed_kmh, positive=True)
+    rho_j = _finite('jam_density_veh_km', jam_density_veh_km, positive=True)
+    throughput = bottleneck_throughput_veh_h(case, bottleneck_capacity_veh_h,
+                                             capacity_drop_factor)
+    wave_capacity = w * rho_j
+    if wave_capacity <= throughput:
+        raise ValueError(f'w rho_j = {wave_capacity:g} veh/h must exceed the throughput '
+                         f'{throughput:g} veh/h; no speed limit yields that flow')
+    return w * throughput / (wave_capacity - throughput)
+
+
+def snap_to_vsl_grid(speed_kmh: float, *, rounding: str = 'down') -> float:
+    """Round a speed to a displayable limit: a multiple of 10 km/h in [60, 100] km/h.
+
+    Args:
+        speed_kmh: Speed, km/h (e.g. from :func:`upstream_speed_limit_kmh`).
+        rounding: ``'down'`` (default; conservative, since the flow a limit lets through
+            grows with it, rounding down keeps q_1 at or below the throughput) or
+            ``'nearest'`` (halves go up).
+
+    Raises:
+        ValueError: Non-finite speed or unknown ``rounding``.
+    """
+    v = _finite('speed_kmh', speed_kmh)
+    steps = v / SPEED_LIMIT_STEP_KMH
+    if rounding == 'down':
+        snapped = math.floor(steps + 1e-9) * SPEED_LIMIT_STEP_KMH
+    elif rounding == 'nearest':
+        snapped = math.floor(steps + 0.5) * SPEED_LIMIT_STEP_KMH
+    else:
+        raise ValueError(f"rounding must be 'down' or 'nearest', got {rounding!r}")
+    return float(min(SPEED_LIMIT_MAX_KMH, max(SPEED_LIMIT_MIN_KMH, snapped)))
+
+
+def l0_lower_bound_km(*, free_flow_speed_kmh: float, mean_density_veh_km: float,
+                      bottleneck_capacity_veh_h: float, capacity_drop_factor: float,
+                      upstream_speed_limit_kmh: float, upstream_density_veh_km: float,
+                      bottleneck_distance_km: float) -> float:
+    """Lower bound of the distance L0 of the upstream VSL sign, km, eq. ``eq:l0_bound``.
+
+    ``L0 > (v_f rho_bar(t0) - (1 - eps0) C_b) v0 L_b / (((1 - eps0) C_b - v0 rho_0(t0)) v_f)``
+
+    The printed equation has an unbalanced parenthesis in its numerator,
+    ``v_f rho_bar(t0) - (1 - eps0) C_b) v0 L_b``; it is read as the quotient above, i.e.
+    the excess of the segment flow v_f rho_bar over the dropped capacity, times v0 L_b,
+    over the spare dropped capacity left by the upstream flow v0 rho_0, times v_f.  The
+    paper places the sign "slightly" beyond this bound.  A bound <= 0 (the segment flow is
+    already below the dropped capacity) is returned as is: then any L0 >= 0 satisfies it.
+
+    Args:
+        free_flow_speed_kmh: v_f, km/h.
+        mean_density_veh_km: rho_bar(t0), mean density of the segment at the incident time
+            t0, veh/km (all lanes).
+        bottleneck_capacity_veh_h: C_b, veh/h (all lanes).
+        capacity_drop_factor: eps0 in (0, 1).
+        upstream_speed_limit_kmh: v0, km/h.
+        upstream_density_veh_km: rho_0(t0), density in the upstream VSL zone at t0, veh/km.
+        bottleneck_distance_km: L_b, distance from the start of section 1 to the lane-drop
+            bottleneck, km.
+
+    Raises:
+        ValueError: Invalid arguments, or ``(1 - eps0) C_b - v0 rho_0 <= 0`` (the upstream
+            flow already reaches the dropped capacity, so no finite L0 exists).
+    """
+    v_f = _finite('free_flow_speed_kmh', free_flow_speed_kmh, positive=True)
+    rho_bar = _finite('mean_density_veh_km', mean_density_veh_km, non_negative=True)
+    c_b = _finite('bottleneck_capacity_veh_h', bottleneck_capacity_veh_h, positive=True)
+    eps0 = _capacity_drop(capacity_drop_factor)
+    v0 = _finite('upstream_speed_limit_kmh', upstream_speed_limit_kmh, positive=True)
+    rho_0 = _finite('upstream_density_veh_km', upstream_density_veh_km, non_negative=True)
+    l_b = _finite('bottleneck_distance_km', bottleneck_distance_km, non_negative=True)
+    dropped = (1.0 - eps0) * c_b
+    denominator = (dropped - v0 * rho_0) * v_f
+    if denominator <= 0:
+        raise ValueError(f'(1 - eps0) C_b - v0 rho_0 = {dropped - v0 * rho_0:g} veh/h is '
+                         '<= 0: the upstream flow reaches the dropped capacity, no L0 bound '
+                         'exists')
+    return (v_f * rho_bar - dropped) * v0 * l_b / denominator
+
+
+def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
+                    closed_lanes: Sequence[int],
+                    critical_density_veh_km_lane: float) -> BottleneckCase:
+    """The corridor's bottleneck situation from one cycle of section readings.
+
+    A closed lane (the incident) is a bottleneck with capacity drop; otherwise a section
+    whose density reaches its critical density (per lane x lanes) is an active bottleneck
+    without capacity drop; otherwise there is none.
+    """
+    if any(c > 0 for c in closed_lanes):
+        return BottleneckCase.CAPACITY_DROP
+    if any(d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)):
+        return BottleneckCase.NO_CAPACITY_DROP
+    return BottleneckCase.NONE
+
+
+@dataclass(frozen=True)
+class UpstreamVslConfig:
+    """Parameters of the upstream sign (``config/agent.yaml: upstream_vsl``).
+
+    Attributes:
+        enabled: Command v0 (else the upstream zone keeps the freeway speed).
+        backward_wave_speed_kmh: w of the triangular fundamental diagram, km/h.
+        jam_density_veh_km_lane: rho_j per lane, veh/km/lane.
+        critical_density_veh_km_lane: density per lane at capacity, veh/km/lane.
+        l0_margin: L0 = margin x its lower bound ("slightly greater"), > 1.
+        l0_min_m: L0 when the bound is below it (or <= 0), m.
+    """
+
+    enabled: bool = False
+    backward_wave_speed_kmh: float = 19.7
+    jam_density_veh_km_lane: float = 133.3
+    critical_density_veh_km_lane: float = 28.0
+    l0_margin: float = 1.1
+    l0_min_m: float = 500.0
+
+
+class UpstreamVsl:
+    """v0 every cycle (eq. ``eq:v0_VSLcommand``) and L0 once, at the incident time t0.
+
+    v0 is sized for the bottleneck case of the cycle (:func:`bottleneck_case`), snapped down
+    to the VSL grid, and changed by at most 10 km/h per cycle like every limit.  L0 (eq.
+    ``eq:l0_bound``) is computed at the first cycle that reports a closed lane, with
+    rho_bar(t0) the mean density of the sections up to the incident, rho_0(t0) estimated as
+    the inflow of section 1 over v_f (the upstream zone is not detected) and L_b the length
+    of the sections up to and including the incident's; it is then kept (it places the
+    sign).  Before the incident (or without one), v0 covers the whole upstream zone
+    (``length_m`` None).
+    """
+
+    def __init__(self, config: UpstreamVslConfig, *, free_flow_speed_kmh: float,
+                 capacity_no_incident_veh_h: float, capacity_incident_veh_h: float,
+                 capacity_drop_factor: float):
+        self.config = config
+        self.v_f = float(free_flow_speed_kmh)
+        self.c_merge = float(capacity_no_incident_veh_h)
+        self.c_incident = float(capacity_incident_veh_h)
+        self.eps0 = float(capacity_drop_factor)
+        self.reset()
+
+    def reset(self) -> None:
+        self.speed_kmh = self.v_f
+        self.length_m: Optional[float] = None
+        self.case = BottleneckCase.NONE
+        self._placed = False
+
+    def step(self, sections, lanes: Sequence[int]) -> tuple[float, Optional[float]]:
+        """(v0 km/h, L0 m or None for the whole zone) for the next cycle.
+
+        Args:
+            sections: The cycle's readings (objects with ``density_veh_km``,
+                ``closed_lanes``, ``inflow_veh_h``, ``length_m``), in section order.
+            lanes: The mainline lanes of each section, same order.
+        """
+        c = self.config
+        lanes = list(lanes)
+        case = bottleneck_case([r.density_veh_km for r in sections], lanes,
+                               [r.closed_lanes for r in sections],
+                               c.critical_density_veh_km_lane)
+        c_b = self.c_incident if case is BottleneckCase.CAPACITY_DROP else self.c_merge
+        rho_j = c.jam_density_veh_km_lane * max(lanes)
+        try:
+            raw = upstream_speed_limit_kmh(
+                case, free_flow_speed_kmh=self.v_f,
+                backward_wave_speed_kmh=c.backward_wave_speed_kmh, jam_density_veh_km=rho_j,
+                bottleneck_capacity_veh_h=c_b, capacity_drop_factor=self.eps0)
+        except ValueError:
+            raw = SPEED_LIMIT_MIN_KMH     # no finite v0 holds the flow: the lowest limit
+        wanted = snap_to_vsl_grid(raw, rounding='down')
+        self.speed_kmh = min(self.speed_kmh + SPEED_LIMIT_STEP_KMH,
+                             max(self.speed_kmh - SPEED_LIMIT_STEP_KMH, wanted))
+        if case is BottleneckCase.CAPACITY_DROP and not self._placed:
+            self.length_m = self._l0_m(sections, c_b, rho_j)
+            self._placed = True
+        self.case = case
+        return self.speed_kmh, self.length_m
+
+    def _l0_m(self, sections, c_b: float, rho_j: float) -> Optional[float]:
+        k = next(j for j, r in enumerate(sections) if r.closed_lanes > 0)
+        upto = sections[:k + 1]
+        c = self.config
+        v0 = snap_to_vsl_grid(upstream_speed_limit_kmh(
+            BottleneckCase.CAPACITY_DROP, free_flow_speed_kmh=self.v_f,
+            backward_wave_speed_kmh=c.backward_wave_speed_kmh, jam_density_veh_km=rho_j,
+            bottleneck_capacity_veh_h=c_b, capacity_drop_factor=self.eps0), rounding='down')
+        try:
+            bound_km = l0_lower_bound_km(
+                free_flow_speed_kmh=self.v_f,
+                mean_density_veh_km=sum(r.density_veh_km for r in upto) / len(upto),
+                bottleneck_capacity_veh_h=c_b, capacity_drop_factor=self.eps0,
+                upstream_speed_limit_kmh=v0,
+                upstream_density_veh_km=sections[0].inflow_veh_h / self.v_f,
+                bottleneck_distance_km=sum(r.length_m for r in upto) / 1000.0)
+        except ValueError:
+            return None                   # no finite bound: the whole zone
+        return max(c.l0_min_m, c.l0_margin * bound_km * 1000.0)

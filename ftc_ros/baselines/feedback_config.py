@@ -1,0 +1,69 @@
+"""Typed reading of ``config/feedback.yaml``: the feedback baselines' parameters as data.
+
+:func:`load_feedback_config` parses the file into a frozen
+:class:`ftc_ros.baselines.feedback.FeedbackConfig`; a missing or unknown key, a wrong type or an
+out-of-range value raises :class:`ftc_contracts.config.ConfigError` whose message starts with
+``<file>: <dotted.key>:``.  Zhang and Ioannou's VSL constants are written in their own
+units (mi/h, veh/mi) and converted here (1 mi = 1.609344 km).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional, Union
+
+from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
+from ftc_ros.baselines.feedback import KM_PER_MILE, FeedbackConfig
+
+__all__ = ['ConfigError', 'load_feedback_config']
+
+
+def _read(top: Section) -> dict:
+    top.reject_unknown({'feedback'})
+    fb = top.section('feedback')
+    fb.reject_unknown({'critical_density_veh_km_lane', 'alinea', 'queue_override', 'vsl'})
+    al = fb.section('alinea')
+    al.reject_unknown({'gain_veh_h_per_percent', 'occupancy_setpoint_percent',
+                       'rate_min_veh_h', 'rate_max_veh_h', 'snap_red'})
+    qo = fb.section('queue_override')
+    qo.reject_unknown({'enabled', 'queue_max_m', 'jam_spacing_m'})
+    vsl = fb.section('vsl')
+    vsl.reject_unknown({'lambda_mi_h', 'delta1_veh_mi', 'delta2_veh_mi', 'density'})
+    setpoint = al.raw('occupancy_setpoint_percent', None)
+    if setpoint is not None:
+        setpoint = al.number('occupancy_setpoint_percent', min=0, max=100)
+    critical = fb.number('critical_density_veh_km_lane', min=0)
+    if critical <= 0:
+        raise fb.error('must be > 0', 'critical_density_veh_km_lane')
+    values = dict(
+        critical_density_veh_km_lane=critical,
+        occupancy_setpoint_percent=setpoint,
+        alinea_gain_veh_h_per_percent=al.number('gain_veh_h_per_percent', min=0),
+        rate_min_veh_h=al.number('rate_min_veh_h', min=1),
+        rate_max_veh_h=al.number('rate_max_veh_h', min=1),
+        snap_red=al.boolean('snap_red'),
+        queue_override=qo.boolean('enabled'),
+        queue_max_m=qo.number('queue_max_m', min=1),
+        jam_spacing_m=qo.number('jam_spacing_m', min=1),
+        vsl_gain_kmh=vsl.number('lambda_mi_h', min=0) * KM_PER_MILE,
+        vsl_band_veh_km=vsl.number('delta1_veh_mi', min=0) / KM_PER_MILE,
+        vsl_margin_veh_km=vsl.number('delta2_veh_mi', min=0) / KM_PER_MILE,
+        vsl_density=vsl.string('density', choices=('downstream', 'own')),
+    )
+    if values['rate_min_veh_h'] >= values['rate_max_veh_h']:
+        raise al.error('rate_min_veh_h must be below rate_max_veh_h', 'rate_min_veh_h')
+    return values
+
+
+def load_feedback_config(path: Optional[Union[str, Path]] = None) -> FeedbackConfig:
+    """Read ``config/feedback.yaml`` (or ``path``) into a :class:`FeedbackConfig`.
+
+    Raises:
+        ConfigError: Unreadable or malformed file, missing/unknown key, bad value.
+    """
+    path = Path(path) if path is not None else config_path('feedback.yaml')
+    try:
+        return FeedbackConfig(**_read(load_yaml(path)))
+    except ValueError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f'{path}: {exc}') from exc

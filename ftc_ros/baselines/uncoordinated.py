@@ -1,0 +1,193 @@
+"""Q-learning without coordination: three separate sub-agents (VSL, LC, RM), one table each.
+
+Yuan and Ioannou, "Numerical Simulations", baseline 3 ("Q-learning without coordination"):
+the same learning algorithm as the coordinated agent (:mod:`ftc_ros.agent.qlearning`: learning
+rate, exploration, gamma, convergence rule unchanged), but
+
+* three independent learners, each choosing **one action variable**: the VSL change
+  {0, -10, +10} km/h, the ramp-meter red time {0, 0.5, ..., 6} s (3 s green), or the LC
+  advice upstream of the on-ramp merge {off, on};
+* their state **lacks the arterial variables** (dominant phase n_p and the four estimated
+  demands): ``DiscretisationSpec(include_arterial=False)``, i.e. (rho_i, q_net, w_o, n_c);
+  the controller never reads the signal state;
+* each learner gets the section's reward R (:func:`ftc_ros.agent.controller.section_reward`) for
+  its own action, the other two being part of its environment (independent learners).
+
+Each sub-agent's table keeps the joint-action columns of :data:`ftc_ros.agent.mdp.ACTIONS` (so the
+table files and their checks are the same as the coordinated agent's) but acts only on its
+own slice: the VSL agent on the actions with red 0 and LC off, the RM agent on those with
+VSL hold and LC off, the LC agent on VSL hold and red 0 (:func:`sub_actions`).  Their three
+choices are composed into one joint command (:func:`compose`).  In a section without an
+on-ramp only the VSL agent acts (the other two have the single "off" action and record
+nothing).
+
+Training uses the coordinated trainer's scheme unchanged (:mod:`ftc_ros.training.coordinated`): same
+episode seeds, the same batches on frozen tables, transitions applied in episode order, the
+same budget when called with the same arguments; the three tables are saved atomically after
+every batch as ``qtable_uncoordinated_<vsl|rm|lc>.npz``.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+import time
+from typing import Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+
+from ftc_contracts.control import Commands, ControlLayout
+from ftc_ros.agent.config import AgentConfig, load_agent_config
+from ftc_ros.agent.controller import (action_command, build_observation, due_reward,
+                                      snap_speed_limit_kmh)
+from ftc_ros.agent.mdp import ACTIONS, action_index, available_actions
+from ftc_ros.agent.qlearning import QAgent, QTable, Transition
+from ftc_ros.agent.qtable_io import load_qtable
+
+#: The sub-agents, in the order their exploration generators are salted.
+SUB_AGENTS: Tuple[str, ...] = ('vsl', 'rm', 'lc')
+#: Shipped table folder (inside the package) and file name pattern.
+DATA_DIR = Path(__file__).resolve().parent.parent / 'data'
+FILE_PATTERN = 'qtable_uncoordinated_{}.npz'
+
+
+def table_paths(directory: Optional[Path] = None) -> Dict[str, Path]:
+    """The three table files in ``directory`` (default: the shipped ``ftc_ros/data``)."""
+    folder = Path(directory) if directory is not None else DATA_DIR
+    return {kind: folder / FILE_PATTERN.format(kind) for kind in SUB_AGENTS}
+
+
+def sub_actions(kind: str, has_onramp: bool, speed_limit_kmh: float) -> Tuple[int, ...]:
+    """Joint-action indices sub-agent ``kind`` may choose now (its one variable varies).
+
+    Args:
+        kind: 'vsl', 'rm' or 'lc'.
+        has_onramp: Whether the section has an on-ramp.
+        speed_limit_kmh: Current limit on the VSL grid, km/h.
+    """
+    joint = available_actions(has_onramp, speed_limit_kmh)
+    if kind == 'vsl':
+        keep = [a for a in joint if ACTIONS[a].red_s == 0.0 and not ACTIONS[a].lc_on]
+    elif kind == 'rm':
+        keep = [a for a in joint if ACTIONS[a].vsl_change_kmh == 0 and not ACTIONS[a].lc_on]
+    elif kind == 'lc':
+        keep = [a for a in joint if ACTIONS[a].vsl_change_kmh == 0 and ACTIONS[a].red_s == 0.0]
+    else:
+        raise ValueError(f'unknown sub-agent {kind!r}; known: {", ".join(SUB_AGENTS)}')
+    return tuple(keep)
+
+
+def compose(vsl_action: int, rm_action: int, lc_action: int) -> int:
+    """Joint action of the three sub-agents' choices (VSL change, red time, LC advice)."""
+    return action_index(ACTIONS[vsl_action].vsl_change_kmh, ACTIONS[rm_action].red_s,
+                        ACTIONS[lc_action].lc_on)
+
+
+class UncoordinatedController:
+    """Runner controller of the three sub-agents (the paper's QL without coordination).
+
+    Args:
+        agents: One :class:`QAgent` per sub-agent name in :data:`SUB_AGENTS`; every table's
+            spec must exclude the arterial variables.
+        config: Agent parameters (v_f, w_r, C_b of the reward).
+        learning: Explore (each agent epsilon-greedy with its own generator) and record
+            transitions; False: greedy.
+
+    Attributes:
+        transitions: Per sub-agent, the transitions recorded since :meth:`reset`.
+        rewards: The section rewards recorded (one per section and cycle).
+    """
+
+    name = 'ql_uncoordinated'
+
+    def __init__(self, agents: Mapping[str, QAgent], config: AgentConfig, *,
+                 learning: bool = False):
+        if set(agents) != set(SUB_AGENTS):
+            raise ValueError(f'need exactly the sub-agents {SUB_AGENTS}, got {sorted(agents)}')
+        for kind, agent in agents.items():
+            if agent.table.spec.include_arterial:
+                raise ValueError(f'sub-agent {kind!r}: its table includes the arterial '
+                                 'variables; the uncoordinated agents must not')
+        self.agents = dict(agents)
+        self.config = config
+        self.learning = learning
+        self.spec = agents['vsl'].table.spec
+        self.transitions: Dict[str, List[Transition]] = {k: [] for k in SUB_AGENTS}
+        self.rewards: List[float] = []
+        self._onramp: Dict[int, bool] = {}
+        self._warmup_s = 0.0
+        self._limits: Dict[int, float] = {}
+        self._previous: Dict[int, Tuple[Tuple[int, ...], Dict[str, int], float]] = {}
+
+    def reset(self, layout: ControlLayout) -> None:
+        """Start a run: the sections (on-ramps) and the warm-up; clears all memory."""
+        self._onramp = {s.index: s.has_onramp for s in layout.sections}
+        self._warmup_s = layout.warmup_s
+        self._limits = {}
+        self._previous = {}
+        self.transitions = {k: [] for k in SUB_AGENTS}
+        self.rewards = []
+
+    def state(self, reading) -> Tuple[int, ...]:
+        """Discretised state of a section: (rho, q_net, w_o, n_c); no arterial variable."""
+        return self.spec.discretise(build_observation(reading, None))
+
+    def act(self, time_s: float, sections, intersections=(), signals=()) -> Commands:
+        """Commands for the next cycle; ``intersections`` and ``signals`` are not read."""
+        if time_s + 1e-9 < self._warmup_s:
+            return Commands()
+        commands = {}
+        for reading in sections:
+            i = reading.index
+            if i not in self._onramp:
+                raise ValueError(f'section {i} is not in the layout given to reset()')
+            state = self.state(reading)
+            limit = self._limits.get(i)
+            if limit is None:
+                limit = snap_speed_limit_kmh(float(reading.speed_limit_kmh))
+            available = {k: sub_actions(k, self._onramp[i], limit) for k in SUB_AGENTS}
+            if self.learning:
+                self._record(i, reading, state, available)
+                chosen = {k: self.agents[k].act(state, available[k]) for k in SUB_AGENTS}
+            else:
+                chosen = {k: self.agents[k].greedy(state, available[k]) for k in SUB_AGENTS}
+            joint = compose(chosen['vsl'], chosen['rm'], chosen['lc'])
+            command = action_command(joint, limit, self._onramp[i])
+            self._limits[i] = command.speed_limit_kmh
+            self._previous[i] = (state, chosen, float(time_s))
+            commands[i] = command
+        incident = any(r.closed_lanes > 0 for r in sections)
+        return Commands(sections=commands, incident_lc_advice=incident)
+
+    def _record(self, i: int, reading, state, available: Mapping[str, Tuple[int, ...]]):
+        previous = self._previous.get(i)
+        r = due_reward(previous, reading, self._warmup_s, self.config)
+        if r is None:
+            return
+        prev_state, prev_actions, _ = previous
+        self.rewards.append(r)
+        for kind in SUB_AGENTS:
+            if kind != 'vsl' and not self._onramp[i]:
+                continue  # no on-ramp: the RM and LC agents have no choice, nothing to learn
+            self.transitions[kind].append(
+                Transition(prev_state, prev_actions[kind], r, state, available[kind]))
+
+
+def load_uncoordinated(directory: Optional[Path] = None,
+                       config: Optional[AgentConfig] = None) -> UncoordinatedController:
+    """A greedy controller from the three saved tables in ``directory`` (default: shipped).
+
+    Raises:
+        FileNotFoundError: A table file is missing (the message names it).
+        QTableError: A table is corrupt or made for another state spec.
+    """
+    config = dataclasses.replace(config or load_agent_config(), coordinated=False)
+    agents = {}
+    for kind, path in table_paths(directory).items():
+        if not path.is_file():
+            raise FileNotFoundError(f'{path}: no such Q-table file (sub-agent {kind!r} of '
+                                    "ql_uncoordinated; make it with 'train_agent "
+                                    "--uncoordinated')")
+        loaded = load_qtable(path, expected_spec=config.spec())
+        agents[kind] = QAgent(loaded.table, np.random.default_rng(0))
+    return UncoordinatedController(agents, config)

@@ -1,0 +1,275 @@
+"""ROS 2 freeway agent node: ``ros2 run ftc_ros agent`` (or the ``agent`` console script).
+
+    agent --ros-args --params-file config/agent_node.yaml -p learning:=true
+
+A thin wrapper around a runner controller (by default the Q-learning agent of
+:mod:`ftc_ros.agent.controller` with the shipped table).  It reads the layout and the scenario
+(TRANSIENT_LOCAL), and for every section state it answers with VSL, RM and LC commands
+for every section (``/ftc/commands/sections``) and the corridor-wide commands
+(``/ftc/commands/corridor``), stamped with the state's ``time_s``.  The coordinated agent
+needs the signal state of the same cycle: with ``sync_signal_plan`` it waits for the plan
+message of that time (the lockstep order of the in-process runner: plan first, then the
+agent).  A state it has already answered gets the same commands again.
+
+Learning (``learning: true``): epsilon-greedy exploration with the seeded generator
+(``exploration_seed``) and the Q-update of every transition as it is observed.  The table is
+saved atomically to ``save_path`` every ``save_every_cycles`` cycles and at shutdown; a
+restarted agent with ``learning`` resumes from ``save_path`` when it exists.
+
+Exploring (``explore: true``, without ``learning``): the same epsilon-greedy choices, but the
+table is not updated: the run is recorded and learnt from afterwards (``learn_from_bags``;
+the paper's online loop, ``online_learning``).  A greedy agent that learns only from its
+own greedy runs never changes its policy, so the loop explores.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+from rclpy.node import Node
+
+from ftc_contracts.control import ControlLayout
+from ftc_contracts.readings import SectionReading
+from ftc_contracts.ros import codec
+from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers, run_node,
+                                    subscribe)
+
+from ..agent.config import AgentConfig, load_agent_config
+from ..agent.controller import QLearningController, section_reward
+from ..agent.qlearning import QAgent
+from ..agent.qtable_io import QTableError, load_qtable, save_qtable
+from ..registry import CONTROLLERS
+
+#: Where a learning agent keeps its table by default (ROS's per-user folder).
+DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
+QL_CONTROLLERS = ('ql_coordinated',)
+
+PARAMETERS = (
+    ('controller', 'ql_coordinated', "Freeway controller: 'ql_coordinated' (the paper's "
+                                     "agent, can learn), or any other name run_scenario "
+                                     "knows (e.g. feedback, alinea, ql_uncoordinated)."),
+    ('table_path', '', 'Q-table to load; empty: the table of agent.yaml (the shipped one).'),
+    ('agent_config', '', 'agent.yaml to read; empty: the shipped one.'),
+    ('learning', False, 'Explore and update the table online (Q-learning controllers).'),
+    ('explore', False, 'Explore (epsilon-greedy) without updating the table (learn from '
+                       'the recorded bag afterwards).'),
+    ('save_path', '', 'Where a learning agent saves (and resumes) its table; empty: '
+                      '~/.ros/ftc_ros/qtable_online.npz.'),
+    ('save_every_cycles', 20, 'Save the learning table every this many control cycles.'),
+    ('exploration_seed', 0, 'Seed of the exploration generator.'),
+    ('wait_for_subscribers', 0, 'Answer no state until both command topics have this many '
+                                'matched subscribers (or wait_timeout_s has passed).'),
+    ('wait_timeout_s', 60.0, 'Wall seconds wait_for_subscribers waits at most.'),
+    ('sync_signal_plan', True, 'Act only once the signal plan of the same cycle has '
+                               'arrived (coordinated agent).'),
+)
+
+
+@dataclass(frozen=True)
+class AgentNodeConfig:
+    controller: str
+    table_path: str
+    agent_config: str
+    learning: bool
+    explore: bool
+    save_path: str
+    save_every_cycles: int
+    exploration_seed: int
+    wait_for_subscribers: int
+    wait_timeout_s: float
+    sync_signal_plan: bool
+
+    def resolved_save_path(self) -> Path:
+        return Path(self.save_path or DEFAULT_SAVE_PATH).expanduser()
+
+
+def build_controller(c: AgentNodeConfig):
+    """The controller the parameters name (ValueError for an unknown one)."""
+    if c.controller in QL_CONTROLLERS:
+        config = dataclasses.replace(load_agent_config(c.agent_config or None),
+                                     coordinated=True)
+        path = Path(c.table_path) if c.table_path else config.resolved_table_path()
+        if c.learning and c.resolved_save_path().exists():
+            path = c.resolved_save_path()  # resume from the last saved table
+        table = load_qtable(path, expected_spec=config.spec()).table
+        agent = QAgent(table, np.random.default_rng(c.exploration_seed))
+        return QLearningController(agent, config, learning=c.learning or c.explore,
+                                   learn_online=c.learning), path
+    if c.learning or c.explore:
+        raise ValueError(f'controller {c.controller!r} does not learn; set learning and '
+                         'explore false')
+    if c.controller not in CONTROLLERS:
+        raise ValueError(f"parameter 'controller': unknown controller {c.controller!r}; "
+                         f"known: {', '.join(CONTROLLERS)}")
+    return CONTROLLERS[c.controller](), None
+
+
+def reward_rows(readings: list[SectionReading], config: AgentConfig) -> list[dict]:
+    """Rows of :data:`interfaces.SECTION_REWARD`: the agent's reward R of each section."""
+    rows = []
+    for r in readings:
+        value = section_reward(r, config)
+        rows.append(dict(section=r.index, time_s=r.time_s,
+                         reward=0.0 if value is None else value,
+                         defined=float(value is not None)))
+    return rows
+
+
+class AgentNode(Node):
+    """The agent node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('ftc_agent', **kwargs)
+        self.config = AgentNodeConfig(**declare(self, PARAMETERS))
+        self.controller, loaded = build_controller(self.config)
+        self.needs_plan = bool(getattr(getattr(self.controller, 'spec', None),
+                                       'include_arterial', False))
+        self.sections: Optional[list] = None
+        self.scenario: Optional[codec.ScenarioInfo] = None
+        self.answered_s = -1.0
+        self.cycles = 0
+        self._states = {}
+        self._plans = {}
+        self._last_msgs = None
+        self._upstream_kmh: Optional[float] = None
+        self._pubs = publishers(self, (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS))
+        # the reward of every state, for the recorder and offline learning (no one need listen)
+        self._reward_config = load_agent_config(self.config.agent_config or None)
+        self._reward_pub = publishers(self, (itf.SECTION_REWARD,))[itf.SECTION_REWARD.name]
+        self._gate = SubscriberGate(self, self._pubs.values(),
+                                    self.config.wait_for_subscribers,
+                                    self.config.wait_timeout_s)
+        subscribe(self, [(itf.LAYOUT, self._on_layout), (itf.SCENARIO, self._on_scenario),
+                         (itf.SECTION_STATE, self._on_state), (itf.SIGNAL_PLAN, self._on_plan)])
+        self.get_logger().info(f'controller {self.config.controller}'
+                               + (f', table {loaded}' if loaded else '')
+                               + (', learning' if self.config.learning else
+                                  ', exploring' if self.config.explore else ''))
+
+    # -- set-up -------------------------------------------------------------------------
+    def _on_layout(self, msg) -> None:
+        sections = decoded(self, itf.LAYOUT, msg, codec.sections_from_rows)
+        if sections is not None:
+            self.sections = sections
+            self._configure()
+
+    def _on_scenario(self, msg) -> None:
+        scenario = decoded(self, itf.SCENARIO, msg, lambda rows: codec.scenario_from_row(rows[0]))
+        if scenario is not None:
+            self.scenario = scenario
+            self._upstream_kmh = scenario.freeway_speed_kmh
+            self._configure()
+
+    @property
+    def ready(self) -> bool:
+        return self.sections is not None and self.scenario is not None
+
+    def _configure(self) -> None:
+        if not self.ready:
+            return
+        self.controller.reset(ControlLayout(tuple(self.sections), self.scenario.warmup_s,
+                                            self.scenario.seed))
+        self.answered_s = -1.0
+        self.get_logger().info(f'{len(self.sections)} sections, warm-up '
+                               f'{self.scenario.warmup_s:g} s')
+
+    # -- acting -------------------------------------------------------------------------
+    def _on_state(self, msg) -> None:
+        readings, acts = decoded(self, itf.SECTION_STATE, msg, codec.readings_from_rows) \
+            or ((), {})
+        if not readings:
+            return
+        t = readings[0].time_s
+        if t == self.answered_s and self._last_msgs is not None:
+            self._publish(self._last_msgs)  # the simulator re-sent: answer again
+            return
+        if t < self.answered_s:
+            return
+        if t not in self._states:
+            self._reward_pub.publish(itf.SECTION_REWARD.layout.to_msg(
+                reward_rows(readings, self._reward_config)))
+        self._states[t] = (readings, acts)
+        self._try_act(t)
+
+    def _on_plan(self, msg) -> None:
+        plan = decoded(self, itf.SIGNAL_PLAN, msg, codec.signal_states_from_rows)
+        if plan is None:
+            return
+        t, _, states = plan
+        self._plans[t] = states
+        for old in [k for k in self._plans if k < t]:
+            del self._plans[old]
+        for k in sorted(self._states):
+            self._try_act(k)
+
+    def _plan_for(self, t: float):
+        if t in self._plans:
+            return self._plans[t]
+        if self.needs_plan and self.config.sync_signal_plan:
+            return None
+        older = [k for k in self._plans if k <= t]
+        return self._plans[max(older)] if older else ()
+
+    def _try_act(self, t: float) -> None:
+        if not self.ready or t not in self._states:
+            return
+        signals = self._plan_for(t)
+        if signals is None:
+            return
+        readings, acts = self._states.pop(t)
+        for old in [k for k in self._states if k < t]:
+            del self._states[old]
+        try:
+            commands = self.controller.act(t, readings, (), signals)
+        except ValueError as exc:
+            self.get_logger().error(f'no commands for t = {t:g} s: {exc}')
+            return
+        rows, corridor = codec.command_rows(t, commands, self.sections, acts,
+                                            self.scenario.freeway_speed_kmh,
+                                            self._upstream_kmh)
+        self._upstream_kmh = corridor['upstream_speed_limit_kmh']
+        self._last_msgs = (rows, corridor)
+        self.answered_s = t
+        self._publish(self._last_msgs)
+        self.cycles += 1
+        if self.config.learning and self.cycles % self.config.save_every_cycles == 0:
+            self.save()
+
+    def _publish(self, msgs) -> None:
+        if not self._gate.is_open():
+            return  # the simulator re-sends the state: answered then
+        rows, corridor = msgs
+        # corridor first: the simulator moves on once it holds both
+        self._pubs[itf.CORRIDOR_COMMANDS.name].publish(
+            itf.CORRIDOR_COMMANDS.layout.to_msg([corridor]))
+        self._pubs[itf.SECTION_COMMANDS.name].publish(itf.SECTION_COMMANDS.layout.to_msg(rows))
+
+    # -- saving -------------------------------------------------------------------------
+    def save(self) -> Optional[Path]:
+        """Save the learning table atomically (None when not learning)."""
+        if not self.config.learning:
+            return None
+        path = self.config.resolved_save_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_qtable(path, self.controller.agent,
+                    metadata=dict(source='ftc_agent online learning', cycles=self.cycles))
+        self.get_logger().info(f'table saved to {path}')
+        return path
+
+    def destroy_node(self):
+        if self.config.learning:
+            self.save()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run_node(AgentNode, args, errors=(ValueError, FileNotFoundError, QTableError))
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

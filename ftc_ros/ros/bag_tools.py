@@ -1,0 +1,161 @@
+"""Command-line tools over recorded bags: continuous learning and offline analysis.
+
+    learn_from_bags BAG [BAG ...] --out NEW.npz [--table OLD.npz] [--agent-config F]
+    analyse_bag BAG [--out DIR]
+
+``learn_from_bags`` applies the Q-updates of every transition the bags hold
+(:func:`ftc_ros.ros.bags.learn_from_bags`) and writes the new table; it reports, per bag, the
+transitions used and those skipped, with the reason.  A bag that cannot be read is
+reported and the others are still learnt (exit status 1 when any bag failed, 2 when
+nothing could be learnt).
+
+``analyse_bag`` prints the paper's metrics of the run the bag recorded (the simulator's
+``/ftc/metrics``; w_o and w_a are recomputed from the recorded state as a check) and
+writes PNG plots of the section densities, speed limits, on-ramp queues and signal plans
+over time.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+from typing import Optional, Sequence
+
+from ftc_contracts.config import ConfigError
+from ftc_ros.agent.qtable_io import QTableError
+from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
+from sim_ros.metrics import arterial_queue_m, onramp_queue_m
+
+
+def learn_main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog='learn_from_bags', description=__doc__.splitlines()[0])
+    p.add_argument('bags', nargs='+', type=Path, help='bag folders (rosbag2, mcap or sqlite3)')
+    p.add_argument('--out', type=Path, required=True, help='the new table (.npz)')
+    p.add_argument('--table', type=Path, help='the table to start from (default: the '
+                                              "agent config's, i.e. the shipped one)")
+    p.add_argument('--agent-config', type=Path, help='agent.yaml (default: the shipped one)')
+    p.add_argument('--json', type=Path, help='also write the report here')
+    args = p.parse_args(argv)
+    try:
+        report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)
+    except (QTableError, FileNotFoundError, ConfigError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    for b in report['bags']:
+        if 'error' in b:
+            print(f"{b['bag']}: ERROR {b['error']}")
+            continue
+        why = ', '.join(f'{n} {r}' for r, n in sorted(b['skipped'].items())) or 'none'
+        print(f"{b['bag']}: {b['used']} transitions used; skipped: {why}")
+    print(f"total: {report['used']} used, {report['skipped']} skipped; table "
+          f"{report['table_out'] or 'not written (nothing to learn)'}")
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=1))
+    if report['used'] == 0:
+        return 2
+    return 1 if any('error' in b for b in report['bags']) else 0
+
+
+def queue_check(run: BagRun) -> tuple[float, float]:
+    """(w_o, w_a) in m recomputed from the recorded state, after the warm-up."""
+    warmup = run.scenario.warmup_s if run.scenario else 0.0
+    onramps = {s.index for s in run.sections if s.has_onramp}
+    return (onramp_queue_m([c.sections for c in run.cycles], warmup, onramps),
+            arterial_queue_m([c.intersections for c in run.cycles], warmup))
+
+
+def plot_run(run: BagRun, out: Path) -> list[Path]:
+    """PNG plots of the recorded run in ``out``: densities, speed limits, ramp queues,
+    signal cycles."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    out.mkdir(parents=True, exist_ok=True)
+    cycles = [c for c in run.cycles if c.sections]
+    t_min = [c.time_s / 60 for c in cycles]
+    written = []
+
+    def figure(name: str, ylabel: str, series: dict, title: str) -> None:
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for label, ys in series.items():
+            ax.plot(t_min[:len(ys)], ys, label=label)
+        ax.set_xlabel('simulation time (min)')
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        if series:
+            ax.legend(fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        path = out / f'{name}.png'
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    idx = [s.index for s in run.sections]
+    by = [{r.index: r for r in c.sections} for c in cycles]
+    figure('density', 'density (veh/km)',
+           {f'section {i}': [b[i].density_veh_km for b in by] for i in idx},
+           'Section densities')
+    figure('speed_limit', 'speed limit (km/h)',
+           {f'section {i}': [b[i].speed_limit_kmh for b in by] for i in idx},
+           'Speed limits in force')
+    figure('onramp_queue', 'on-ramp queue (m)',
+           {f'on-ramp {s.index}': [b[s.index].onramp_queue_m for b in by]
+            for s in run.sections if s.has_onramp}, 'On-ramp queues')
+    plans = [c for c in run.cycles if c.signals]
+    if plans:
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for k in range(len(plans[0].signals)):
+            ax.step([c.time_s / 60 for c in plans], [c.signals[k].plan.cycle_s for c in plans],
+                    where='post', label=f'intersection {plans[0].signals[k].index}')
+        ax.set_xlabel('simulation time (min)')
+        ax.set_ylabel('cycle length (s)')
+        ax.set_title('Signal plans in force')
+        ax.legend(fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        path = out / 'signal_plans.png'
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def analyse_main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog='analyse_bag', description=__doc__.splitlines()[0])
+    p.add_argument('bag', type=Path)
+    p.add_argument('--out', type=Path, help='folder for the PNG plots (default: '
+                                            '<bag>_plots)')
+    args = p.parse_args(argv)
+    try:
+        run = read_bag(args.bag)
+    except BagError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    sc = run.scenario
+    print(f'{run.path}: {len(run.cycles)} cycles, {len(run.sections)} sections'
+          + (f', seed {sc.seed}, {sc.duration_s / 60:g} min, warm-up {sc.warmup_s / 60:g} min'
+             if sc else ''))
+    if run.bad_messages:
+        print(f'messages that did not decode: {dict(run.bad_messages)}')
+    if run.filled_plans:
+        print(f'{run.filled_plans} cycle(s) without a recorded signal plan: the plan in force '
+              'was filled in')
+    w_o, w_a = queue_check(run)
+    m = run.metrics
+    if m is None:
+        print('no /ftc/metrics in the bag (the run did not finish?): T_t, stops and E are '
+              'unknown')
+    else:
+        print('| T_t (min) | stops | E (g/veh/km) | w_o (m) | w_a (m) | N_v | fail-safe '
+              'cycles | rejected commands |')
+        print('|---:|---:|---:|---:|---:|---:|---:|---:|')
+        print(f"| {m['travel_time_min']:.2f} | {m['stops']:.2f} | {m['co2_g_veh_km']:.1f} | "
+              f"{m['onramp_queue_m']:.1f} | {m['arterial_queue_m']:.1f} | {m['trips']:.0f} | "
+              f"{m['failsafe_cycles']:.0f} | {m['rejected_commands']:.0f} |")
+    print(f'recomputed from the recorded state: w_o {w_o:.1f} m, w_a {w_a:.1f} m')
+    out = args.out or args.bag.with_name(args.bag.name + '_plots')
+    for path in plot_run(run, out):
+        print(f'wrote {path}')
+    return 0

@@ -1,0 +1,264 @@
+"""Bag I/O at the boundary: rosbag2 bags -> plain per-cycle records -> Q-learning transitions.
+
+:func:`read_bag` opens a bag written by the recorder (or by ``ros2 bag record`` on a ROS
+install) with ``rosbags`` and turns its interface topics into a :class:`BagRun`: the layout,
+the scenario, and one :class:`Cycle` per control cycle (section readings with the actuator
+settings in force, intersection readings, the signal states, the metrics at the end).  The
+learner and the analysis consume only these records.
+
+:func:`transitions_from_run` rebuilds, per section, the transitions
+``(x_k, a_k, R_{k+1}, x_{k+1}, A(x_{k+1}))`` that :class:`ftc_ros.agent.controller.QLearningController`
+records online, from two consecutive cycles:
+
+* x_k from the readings of cycle k and the signal plan in force after it;
+* a_k from the actuator settings in force during cycle k + 1 (reported in the state of
+  k + 1): the speed-limit change from the limit of cycle k, the red time, the LC advice.
+  This is what the simulator applied, so rejected commands and fail-safe cycles are
+  learnt as what they did; settings outside the agent's action set are skipped;
+* R_{k+1} = :func:`ftc_ros.agent.controller.section_reward` of the readings of cycle k + 1 with
+  the learner's agent config.
+
+Skipped transitions are counted by reason.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from ftc_contracts.ros import codec
+from ftc_contracts.ros import interfaces as itf
+from ftc_ros.agent.config import load_agent_config
+from ftc_ros.agent.controller import build_observation, section_reward
+from ftc_ros.agent.mdp import ObservationError, action_index, available_actions
+from ftc_ros.agent.qlearning import QAgent, Transition
+from ftc_ros.agent.qtable_io import load_qtable, save_qtable
+
+
+class BagError(ValueError):
+    """A bag that cannot be read: missing, truncated, corrupt or without the interface."""
+
+
+@dataclass
+class Cycle:
+    """What a bag holds about the control cycle that ended at ``time_s`` (s)."""
+
+    time_s: float
+    sections: list = field(default_factory=list)          # SectionReading, section order
+    actuators: Dict[int, codec.Actuators] = field(default_factory=dict)
+    intersections: list = field(default_factory=list)     # IntersectionReading
+    signals: Optional[tuple] = None                       # IntersectionSignalState
+    planned_at_s: Optional[float] = None
+    rewards: Dict[int, Optional[float]] = field(default_factory=dict)
+
+
+@dataclass
+class BagRun:
+    """One bag as plain records."""
+
+    path: Path
+    sections: List[codec.SectionInfo]
+    scenario: Optional[codec.ScenarioInfo]
+    cycles: List[Cycle]
+    metrics: Optional[Dict[str, float]]
+    #: messages that did not decode, by topic
+    bad_messages: Counter = field(default_factory=Counter)
+    topics: Dict[str, int] = field(default_factory=dict)
+    #: cycles whose plan was not recorded and was filled in (:func:`fill_missing_plans`)
+    filled_plans: int = 0
+
+
+def _open_messages(path: Path):
+    """Yield (topic, message) in bag order, deserialised with the bag's own definitions."""
+    from rosbags.highlevel import AnyReader
+    try:
+        with AnyReader([path]) as reader:
+            conns = [c for c in reader.connections if c.topic in itf.BY_NAME]
+            for conn, _stamp, raw in reader.messages(connections=conns):
+                yield conn.topic, reader.deserialize(raw, conn.msgtype)
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises many types for a damaged bag
+        raise BagError(f'{path}: cannot read the bag ({type(exc).__name__}: {exc})') from exc
+
+
+def read_bag(path) -> BagRun:
+    """The interface records of one bag.
+
+    Raises:
+        BagError: The bag is missing, unreadable, or has no section state.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    sections, scenario, metrics = None, None, None
+    cycles: Dict[float, Cycle] = {}
+    bad: Counter = Counter()
+    topics: Counter = Counter()
+
+    def cycle(t: float) -> Cycle:
+        return cycles.setdefault(t, Cycle(t))
+
+    for name, msg in _open_messages(path):
+        topic = itf.BY_NAME[name]
+        topics[name] += 1
+        if topic.layout is None:
+            continue
+        try:
+            rows = topic.layout.decode(msg, name)
+            if topic is itf.LAYOUT:
+                sections = codec.sections_from_rows(rows)
+            elif topic is itf.SCENARIO:
+                scenario = codec.scenario_from_row(rows[0])
+            elif topic is itf.METRICS:
+                metrics = rows[0]
+            elif topic is itf.SECTION_STATE and rows:
+                readings, acts = codec.readings_from_rows(rows)
+                c = cycle(readings[0].time_s)
+                c.sections, c.actuators = readings, acts
+            elif topic is itf.INTERSECTION_STATE and rows:
+                inters = codec.intersections_from_rows(rows)
+                cycle(inters[0].time_s).intersections = inters
+            elif topic is itf.SIGNAL_PLAN:
+                t, planned_at, states = codec.signal_states_from_rows(rows)
+                c = cycle(t)
+                c.signals, c.planned_at_s = states, planned_at
+            elif topic is itf.SECTION_REWARD and rows:
+                c = cycle(rows[0]['time_s'])
+                c.rewards = {int(r['section']): (r['reward'] if r['defined'] else None)
+                             for r in rows}
+        except itf.InterfaceError:
+            bad[name] += 1
+    if not any(c.sections for c in cycles.values()):
+        raise BagError(f'{path}: no {itf.SECTION_STATE.name} messages (topics found: '
+                       f'{dict(topics) or "none"})')
+    if sections is None:
+        raise BagError(f'{path}: no {itf.LAYOUT.name} message')
+    ordered = [cycles[t] for t in sorted(cycles)]
+    filled = fill_missing_plans(ordered)
+    return BagRun(path, sections, scenario, ordered, metrics, bad, dict(topics), filled)
+
+
+def fill_missing_plans(cycles: Sequence[Cycle]) -> int:
+    """Give each cycle without a recorded plan the plan that was in force; the count.
+
+    The plan topic keeps only its latest message (TRANSIENT_LOCAL, depth 1), so a
+    recorder that falls behind can miss one.  Plans change only at a replan, and each
+    message says when its plan was made (``planned_at_s``): the plan in force after cycle
+    t is the next recorded one if that was planned at or before t, else the last recorded
+    one before t.  This is exact; a cycle with neither stays without a plan.
+    """
+    with_plan = [c for c in cycles if c.signals]
+    filled = 0
+    for c in cycles:
+        if c.signals or not c.sections:
+            continue
+        nxt = next((p for p in with_plan if p.time_s > c.time_s), None)
+        prev = next((p for p in reversed(with_plan) if p.time_s < c.time_s), None)
+        src = nxt if nxt is not None and nxt.planned_at_s <= c.time_s + 1e-9 else prev
+        if src is not None:
+            c.signals, c.planned_at_s = src.signals, src.planned_at_s
+            filled += 1
+    return filled
+
+
+def _signal_beside(c: Cycle, info: codec.SectionInfo):
+    if not c.signals:
+        return None
+    return next((s for s in c.signals if s.index == info.intersection), None)
+
+
+def transitions_from_run(run: BagRun, spec, config) -> Tuple[list, Counter]:
+    """(transitions in cycle-then-section order, skipped counts by reason) of a bag run.
+
+    Args:
+        run: The bag's records.
+        spec: The table's :class:`ftc_ros.agent.mdp.DiscretisationSpec`.
+        config: The learner's :class:`ftc_ros.agent.config.AgentConfig` (reward).
+    """
+    warmup = run.scenario.warmup_s if run.scenario else 0.0
+    period = run.scenario.control_period_s if run.scenario else None
+    info = {s.index: s for s in run.sections}
+    out, skipped = [], Counter()
+    cycles = [c for c in run.cycles if c.sections]
+    for a, b in zip(cycles, cycles[1:]):
+        if period is not None and abs(b.time_s - a.time_s - period) > 1e-6:
+            skipped['gap between recorded cycles'] += len(a.sections)
+            continue
+        by_b = {r.index: r for r in b.sections}
+        for ra in a.sections:
+            s = info.get(ra.index)
+            rb = by_b.get(ra.index)
+            if s is None or rb is None:
+                skipped['section missing from the layout or the next cycle'] += 1
+                continue
+            if a.time_s + 1e-9 < warmup:
+                skipped['decided before the warm-up ended'] += 1
+                continue
+            sig_a, sig_b = _signal_beside(a, s), _signal_beside(b, s)
+            if spec.include_arterial and (sig_a is None or sig_b is None):
+                skipped['no signal plan recorded for the cycle'] += 1
+                continue
+            r = section_reward(rb, config)
+            if r is None:
+                skipped['no demand (reward undefined)'] += 1
+                continue
+            act = b.actuators[ra.index]
+            try:
+                change = act.speed_limit_kmh - ra.speed_limit_kmh
+                action = action_index(change, act.ramp_red_s, act.lc_advice)
+                available = available_actions(s.has_onramp, ra.speed_limit_kmh)
+                if action not in available:
+                    raise ValueError('not available')
+                x = spec.discretise(build_observation(ra, sig_a))
+                x2 = spec.discretise(build_observation(rb, sig_b))
+                next_avail = available_actions(s.has_onramp, rb.speed_limit_kmh)
+            except (ValueError, ObservationError):
+                skipped['settings outside the action set or state space'] += 1
+                continue
+            out.append(Transition(x, action, r, x2, next_avail))
+    return out, skipped
+
+
+def learn_from_bags(paths: Sequence, out_path, table_path=None, config_path=None) -> dict:
+    """Apply the transitions of every readable bag to a Q-table; write the new table.
+
+    A bag that cannot be read is reported and skipped; the others are still learnt.
+
+    Returns:
+        A report: per bag the transitions used and skipped by reason (or its error), the
+        totals, and the table written.
+    """
+    import numpy as np
+
+    config = load_agent_config(config_path)
+    src = Path(table_path) if table_path else config.resolved_table_path()
+    loaded = load_qtable(src, expected_spec=config.spec())
+    agent = QAgent(loaded.table, np.random.default_rng(0))
+    report = dict(table_in=str(src), bags=[], used=0, skipped=0)
+    for p in paths:
+        entry = dict(bag=str(p))
+        try:
+            run = read_bag(p)
+        except BagError as exc:
+            entry['error'] = str(exc)
+            report['bags'].append(entry)
+            continue
+        transitions, skipped = transitions_from_run(run, agent.table.spec, config)
+        agent.apply_transitions(transitions)
+        entry.update(used=len(transitions), skipped=dict(skipped),
+                     bad_messages=dict(run.bad_messages), filled_plans=run.filled_plans)
+        report['used'] += len(transitions)
+        report['skipped'] += sum(skipped.values())
+        report['bags'].append(entry)
+    if report['used'] == 0:
+        report['table_out'] = None
+        return report
+    dst = Path(out_path)
+    meta = dict(loaded.metadata)
+    meta['learned_from_bags'] = list(meta.get('learned_from_bags', [])) + \
+        [b['bag'] for b in report['bags'] if 'error' not in b]
+    save_qtable(dst, agent, metadata=meta)
+    report['table_out'] = str(dst)
+    return report

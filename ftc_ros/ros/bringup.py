@@ -1,0 +1,208 @@
+"""Bring up the system for one scenario: simulator, signal planner and agent (and optionally
+the recorder) as separate processes talking over DDS, shut down together.
+
+    bringup --scenario moderate --seed 1 [--record runs/moderate_s1] [--learning]
+
+The stand-in for ``ros2 launch ftc_ros ftc_bringup.launch.py`` where there is no ``launch``
+(this machine); on a ROS install the launch file starts the same nodes.  Each node is
+started as ``python -m <module> --ros-args --params-file config/<node>.yaml -p ...``.  The
+simulator runs the scenario in lockstep and exits when it is over; then the other nodes get
+SIGINT (the agent saves its table, the recorder closes its bag) and the run's metrics are
+printed.  Ctrl-C stops everything the same way.
+"""
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import List, Optional, Sequence
+
+from ftc_contracts.config import ConfigError, config_path
+from sim_ros.network import load_network_spec
+from sim_ros.scenario import load_scenarios
+
+NODES = {  # name -> (module, params file)
+    'recorder': ('ftc_ros.ros.recorder_node', 'recorder_node.yaml'),
+    'signal_planner': ('arterial_ros.planner_node', 'planner_node.yaml'),
+    'agent': ('ftc_ros.ros.agent_node', 'agent_node.yaml'),
+    'sim': ('sim_ros.sim_node', 'sim_node.yaml'),
+}
+
+
+@dataclass
+class Process:
+    name: str
+    popen: subprocess.Popen
+
+
+def node_command(name: str, overrides: Sequence[tuple]) -> List[str]:
+    """The command line that starts node ``name`` with parameter ``overrides``."""
+    module, params = NODES[name]
+    cmd = [sys.executable, '-m', module, '--ros-args', '--params-file',
+           str(config_path(params))]
+    for key, value in overrides:
+        if isinstance(value, bool):
+            value = 'true' if value else 'false'
+        cmd += ['-p', f'{key}:={value}']
+    return cmd
+
+
+def uses_planner(scenario: str, scenarios_file: Optional[Path]) -> bool:
+    """Whether the scenario's signals come from the planner (else fixed plans)."""
+    book = load_scenarios(scenarios_file)
+    sc = book.get(scenario)
+    return (book.settings.signal_control == 'planner'
+            and load_network_spec(sc.network).n_intersections > 0)
+
+
+def stop(processes: Sequence[Process], grace_s: float = 15.0) -> None:
+    """SIGINT every process still running, then wait; kill what is left after the grace."""
+    for p in processes:
+        if p.popen.poll() is None:
+            p.popen.send_signal(signal.SIGINT)
+    end = time.monotonic() + grace_s
+    for p in processes:
+        try:
+            p.popen.wait(timeout=max(0.1, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.popen.kill()
+            p.popen.wait()
+
+
+@dataclass(frozen=True)
+class BringupOptions:
+    """How :func:`bring_up` runs the nodes.
+
+    Attributes:
+        record: Record every topic into this bag folder; None records nothing.
+        storage: Bag storage plugin, 'mcap' or 'sqlite3'.
+        controller: The agent node's controller (``ftc_ros.registry`` names).
+        learning: The agent learns online.
+        explore: The agent explores without learning.
+        exploration_seed: Seed of the agent's exploration generator.
+        table: Q-table for the agent; None: the shipped one.
+        save_path: Where a learning agent saves its table.
+        scenarios_file: A ``scenarios.yaml`` other than the shipped one.
+        timeout_s: Wall-clock limit of the run, s.
+        log_dir: Folder of the nodes' logs; None: a temporary folder.
+    """
+
+    record: Optional[Path] = None
+    storage: str = 'mcap'
+    controller: str = 'ql_coordinated'
+    learning: bool = False
+    explore: bool = False
+    exploration_seed: int = 0
+    table: Optional[Path] = None
+    save_path: Optional[Path] = None
+    scenarios_file: Optional[Path] = None
+    timeout_s: float = 3600.0
+    log_dir: Optional[Path] = None
+
+
+def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions()) -> dict:
+    """Run one scenario through the ROS nodes; the simulator's metrics (and return codes).
+
+    Raises:
+        RuntimeError: A node failed, or the run took longer than ``options.timeout_s``
+            (wall s); the nodes' logs are named.
+    """
+    o = options
+    record, scenarios_file = o.record, o.scenarios_file
+    log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    result_file = log_dir / 'result.json'
+    common = [('scenario', scenario), ('seed', seed)]
+    if scenarios_file:
+        common.append(('scenarios_file', str(scenarios_file)))
+    agent = [('controller', o.controller), ('learning', o.learning), ('explore', o.explore),
+             ('exploration_seed', o.exploration_seed)]
+    if o.table:
+        agent.append(('table_path', str(o.table)))
+    if o.save_path:
+        agent.append(('save_path', str(o.save_path)))
+    # each node holds its answers until every listener of its topics has matched (a
+    # subscriber that matches late loses what was published before)
+    recorders = 1 if record else 0
+    agent.append(('wait_for_subscribers', 1 + recorders))  # the simulator, the recorder
+    plan = ([('signal_planner', common + [('wait_for_subscribers', 2 + recorders)])]
+            if uses_planner(scenario, scenarios_file) else [])  # + the agent
+    order = ([('recorder', [('bag_path', str(record)), ('storage', o.storage)])]
+             if record else []) + plan + [('agent', agent)]
+    sim = common + [('result_file', str(result_file)),
+                    ('wait_for_subscribers', len(order))]
+    processes: List[Process] = []
+    try:
+        for name, overrides in order + [('sim', sim)]:
+            log = open(log_dir / f'{name}.log', 'w')
+            processes.append(Process(name, subprocess.Popen(
+                node_command(name, overrides), stdout=log, stderr=subprocess.STDOUT)))
+        sim_p = processes[-1].popen
+        end = time.monotonic() + o.timeout_s
+        while sim_p.poll() is None:
+            for p in processes[:-1]:
+                if p.popen.poll() is not None:
+                    raise RuntimeError(f'node {p.name} exited with {p.popen.returncode}; '
+                                       f'log: {log_dir / (p.name + ".log")}')
+            if time.monotonic() > end:
+                raise RuntimeError(f'the run took longer than {o.timeout_s:g} s; logs in '
+                                   f'{log_dir}')
+            time.sleep(0.2)
+        if sim_p.returncode != 0 or not result_file.exists():
+            raise RuntimeError(f'the simulator exited with {sim_p.returncode}; log: '
+                               f'{log_dir / "sim.log"}')
+    finally:
+        # the recorder last, so that it has everything the others sent
+        stop([p for p in processes if p.name != 'recorder'])
+        stop([p for p in processes if p.name == 'recorder'])
+    out = json.loads(result_file.read_text())
+    out['return_codes'] = {p.name: p.popen.returncode for p in processes}
+    out['log_dir'] = str(log_dir)
+    return out
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', default='high_incident')
+    p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--record', type=Path, help='record every interface topic to this bag')
+    p.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'))
+    p.add_argument('--controller', default='ql_coordinated')
+    p.add_argument('--learning', action='store_true', help='the agent learns online')
+    p.add_argument('--table', type=Path, help='Q-table for the agent (default: shipped)')
+    p.add_argument('--save-path', type=Path, help="the learning agent's table")
+    p.add_argument('--scenarios-file', type=Path)
+    p.add_argument('--timeout', type=float, default=3600.0, help='wall s (default 3600)')
+    p.add_argument('--log-dir', type=Path, help="folder for the nodes' logs")
+    args = p.parse_args(argv)
+    try:
+        out = bring_up(args.scenario, args.seed, BringupOptions(
+            record=args.record, storage=args.storage, controller=args.controller,
+            learning=args.learning, table=args.table, save_path=args.save_path,
+            scenarios_file=args.scenarios_file, timeout_s=args.timeout, log_dir=args.log_dir))
+    except (ConfigError, RuntimeError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    print(f"{out['scenario']} seed {out['seed']} through ROS ({args.controller}): "
+          f"T_t {out['travel_time_min']:.2f} min, stops {out['stops']:.2f}, "
+          f"E {out['co2_g_veh_km']:.1f} g/veh/km, w_o {out['onramp_queue_m']:.1f} m, "
+          f"w_a {out['arterial_queue_m']:.1f} m, N_v {out['trips']:.0f}; "
+          f"{out['failsafe_cycles']:.0f} fail-safe cycles, "
+          f"{out['rejected_commands']:.0f} rejected commands")
+    if args.record:
+        print(f'bag: {args.record}')
+    return 0
+
+
+if __name__ == '__main__':
+    os.environ.setdefault('PYTHONUNBUFFERED', '1')
+    sys.exit(main())

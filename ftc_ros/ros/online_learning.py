@@ -1,0 +1,153 @@
+"""The paper's online loop: deploy through ROS, record, learn from the bags, repeat.
+
+    online_learning --out runs/online [--scenario moderate ...] [--seed 1]
+                    [--max-iterations 10] [--workers 2]
+
+Iteration i runs every scenario (default: the paper's four) through the ROS nodes
+(:func:`ftc_ros.ros.bringup.bring_up`, lockstep, the agent on table i, exploring with the
+adaptive epsilon-greedy rule and an exploration seed of the iteration's own), records each
+run to a bag, and learns table i + 1 from those bags (:func:`ftc_ros.ros.bags.learn_from_bags`).
+The metrics are those of the exploring runs, as the paper measures its continuously
+learning deployment.  ``--greedy`` deploys without exploring instead; a greedy agent that
+learns only from its own runs keeps its policy (the taken action's value only moves
+towards the rewards, which are >= 0, while the others stay 0), so that loop stops at
+once.
+It stops when the mean travel time T_t, the mean on-ramp queue w_o and the mean arterial
+queue w_a over the scenarios each changed by less than ``--tolerance`` (1 %) between the
+iterations of the last three pairs (three consecutive iterations), or after
+``--max-iterations``.  Everything of iteration i is kept in ``OUT/iter_<i>/`` (bags, logs,
+``table.npz`` = the table it deployed); ``OUT/report.json`` and the printed table report
+every iteration.  An interrupted loop resumes: a finished iteration is read back, not rerun.
+
+Parallel runs (``--workers``) each get a ROS domain of their own, so that their nodes do not
+hear each other.
+"""
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+import os
+from pathlib import Path
+import shutil
+import sys
+from typing import List, Optional, Sequence
+
+from ftc_contracts.config import ConfigError
+from ftc_ros.agent.config import load_agent_config
+from ftc_ros.ros.bags import learn_from_bags
+from ftc_ros.ros.bringup import BringupOptions, bring_up
+from sim_ros.scenario import load_scenarios
+
+PAPER_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
+WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
+
+
+def _run_one(job: tuple) -> dict:
+    scenario, seed, table, bag, logs, domain, explore, exploration_seed = job
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if bag.exists():  # a half-written bag of an interrupted run
+        shutil.rmtree(bag)
+    out = bring_up(scenario, seed, BringupOptions(record=bag, table=table, log_dir=logs,
+                                                  explore=explore,
+                                                  exploration_seed=exploration_seed))
+    return {k: out[k] for k in ('scenario', 'seed', *WATCHED, 'stops', 'co2_g_veh_km',
+                                'trips', 'failsafe_cycles', 'rejected_commands')}
+
+
+def relative_change(a: float, b: float) -> float:
+    """|b - a| / |a| (0 when both are 0)."""
+    if a == b:
+        return 0.0
+    return abs(b - a) / abs(a) if a else float('inf')
+
+
+def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool:
+    """True when each watched mean changed by < ``tolerance`` over the last ``pairs``
+    iteration-to-iteration steps (3 consecutive iterations for pairs = 2)."""
+    if len(history) < pairs + 1:
+        return False
+    tail = history[-(pairs + 1):]
+    return all(relative_change(a[k], b[k]) < tolerance
+               for a, b in zip(tail, tail[1:]) for k in WATCHED)
+
+
+def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path],
+            max_iterations: int, tolerance: float, workers: int, base_domain: int,
+            explore: bool = True) -> dict:
+    """Run the loop (see the module docstring); returns the report."""
+    out.mkdir(parents=True, exist_ok=True)
+    current = out / 'iter_0' / 'table.npz'
+    if not current.exists():
+        current.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(table or load_agent_config().resolved_table_path(), current)
+    history: List[dict] = []
+    for i in range(max_iterations):
+        folder = out / f'iter_{i}'
+        done = folder / 'runs.json'
+        if done.exists():
+            runs = json.loads(done.read_text())
+        else:
+            jobs = [(sc, seed, folder / 'table.npz', folder / f'bag_{sc}', folder / f'log_{sc}',
+                     base_domain + j, explore, 1000 * i + j) for j, sc in enumerate(scenarios)]
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                runs = list(pool.map(_run_one, jobs))
+            done.write_text(json.dumps(runs, indent=1))
+        means = {k: sum(r[k] for r in runs) / len(runs) for k in WATCHED}
+        history.append(dict(iteration=i, **means, runs=runs))
+        print(f'iteration {i}: ' + ', '.join(f'{k} {v:.3f}' for k, v in means.items()),
+              flush=True)
+        if converged(history, tolerance):
+            break
+        nxt = out / f'iter_{i + 1}' / 'table.npz'
+        if not nxt.exists():
+            nxt.parent.mkdir(parents=True, exist_ok=True)
+            learnt = learn_from_bags([folder / f'bag_{sc}' for sc in scenarios], nxt,
+                                     folder / 'table.npz')
+            (folder / 'learning.json').write_text(json.dumps(learnt, indent=1))
+            if learnt['table_out'] is None:
+                raise RuntimeError(f'iteration {i}: nothing learnt from the bags '
+                                   f'({folder / "learning.json"})')
+    report = dict(scenarios=list(scenarios), seed=seed, tolerance=tolerance, explore=explore,
+                  converged=converged(history, tolerance), iterations=history)
+    (out / 'report.json').write_text(json.dumps(report, indent=1))
+    return report
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog='online_learning', description=__doc__.splitlines()[0])
+    p.add_argument('--out', type=Path, required=True, help='folder of the iterations')
+    p.add_argument('--scenario', action='append', help='repeat; default: the paper\'s 4')
+    p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--table', type=Path, help='starting table (default: the shipped one)')
+    p.add_argument('--max-iterations', type=int, default=10)
+    p.add_argument('--tolerance', type=float, default=0.01)
+    p.add_argument('--workers', type=int, default=1)
+    p.add_argument('--greedy', action='store_true', help='deploy without exploring')
+    p.add_argument('--base-domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0))
+                   + 1, help='ROS domain of the first parallel run (default: ours + 1)')
+    args = p.parse_args(argv)
+    scenarios = args.scenario or list(PAPER_SCENARIOS)
+    try:
+        book = load_scenarios()
+        for sc in scenarios:
+            book.get(sc)
+        report = iterate(args.out, scenarios, args.seed, args.table, args.max_iterations,
+                         args.tolerance, args.workers, args.base_domain,
+                         explore=not args.greedy)
+    except (ConfigError, RuntimeError, FileNotFoundError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    print('| iteration | T_t (min) | w_o (m) | w_a (m) |')
+    print('|---:|---:|---:|---:|')
+    for h in report['iterations']:
+        print(f"| {h['iteration']} | {h['travel_time_min']:.3f} | {h['onramp_queue_m']:.1f} | "
+              f"{h['arterial_queue_m']:.1f} |")
+    print(f"{'converged' if report['converged'] else 'not converged'} after "
+          f"{len(report['iterations'])} iteration(s) (tolerance {args.tolerance:.0%})")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,94 @@
+"""ROS 2 recorder node: every interface topic into a rosbag2 bag, through ``rosbags``.
+
+    recorder --ros-args -p bag_path:=runs/moderate_s1 -p storage:=mcap
+
+There is no ``ros2 bag`` here (no rosbag2 wheels), so this node records: it subscribes to
+every topic of :data:`ftc_contracts.ros.interfaces.TOPICS` as serialized CDR (``raw=True``, with each
+topic's own QoS) and writes the bytes unchanged, with the message definitions embedded, to a
+rosbag2 bag (MCAP by default, or sqlite3), version 9: ``ros2 bag info``, Foxglove and
+PlotJuggler open it.  Timestamps are the node clock (the simulator's ``/clock`` under
+``use_sim_time``), ns.  The bag is closed (and so complete) when the node shuts down.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+import time
+
+from rclpy.node import Node
+
+from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.node import declare, run_node, subscribe
+
+STORAGES = ('mcap', 'sqlite3')
+
+PARAMETERS = (
+    ('bag_path', '', 'Bag folder to create (must not exist); empty: '
+                     'ftc_bag_<date>_<time> in the working directory.'),
+    ('storage', 'mcap', "Storage plugin: 'mcap' or 'sqlite3'."),
+)
+
+
+def open_writer(path: Path, storage: str):
+    """An open rosbags ``Writer`` for ``path`` and the Jazzy typestore."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    if storage not in STORAGES:
+        raise ValueError(f"parameter 'storage': {storage!r} is not one of {STORAGES}")
+    if path.exists():
+        raise ValueError(f"parameter 'bag_path': {path} exists; a bag is never overwritten")
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    writer = Writer(path, version=9, storage_plugin=plugin)
+    writer.open()
+    return writer
+
+
+def typestore():
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+class RecorderNode(Node):
+    """The recorder node (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('ftc_recorder', **kwargs)
+        values = declare(self, PARAMETERS)
+        self.path = Path(values['bag_path'] or time.strftime('ftc_bag_%Y%m%d_%H%M%S'))
+        self.writer = open_writer(self.path, values['storage'])
+        store = typestore()
+        self.counts = {}
+        self._connections = {}
+        for topic in itf.TOPICS:
+            self._connections[topic.name] = self.writer.add_connection(
+                topic.name, topic.msg_type, typestore=store)
+            self.counts[topic.name] = 0
+        subscribe(self, [(t, self._callback(t.name)) for t in itf.TOPICS],
+                  depth=itf.RECORDER_DEPTH, raw=True)
+        self.get_logger().info(f'recording {len(itf.TOPICS)} topics to {self.path} '
+                               f'({values["storage"]})')
+
+    def _callback(self, name: str):
+        def write(data: bytes) -> None:
+            stamp = self.get_clock().now().nanoseconds
+            self.writer.write(self._connections[name], stamp, data)
+            self.counts[name] += 1
+        return write
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+            self.get_logger().info(f'bag {self.path} closed: {sum(self.counts.values())} '
+                                   'messages')
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run_node(RecorderNode, args, errors=(ValueError,))
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Offline training of the agents on the single-section network (docs/AGENT.md)."""

@@ -1,0 +1,94 @@
+"""``train_agent``: offline Q-learning on the single-section network (docs/AGENT.md).
+
+    train_agent --episodes N --workers 2 --seed S --out PATH [--resume PATH]
+    train_agent --uncoordinated --episodes N --out FOLDER
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+import sys
+from typing import Optional, Sequence
+
+from ftc_contracts.config import ConfigError
+
+from ..agent.config import load_agent_config
+from ..agent.qtable_io import QTableError, load_qtable
+from ..baselines.uncoordinated import DATA_DIR, table_paths
+from .coordinated import train
+from .loop import TrainingOptions
+from .uncoordinated import train_uncoordinated
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``train_agent``: offline training; defaults from ``config/agent.yaml``."""
+    parser = argparse.ArgumentParser(prog='train_agent', description=__doc__.splitlines()[0])
+    parser.add_argument('--config', type=Path, default=None,
+                        help='agent config (default: config/agent.yaml)')
+    parser.add_argument('--episodes', type=int, default=None, help='episodes to run now')
+    parser.add_argument('--workers', type=int, default=None, help='worker processes')
+    parser.add_argument('--seed', type=int, default=None, help='training seed')
+    parser.add_argument('--out', type=Path, default=None, help='Q-table file to write')
+    parser.add_argument('--resume', type=Path, default=None,
+                        help='continue from this saved table (its seed unless --seed)')
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+    parser.add_argument('--uncoordinated', action='store_true',
+                        help='train the three uncoordinated sub-agents (VSL, RM, LC; no '
+                        'arterial state); --out is then a folder (default ftc_ros/data) '
+                        'receiving qtable_uncoordinated_<vsl|rm|lc>.npz')
+    args = parser.parse_args(argv)
+    if args.uncoordinated:
+        return _main_uncoordinated(args)
+    try:
+        config = load_agent_config(args.config)
+        table, done, prior, seed = None, 0, {}, args.seed
+        if args.resume is not None:
+            loaded = load_qtable(args.resume, expected_spec=config.spec())
+            table = loaded.table
+            done = int(loaded.metadata.get('episodes', 0))
+            prior = loaded.metadata
+            if seed is None:
+                seed = loaded.metadata.get('seed')
+        seed = config.seed if seed is None else int(seed)
+        out = args.out or args.resume or config.resolved_table_path()
+        options = TrainingOptions(args.episodes or config.episodes, seed,
+                                  args.workers or config.workers, out=out,
+                                  progress=not args.no_progress)
+        result = train(config, options, table=table, episodes_done=done, prior=prior)
+    except (ConfigError, QTableError, FileNotFoundError, ValueError) as exc:
+        print(f'train_agent: {exc}', file=sys.stderr)
+        return 2
+    conv = result.metadata.get('convergence', {})
+    print(f'train_agent: {result.episodes_done} episodes, '
+          f'{conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} pairs converged, '
+          f'table {os.fspath(out)}')
+    return 0
+
+
+def _main_uncoordinated(args) -> int:
+    if args.resume is not None:
+        print('train_agent: --resume is not supported with --uncoordinated', file=sys.stderr)
+        return 2
+    try:
+        config = load_agent_config(args.config)
+        out = args.out or DATA_DIR
+        out.mkdir(parents=True, exist_ok=True)
+        seed = config.seed if args.seed is None else int(args.seed)
+        options = TrainingOptions(args.episodes or config.episodes, seed,
+                                  args.workers or config.workers, out=out,
+                                  progress=not args.no_progress)
+        tables, meta = train_uncoordinated(config, options)
+    except (ConfigError, FileNotFoundError, ValueError) as exc:
+        print(f'train_agent: {exc}', file=sys.stderr)
+        return 2
+    for kind, path in table_paths(out).items():
+        conv = tables[kind].convergence_report(config.window).as_dict()
+        print(f'train_agent --uncoordinated: {meta.get("episodes")} episodes, sub-agent '
+              f'{kind}: {conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} '
+              f'pairs converged, table {os.fspath(path)}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

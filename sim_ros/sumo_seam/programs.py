@@ -1,0 +1,135 @@
+"""Pure tables of the seam: the 5-phase signal and ramp-meter programs, the incident scene,
+and the SUMO additional file (detectors + default programs) of a run.
+
+Units: time s, length m. The detectors and the phase plan: docs/CORRIDOR.md,
+docs/INTERFACES.md.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+import xml.etree.ElementTree as ET
+
+from ..network import APPROACHES, Layout
+from ..scenario import SimulationSettings
+
+#: Phase contents of the 5-phase plan: (approach, movement) pairs served in each phase.
+PHASE_MOVEMENTS: tuple[frozenset[tuple[str, str]], ...] = (
+    frozenset({('S', 'l'), ('S', 't'), ('S', 'r')}),
+    frozenset({('S', 't'), ('S', 'r'), ('N', 't'), ('N', 'r')}),
+    frozenset({('N', 'l'), ('N', 't'), ('N', 'r')}),
+    frozenset({('W', 't'), ('W', 'r'), ('E', 't'), ('E', 'r')}),
+    frozenset({('W', 'l'), ('E', 'l')}),
+)
+INCIDENT_ROUTE = 'incident_route'
+#: Vehicle ids of the stopped vehicles of the incident scene start with this.
+BLOCKER_PREFIX = 'incident_'
+VEH_SPACE_M = 7.5
+ADDITIONAL_FILE = 'detectors_signals.add.xml'
+
+
+def signal_phases(links: list[tuple[str, str]], greens_s: list[float], yellow_s: float,
+                  all_red_s: float) -> list[tuple[float, str]]:
+    """The (duration s, state) phases of the 5-phase plan for a signal's link table.
+
+    Each phase j is followed by a yellow for the movements that stop at the end of it
+    (movements that carry on into phase j+1 stay green); phase 5 is followed by an all-red.
+    """
+    if len(greens_s) != 5:
+        raise ValueError(f'a 5-phase plan needs 5 greens, got {len(greens_s)}')
+    phases = []
+    for j, green in enumerate(greens_s):
+        served = PHASE_MOVEMENTS[j]
+        nxt = PHASE_MOVEMENTS[j + 1] if j < 4 else frozenset()
+        phases.append((green, ''.join('G' if mv in served else 'r' for mv in links)))
+        if yellow_s > 0:
+            phases.append((yellow_s, ''.join(
+                ('G' if mv in nxt else 'y') if mv in served else 'r' for mv in links)))
+    if all_red_s > 0:
+        phases.append((all_red_s, 'r' * len(links)))
+    return [(d, s) for d, s in phases if d > 0]
+
+
+def meter_phases(red_s: float, green_s: float) -> list[tuple[float, str]]:
+    """Ramp-meter program: a fixed green and a red of ``red_s`` (0 = meter off)."""
+    if red_s <= 0:
+        return [(3600.0, 'G')]
+    return [(green_s, 'G'), (red_s, 'r')]
+
+
+def incident_blockers(layout: Layout, length_m: float
+                      ) -> tuple[list[str], list[tuple[str, float]]]:
+    """The incident scene: the blockers' route and their (vehicle id, position m) on the
+    incident lane. Stopped vehicles fill the blocked stretch, as a crash scene does."""
+    sec = layout.sections[layout.incident_section - 1]
+    edge = sec.incident_edge
+    route = [edge, sec.edges[sec.edges.index(edge) + 1]]
+    n = max(1, int(length_m // VEH_SPACE_M))
+    return route, [(f'{BLOCKER_PREFIX}{j}', length_m - 1.0 - j * VEH_SPACE_M)
+                   for j in range(n)]
+
+
+def lane_counts(net_file: Path) -> dict[str, int]:
+    """Lanes of each (non-internal) edge of a SUMO network file."""
+    return {e.get('id'): len(e.findall('lane'))
+            for e in ET.parse(net_file).getroot().iter('edge')
+            if e.get('function') != 'internal'}
+
+
+def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[str, int],
+                     run_dir: Path) -> list[Path]:
+    """Detectors and the default signal programs, as SUMO additional files in ``run_dir``."""
+    lay, s = layout, settings
+    period = s.control_period_s
+    lines = ['<additional>']
+    for sec in lay.sections:
+        first = sec.edges[0]
+        for ln in range(lanes[first]):
+            lines.append(f'  <inductionLoop id="in{sec.index}_{ln}" lane="{first}_{ln}" '
+                         f'pos="1" period="{period}" file="NUL"/>')
+        if sec.onramp:
+            lines.append(f'  <inductionLoop id="on{sec.index}" '
+                         f'lane="{sec.onramp_meter_edge}_0" pos="-1" period="{period}" '
+                         f'file="NUL"/>')
+            lines.append(f'  <laneAreaDetector id="q{sec.index}" lanes="{sec.onramp}_0 '
+                         f'{sec.onramp_meter_edge}_0" pos="0" endPos="-1" '
+                         f'period="{period}" file="NUL" jamThreshold="2"/>')
+            lines.append(f'  <laneAreaDetector id="qs{sec.index}" '
+                         f'lane="x{sec.index}_toramp_0" pos="0" endPos="-1" '
+                         f'period="{period}" file="NUL"/>')
+        if sec.offramp:
+            lines.append(f'  <inductionLoop id="off{sec.index}" lane="{sec.offramp}_0" '
+                         f'pos="5" period="{period}" file="NUL"/>')
+    if lay.exit_edge:
+        for ln in range(lanes[lay.exit_edge]):
+            lines.append(f'  <inductionLoop id="exit_{ln}" lane="{lay.exit_edge}_{ln}" '
+                         f'pos="1" period="{period}" file="NUL"/>')
+    for inter in lay.intersections:
+        for d in APPROACHES:
+            link, app = inter.approaches[d]
+            for ln in range(2):
+                lines.append(f'  <inductionLoop id="c{inter.index}{d}_{ln}" '
+                             f'lane="{link}_{ln}" pos="2" period="{period}" file="NUL"/>')
+            for ln in range(4):
+                feeder = 0 if ln < 2 else 1
+                lines.append(f'  <laneAreaDetector id="a{inter.index}{d}_{ln}" '
+                             f'lanes="{link}_{feeder} {app}_{ln}" pos="0" endPos="-0.1" '
+                             f'period="{period}" file="NUL"/>')
+    plan = s.default_signal_plan
+    for inter in lay.intersections:
+        lines.append(f'  <tlLogic id="{inter.tls}" type="static" programID="plan" '
+                     f'offset="0">')
+        for dur, state in signal_phases(inter.links, list(plan.greens_s), s.yellow_s,
+                                        s.all_red_s):
+            lines.append(f'    <phase duration="{dur}" state="{state}"/>')
+        lines.append('  </tlLogic>')
+    for sec in lay.sections:
+        if sec.meter_tls:
+            lines.append(f'  <tlLogic id="{sec.meter_tls}" type="static" '
+                         f'programID="meter" offset="0">')
+            for dur, state in meter_phases(0.0, s.meter_green_s):
+                lines.append(f'    <phase duration="{dur}" state="{state}"/>')
+            lines.append('  </tlLogic>')
+    lines.append('</additional>')
+    path = run_dir / ADDITIONAL_FILE
+    path.write_text('\n'.join(lines) + '\n')
+    return [path]
