@@ -52,6 +52,11 @@ vehicle:
 incident_model:
   rubbernecking_speed_kmh: 40
 
+# The four evaluation scenarios measure the vehicles that want to enter in [warmup_s,
+# duration_s): the demand stops at duration_s, and the run goes on until every one of them
+# has left (at most cooldown_max_s more), so the metrics count every vehicle of that window,
+# also those that met the worst of the congestion (docs/CORRIDOR.md, "Every vehicle
+# counted"). Without cooldown_max_s (or 0) the run ends with the demand period.
 scenarios:
   moderate:
     description: Moderate demand, no incident (the paper's Table II).
@@ -59,12 +64,14 @@ scenarios:
     demand_factor: 1.0
     duration_s: 2400
     warmup_s: 600
+    cooldown_max_s: 3600
   moderate_incident:
     description: Moderate demand; the side lane of section 4 is blocked 10-30 min (Table III).
     network: corridor
     demand_factor: 1.0
     duration_s: 2400
     warmup_s: 600
+    cooldown_max_s: 3600
     incident: {start_s: 600, end_s: 1800}
   high:
     description: High demand (+40 %), no incident (Table IV).
@@ -72,12 +79,14 @@ scenarios:
     demand_factor: 1.4
     duration_s: 2400
     warmup_s: 600
+    cooldown_max_s: 3600
   high_incident:
     description: High demand (+40 %) with the section-4 incident (Table V).
     network: corridor
     demand_factor: 1.4
     duration_s: 2400
     warmup_s: 600
+    cooldown_max_s: 3600
     incident: {start_s: 600, end_s: 1800}
   training:
     description: Offline training episode on the single-section network; after the

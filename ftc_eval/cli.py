@@ -152,6 +152,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             figures.append(path)
     if summary:
         figures.append(plots.improvement_bars(summary, args.out / 'improvements.png'))
+    figures += plots.time_space_plots(result.records, args.out)
     print('Figures: ' + ', '.join(str(f) for f in figures), file=sys.stderr)
     for r in result.failed:
         print(f'evaluate: run failed: {r["scenario"]} / {r["controller"]} / seed {r["seed"]}: '

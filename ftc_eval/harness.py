@@ -45,7 +45,9 @@ from sim_ros.scenario import load_scenarios, realise
 #: Bump when the record layout or the way a run is made changes (invalidates the cache).
 #: 2 (2026-12-13): freeway-entry vehicles enter along the insertion stretch, and T_t counts
 #: from its end (sim_ros.demand.FREEWAY_ENTRY_DEPART_POS, Trip.enter_s).
-EVAL_VERSION = 2
+#: 3: every vehicle counted: the cohort of the measurement window (cool-down), TTS, delay,
+#: queue-style stops, teleports, and the speed field of the time-space diagram.
+EVAL_VERSION = 3
 #: The paper's four evaluation scenarios.
 DEFAULT_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
 #: The five controllers compared (ftc_ros.registry.CONTROLLERS names).
@@ -189,7 +191,9 @@ def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] 
             incident=None if plan.incident is None else [plan.incident.start_s,
                                                          plan.incident.end_s],
             warmup_s_used=plan.scenario.warmup_s, duration_s_used=plan.scenario.duration_s,
-            peak_vehicles=result.peak_vehicles, pending_at_end=result.pending_at_end)
+            end_s=result.end_s, peak_vehicles=result.peak_vehicles,
+            pending_at_end=result.pending_at_end,
+            speed_field=result.speed_field.as_dict() if result.speed_field else None)
     except Exception as exc:  # noqa: BLE001 - a failed run is reported, not raised
         record.update(status='failed', error=f'{type(exc).__name__}: {exc}',
                       traceback=traceback.format_exc(limit=8))

@@ -14,6 +14,8 @@ from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
 from ftc_ros.agent.config import load_agent_config
+from sim_ros.sumo_seam import SpeedField
+from sim_ros.time_space import plot_time_space
 
 from .report import METRICS, shown_pct
 
@@ -110,3 +112,25 @@ def improvement_bars(summary: Mapping[str, Mapping[str, dict]], path: Path) -> P
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def time_space_plots(records: Sequence[dict], out_dir: Path) -> list[Path]:
+    """One time-space diagram per scenario and controller, of its lowest seed that ran:
+    ``time_space_<scenario>_<controller>.png`` in ``out_dir``."""
+    chosen: dict = {}
+    for r in records:
+        if r.get('status') != 'ok' or not r.get('speed_field'):
+            continue
+        key = (r['scenario'], r['controller'])
+        if key not in chosen or r['seed'] < chosen[key]['seed']:
+            chosen[key] = r
+    paths = []
+    for (scenario, controller), r in chosen.items():
+        inc = r.get('incident')
+        paths.append(plot_time_space(
+            SpeedField.from_dict(r['speed_field']),
+            Path(out_dir) / f'time_space_{scenario}_{controller}.png',
+            f'{scenario}, {controller}, seed {r["seed"]}',
+            incident_min=(inc[0] / 60, inc[1] / 60) if inc else None,
+            demand_end_min=r.get('duration_s_used', math.nan) / 60))
+    return paths

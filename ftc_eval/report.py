@@ -24,6 +24,15 @@ from typing import Dict, Mapping, Optional, Sequence
 METRICS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),
            ('co2_g_per_veh_km', 'E (g/veh/km)', 1), ('onramp_queue_m', 'w_o (m)', 1),
            ('arterial_queue_m', 'w_a (m)', 1))
+#: The corridor's totals over the complete cohort (every vehicle scheduled to enter in the
+#: measurement window; not in the paper's tables): TTS and delay (veh-h), delay by vehicle
+#: class, queue-style stops per mainline trip, completed and unfinished trips, teleports.
+CLASS_LABELS = (('mainline', 'mainline'), ('entry_offramp', 'entry to off-ramp'),
+                ('onramp', 'on-ramp origin'), ('arterial', 'arterial'))
+TOTALS = ((('tts_veh_h', 'TTS (veh-h)', 1), ('delay_veh_h', 'delay (veh-h)', 1))
+          + tuple((f'delay_{k}_veh_h', f'delay {label} (veh-h)', 1) for k, label in CLASS_LABELS)
+          + (('queue_stops', 'queue stops', 2), ('completed', 'completed', 0),
+             ('unfinished', 'unfinished', 0), ('teleports', 'teleports', 0)))
 #: Extra column (not in the paper's tables): mainline trips counted.
 COUNT = ('vehicles', 'N_v', 0)
 #: Extra column: vehicles still waiting to be inserted at the end (the run record's
@@ -93,6 +102,16 @@ def pct_change(value: float, reference: float) -> float:
     return 100.0 * (value - reference) / reference
 
 
+def metric_value(metrics: Mapping, key: str) -> float:
+    """A metric of a run record, the per-class delays included (NaN when absent)."""
+    if key in metrics:
+        return metrics[key]
+    for cls, _ in CLASS_LABELS:
+        if key == f'delay_{cls}_veh_h':
+            return metrics.get('delay_by_class_veh_h', {}).get(cls, math.nan)
+    return math.nan
+
+
 def summarise(records: Sequence[dict]) -> Dict[str, Dict[str, dict]]:
     """scenario -> controller -> {metric: {mean, ci95, n, pct_vs_none, paired_vs_none},
     seeds: [...]}; ``paired_vs_none`` = {mean, ci95, n} of the per-seed differences against
@@ -107,18 +126,18 @@ def summarise(records: Sequence[dict]) -> Dict[str, Dict[str, dict]]:
         row = out.setdefault(r['scenario'], {}).setdefault(r['controller'], {'seeds': []})
         row['seeds'].append(r['seed'])
         values = row.setdefault('_values', {})
-        for key, _, _ in METRICS + (COUNT,):
-            values.setdefault(key, {})[r['seed']] = r['metrics'][key]
+        for key, _, _ in METRICS + TOTALS + (COUNT,):
+            values.setdefault(key, {})[r['seed']] = metric_value(r['metrics'], key)
         values.setdefault(WAITING[0], {})[r['seed']] = float(r.get(WAITING[0], math.nan))
     for scenario, rows in out.items():
         by_seed = {controller: row.pop('_values') for controller, row in rows.items()}
         for controller, row in rows.items():
-            for key, _, _ in METRICS + EXTRA:
+            for key, _, _ in METRICS + TOTALS + EXTRA:
                 m, ci, n = mean_ci(list(by_seed[controller][key].values()))
                 row[key] = dict(mean=m, ci95=ci, n=n)
         base = rows.get('none')
         for controller, row in rows.items():
-            for key, _, _ in METRICS + EXTRA:
+            for key, _, _ in METRICS + TOTALS + EXTRA:
                 ref = base[key]['mean'] if base else math.nan
                 row[key]['pct_vs_none'] = pct_change(row[key]['mean'], ref)
                 if base is not None:
@@ -159,7 +178,7 @@ def _paper_cell(value: float, base: Optional[float], controller: str) -> str:
     return text
 
 
-def _paired_lines(rows: Mapping[str, dict]) -> list[str]:
+def _paired_lines(rows: Mapping[str, dict], columns: tuple = METRICS) -> list[str]:
     """The paired-difference table of one scenario (controller - none, per seed)."""
     others = [(c, row) for c, row in rows.items()
               if c != 'none' and 'paired_vs_none' in row[METRICS[0][0]]]
@@ -168,11 +187,11 @@ def _paired_lines(rows: Mapping[str, dict]) -> list[str]:
     lines = ['', 'Paired by seed, controller - none (mean ± 95 % half-width of the per-seed '
              'differences, in the metric\'s unit; an interval that excludes 0 is a change '
              'beyond the noise):', '',
-             '| controller | seeds | ' + ' | '.join(t for _, t, _ in METRICS) + ' |',
-             '|---|---:|' + '---:|' * len(METRICS)]
+             '| controller | seeds | ' + ' | '.join(t for _, t, _ in columns) + ' |',
+             '|---|---:|' + '---:|' * len(columns)]
     for controller, row in others:
         cells = []
-        for key, _, d in METRICS:
+        for key, _, d in columns:
             st = row[key]['paired_vs_none']
             text = f'{st["mean"]:+.{d}f}' if math.isfinite(st['mean']) else '-'
             if math.isfinite(st['ci95']):
@@ -202,6 +221,16 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
             cells += [_fmt(row[key]['mean'], 0) for key, _, _ in EXTRA]
             lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
         lines += _paired_lines(rows)
+        lines += ['', 'Every vehicle of the measurement window counted (the complete cohort; '
+                  'TTS and delay in veh-h):', '',
+                  '| controller | seeds | ' + ' | '.join(t for _, t, _ in TOTALS) + ' |',
+                  '|---|---:|' + '---:|' * len(TOTALS)]
+        for controller, row in rows.items():
+            base = rows.get('none')
+            cells = [_cell(row[k], d, controller, base[k] if base else None)
+                     for k, _, d in TOTALS]
+            lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
+        lines += _paired_lines(rows, TOTALS)
         paper = PAPER.get(scenario)
         if paper:
             lines += ['', f'Paper, Table {PAPER_TABLE[scenario]} (VISSIM, I-710, 10 runs; '
@@ -230,7 +259,7 @@ def csv_text(summary: Mapping[str, Mapping[str, dict]]) -> str:
     for scenario, rows in summary.items():
         paper = PAPER.get(scenario, {})
         for controller, row in rows.items():
-            for j, (key, _, _) in enumerate(METRICS + EXTRA):
+            for j, (key, _, _) in enumerate(METRICS + EXTRA + TOTALS):
                 st = row[key]
                 pv = paper.get(controller)
                 pval = pv[j] if pv and j < len(METRICS) else ''

@@ -15,11 +15,12 @@ from ftc_contracts.config import ConfigError
 from ftc_ros.agent.controller import load_controller
 from ftc_ros.registry import CONTROLLERS
 
-from .metrics import format_table
+from .metrics import TOTAL_COLUMNS, format_table
 from .network import NetworkBuildError, load_network, load_network_spec
 from .runner import RunHooks, RunSetup, run
 from .scenario import load_scenarios, realise
 from .sumo_seam import SimulationError
+from .time_space import plot_time_space
 
 
 def _progress_bar(total: float, label: str):
@@ -49,7 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--agent-config', type=Path,
                    help="ql_coordinated: an agent.yaml other than the shipped one (e.g. with "
                         "upstream_vsl enabled)")
+    p.add_argument('--time-space', type=Path, metavar='DIR',
+                   help='write the time-space diagram of each run (PNG) into DIR')
     args = p.parse_args(argv)
+    if any(s < 0 for s in args.seed or []):
+        p.error('--seed must be >= 0')
     try:
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario)
@@ -81,13 +86,25 @@ def main(argv: list[str] | None = None) -> int:
                         'incident': plan.incident is not None, 'wall_s': round(wall, 1),
                         'peak_vehicles': result.peak_vehicles,
                         'pending_at_end': result.pending_at_end,
+                        'end_s': result.end_s,
                         **{k: v for k, v in result.metrics.as_dict().items()
                            if k != 'density_series'}})
-            print(f'# {scenario.name}, seed {seed}: {wall:.1f} s wall, '
-                  f'peak {result.peak_vehicles} vehicles, '
+            print(f'# {scenario.name}, seed {seed}: {wall:.1f} s wall, run ended at '
+                  f'{result.end_s / 60:.1f} min, peak {result.peak_vehicles} vehicles, '
                   f'{result.pending_at_end} waiting to enter at the end', file=sys.stderr)
+            if args.time_space is not None:
+                png = plot_time_space(
+                    result.speed_field,
+                    args.time_space / f'time_space_{scenario.name}_{args.controller}_s{seed}.png',
+                    f'{scenario.name}, {args.controller}, seed {seed}',
+                    incident_min=(plan.incident.start_s / 60, plan.incident.end_s / 60)
+                    if plan.incident else None, demand_end_min=scenario.duration_s / 60)
+                print(f'# time-space diagram: {png}', file=sys.stderr)
         print(f'Scenario {scenario.name}: {scenario.description}')
         print(format_table(rows))
+        print()
+        print('Every vehicle of the window counted (TTS and delay over the complete cohort):')
+        print(format_table(rows, TOTAL_COLUMNS))
         if args.json:
             args.json.write_text(json.dumps(out, indent=1))
         return 0

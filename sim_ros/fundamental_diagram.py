@@ -28,13 +28,13 @@ minutes of the merge bed with the highest mean flow (the pre-queue capacity wind
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import dataclasses
 from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
 import sys
-from typing import List, Sequence
 
 from .capacity import ramp_bed_cycles
 from .scenario import load_scenarios
@@ -55,8 +55,8 @@ class FdSeries:
     bed: str
     seed: int
     lanes: int
-    density_veh_km_lane: List[float]
-    flow_veh_h_lane: List[float]
+    density_veh_km_lane: list[float]
+    flow_veh_h_lane: list[float]
 
 
 def sample(bed: str, seed: int, *, duration_s: float = 2400.0,

@@ -1,16 +1,27 @@
-"""The paper's performance criteria, as plain functions of plain records.
+"""The paper's performance criteria and the corridor's totals, as plain functions of plain
+records (docs/CORRIDOR.md, "Every vehicle counted"; docs/RESULTS.md).
 
-* ``travel_time_min`` T_t: mean (t_out - t_in) of freeway mainline-only vehicles (entered at
-  the freeway entry, left at its end) that entered after the warm-up, min; t_in is when the
-  vehicle leaves the insertion stretch for the upstream zone (``Trip.enter_s``), so where
-  on that stretch SUMO inserted it does not count;
-* ``stops``: their mean number of stops (speed falling below 0.1 m/s);
+The cohort is the vehicles scheduled to enter in the measurement window [warm-up, end of
+the demand); with a cool-down the run goes on until they have all left.
+
+* ``travel_time_min`` T_t: mean (t_out - t_in) of the cohort's freeway mainline-only
+  vehicles (entered at the freeway entry, left at its end), min; t_in is when the vehicle
+  leaves the insertion stretch for the upstream zone (``Trip.enter_s``), so where on that
+  stretch SUMO inserted it does not count;
+* ``stops``: their mean number of stops (SUMO's waitingCount: speed below 0.1 m/s), and
+  ``queue_stops``: their mean number of queue-style stops (below 5 km/h, re-armed above
+  10 km/h);
 * ``co2_g_per_veh_km`` E: sum of their CO2 (HBEFA4) / sum of their travelled distance;
 * ``onramp_queue_m`` w_o: time-mean queue of each on-ramp after the warm-up, averaged over
   the on-ramps;
 * ``arterial_queue_m`` w_a: time-mean queue of each approach after the warm-up, averaged over
   4 approaches x K intersections;
-* the section density time series (veh/km per control cycle).
+* the section density time series (veh/km per control cycle);
+* ``tts_veh_h`` and ``delay_veh_h``: the cohort's total time spent (from its scheduled
+  entry, so the insertion wait counts, to its exit or the run's end) and total delay (time
+  spent minus its route at the speed limits; for a vehicle still under way at the end,
+  SUMO's time loss so far plus its insertion wait), veh-h, also by vehicle class;
+  ``completed`` and ``unfinished`` trips of the cohort, and SUMO's ``teleports``.
 """
 from __future__ import annotations
 
@@ -20,7 +31,7 @@ from typing import Iterable
 
 from ftc_contracts.readings import IntersectionReading, SectionReading
 
-from .sumo_seam import Trip
+from .sumo_seam import CLASSES, Passage, Trip
 
 
 @dataclass(frozen=True)
@@ -33,6 +44,14 @@ class RunMetrics:
     vehicles: int                     # N_v, the mainline trips counted
     #: section index -> [(time s, density veh/km)] per control cycle
     density_series: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
+    queue_stops: float = math.nan     # per mainline trip, below 5 km/h re-armed above 10
+    tts_veh_h: float = math.nan       # the cohort's total time spent, veh-h
+    delay_veh_h: float = math.nan     # the cohort's total delay, veh-h
+    tts_by_class_veh_h: dict[str, float] = field(default_factory=dict)
+    delay_by_class_veh_h: dict[str, float] = field(default_factory=dict)
+    completed: int = 0                # cohort trips that ended
+    unfinished: int = 0               # cohort vehicles in the network or waiting at the end
+    teleports: int = 0                # SUMO teleports in the whole run
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -43,18 +62,69 @@ TABLE_COLUMNS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),
                  ('arterial_queue_m', 'w_a (m)', 1), ('vehicles', 'N_v', 0))
 
 
-def trip_metrics(trips: Iterable[Trip], warmup_s: float) -> tuple[float, float, float, int]:
-    """(T_t min, stops, E g/veh/km, N_v) over the mainline trips that entered after warm-up."""
-    chosen = [t for t in trips if t.depart_s >= warmup_s and math.isfinite(t.arrive_s)
-              and math.isfinite(t.enter_s)]
+@dataclass(frozen=True)
+class Cohort:
+    """What the complete-cohort metrics need of a run.
+
+    Attributes:
+        window_s: The measurement window [start, end), s: the cohort is the vehicles
+            scheduled to enter in it.
+        passages: Every vehicle inserted in the run.
+        end_s: When the run ended, s.
+        waiting: Vehicles still waiting to be inserted at the end.
+        teleports: SUMO teleports in the run.
+    """
+
+    window_s: tuple[float, float]
+    passages: list[Passage]
+    end_s: float
+    waiting: int = 0
+    teleports: int = 0
+
+    def includes(self, scheduled_s: float) -> bool:
+        return self.window_s[0] - 1e-9 <= scheduled_s < self.window_s[1] - 1e-9
+
+
+def trip_metrics(trips: Iterable[Trip], window_s: tuple[float, float]
+                 ) -> tuple[float, float, float, int, float]:
+    """(T_t min, stops, E g/veh/km, N_v, queue-style stops) over the finished mainline trips
+    scheduled to enter in ``window_s`` (s)."""
+    lo, hi = window_s
+    chosen = [t for t in trips if lo - 1e-9 <= t.scheduled_s < hi - 1e-9
+              and math.isfinite(t.arrive_s) and math.isfinite(t.enter_s)]
     if not chosen:
-        return math.nan, math.nan, math.nan, 0
+        return math.nan, math.nan, math.nan, 0, math.nan
     n = len(chosen)
     tt = sum(t.arrive_s - t.enter_s for t in chosen) / n / 60.0
     stops = sum(t.stops for t in chosen) / n
     dist_km = sum(t.distance_m for t in chosen) / 1000.0
     co2 = (sum(t.co2_mg for t in chosen) / 1000.0) / dist_km if dist_km > 0 else math.nan
-    return tt, stops, co2, n
+    return tt, stops, co2, n, sum(t.queue_stops for t in chosen) / n
+
+
+def cohort_totals(cohort: Cohort) -> dict:
+    """TTS and delay (veh-h, in total and by class), completed and unfinished trips."""
+    tts = {k: 0.0 for k in CLASSES}
+    delay = {k: 0.0 for k in CLASSES}
+    completed = unfinished = 0
+    for p in cohort.passages:
+        if not cohort.includes(p.scheduled_s):
+            continue
+        if math.isfinite(p.arrive_s):
+            completed += 1
+            left = p.arrive_s
+        else:
+            unfinished += 1
+            left = cohort.end_s
+        spent = left - p.scheduled_s
+        tts[p.kind] = tts.get(p.kind, 0.0) + spent / 3600.0
+        # under way: its delay so far; finished: time spent - its route at the limits
+        lost = p.loss_s if not math.isfinite(p.arrive_s) else spent - p.free_s
+        if math.isfinite(lost):
+            delay[p.kind] = delay.get(p.kind, 0.0) + lost / 3600.0
+    return dict(tts_veh_h=sum(tts.values()), delay_veh_h=sum(delay.values()),
+                tts_by_class_veh_h=tts, delay_by_class_veh_h=delay, completed=completed,
+                unfinished=unfinished + cohort.waiting, teleports=cohort.teleports)
 
 
 def onramp_queue_m(readings: Iterable[list[SectionReading]], warmup_s: float,
@@ -98,23 +168,34 @@ def density_series(readings: Iterable[list[SectionReading]]
 
 
 def run_metrics(trips: list[Trip], section_log: list[list[SectionReading]],
-                intersection_log: list[list[IntersectionReading]], warmup_s: float,
+                intersection_log: list[list[IntersectionReading]], cohort: Cohort,
                 onramp_sections: set[int]) -> RunMetrics:
-    tt, stops, co2, n = trip_metrics(trips, warmup_s)
+    """Every metric of a run; w_o and w_a average the cycles after the window's start."""
+    warmup_s = cohort.window_s[0]
+    tt, stops, co2, n, queue_stops = trip_metrics(trips, cohort.window_s)
     return RunMetrics(travel_time_min=tt, stops=stops, co2_g_per_veh_km=co2,
                       onramp_queue_m=onramp_queue_m(section_log, warmup_s, onramp_sections),
                       arterial_queue_m=arterial_queue_m(intersection_log, warmup_s),
-                      vehicles=n, density_series=density_series(section_log))
+                      vehicles=n, density_series=density_series(section_log),
+                      queue_stops=queue_stops, **cohort_totals(cohort))
 
 
-def format_table(rows: list[tuple[str, RunMetrics]]) -> str:
-    """A Markdown table of the five metrics (and N_v), one row per labelled run."""
-    head = '| run | ' + ' | '.join(c[1] for c in TABLE_COLUMNS) + ' |'
-    sep = '|---|' + '---:|' * len(TABLE_COLUMNS)
+#: The corridor's totals over the complete cohort (not in the paper's tables).
+TOTAL_COLUMNS = (('tts_veh_h', 'TTS (veh-h)', 1), ('delay_veh_h', 'delay (veh-h)', 1),
+                 ('queue_stops', 'queue stops', 2), ('completed', 'completed', 0),
+                 ('unfinished', 'unfinished', 0), ('teleports', 'teleports', 0))
+
+
+def format_table(rows: list[tuple[str, RunMetrics]],
+                 columns: tuple = TABLE_COLUMNS) -> str:
+    """A Markdown table of ``columns`` (default: the paper's five metrics and N_v), one row
+    per labelled run."""
+    head = '| run | ' + ' | '.join(c[1] for c in columns) + ' |'
+    sep = '|---|' + '---:|' * len(columns)
     lines = [head, sep]
     for label, m in rows:
         cells = []
-        for key, _, digits in TABLE_COLUMNS:
+        for key, _, digits in columns:
             v = getattr(m, key)
             cells.append(f'{v:.{digits}f}' if isinstance(v, float) else str(v))
         lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')

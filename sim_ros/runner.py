@@ -22,11 +22,11 @@ from ftc_contracts.readings import IntersectionReading, SectionReading
 
 from .demand import (DemandTable, build_routes, check_table_covers, draw_demand, load_demand_table,
                      write_routes)
-from .metrics import RunMetrics, run_metrics
+from .metrics import Cohort, RunMetrics, run_metrics
 from .network import BuiltNetwork, load_network
 from .scenario import RunPlan, ScenarioBook, load_scenarios, realise
 from .signal_control import SignalControl, build_planner
-from .sumo_seam import Simulation
+from .sumo_seam import Passage, Simulation, SpeedField
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,11 @@ class RunResult:
     pending_at_end: int
     #: (time s, plans and estimated demands) each time the signal planner replanned
     signal_log: list = field(default_factory=list)
+    #: every vehicle's passage (the complete-cohort metrics' input)
+    passages: list[Passage] = field(default_factory=list)
+    #: mean speed per freeway edge per minute (the time-space diagram)
+    speed_field: SpeedField | None = None
+    end_s: float = 0.0              #: when the run ended, s
 
 
 def apply_commands(sim: Simulation, commands: Commands) -> None:
@@ -130,8 +135,8 @@ def prepare_run(setup: RunSetup, run_dir: Path) -> Simulation:
     write_routes(routes_file, routes, book.settings.vehicle.vtype_xml(),
                  plan.scenario.duration_s)
     return Simulation(net, book.settings, routes_file, seed=plan.seed,
-                      warmup_s=plan.scenario.warmup_s, run_dir=run_dir,
-                      tripinfo_file=setup.tripinfo_file)
+                      warmup_s=plan.scenario.warmup_s, demand_end_s=plan.scenario.duration_s,
+                      run_dir=run_dir, tripinfo_file=setup.tripinfo_file)
 
 
 class Episode:
@@ -142,7 +147,9 @@ class Episode:
 
     1. :meth:`open` builds the network (cached), draws the demand and starts SUMO;
     2. each :meth:`step` starts or clears the incident when its time has come, advances one
-       control cycle (``control_period_s``, s) and returns that cycle's readings;
+       control cycle (``control_period_s``, s) and returns that cycle's readings; after the
+       demand period the cool-down runs until the measurement window's vehicles have all
+       left (at most ``cooldown_max_s``);
     3. between steps the driver applies signal plans and freeway commands;
     4. :meth:`result` computes the paper's metrics; :meth:`close` stops SUMO and removes
        the run's files.
@@ -186,9 +193,19 @@ class Episode:
         return self.sim.time_s
 
     @property
+    def end_s(self) -> float:
+        """The latest end of the run: the demand period plus the longest cool-down, s."""
+        sc = self.plan.scenario
+        return sc.duration_s + sc.cooldown_max_s
+
+    @property
     def done(self) -> bool:
-        """True once the scenario's duration has been simulated."""
-        return self.sim.time_s + 1e-9 >= self.plan.scenario.duration_s
+        """True once the demand period has been simulated and, with a cool-down, every
+        vehicle of the measurement window has left (or the cool-down has run out)."""
+        t = self.sim.time_s + 1e-9
+        if t < self.plan.scenario.duration_s:
+            return False
+        return t >= self.end_s or self.sim.cohort_complete()
 
     def step(self) -> tuple[list[SectionReading], list[IntersectionReading]]:
         """Simulate one control cycle; its section and intersection readings (also logged)."""
@@ -200,7 +217,8 @@ class Episode:
         if incident and self._started and not self._cleared and t + 1e-9 >= incident.end_s:
             sim.clear_incident()
             self._cleared = True
-        sim.advance(min(self.book.settings.control_period_s, sc.duration_s - t))
+        end = sc.duration_s if t + 1e-9 < sc.duration_s else self.end_s
+        sim.advance(min(self.book.settings.control_period_s, end - t))
         sections, inters = sim.read_sections(), sim.read_intersections()
         self.section_log.append(sections)
         self.intersection_log.append(inters)
@@ -208,13 +226,16 @@ class Episode:
 
     def result(self, controller: str, signal_log: list | None = None) -> RunResult:
         """The run's metrics and logs (call at the end, before :meth:`close`)."""
-        sim = self.sim
+        sim, sc = self.sim, self.plan.scenario
         onramps = {s.index for s in sim.layout.sections if s.onramp}
+        passages, pending = sim.passages, sim.pending_vehicles()
+        cohort = Cohort((sc.warmup_s, sc.duration_s), passages, sim.time_s, pending,
+                        sim.teleports)
         metrics = run_metrics(list(sim.trips), self.section_log, self.intersection_log,
-                              self.plan.scenario.warmup_s, onramps)
+                              cohort, onramps)
         return RunResult(self.plan, controller, metrics, self.section_log,
-                         self.intersection_log, sim.peak_vehicles, sim.pending_vehicles(),
-                         list(signal_log or []))
+                         self.intersection_log, sim.peak_vehicles, pending,
+                         list(signal_log or []), passages, sim.speed_field(), sim.time_s)
 
 
 def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -> RunResult:

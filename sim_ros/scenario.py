@@ -114,6 +114,10 @@ class Scenario:
     duration_s: float
     warmup_s: float
     incident: IncidentSpec | None
+    #: after the demand period, the run goes on with no new demand until every vehicle of
+    #: the measurement window [warmup_s, duration_s) has left, for at most this long, s;
+    #: 0 ends the run with the demand period (docs/CORRIDOR.md, "Every vehicle counted")
+    cooldown_max_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -202,14 +206,17 @@ def _read_settings(top: Section) -> SimulationSettings:
 
 def _read_scenario(name: str, s: Section) -> Scenario:
     s.reject_unknown({'description', 'network', 'demand_factor', 'duration_s', 'warmup_s',
-                      'incident'})
+                      'incident', 'cooldown_max_s'})
     raw = s.raw('demand_factor')
     factors = (tuple(s.numbers('demand_factor', min=0)) if isinstance(raw, list)
                else (s.number('demand_factor', min=0),))
     if not factors:
         raise s.error('needs at least one value', 'demand_factor')
     duration = s.number('duration_s', min=1)
-    warmup = s.number('warmup_s', min=0, max=duration)
+    warmup = s.number('warmup_s', min=0)
+    if warmup >= duration:
+        raise s.error(f'must be below duration_s ({duration:g} s), got {warmup:g}', 'warmup_s')
+    cooldown = s.number('cooldown_max_s', 0.0, min=0)
     incident = None
     if s.raw('incident', None) is not None:
         i = s.section('incident')
@@ -219,7 +226,8 @@ def _read_scenario(name: str, s: Section) -> Scenario:
                                 probability=i.number('probability', 1.0, min=0, max=1))
     return Scenario(name=name, description=str(s.raw('description', '')),
                     network=s.string('network'), demand_factors=factors,
-                    duration_s=duration, warmup_s=warmup, incident=incident)
+                    duration_s=duration, warmup_s=warmup, incident=incident,
+                    cooldown_max_s=cooldown)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,6 @@ import json
 import math
 from pathlib import Path
 import time
-from typing import Optional
 
 from rclpy.node import Node
 
@@ -120,7 +119,7 @@ class SimNode(Node):
         self.last_error = ''
         self.finished = False
         self.result = None
-        self._planned_at: Optional[float] = None
+        self._planned_at: float | None = None
         self._pending_plan = None
         self._pending_sections = self._pending_corridor = None
         self._started = False

@@ -4,9 +4,11 @@ import math
 import pytest
 
 from ftc_contracts.readings import IntersectionReading, SectionReading
-from sim_ros.metrics import (RunMetrics, arterial_queue_m, density_series, format_table,
-                             onramp_queue_m, run_metrics, trip_metrics)
-from sim_ros.sumo_seam import Trip
+from sim_ros.metrics import (Cohort, RunMetrics, arterial_queue_m, cohort_totals, density_series,
+                             format_table, onramp_queue_m, run_metrics, trip_metrics)
+from sim_ros.sumo_seam import Passage, Trip
+
+INF = math.inf
 
 
 def section(index, time_s, *, density=0.0, queue=0.0, q_in=0.0, q_out=0.0, r=0.0, s=0.0):
@@ -26,34 +28,68 @@ TRIPS = [
     # after insertion: SUMO put the second one further along it), 1 + 0 stops, 500 g +
     # 700 g over 2 km + 3 km
     Trip('mainline.1', depart_s=100.0, arrive_s=260.0, stops=1, co2_mg=500_000,
-         distance_m=2000, enter_s=140.0),
+         distance_m=2000, enter_s=140.0, scheduled_s=100.0, queue_stops=2),
+    # inserted 20 s late: the wait does not count in T_t (it counts in TTS)
     Trip('mainline.2', depart_s=150.0, arrive_s=340.0, stops=0, co2_mg=700_000,
-         distance_m=3000, enter_s=160.0),
-    # entered before the warm-up ended: excluded
-    Trip('mainline.0', depart_s=99.5, arrive_s=150.0, stops=9, co2_mg=9e9, distance_m=1,
-         enter_s=120.0),
+         distance_m=3000, enter_s=160.0, scheduled_s=130.0, queue_stops=1),
+    # scheduled before the window: excluded
+    Trip('mainline.0', depart_s=100.5, arrive_s=150.0, stops=9, co2_mg=9e9, distance_m=1,
+         enter_s=120.0, scheduled_s=99.5),
     # not arrived: excluded
-    Trip('mainline.3', depart_s=200.0, stops=5, co2_mg=9e9, distance_m=10, enter_s=230.0),
+    Trip('mainline.3', depart_s=200.0, stops=5, co2_mg=9e9, distance_m=10, enter_s=230.0,
+         scheduled_s=200.0),
     # arrived without passing the end of the stretch (cannot happen in SUMO): excluded
-    Trip('mainline.4', depart_s=200.0, arrive_s=300.0, co2_mg=9e9, distance_m=10),
+    Trip('mainline.4', depart_s=200.0, arrive_s=300.0, co2_mg=9e9, distance_m=10,
+         scheduled_s=200.0),
 ]
 
 
 def test_trip_metrics_by_hand():
-    tt, stops, co2, n = trip_metrics(TRIPS, warmup_s=100.0)
+    tt, stops, co2, n, queue_stops = trip_metrics(TRIPS, (100.0, INF))
     assert n == 2
     assert tt == pytest.approx((120 + 180) / 2 / 60)      # 2.5 min
     assert stops == pytest.approx(0.5)
+    assert queue_stops == pytest.approx(1.5)
     assert co2 == pytest.approx((500 + 700) / 5.0)        # 240 g/veh/km
 
 
-def test_trip_metrics_warmup_boundary_and_empty():
-    assert trip_metrics(TRIPS, warmup_s=0.0)[3] == 3
-    assert trip_metrics(TRIPS, warmup_s=150.0)[3] == 1   # depart == warm-up counts
-    tt, stops, co2, n = trip_metrics(TRIPS, warmup_s=1000.0)
+def test_trip_metrics_window_boundaries_and_empty():
+    assert trip_metrics(TRIPS, (0.0, INF))[3] == 3
+    assert trip_metrics(TRIPS, (130.0, INF))[3] == 1     # scheduled == window start counts
+    assert trip_metrics(TRIPS, (0.0, 130.0))[3] == 2     # == window end does not
+    tt, stops, co2, n, _ = trip_metrics(TRIPS, (1000.0, INF))
     assert n == 0 and math.isnan(tt) and math.isnan(stops) and math.isnan(co2)
-    zero_km = [Trip('mainline.9', 0.0, 60.0, co2_mg=1.0, distance_m=0.0, enter_s=0.0)]
-    assert math.isnan(trip_metrics(zero_km, 0.0)[2])
+    zero_km = [Trip('mainline.9', 0.0, 60.0, co2_mg=1.0, distance_m=0.0, enter_s=0.0,
+                    scheduled_s=0.0)]
+    assert math.isnan(trip_metrics(zero_km, (0.0, INF))[2])
+
+
+def test_cohort_totals_by_hand():
+    passages = [
+        # finished: 300 s spent (60 s of it waiting to enter), 200 s at the limits
+        Passage('mainline.1', 'mainline', scheduled_s=100.0, depart_s=160.0, free_s=200.0,
+                arrive_s=400.0),
+        # still in the network when the run ends at 1000 s: 700 s so far, 250 s of delay
+        Passage('onramp_3.1', 'onramp', scheduled_s=300.0, depart_s=300.0, free_s=100.0,
+                loss_s=250.0),
+        Passage('arterial_7.1', 'arterial', scheduled_s=500.0, depart_s=510.0, free_s=40.0,
+                arrive_s=600.0, teleports=1),
+        # outside the window [100, 800): not counted
+        Passage('arterial_7.0', 'arterial', scheduled_s=50.0, depart_s=50.0, free_s=40.0,
+                arrive_s=90.0),
+        Passage('arterial_7.9', 'arterial', scheduled_s=800.0, depart_s=800.0, free_s=40.0,
+                arrive_s=900.0),
+    ]
+    c = cohort_totals(Cohort((100.0, 800.0), passages, end_s=1000.0, waiting=2, teleports=3))
+    assert c['tts_veh_h'] == pytest.approx((300 + 700 + 100) / 3600)
+    assert c['delay_veh_h'] == pytest.approx((100 + 250 + 60) / 3600)
+    assert c['tts_by_class_veh_h'] == pytest.approx(
+        {'mainline': 300 / 3600, 'entry_offramp': 0.0, 'onramp': 700 / 3600,
+         'arterial': 100 / 3600})
+    assert c['delay_by_class_veh_h']['onramp'] == pytest.approx(250 / 3600)
+    assert c['completed'] == 2
+    assert c['unfinished'] == 1 + 2          # in the network, and waiting to be inserted
+    assert c['teleports'] == 3
 
 
 def test_onramp_queue_by_hand():
@@ -88,13 +124,16 @@ def test_density_series_and_run_metrics():
                                                                   queue=15)]]
     inters = [[inter(1, 30, 4, 4, 4, 4)], [inter(1, 60, 8, 8, 8, 8)]]
     assert density_series(sections) == {1: [(30, 12.0), (60, 20.0)]}
-    m = run_metrics(TRIPS, sections, inters, warmup_s=30.0, onramp_sections={1})
-    assert m.vehicles == 3                  # mainline.0 departs at 99.5 > 30
+    m = run_metrics(TRIPS, sections, inters, Cohort((30.0, INF), [], end_s=60.0),
+                    onramp_sections={1})
+    assert m.vehicles == 3                  # mainline.0 was scheduled at 99.5 > 30
     assert m.onramp_queue_m == 15.0 and m.arterial_queue_m == 8.0
     assert m.density_series == {1: [(30, 12.0), (60, 20.0)]}
     assert set(m.as_dict()) == {'travel_time_min', 'stops', 'co2_g_per_veh_km',
                                 'onramp_queue_m', 'arterial_queue_m', 'vehicles',
-                                'density_series'}
+                                'density_series', 'queue_stops', 'tts_veh_h', 'delay_veh_h',
+                                'tts_by_class_veh_h', 'delay_by_class_veh_h', 'completed',
+                                'unfinished', 'teleports'}
 
 
 def test_net_flow_of_a_reading():

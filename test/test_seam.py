@@ -101,11 +101,17 @@ def entry_exit_times(tripinfo: Path) -> dict[str, float]:
             for v in root.iter('vehicle')}
 
 
+def scheduled_s(tripinfo) -> float:
+    """When a tripinfo's vehicle wanted to enter: its insertion less its insertion wait."""
+    return float(tripinfo.get('depart')) - float(tripinfo.get('departDelay'))
+
+
 def tripinfo_metrics(path: Path, warmup_s: float):
     """T_t, stops, E and N_v from SUMO's tripinfo and vehroute files alone: T_t is arrival
-    less the time the vehicle left the insertion stretch."""
+    less the time the vehicle left the insertion stretch, over the vehicles scheduled to
+    enter after the warm-up."""
     chosen = [t for t in ET.parse(path).getroot().iter('tripinfo')
-              if t.get('id').startswith(MAINLINE_PREFIX) and float(t.get('depart')) >= warmup_s]
+              if t.get('id').startswith(MAINLINE_PREFIX) and scheduled_s(t) >= warmup_s]
     n = len(chosen)
     left_entry = entry_exit_times(path)
     tt = sum(float(t.get('arrival')) - left_entry[t.get('id')] for t in chosen) / n / 60
@@ -135,6 +141,46 @@ def test_metrics_agree_with_sumo_tripinfo(book, single_section_net, tmp_path, in
     if incident:
         assert stops > 0.05
         assert [c[0].closed_lanes for c in result.section_log] == [0] * 4 + [1] * 16
+
+
+@pytest.mark.requires_sumo
+def test_the_cohort_is_complete_and_tts_is_sumos_own(book, single_section_net, tmp_path):
+    # with a cool-down every vehicle scheduled in [warm-up, end of demand) has left when the
+    # run ends, and TTS is the sum of SUMO's tripinfo durations plus the insertion waits
+    scenario = dataclasses.replace(book.get('smoke'), cooldown_max_s=900.0,
+                                   incident=IncidentSpec(120, 400))
+    plan = realise(scenario, 2)
+    ti = tmp_path / 'ti.xml'
+    result = run(RunSetup(plan, book, net=single_section_net, tripinfo_file=ti), NoControl())
+    m = result.metrics
+    assert scenario.duration_s < result.end_s < scenario.duration_s + 900.0
+    assert m.unfinished == 0 and result.pending_at_end == 0
+    cohort = [t for t in ET.parse(ti).getroot().iter('tripinfo')
+              if not t.get('id').startswith('incident_')
+              and scenario.warmup_s <= scheduled_s(t) < scenario.duration_s]
+    assert m.completed == len(cohort) > 500
+    tts_s = sum(float(t.get('duration')) + float(t.get('departDelay')) for t in cohort)
+    # (tripinfo prints its times to 2 decimals: the sums agree within a second)
+    assert m.tts_veh_h == pytest.approx(tts_s / 3600, abs=1.0 / 3600)
+    assert sum(m.tts_by_class_veh_h.values()) == pytest.approx(m.tts_veh_h)
+    # delay: SUMO's timeLoss plus the insertion wait, within the speed factors' spread
+    loss_h = sum(float(t.get('timeLoss')) + float(t.get('departDelay')) for t in cohort) / 3600
+    assert m.delay_veh_h == pytest.approx(loss_h, rel=0.25, abs=1.0)
+    assert m.teleports == 0
+    # the incident's queue makes stops of both kinds (SUMO's counts every dip below
+    # 0.1 m/s in a creeping queue, the queue-style one only after 10 km/h again)
+    assert m.stops > 0.05 and m.queue_stops > 0.05
+
+
+@pytest.mark.requires_sumo
+def test_teleports_are_counted(book, single_section_net):
+    settings = dataclasses.replace(book.settings, time_to_teleport_s=20.0)
+    scenario = dataclasses.replace(book.get('smoke'), incident=IncidentSpec(120, 600),
+                                   demand_factors=(1.6,))
+    result = run(RunSetup(realise(scenario, 1), dataclasses.replace(book, settings=settings),
+                          net=single_section_net), NoControl())
+    teleported = sum(p.teleports for p in result.passages)
+    assert result.metrics.teleports == teleported > 0
 
 
 @pytest.mark.requires_sumo

@@ -3,19 +3,23 @@
 
 :class:`Simulation` runs one SUMO instance and delegates to its parts: :mod:`.trips` (the
 trips for the metrics), :mod:`.sensors` (section and intersection readings),
-:mod:`.lc_advice` (LC zones), :mod:`.queue_memory` (the drivers' queue memory);
+:mod:`.lc_advice` (LC zones), :mod:`.queue_memory` (the drivers' queue memory),
+:mod:`.ledger` (every vehicle's passage, the teleports), :mod:`.speeds` (the freeway's
+speed field);
 :mod:`.programs` holds the pure signal, meter and detector tables.
 
 Units: time s, speed km/h, length m, flow veh/h, density veh/km. See docs/INTERFACES.md
 and docs/CORRIDOR.md.
 """
 from .lc_advice import LC_ADVICE_HOLD_S, LC_ADVICE_MODE, LC_ZONE_M, LcZone
+from .ledger import CLASSES, Passage
 from .programs import (INCIDENT_ROUTE, PHASE_MOVEMENTS, VEH_SPACE_M, incident_blockers,
                        meter_phases, signal_phases)
 from .simulation import Simulation, SimulationError, sumo_available
+from .speeds import SpeedField
 from .trips import MAINLINE_PREFIX, Trip
 
-__all__ = ['INCIDENT_ROUTE', 'LC_ADVICE_HOLD_S', 'LC_ADVICE_MODE', 'LC_ZONE_M',
+__all__ = ['CLASSES', 'Passage', 'SpeedField', 'INCIDENT_ROUTE', 'LC_ADVICE_HOLD_S', 'LC_ADVICE_MODE', 'LC_ZONE_M',
            'MAINLINE_PREFIX', 'PHASE_MOVEMENTS', 'VEH_SPACE_M', 'LcZone', 'Simulation',
            'SimulationError', 'Trip', 'incident_blockers', 'meter_phases', 'signal_phases',
            'sumo_available']

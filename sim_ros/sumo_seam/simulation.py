@@ -21,10 +21,12 @@ from ftc_contracts.readings import IntersectionReading, SectionReading
 from ..network import BuiltNetwork, find_binary
 from ..scenario import SimulationSettings
 from .lc_advice import LcAdvice
+from .ledger import Ledger, Passage
 from .programs import (INCIDENT_ROUTE, incident_blockers, lane_counts, meter_phases, signal_phases,
                        write_additional)
 from .queue_memory import QueueMemory
 from .sensors import IntersectionSensors, SectionSensors, TravelTimes
+from .speeds import EdgeSpeeds, SpeedField
 from .trips import Trip, TripRecorder
 
 
@@ -72,8 +74,9 @@ class Simulation:
     """
 
     def __init__(self, net: BuiltNetwork, settings: SimulationSettings, routes_file: Path,
-                 *, seed: int, warmup_s: float = 0.0, run_dir: Path | None = None,
-                 tripinfo_file: Path | None = None, track: str = 'mainline'):
+                 *, seed: int, warmup_s: float = 0.0, demand_end_s: float = math.inf,
+                 run_dir: Path | None = None, tripinfo_file: Path | None = None,
+                 track: str = 'mainline'):
         self.net = net
         self.layout = net.layout
         self.settings = settings
@@ -107,6 +110,9 @@ class Simulation:
         self._travel_times = TravelTimes(lay, on_exit=self._trip_recorder.reach_exit)
         self._section_sensors = SectionSensors(lay, self._lanes, self._travel_times)
         self._intersection_sensors = IntersectionSensors(lay)
+        #: every vehicle of the run; the cohort: those scheduled in [warmup_s, demand_end_s)
+        self._ledger = Ledger(lay, (self.warmup_s, float(demand_end_s)))
+        self._edge_speeds = EdgeSpeeds(lay)
         self.additional_files = write_additional(lay, settings, self._lanes, self.run_dir)
 
     # -- set-up ---------------------------------------------------------------------------
@@ -133,6 +139,8 @@ class Simulation:
         self._sumo = ls
         self._dt = ls.simulation.getDeltaT()
         self._trip_recorder.start(ls, self._dt)
+        self._ledger.start(ls, self._dt)
+        self._edge_speeds.start(ls)
         self._lc_advice.start(ls)
         for sec in self.layout.sections:
             if sec.meter_tls:
@@ -176,10 +184,12 @@ class Simulation:
         trips, travel_times = self._trip_recorder, self._travel_times
         sections, intersections = self._section_sensors, self._intersection_sensors
         lc_advice, queue_memory = self._lc_advice, self._queue_memory
+        ledger, edge_speeds = self._ledger, self._edge_speeds
         for _ in range(n_steps):
             ls.simulationStep()
             now = ls.simulation.getTime()
             trips.on_step(ls, now)               # every step
+            ledger.on_step(ls, now)
             travel_times.on_step(ls, now)
             step_no = int(round(now / self._dt))
             if step_no % sample_every == 0:      # every sample period
@@ -188,6 +198,7 @@ class Simulation:
             if step_no % second_every == 0:      # once a simulated second
                 lc_advice.on_step(ls)
                 queue_memory.on_step(ls, now)
+                edge_speeds.on_second(ls, now)
         return ls.simulation.getTime()
 
     # -- readings -------------------------------------------------------------------------
@@ -211,6 +222,27 @@ class Simulation:
     def peak_vehicles(self) -> int:
         """The most vehicles in the network at once (the incident's blockers included)."""
         return self._trip_recorder.peak_vehicles
+
+    @property
+    def passages(self) -> list[Passage]:
+        """Every vehicle inserted so far (the incident's blockers excepted); those under way
+        with their delay so far."""
+        self._ledger.update_open(self._sumo)
+        return list(self._ledger.passages.values())
+
+    @property
+    def teleports(self) -> int:
+        """Teleports SUMO has started so far."""
+        return self._ledger.teleports
+
+    def cohort_complete(self) -> bool:
+        """True once every vehicle scheduled to enter in the measurement window has been
+        inserted and has left (the window must have ended)."""
+        return self._ledger.cohort_open == 0 and self.pending_vehicles() == 0
+
+    def speed_field(self) -> SpeedField:
+        """Mean speed per freeway mainline edge per minute so far."""
+        return self._edge_speeds.field()
 
     def open_trips(self) -> list[Trip]:
         """Tracked trips still under way (``arrive_s`` is NaN), e.g. at the end of a run."""

@@ -13,6 +13,10 @@ import math
 from ..network import Layout
 
 MAINLINE_PREFIX = 'mainline.'
+#: A queue-style stop: the speed falls below STOP_BELOW_KMH, and the next one counts only
+#: after the speed has risen above REARM_ABOVE_KMH again (km/h; docs/CORRIDOR.md).
+STOP_BELOW_KMH = 5.0
+REARM_ABOVE_KMH = 10.0
 
 
 @dataclass
@@ -23,10 +27,14 @@ class Trip:
     vehicle: str
     depart_s: float               #: insertion, s
     arrive_s: float = math.nan
+    #: when it wanted to enter (its departure in the demand), s; the insertion wait is
+    #: ``depart_s - scheduled_s``
+    scheduled_s: float = math.nan
     #: when it left the freeway's insertion stretch for the upstream zone, s (T_t counts
     #: from here); its insertion time on a network without an upstream zone
     enter_s: float = math.nan
-    stops: int = 0
+    stops: int = 0                #: SUMO's waitingCount (speed below 0.1 m/s)
+    queue_stops: int = 0          #: below STOP_BELOW_KMH, re-armed above REARM_ABOVE_KMH
     co2_mg: float = 0.0
     distance_m: float = 0.0
     fuel_mg: float = 0.0          # tracked with ``track='all'`` only
@@ -49,10 +57,12 @@ class TripRecorder:
         self._zone_prev: set[str] = set()
         self._exit_edge = layout.exit_edge
         self._n_vehicles = 0
+        #: tracked trips that may count a queue-style stop now (moving fast enough since)
+        self._armed: set[str] = set()
 
     def start(self, ls, dt: float) -> None:
         """Read what the recording needs from the started simulation (step ``dt``, s)."""
-        self._vars = (ls.constants.VAR_CO2EMISSION,)
+        self._vars = (ls.constants.VAR_CO2EMISSION, ls.constants.VAR_SPEED)
         if self.track == 'all':
             self._vars += (ls.constants.VAR_FUELCONSUMPTION, ls.constants.VAR_DISTANCE)
         self._n_vehicles = 0
@@ -78,19 +88,30 @@ class TripRecorder:
             if depart >= self.warmup_s - 1e-9:
                 ls.vehicle.subscribe(vid, self._vars)
                 self.open[vid] = Trip(vid, depart, enter_s=(
-                    math.nan if self._zone_start is not None else depart))
+                    math.nan if self._zone_start is not None else depart),
+                    scheduled_s=depart - ls.vehicle.getDepartDelay(vid))
+                self._armed.add(vid)
         if self.open:
-            co2_k = self._vars[0]
+            co2_k, speed_k = self._vars[:2]
             dt = self._dt
             open_ = self.open
+            armed = self._armed
+            below, above = STOP_BELOW_KMH / 3.6, REARM_ABOVE_KMH / 3.6
             results = ls.vehicle.getAllSubscriptionResults()
             for vid, res in results.items():
                 trip = open_.get(vid)
                 # a teleporting vehicle reports an invalid (large negative) value: skip it
                 if trip is not None and res[co2_k] >= 0:
                     trip.co2_mg += res[co2_k] * dt
+                    v = res[speed_k]
+                    if vid in armed:
+                        if 0 <= v < below:
+                            trip.queue_stops += 1
+                            armed.discard(vid)
+                    elif v > above:
+                        armed.add(vid)
             if every:
-                _, fuel_k, dist_k = self._vars
+                _, _, fuel_k, dist_k = self._vars
                 for vid, res in results.items():
                     trip = open_.get(vid)
                     if trip is not None and res[fuel_k] >= 0:
@@ -102,6 +123,7 @@ class TripRecorder:
             for forget in listeners:
                 forget(vid)
             trip = self.open.pop(vid, None)
+            self._armed.discard(vid)
             if trip is not None:
                 trip.arrive_s = now - self._dt  # SUMO's arrival time: the step it began
                 self.trips.append(trip)
