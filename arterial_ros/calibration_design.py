@@ -16,26 +16,26 @@ The simulation of step 2 lives elsewhere; this module only does the arithmetic.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 import numbers
-from typing import Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
 from arterial_ros.planner import (APPROACHES, LOST_TIME_S, SATURATION_FLOW_VEH_H, ApproachDemands,
                                   CycleModel, flow_ratios)
 
-DEMAND_LEVELS_VEH_H: Tuple[int, ...] = tuple(range(400, 2001, 100))
+DEMAND_LEVELS_VEH_H: tuple[int, ...] = tuple(range(400, 2001, 100))
 """The paper's demand space per approach {400, 500, ..., 2000} veh/h (17 levels)."""
 
-CYCLE_OPTIONS_S: Tuple[int, ...] = tuple(range(40, 181, 10))
+CYCLE_OPTIONS_S: tuple[int, ...] = tuple(range(40, 181, 10))
 """The paper's cycle space {40, 50, ..., 180} s (15 options)."""
 
 BASE_CYCLE_S = 60
 """Cycle of the base case [s] whose results normalise the performance index."""
 
-PERFORMANCE_WEIGHTS: Tuple[float, float, float] = (0.4, 0.3, 0.3)
+PERFORMANCE_WEIGHTS: tuple[float, float, float] = (0.4, 0.3, 0.3)
 """Weights (gamma1, gamma2, gamma3) of travel time, fuel and CO2 (paper, after Li 2004)."""
 
 
@@ -57,7 +57,7 @@ def latin_hypercube_design(
     n_points: int,
     seed: int,
     levels_veh_h: Sequence[int] = DEMAND_LEVELS_VEH_H,
-) -> List[Dict[str, int]]:
+) -> list[dict[str, int]]:
     """Return a seeded Latin hypercube of approach demands on a discrete grid.
 
     For each approach (E, S, W, N, drawn in that order) the column of ``n_points`` levels

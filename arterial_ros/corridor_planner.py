@@ -1,30 +1,22 @@
 """Traffic-responsive signal planning for the whole corridor (pure core, no ROS, no SUMO).
 
-Every planning period the planner turns what the approach detectors counted into the
-paper's entrance demands, estimates every approach demand by the paper's recursion and
-plans each intersection with the cycle model:
-
-* d^E_k: the eastbound count of intersection k (its west leg is an entrance);
-* d^S_1 and d^N_K: the southbound count at the north end, the northbound count at the
-  south end;
-* d^W_k: the westbound count minus the off-ramp traffic that joined it (the off-ramp flow
-  of section k times its share turning west, from the demand table), because the paper's
-  estimate adds the historical off-ramp mean s-bar_k itself;
-* counts are averaged over the planning period (veh/h).
-
-Before the first period ends the planner uses the historical entrance demands it was built
-with. The dominant phase and the estimated demands of each intersection are what the
-freeway agent reads.
+:class:`CorridorSignalPlanner` turns, every planning period, the approach counts into the
+paper's entrance demands (:func:`entrance_demands_from_counts`, :class:`EntranceDemands`),
+estimates every approach demand by the paper's recursion and plans each intersection with
+the cycle model; before the first period ends it plans with the historical demands.  The
+dominant phase and the estimated demands of each intersection are what the freeway agent
+reads.  Units: counts and demands veh/h, times s.  See docs/CORRIDOR.md (the signals) and
+docs/SIGNALS.md.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 from ftc_contracts.signals import IntersectionSignalState
 
-from .planner import (APPROACHES, DEFAULT_CONFIG, ApproachDemands, PlannerConfig, SignalPlan,
-                      estimate_demands, plan_intersection)
+from .planner import (APPROACHES, DEFAULT_CONFIG, PlannerConfig, estimate_demands,
+                      plan_intersection)
 
 
 @dataclass(frozen=True)

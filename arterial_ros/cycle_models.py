@@ -7,7 +7,6 @@ Units: alpha1, alpha2 and the lost time in s.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 from ftc_contracts.config import ConfigError, config_path, load_yaml
 
@@ -24,7 +23,7 @@ PER_LANE_MODEL_FILE = 'cycle_model_per_lane.yaml'
 (``calibrate_signals --left-phase per_lane``; docs/SIGNALS.md)."""
 
 
-def load_cycle_model(path: Optional[Path] = None) -> CycleModel:
+def load_cycle_model(path: Path | None = None) -> CycleModel:
     """Read the fitted model from ``cycle_model.yaml`` (default: the shipped one).
 
     Reads the top-level ``alpha1``, ``alpha2`` [s] and ``lost_time_s`` [s]; the rest of the
@@ -44,7 +43,7 @@ def load_cycle_model(path: Optional[Path] = None) -> CycleModel:
     return CycleModel(alpha1=alpha1, alpha2=alpha2, lost_time_s=lost, name=CYCLE_MODEL_NAME)
 
 
-def cycle_model_by_name(name: str, path: Optional[Path] = None) -> CycleModel:
+def cycle_model_by_name(name: str, path: Path | None = None) -> CycleModel:
     """``'paper'``: :data:`PAPER_CYCLE_MODEL`; ``'calibrated'``: :func:`load_cycle_model`;
     ``'calibrated_per_lane'``: the model of :data:`PER_LANE_MODEL_FILE` (``path`` replaces
     either file).

@@ -1,48 +1,24 @@
 """Traffic-responsive arterial signal planner: demands, flow ratios, cycle, splits.
 
-Pure core (stdlib + numpy only; no rclpy, no libsumo, no yaml). Implements the
-"Arterial Traffic Signal Control" subsection of Yuan & Ioannou, "Integrated Freeway
-Traffic Control Using Q-Learning with Adjacent Arterial Traffic Considerations":
+Yuan & Ioannou, subsection "Arterial Traffic Signal Control": the demand estimate
+(:func:`estimate_demands`, eq. ``estdemand``), the five-phase flow ratios
+(:func:`flow_ratios`, eq. ``calcflowratio``), the modified Webster cycle
+(:class:`CycleModel`, :func:`select_cycle_s`) and the greens (:func:`split_greens_s`,
+:func:`round_greens_s`), put together by :func:`plan_intersection` and
+:func:`plan_corridor`.  Pure core (stdlib + numpy; no rclpy, no libsumo, no yaml).
 
-* demand estimation along the corridor, eq. ``estdemand``;
-* flow ratios of the five-phase scheme, eq. ``calcflowratio``;
-* the modified Webster cycle ``Tc = alpha1 ln(Tl / (1 - Y)) + alpha2``, eq.
-  ``modifiedwebstermodel``, snapped to the cycle space {40, 50, ..., 180} s;
-* greens ``Tg,j = (Tc - Tl) Yj / Y``, offsets 0 s.
-
-Conventions
------------
-Intersections k = 1..K are ordered along the freeway traffic direction; the arterial runs
-north-south, intersection 1 is the northern end and K the southern one, and the freeway
-lies east of the arterial. Public functions take 0-based sequences but every message
-names intersections 1-based, as in the paper.
-
-Approaches are named by direction of travel (:data:`APPROACHES`):
-
-* ``'E'`` eastbound, arriving from the west leg;
-* ``'S'`` southbound, arriving from the north leg (from intersection k-1);
-* ``'W'`` westbound, arriving from the east leg (where the freeway ramps connect);
-* ``'N'`` northbound, arriving from the south leg (from intersection k+1).
-
-Movements (:data:`MOVEMENTS`) are ``'l'`` left, ``'t'`` through, ``'r'`` right. The turning
-ratios of one intersection are a mapping ``approach -> movement -> ratio``, e.g.
-``{'E': {'l': 0.2, 't': 0.7, 'r': 0.1}, 'S': {...}, 'W': {...}, 'N': {...}}``.
-
-Phases j = 1..5 follow the paper's default plan (its Fig. "sigphase"), in the order of
-eq. ``calcflowratio``: 1 southbound (whole approach), 2 north-south through and right,
-3 northbound (whole approach), 4 east-west through and right, 5 east-west left.
-
-Units: demands and flows in veh/h, times in s, ratios dimensionless.
+Units: demands and flows veh/h, times s, ratios dimensionless.  Intersections are 0-based
+in the arguments, 1-based in messages.  See docs/SIGNALS.md ("The planner's conventions").
 """
 
 from __future__ import annotations
 
 import bisect
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import logging
 import math
 import numbers
-from typing import Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -63,7 +39,7 @@ LEFT_PHASE_RULES = ('paper', 'per_lane')
 LOST_TIME_S = 16.0
 """Lost time per cycle [s] (paper: Tl = 16 s)."""
 
-CYCLE_OPTIONS_S: Tuple[float, ...] = tuple(float(c) for c in range(40, 181, 10))
+CYCLE_OPTIONS_S: tuple[float, ...] = tuple(float(c) for c in range(40, 181, 10))
 """The paper's cycle space {40, 50, ..., 180} s."""
 
 GREEN_STEP_S = 0.5
@@ -84,7 +60,7 @@ _GRID_TOLERANCE = 1e-9   # slack, in grid steps, when testing that a time lies o
 # Validation helpers
 # --------------------------------------------------------------------------------------
 
-def _check_sequence(values, name: str, length: Optional[int] = None) -> list:
+def _check_sequence(values, name: str, length: int | None = None) -> list:
     """Return ``values`` as a list; raise if it is not a sequence of the given length."""
     if values is None or isinstance(values, (str, bytes, Mapping)):
         raise PlannerInputError(f'{name} must be a sequence, got {values!r}')
@@ -113,8 +89,8 @@ def _check_keys(ratios, expected: tuple, what: str, prefix: str) -> None:
 def validate_movement_ratios(
     ratios: Mapping[str, float],
     *,
-    intersection: Optional[int] = None,
-    approach: Optional[str] = None,
+    intersection: int | None = None,
+    approach: str | None = None,
     tolerance: float = RATIO_TOLERANCE,
 ) -> dict:
     """Validate one approach's turning ratios and return them as ``{'l', 't', 'r'}`` floats.
@@ -143,7 +119,7 @@ def validate_movement_ratios(
 def validate_turning_ratios(
     ratios: Mapping[str, Mapping[str, float]],
     *,
-    intersection: Optional[int] = None,
+    intersection: int | None = None,
     tolerance: float = RATIO_TOLERANCE,
 ) -> dict:
     """Validate one intersection's turning ratios; return ``{approach: {movement: float}}``.
@@ -201,9 +177,9 @@ def estimate_demands(
     demand_s_north_end_veh_h: float,
     demand_n_south_end_veh_h: float,
     turning_ratios: Sequence[Mapping[str, Mapping[str, float]]],
-    offramp_mean_veh_h: Optional[Sequence[float]] = None,
+    offramp_mean_veh_h: Sequence[float] | None = None,
     tolerance: float = RATIO_TOLERANCE,
-) -> Tuple[ApproachDemands, ...]:
+) -> tuple[ApproachDemands, ...]:
     """Estimate the approach demands of every intersection of the corridor (eq. estdemand).
 
     With k = 1..K (index 0..K-1 of the sequences)::
@@ -281,10 +257,10 @@ def flow_ratios(
     turning_ratios: Mapping[str, Mapping[str, float]],
     *,
     saturation_flow_veh_h: float = SATURATION_FLOW_VEH_H,
-    intersection: Optional[int] = None,
+    intersection: int | None = None,
     tolerance: float = RATIO_TOLERANCE,
     left_phase: str = 'paper',
-) -> Tuple[float, ...]:
+) -> tuple[float, ...]:
     """Return the flow ratios (Y1, ..., Y5) [-] of the five phases (eq. calcflowratio).
 
     With qs the saturation flow of every approach::
@@ -377,7 +353,7 @@ PAPER_CYCLE_MODEL = CycleModel(alpha1=136.8, alpha2=-357.7, lost_time_s=LOST_TIM
 """The paper's VISSIM calibration: alpha1 = 136.8 s, alpha2 = -357.7 s, Tl = 16 s."""
 
 
-def _normalise_cycle_options(options_s: Sequence[float]) -> Tuple[float, ...]:
+def _normalise_cycle_options(options_s: Sequence[float]) -> tuple[float, ...]:
     """Return the cycle options as a sorted tuple of distinct positive finite floats."""
     values = _check_sequence(options_s, 'cycle options')
     if not values:
@@ -414,7 +390,7 @@ def select_cycle_s(
     model: CycleModel = PAPER_CYCLE_MODEL,
     options_s: Sequence[float] = CYCLE_OPTIONS_S,
     *,
-    intersection: Optional[int] = None,
+    intersection: int | None = None,
 ) -> float:
     """Return the cycle [s] to run for a flow ratio sum ``y_total`` [-].
 
@@ -452,7 +428,7 @@ def split_greens_s(
     *,
     lost_time_s: float = LOST_TIME_S,
     min_green_s: float = 0.0,
-) -> Tuple[float, ...]:
+) -> tuple[float, ...]:
     """Split the effective green ``Tc - Tl`` [s] over the phases in proportion to Yj.
 
     ``Tg,j = (Tc - Tl) Yj / Y`` (paper). The greens always sum to ``Tc - Tl``:
@@ -511,7 +487,7 @@ def split_greens_s(
             return tuple(greens)
 
 
-def round_greens_s(greens_s: Sequence[float], step_s: float = GREEN_STEP_S) -> Tuple[float, ...]:
+def round_greens_s(greens_s: Sequence[float], step_s: float = GREEN_STEP_S) -> tuple[float, ...]:
     """Round greens [s] to multiples of ``step_s`` keeping their sum (largest remainder).
 
     Each green is first floored to the grid; the steps still missing to reach the original
@@ -585,8 +561,8 @@ class PlannerConfig:
 
     cycle_model: CycleModel = PAPER_CYCLE_MODEL
     saturation_flow_veh_h: float = SATURATION_FLOW_VEH_H
-    cycle_options_s: Tuple[float, ...] = CYCLE_OPTIONS_S
-    green_step_s: Optional[float] = GREEN_STEP_S
+    cycle_options_s: tuple[float, ...] = CYCLE_OPTIONS_S
+    green_step_s: float | None = GREEN_STEP_S
     min_green_s: float = 0.0
     ratio_tolerance: float = RATIO_TOLERANCE
     left_phase: str = 'paper'
@@ -629,7 +605,7 @@ def plan_intersection(
     turning_ratios: Mapping[str, Mapping[str, float]],
     config: PlannerConfig = DEFAULT_CONFIG,
     *,
-    intersection: Optional[int] = None,
+    intersection: int | None = None,
 ) -> SignalPlan:
     """Plan one intersection from its estimated approach demands.
 
@@ -672,9 +648,9 @@ def plan_corridor(
     demand_s_north_end_veh_h: float,
     demand_n_south_end_veh_h: float,
     turning_ratios: Sequence[Mapping[str, Mapping[str, float]]],
-    offramp_mean_veh_h: Optional[Sequence[float]] = None,
+    offramp_mean_veh_h: Sequence[float] | None = None,
     config: PlannerConfig = DEFAULT_CONFIG,
-) -> Tuple[SignalPlan, ...]:
+) -> tuple[SignalPlan, ...]:
     """Plan every intersection of the corridor: :func:`estimate_demands` then
     :func:`plan_intersection` for each k. Arguments as in those two functions.
 

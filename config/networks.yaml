@@ -25,6 +25,11 @@ freeway_defaults: &freeway
   onramp_storage_m: 400    # on-ramp from the cross street to the meter (queue storage)
   onramp_meter_to_merge_m: 80
   ramp_speed_kmh: 60
+  # Off-ramp terminal: 'free_right' = a 2-lane off-ramp, its right lane a free right turn
+  # into its own added lane of the westbound cross street (3 lanes to the intersection), its
+  # left lane the left turn east (yields); 'yield' = a 1-lane off-ramp yielding to the cross
+  # street both ways. docs/CORRIDOR.md.
+  offramp_terminal: free_right
 
 arterial_defaults: &arterial
   speed_limit_kmh: 60

@@ -14,6 +14,10 @@ simulation:
   # phase sized by its critical lane; needs left_phase_ratio: per_lane). docs/SIGNALS.md.
   signal_control: planner
   signal_planning_period_s: 300
+  # Shortest green of a planned phase, s. The paper gives none; with none, a phase whose
+  # counted demand falls to 0 (its queue blocked upstream of the count detectors) gets no
+  # green at all and its vehicles wait until SUMO teleports them (docs/SIGNALS.md).
+  min_green_s: 4
   cycle_model: paper
   # Fixed 5-phase plan: what the signals run before the first plan, and with 'fixed'.
   default_signal_plan: {cycle_s: 90, greens_s: [12, 26, 12, 16, 8]}

@@ -6,9 +6,10 @@ A malformed file, a missing key, a wrong type or an out-of-range value raises
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 import math
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import yaml
 
@@ -71,11 +72,11 @@ class Section:
             return default
         return self.data[name]
 
-    def section(self, name: str, default: Any = ...) -> 'Section':
+    def section(self, name: str, default: Any = ...) -> Section:
         value = self.raw(name, default)
         return Section(value, self.file, self._path(name))
 
-    def sections(self, name: str) -> list['Section']:
+    def sections(self, name: str) -> list[Section]:
         value = self.raw(name)
         if not isinstance(value, list):
             raise self.error(f'expected a list, got {type(value).__name__}', name)

@@ -23,6 +23,9 @@ class SectionReading:
     travel_times_s: tuple[float, ...]  # of the vehicles that crossed the section this cycle
     speed_limit_kmh: float
     length_m: float
+    #: mean queue on the off-ramp over the cycle, m (0 without off-ramp); a queue near the
+    #: ramp's length spills back onto the freeway
+    offramp_queue_m: float = 0.0
 
     @property
     def net_flow_veh_h(self) -> float:

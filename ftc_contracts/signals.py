@@ -5,15 +5,15 @@ What the arterial planner publishes and the freeway agent reads of the signals
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 import math
 import numbers
-from typing import Mapping, Optional, Tuple
 
-APPROACHES: Tuple[str, ...] = ('E', 'S', 'W', 'N')
-"""Approach names, by direction of travel (see the module docstring)."""
+APPROACHES: tuple[str, ...] = ('E', 'S', 'W', 'N')
+"""Approach names, by direction of travel (see docs/SIGNALS.md)."""
 
-MOVEMENTS: Tuple[str, ...] = ('l', 't', 'r')
+MOVEMENTS: tuple[str, ...] = ('l', 't', 'r')
 """Movement names: left, through, right."""
 
 N_PHASES = 5
@@ -24,7 +24,7 @@ class PlannerInputError(ValueError):
     """Invalid planner input; the message names the intersection and approach at fault."""
 
 
-def where(intersection: Optional[int], approach: Optional[str] = None) -> str:
+def where(intersection: int | None, approach: str | None = None) -> str:
     """Return a message prefix such as ``"intersection 3, approach 'W': "``."""
     parts = []
     if intersection is not None:
@@ -75,7 +75,7 @@ class ApproachDemands:
 
     @classmethod
     def from_mapping(cls, demands_veh_h: Mapping[str, float],
-                     intersection: Optional[int] = None) -> 'ApproachDemands':
+                     intersection: int | None = None) -> ApproachDemands:
         """Build from ``{'E': .., 'S': .., 'W': .., 'N': ..}`` [veh/h]."""
         if not isinstance(demands_veh_h, Mapping):
             raise PlannerInputError(
@@ -92,7 +92,7 @@ class ApproachDemands:
         """Return ``{'E': .., 'S': .., 'W': .., 'N': ..}`` [veh/h]."""
         return {a: self[a] for a in APPROACHES}
 
-    def as_tuple(self) -> Tuple[float, float, float, float]:
+    def as_tuple(self) -> tuple[float, float, float, float]:
         """Return the demands [veh/h] in :data:`APPROACHES` order (E, S, W, N)."""
         return tuple(self[a] for a in APPROACHES)
 
@@ -115,9 +115,9 @@ class SignalPlan:
     """
 
     cycle_s: float
-    greens_s: Tuple[float, ...]
+    greens_s: tuple[float, ...]
     dominant_phase: int
-    flow_ratios: Tuple[float, ...]
+    flow_ratios: tuple[float, ...]
     y_total: float
     offset_s: float = 0.0
 

@@ -6,7 +6,7 @@ docs/AGENT.md). A new controller is registered here.
 """
 from __future__ import annotations
 
-from typing import Callable, Dict
+from collections.abc import Callable
 
 from ftc_contracts.control import Controller, NoControl
 
@@ -29,6 +29,6 @@ def _alinea() -> Controller:
 
 
 #: Controller factories by name.
-CONTROLLERS: Dict[str, Callable[[], Controller]] = {
+CONTROLLERS: dict[str, Callable[[], Controller]] = {
     'none': NoControl, 'feedback': _feedback, 'ql_uncoordinated': load_uncoordinated,
     'ql_coordinated': _ql_coordinated, 'alinea': _alinea}

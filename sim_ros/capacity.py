@@ -1,25 +1,13 @@
 """Measure pre-queue capacity, queue discharge flow and capacity drop of our bottlenecks.
 
-Two test beds on the single-section network, both through the simulator seam:
-
-* ``incident``: the incident lane is blocked (the scenario's incident model) from the start;
-  mainline demand ramps up by ``ramp_veh_h_per_min`` until well past breakdown, no ramps;
-* ``merge``: no incident; the on-ramp carries a fixed demand and the mainline demand ramps up
-  until the acceleration-lane merge breaks down. Its mainline vehicles enter at a free
-  position of the 1.2 km entry edge (SUMO ``departPos="free"``): from the edge's start alone
-  5 lanes take only about 9,000-9,500 veh/h, and the rest would wait unseen to be inserted
-  instead of loading the merge.
-
-Flow is counted at the start of the exit stretch, downstream of both bottlenecks, per minute.
-Breakdown is the first minute after which the mean speed on the edge upstream of the
-bottleneck stays below ``breakdown_speed_kmh`` for 3 minutes. Then
-
-* pre-queue capacity = the highest 5-minute mean flow before breakdown (veh/h);
-* discharge = the mean flow from 5 minutes after breakdown to the end (veh/h);
-* drop = 1 - discharge / pre-queue capacity.
-
-The 5-minute maximum biases the drop up by a few percent (it picks a lucky window); the
-report gives the per-seed numbers so the spread is visible.
+Two test beds on the single-section network, through the simulator seam (:func:`measure`,
+on the cycles of :func:`ramp_bed_cycles`): ``incident`` (the incident lane blocked from the
+start, no ramp traffic) and ``merge`` (no incident, a fixed on-ramp demand, the mainline
+vehicles inserted along the entry edge); the mainline demand ramps up until breakdown.
+Pre-queue capacity = the best 5-minute flow before breakdown, discharge = the mean flow
+from 5 minutes after it, drop = 1 - discharge / pre-queue capacity.  The 5-minute maximum
+biases the drop up by a few percent (it picks a lucky window), so the report gives the
+per-seed numbers.  Units: flow veh/h, speed km/h, time min.  See docs/CAPACITY.md.
 
     measure_capacity --seeds 1 2 3 [--bed incident merge] [--json series.json]
 """

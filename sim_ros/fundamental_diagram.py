@@ -1,27 +1,11 @@
 """Sample the fundamental diagram of a freeway section and read off its critical density.
 
-The feedback baselines (``ftc_ros.baselines.feedback``) need the density per lane at which a section
-carries its capacity: the VSL target rho* and, through ``occupancy_percent``, ALINEA's
-occupancy set-point o_set.  It is measured here, on our SUMO network and driver model, in
-the same quantity the controllers read (``SectionReading.density_veh_km``: vehicles on all
-edges of the section over its length, the mean of 5 s samples over a cycle), not taken
-from the field.
-
-Beds on the single-section network (1.6 km, 5 lanes, on-ramp merge, off-ramp), through the
-simulator seam, readings every minute (the control period set to 60 s):
-
-* ``merge``: no incident; the on-ramp carries ``onramp_veh_h``; the mainline demand ramps
-  up by ``ramp_veh_h_per_min`` from ``start_veh_h`` to ``max_veh_h``: the free-flow branch
-  up to the capacity of the merge;
-* ``incident``: the incident lane blocked from the start, mainline demand ramping up, no
-  ramp traffic: the section fills behind the incident, giving the congested branch.
-
-Each minute gives one point: density per lane k = density_veh_km / lanes (veh/km/lane) and
-flow per lane q = mean of the flow into the section (mainline inflow + on-ramp) and out of
-it (outflow + off-ramp), / lanes (veh/h/lane).  The first ``FILL_MIN`` minutes (filling the
-section) are left out.  The **critical density** is the mean density of the 5 consecutive
-minutes of the merge bed with the highest mean flow (the pre-queue capacity window of
-``sim_ros.capacity``); the capacity per lane is that window's flow.
+The feedback baselines (:mod:`ftc_ros.baselines.feedback`) need the density per lane at
+which a section carries its capacity.  :func:`sample` runs a test bed (``merge`` or
+``incident``) on the single-section network through the simulator seam, one point a
+minute (:class:`FdSeries`); :func:`critical_point` takes the mean density of the merge
+bed's best 5-minute flow window, :func:`binned` and :func:`plot` summarise.  Units: density
+veh/km/lane, flow veh/h/lane.  See docs/BASELINES.md ("The critical density").
 
     measure_fd --seeds 1 [--png docs/figures/fundamental_diagram.png] [--json fd.json]
 """

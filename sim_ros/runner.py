@@ -117,7 +117,7 @@ def signal_control(setup: RunSetup, net: BuiltNetwork) -> SignalControl | None:
     if s.signal_control != 'planner' or not net.layout.intersections:
         return None
     config = PlannerConfig(cycle_model=cycle_model_by_name(s.cycle_model),
-                           left_phase=s.left_phase_ratio)
+                           left_phase=s.left_phase_ratio, min_green_s=s.min_green_s)
     planner = build_planner(net, setup.demand_table(), setup.plan.demand_factor, config)
     return SignalControl(planner, s.signal_planning_period_s)
 

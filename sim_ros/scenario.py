@@ -91,6 +91,8 @@ class SimulationSettings:
     incident_model: IncidentModel
     #: phase 5's flow-ratio rule: 'paper' or 'per_lane' (arterial_ros.planner.flow_ratios)
     left_phase_ratio: str = 'paper'
+    #: the planner's shortest green of a phase, s (0: the paper's none)
+    min_green_s: float = 0.0
 
     @property
     def lost_time_s(self) -> float:
@@ -166,7 +168,7 @@ def _read_settings(top: Section) -> SimulationSettings:
     sim.reject_unknown({'step_length_s', 'control_period_s', 'time_to_teleport_s',
                         'sample_period_s', 'default_signal_plan', 'yellow_s', 'all_red_s',
                         'signal_control', 'signal_planning_period_s', 'cycle_model',
-                        'meter_green_s', 'left_phase_ratio'})
+                        'meter_green_s', 'left_phase_ratio', 'min_green_s'})
     step = sim.number('step_length_s', min=0.05, max=1.0)
     period = sim.number('control_period_s', min=1)
     if abs(period / step - round(period / step)) > 1e-9:
@@ -182,6 +184,7 @@ def _read_settings(top: Section) -> SimulationSettings:
         default_signal_plan=SignalPlanSpec(plan.number('cycle_s', min=20), greens),
         signal_control=sim.string('signal_control', choices=('planner', 'fixed')),
         signal_planning_period_s=sim.number('signal_planning_period_s', min=period),
+        min_green_s=sim.number('min_green_s', 0.0, min=0, max=10),
         cycle_model=sim.string('cycle_model', choices=tuple(_CYCLE_MODEL_LEFT_PHASE)),
         left_phase_ratio=sim.string('left_phase_ratio', 'paper',
                                     choices=('paper', 'per_lane')),

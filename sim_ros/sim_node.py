@@ -2,27 +2,13 @@
 
     sim --ros-args --params-file config/sim_node.yaml -p scenario:=moderate -p seed:=3
 
-Every control cycle it publishes ``/clock``, the section state, the intersection state and ``/diagnostics`` (topics in :mod:`ftc_contracts.ros.interfaces`), and applies
-the signal plans and freeway commands it receives; at the start it publishes the layout and
-the scenario, at the end the run's metrics (all three TRANSIENT_LOCAL).
-
-Modes (parameter ``mode``):
-
-* ``lockstep`` (default, training and evaluation): after publishing the state of cycle k it
-  waits for the commands answering it (both command topics, ``time_s`` = the state's time)
-  and, when the scenario uses the signal planner, the plan of cycle k, before it simulates
-  cycle k + 1.  While it waits it re-sends the state every ``resend_period_s`` (a node that
-  joined late, or lost a message, then answers).  After ``command_timeout_s`` without
-  commands it applies the fail-safe (no VSL - limits back toward the freeway speed at
-  10 km/h per cycle -, meters off, LC advice off), logs it and counts it; a missing plan
-  keeps the plans in force.  The same seed then gives the same run as the in-process
-  runner (``test/test_ros_nodes.py`` checks it).
-* ``free_running``: one cycle every ``control_period_s / real_time_factor`` wall seconds
-  (0: as fast as possible), with whatever commands and plans arrived last.
-
-Every command is checked (:func:`ftc_contracts.ros.codec.check_commands`): a NaN,
-out-of-range or wrong-length command is rejected, logged and counted, and the last valid
-commands stay in force; a speed-limit change beyond +-10 km/h per cycle is cut to 10.
+Every control cycle it publishes ``/clock``, the section and intersection state and
+``/diagnostics``, and applies the signal plans and the checked freeway commands
+(:func:`ftc_contracts.ros.codec.check_commands`) it receives; at the start it publishes the
+layout and the scenario, at the end the run's metrics.  Parameter ``mode``: ``lockstep``
+(the default; the same seed gives the same run as the in-process runner) or
+``free_running``.  Units as in the field names of :mod:`ftc_contracts.ros.interfaces`.
+See docs/INTERFACES.md.
 """
 from __future__ import annotations
 

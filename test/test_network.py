@@ -88,7 +88,39 @@ def test_corridor_ramp_and_arterial_geometry(corridor_net):
             assert app.getLaneNumber() == 4
             assert app.getLength() == pytest.approx(100)
             assert app.getToNode().getID() == f'J{k}'
-            assert net.getEdge(f'j{k}_{d}_link').getLaneNumber() == 2
+            # the westbound link of an interchange carries the off-ramp's added lane
+            lanes = 3 if (d == 'W' and k <= 6) else 2
+            assert net.getEdge(f'j{k}_{d}_link').getLaneNumber() == lanes
+
+
+@pytest.mark.requires_sumo
+def test_corridor_offramp_terminal_is_a_free_right_turn_into_an_added_lane(corridor_net):
+    import xml.etree.ElementTree as ET
+    net = read(corridor_net)
+    cons = {(c.get('from'), c.get('fromLane'), c.get('to'), c.get('toLane')): c.get('state')
+            for c in ET.parse(corridor_net.net_file).getroot().iter('connection')
+            if not c.get('from').startswith(':')}
+    for i in range(1, 7):
+        off = net.getEdge(f'off{i}')
+        assert off.getLaneNumber() == 2
+        # the deceleration lane feeds both ramp lanes
+        assert {(c.getTo().getID(), c.getToLane().getIndex())
+                for c in net.getEdge(f's{i}_dec').getLanes()[0].getOutgoing()} == \
+            {(f'off{i}', 0), (f'off{i}', 1)}
+        # right lane: only to the added lane 0 of the westbound link, with no yield;
+        # left lane: only the left turn east
+        assert [(c.getTo().getID(), c.getToLane().getIndex())
+                for c in off.getLanes()[0].getOutgoing()] == [(f'j{i}_W_link', 0)]
+        assert cons[(f'off{i}', '0', f'j{i}_W_link', '0')] == 'M'
+        assert [(c.getTo().getID(), c.getToLane().getIndex())
+                for c in off.getLanes()[1].getOutgoing()] == [(f'x{i}_east', 0)]
+        # nothing else enters the added lane; the cross street keeps its two lanes
+        feeders = {ln.getEdge().getID() for ln in net.getEdge(f'j{i}_W_link').getLanes()[0]
+                   .getIncoming()}
+        assert feeders == {f'off{i}'}
+        assert {(c.getTo().getID(), c.getToLane().getIndex())
+                for ln in net.getEdge(f'x{i}_west').getLanes()
+                for c in ln.getOutgoing()} >= {(f'j{i}_W_link', 1), (f'j{i}_W_link', 2)}
 
 
 @pytest.mark.requires_sumo

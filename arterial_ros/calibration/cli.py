@@ -20,7 +20,6 @@ import os
 from pathlib import Path
 import shlex
 import sys
-from typing import List
 
 from arterial_ros.calibration.design import (DEFAULT_DRAIN_MAX_S, DEFAULT_DURATION_S,
                                              DEFAULT_MAX_Y, DEFAULT_POINTS, DEFAULT_REPS,
@@ -102,7 +101,7 @@ def settings_from_args(args: argparse.Namespace) -> CalibrationSettings:
         max_y=args.max_y, y_strata=tuple(args.y_strata), left_phase=args.left_phase)
 
 
-def main(argv: List[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """``calibrate_signals``: run the calibration, print the summary, write the outputs."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)

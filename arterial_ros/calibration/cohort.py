@@ -12,8 +12,8 @@ Units: time s, fuel and CO2 mg per vehicle (SUMO's HBEFA4 outputs). See docs/SIG
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 from arterial_ros.calibration_design import CalibrationInputError
 

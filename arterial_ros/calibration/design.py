@@ -1,31 +1,21 @@
 """Settings and demand design of the cycle model calibration (pure: no SUMO, no sim_ros).
 
 What one calibration simulates (:class:`CalibrationSettings`), the demand points it
-simulates (:func:`sample_design`), the seeds of every run (:func:`run_seeds`), the greens
-and movement flows of a point, and the Poisson departures of a run
-(:func:`draw_departures`). The paper's arithmetic (grids, Latin hypercube, P, best cycle,
-fit) lives in :mod:`arterial_ros.calibration_design`; see docs/SIGNALS.md for the choices.
+simulates (:func:`sample_design`: Latin hypercube blocks, Y strata), the seeds of every run
+(:func:`run_seeds`, common random numbers across the cycles of a point and repetition),
+the greens and movement flows of a point, and the Poisson departures of a run
+(:func:`draw_departures`).  The paper's arithmetic (grids, Latin hypercube, P, best cycle,
+fit) lives in :mod:`arterial_ros.calibration_design`.
 
-* **Design.** Candidates come from successive 17-point Latin hypercubes over the paper's
-  grid {400, ..., 2000} veh/h per approach (block b seeded from (seed, b)). A candidate whose
-  Y >= ``max_y`` (default 0.95) is rejected before it is simulated; the others are accepted
-  while their Y stratum (default [0, 0.5), [0.5, 0.65), [0.65, 0.8), [0.8, 0.95)) lacks its
-  share of the ``n_points``. Points with Y >= 1 that are simulated anyway (``max_y > 1``)
-  are reported and left out of the fit, where ``ln(Tl / (1 - Y))`` is undefined.
-* **Demand.** Approach demand times the mean turning ratios of intersection 1 of
-  ``config/demand.yaml``; every vehicle is written with its own departure time, drawn as a
-  Poisson process per route from a generator seeded by (seed, point, rep). All cycles of
-  one (point, rep) see the same arrivals and the same SUMO seed (common random numbers), so
-  that P compares the cycles, not the noise.
-
-Units: demand and flows veh/h, times and greens s, flow ratios Y dimensionless.
+Units: demand and flows veh/h, times and greens s, flow ratios Y dimensionless.  See
+docs/SIGNALS.md for the choices.
 """
 from __future__ import annotations
 
 import bisect
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
-from typing import Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
@@ -85,13 +75,13 @@ class CalibrationSettings:
     n_points: int = DEFAULT_POINTS
     reps: int = DEFAULT_REPS
     seed: int = DEFAULT_SEED
-    cycles_s: Tuple[int, ...] = CYCLE_OPTIONS_S
+    cycles_s: tuple[int, ...] = CYCLE_OPTIONS_S
     duration_s: float = DEFAULT_DURATION_S
     warmup_s: float = DEFAULT_WARMUP_S
     drain_max_s: float = DEFAULT_DRAIN_MAX_S
     max_y: float = DEFAULT_MAX_Y
-    y_strata: Tuple[float, ...] = DEFAULT_Y_STRATA
-    levels_veh_h: Tuple[int, ...] = DEMAND_LEVELS_VEH_H
+    y_strata: tuple[float, ...] = DEFAULT_Y_STRATA
+    levels_veh_h: tuple[int, ...] = DEMAND_LEVELS_VEH_H
     left_phase: str = 'paper'
 
     def __post_init__(self):
@@ -138,8 +128,8 @@ class DesignPoint:
     """
 
     index: int
-    demands_veh_h: Dict[str, int]
-    phase_ratios: Tuple[float, ...]
+    demands_veh_h: dict[str, int]
+    phase_ratios: tuple[float, ...]
     y_total: float
 
 
@@ -156,12 +146,12 @@ class Design:
         y_edges: edges of the Y strata [-], from 0 to max_y.
     """
 
-    points: Tuple[DesignPoint, ...]
+    points: tuple[DesignPoint, ...]
     n_candidates: int
     n_over_max_y: int
     n_over_1: int
     n_stratum_full: int
-    y_edges: Tuple[float, ...]
+    y_edges: tuple[float, ...]
 
 
 def _derived_seed(*key: int) -> int:
@@ -169,7 +159,7 @@ def _derived_seed(*key: int) -> int:
     return int(np.random.SeedSequence([int(k) for k in key]).generate_state(1)[0] >> 1)
 
 
-def strata_edges(max_y: float, y_strata: Sequence[float] = ()) -> Tuple[float, ...]:
+def strata_edges(max_y: float, y_strata: Sequence[float] = ()) -> tuple[float, ...]:
     """Edges ``(0, *y_strata, max_y)`` of the Y strata [-]; checked strictly increasing."""
     edges = (0.0, *(float(e) for e in y_strata), float(max_y))
     if any(not math.isfinite(e) for e in edges) or any(
@@ -179,7 +169,7 @@ def strata_edges(max_y: float, y_strata: Sequence[float] = ()) -> Tuple[float, .
     return edges
 
 
-def stratum_quotas(n_points: int, n_strata: int) -> Tuple[int, ...]:
+def stratum_quotas(n_points: int, n_strata: int) -> tuple[int, ...]:
     """Points per stratum: as equal as possible, the remainder to the lowest strata."""
     full, rest = divmod(n_points, n_strata)
     return tuple(full + (1 if i < rest else 0) for i in range(n_strata))
@@ -226,7 +216,7 @@ def sample_design(
     edges = strata_edges(max_y, y_strata)
     quotas = list(stratum_quotas(n_points, len(edges) - 1))
     levels = list(levels_veh_h)
-    points: List[DesignPoint] = []
+    points: list[DesignPoint] = []
     n_candidates = n_over_max = n_over_1 = n_full = 0
     for block in range(MAX_CANDIDATE_BLOCKS):
         for demands in latin_hypercube_design(len(levels), _derived_seed(
@@ -253,7 +243,7 @@ def sample_design(
         f'{n_points} points in the Y strata {list(edges)}')
 
 
-def run_seeds(design_seed: int, point: int, rep: int) -> Tuple[int, int]:
+def run_seeds(design_seed: int, point: int, rep: int) -> tuple[int, int]:
     """Return (arrival seed, SUMO seed) of every run of (point, rep).
 
     Both depend on (design seed, point, rep) only, not on the cycle nor on the worker that
@@ -265,7 +255,7 @@ def run_seeds(design_seed: int, point: int, rep: int) -> Tuple[int, int]:
 
 
 def plan_greens_s(cycle_s: float, phase_ratios: Sequence[float],
-                  lost_time_s: float = LOST_TIME_S, step_s: float = 0.5) -> Tuple[float, ...]:
+                  lost_time_s: float = LOST_TIME_S, step_s: float = 0.5) -> tuple[float, ...]:
     """Greens [s] of phases 1..5: ``(Tc - Tl) Yj / Y`` rounded to ``step_s``, sum Tc - Tl."""
     return round_greens_s(split_greens_s(cycle_s, phase_ratios, lost_time_s=lost_time_s),
                           step_s)
@@ -288,14 +278,14 @@ def left_lane_x(demands_veh_h: Mapping[str, float],
 
 def movement_flows_veh_h(demands_veh_h: Mapping[str, float],
                          turning_ratios: Mapping[str, Mapping[str, float]]
-                         ) -> Dict[str, Dict[str, float]]:
+                         ) -> dict[str, dict[str, float]]:
     """Movement flows ``approach -> movement -> veh/h`` = approach demand x turning ratio."""
     return {d: {m: float(demands_veh_h[d]) * float(turning_ratios[d][m]) for m in MOVEMENTS}
             for d in APPROACHES}
 
 
 def draw_departures(rates_veh_h: Sequence[float], end_s: float,
-                    rng: np.random.Generator) -> List[Tuple[float, int]]:
+                    rng: np.random.Generator) -> list[tuple[float, int]]:
     """Poisson departures over ``[0, end_s)``: sorted ``(time s, route index)`` pairs.
 
     Times are rounded to 0.01 s (as written in the route file). Route r's departures are

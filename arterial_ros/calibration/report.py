@@ -1,28 +1,22 @@
 """Calibration of the cycle length model: score, fit, and report (``calibrate_signals``).
 
-Subsection "Cycle Length Model" of Yuan & Ioannou: on the isolated five-phase intersection
-(network ``isolated_intersection``), simulate every cycle of {40, 50, ..., 180} s at each
-demand point, score each cycle by ``P = 0.4 Tt/Tt0 + 0.3 F/F0 + 0.3 E/E0`` against the
-Tc = 60 s base of the same point and repetition, keep the best cycle of each point and fit
-``Tc = alpha1 ln(Tl / (1 - Y)) + alpha2`` by least squares (:func:`calibrate`); then write
-``config/cycle_model.yaml`` (:func:`write_cycle_model`), the figure (:func:`plot_result`)
-and the printed summary (:func:`format_summary`). The design comes from
-:mod:`arterial_ros.calibration.design`, the runs from :mod:`arterial_ros.calibration.runs`,
-the arithmetic (P, best cycle, fit) from :mod:`arterial_ros.calibration_design`.
-
-* **Best cycle.** Per point, the cycle with the lowest P averaged over the repetitions
-  (each P relative to the 60 s base of its own repetition); ties go to the shorter cycle.
+Subsection "Cycle Length Model" of Yuan & Ioannou: :func:`calibrate` simulates every
+cycle of {40, 50, ..., 180} s at each demand point of the design, scores each run by P
+against the Tc = 60 s base of its point and repetition (:func:`score_points`), keeps each
+point's best cycle and fits ``Tc = alpha1 ln(Tl / (1 - Y)) + alpha2``; then
+:func:`write_cycle_model` writes ``config/cycle_model.yaml``, :func:`plot_result` the
+figure and :func:`format_summary` the printed summary.
 
 Units: demand veh/h, time s, fuel and CO2 mg per vehicle (SUMO's HBEFA4 outputs), P and Y
-dimensionless. See docs/SIGNALS.md for the choices and the results.
+dimensionless.  See docs/SIGNALS.md for the choices and the results.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 import sys
 import time
-from typing import Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
@@ -66,11 +60,11 @@ class PointResult:
     """
 
     point: DesignPoint
-    p_by_rep: Tuple[Dict[int, float], ...]
-    mean_p: Dict[int, float]
+    p_by_rep: tuple[dict[int, float], ...]
+    mean_p: dict[int, float]
     best_cycle_s: int
     in_fit: bool
-    censored_share: Dict[int, float]
+    censored_share: dict[int, float]
 
 
 @dataclass(frozen=True)
@@ -78,10 +72,10 @@ class CalibrationResult:
     """Everything a calibration produced."""
 
     settings: CalibrationSettings
-    turning_ratios: Dict[str, Dict[str, float]]
+    turning_ratios: dict[str, dict[str, float]]
     design: Design
-    points: Tuple[PointResult, ...]
-    runs: Dict[Tuple[int, int, int], RunResult]
+    points: tuple[PointResult, ...]
+    runs: dict[tuple[int, int, int], RunResult]
     fit: CycleFit
     lost_time_s: float
     wall_s: float
@@ -92,7 +86,7 @@ class CalibrationResult:
     demand_source: str = ''
 
     @property
-    def censored_vehicles(self) -> Tuple[int, int, int]:
+    def censored_vehicles(self) -> tuple[int, int, int]:
         """(cohort vehicles in all runs, still in the network at the end, never entered)."""
         ms = [r.measure for r in self.runs.values()]
         return (sum(m.n_vehicles for m in ms), sum(m.n_in_network for m in ms),
@@ -102,7 +96,7 @@ class CalibrationResult:
 def build_specs(settings: CalibrationSettings, design: Design,
                 turning_ratios: Mapping[str, Mapping[str, float]],
                 lost_time_s: float = LOST_TIME_S, green_step_s: float = 0.5
-                ) -> List[RunSpec]:
+                ) -> list[RunSpec]:
     """Every run of the calibration, in (point, rep, cycle) order, greens of the planner."""
     specs = []
     for p in design.points:
@@ -120,7 +114,7 @@ def build_specs(settings: CalibrationSettings, design: Design,
 
 
 def score_points(settings: CalibrationSettings, design: Design,
-                 runs: Mapping[Tuple[int, int, int], RunResult]) -> Tuple[PointResult, ...]:
+                 runs: Mapping[tuple[int, int, int], RunResult]) -> tuple[PointResult, ...]:
     """P of every run against the 60 s base of its (point, rep); best cycle per point."""
     out = []
     for p in design.points:
@@ -145,7 +139,7 @@ def score_points(settings: CalibrationSettings, design: Design,
 def calibrate(settings: CalibrationSettings, *, workers: int = DEFAULT_WORKERS,
               demand_path: Path | None = None, progress: bool = False,
               command: str = '') -> CalibrationResult:
-    """Sample the design, simulate every run, score, fit. See the module docstrings.
+    """Sample the design, simulate every run, score, fit. See docs/SIGNALS.md.
 
     Args:
         settings: what to simulate.
@@ -287,7 +281,7 @@ def write_cycle_model(path: Path, result: CalibrationResult) -> None:
 
 def model_cycles_s(model: CycleModel, y_values: Sequence[float],
                    lo_s: float = CYCLE_OPTIONS_S[0], hi_s: float = CYCLE_OPTIONS_S[-1]
-                   ) -> List[float]:
+                   ) -> list[float]:
     """Raw model cycles [s] at each Y, clamped to [lo_s, hi_s] (for the comparison table)."""
     return [min(hi_s, max(lo_s, model.raw_cycle_s(y))) for y in y_values]
 

@@ -13,6 +13,7 @@ Units: flows veh/h, times and greens s, fuel and CO2 mg per vehicle. See docs/SI
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 import dataclasses
 from dataclasses import dataclass
 import multiprocessing
@@ -20,7 +21,6 @@ from pathlib import Path
 import shutil
 import tempfile
 import time
-from typing import Callable, Dict, Sequence, Tuple
 
 import numpy as np
 
@@ -45,8 +45,8 @@ class RunSpec:
     point: int
     rep: int
     cycle_s: int
-    flows_veh_h: Dict[str, Dict[str, float]]
-    greens_s: Tuple[float, ...]
+    flows_veh_h: dict[str, dict[str, float]]
+    greens_s: tuple[float, ...]
     arrival_seed: int
     sumo_seed: int
     duration_s: float
@@ -54,7 +54,7 @@ class RunSpec:
     drain_max_s: float
 
     @property
-    def key(self) -> Tuple[int, int, int]:
+    def key(self) -> tuple[int, int, int]:
         return (self.point, self.rep, self.cycle_s)
 
 
@@ -62,7 +62,7 @@ class RunSpec:
 class RunResult:
     """A run's cohort measure, when it ended [s] and its wall time [s]."""
 
-    spec_key: Tuple[int, int, int]
+    spec_key: tuple[int, int, int]
     measure: CohortMeasure
     end_s: float
     wall_s: float
@@ -109,7 +109,7 @@ def worker_context() -> WorkerContext:
     return _worker_cache
 
 
-def _write_vehicles(path: Path, routes, departures, vtype_xml: str) -> Dict[str, float]:
+def _write_vehicles(path: Path, routes, departures, vtype_xml: str) -> dict[str, float]:
     """Write one ``<vehicle>`` per departure; return vehicle id -> scheduled time [s].
 
     Same attributes as :func:`sim_ros.demand.write_routes` (insertion on the best lane at
@@ -178,7 +178,7 @@ def simulate(spec: RunSpec) -> RunResult:
 
 def run_specs(specs: Sequence[RunSpec], workers: int,
               progress: Callable[[RunResult], None] | None = None
-              ) -> Dict[Tuple[int, int, int], RunResult]:
+              ) -> dict[tuple[int, int, int], RunResult]:
     """Run every spec, ``workers`` SUMO processes at a time; results keyed by spec key.
 
     ``workers == 1`` runs in this process (one simulation at a time); more use a 'spawn'

@@ -12,8 +12,8 @@ simulator applies them (a NaN, out-of-range or wrong-length command is rejected 
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from . import interfaces as itf
 from ..control import (RM_RED_S, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH, Commands,
@@ -40,7 +40,7 @@ class ScenarioInfo:
     warmup_s: float
     control_period_s: float
     demand_factor: float
-    incident: Optional[Tuple[float, float]]
+    incident: tuple[float, float] | None
     freeway_speed_kmh: float
 
 
@@ -54,21 +54,21 @@ class Actuators:
 
 
 # -- layout and scenario ---------------------------------------------------------------
-def layout_rows(layout) -> List[Dict[str, float]]:
+def layout_rows(layout) -> list[dict[str, float]]:
     """Rows of :data:`interfaces.LAYOUT` from a ``sim_ros.network.Layout``."""
     return [dict(section=s.index, length_m=s.length_m, lanes=s.lanes,
                  has_onramp=float(bool(s.onramp)), has_offramp=float(bool(s.offramp)),
                  intersection=s.intersection) for s in layout.sections]
 
 
-def sections_from_rows(rows: Sequence[Mapping[str, float]]) -> List[SectionInfo]:
+def sections_from_rows(rows: Sequence[Mapping[str, float]]) -> list[SectionInfo]:
     by = itf.rows_by_index(rows, 'section', itf.LAYOUT.name)
     return [SectionInfo(i, r['length_m'], int(r['lanes']), bool(r['has_onramp']),
                         bool(r['has_offramp']), int(r['intersection']))
             for i, r in sorted(by.items())]
 
 
-def scenario_row(plan, settings, freeway_speed_kmh: float) -> Dict[str, float]:
+def scenario_row(plan, settings, freeway_speed_kmh: float) -> dict[str, float]:
     """The row of :data:`interfaces.SCENARIO` of a ``RunPlan``."""
     inc = plan.incident
     return dict(seed=plan.seed, duration_s=plan.scenario.duration_s,
@@ -88,7 +88,7 @@ def scenario_from_row(row: Mapping[str, float]) -> ScenarioInfo:
 
 # -- state -----------------------------------------------------------------------------
 def section_state_rows(readings: Sequence[SectionReading],
-                       actuators: Mapping[int, Actuators]) -> List[Dict[str, float]]:
+                       actuators: Mapping[int, Actuators]) -> list[dict[str, float]]:
     """Rows of :data:`interfaces.SECTION_STATE`: readings plus the settings in force.
 
     The travel times are carried as their mean and count (mean 0 when none crossed)."""
@@ -108,7 +108,7 @@ def section_state_rows(readings: Sequence[SectionReading],
 
 
 def readings_from_rows(rows: Sequence[Mapping[str, float]]
-                       ) -> Tuple[List[SectionReading], Dict[int, Actuators]]:
+                       ) -> tuple[list[SectionReading], dict[int, Actuators]]:
     """Section readings (in section order) and the actuator settings they report.
 
     A reading's ``travel_times_s`` holds the cycle's mean travel time once (empty when no
@@ -128,7 +128,7 @@ def readings_from_rows(rows: Sequence[Mapping[str, float]]
     return readings, acts
 
 
-def intersection_rows(readings: Sequence[IntersectionReading]) -> List[Dict[str, float]]:
+def intersection_rows(readings: Sequence[IntersectionReading]) -> list[dict[str, float]]:
     rows = []
     for r in readings:
         row = dict(intersection=r.index, time_s=r.time_s)
@@ -139,7 +139,7 @@ def intersection_rows(readings: Sequence[IntersectionReading]) -> List[Dict[str,
 
 
 def intersections_from_rows(rows: Sequence[Mapping[str, float]]
-                            ) -> List[IntersectionReading]:
+                            ) -> list[IntersectionReading]:
     by = itf.rows_by_index(rows, 'intersection', itf.INTERSECTION_STATE.name)
     return [IntersectionReading(k, r['time_s'],
                                 {d: r[f'count_{d}_veh_h'] for d in itf.APPROACHES},
@@ -149,7 +149,7 @@ def intersections_from_rows(rows: Sequence[Mapping[str, float]]
 
 # -- signal plans ----------------------------------------------------------------------
 def plan_rows(time_s: float, planned_at_s: float,
-              states: Sequence[IntersectionSignalState]) -> List[Dict[str, float]]:
+              states: Sequence[IntersectionSignalState]) -> list[dict[str, float]]:
     """Rows of :data:`interfaces.SIGNAL_PLAN`: the plans in force after ``time_s``."""
     rows = []
     for st in states:
@@ -165,7 +165,7 @@ def plan_rows(time_s: float, planned_at_s: float,
 
 
 def signal_states_from_rows(rows: Sequence[Mapping[str, float]]
-                            ) -> Tuple[float, float, Tuple[IntersectionSignalState, ...]]:
+                            ) -> tuple[float, float, tuple[IntersectionSignalState, ...]]:
     """(time_s, planned_at_s, signal states) of a plan message."""
     topic = itf.SIGNAL_PLAN.name
     by = itf.rows_by_index(rows, 'intersection', topic)
@@ -195,7 +195,7 @@ def signal_states_from_rows(rows: Sequence[Mapping[str, float]]
 # -- commands --------------------------------------------------------------------------
 def command_rows(time_s: float, commands: Commands, sections: Sequence[SectionInfo],
                  current: Mapping[int, Actuators], freeway_speed_kmh: float,
-                 upstream_kmh: float) -> Tuple[List[Dict[str, float]], Dict[str, float]]:
+                 upstream_kmh: float) -> tuple[list[dict[str, float]], dict[str, float]]:
     """(section rows, corridor row) of a controller's :class:`Commands`.
 
     A field the controller left as None is filled with the setting in force
@@ -243,10 +243,10 @@ class CheckedCommands:
     """Commands that passed :func:`check_commands`, to apply; notes on what was enforced."""
 
     commands: Commands
-    applied: Dict[int, Actuators]
+    applied: dict[int, Actuators]
     upstream_kmh: float
     incident_lc_advice: bool
-    notes: Tuple[str, ...]
+    notes: tuple[str, ...]
 
 
 def check_commands(section_rows: Sequence[Mapping[str, float]], corridor: Mapping[str, float],
@@ -318,7 +318,7 @@ def failsafe_commands(sections: Sequence[SectionInfo], current: Mapping[int, Act
     return check_commands(rows, corridor, sections, current, freeway_speed_kmh, upstream_kmh)
 
 
-def metrics_row(metrics, failsafe_cycles: int, rejected: int) -> Dict[str, float]:
+def metrics_row(metrics, failsafe_cycles: int, rejected: int) -> dict[str, float]:
     """The row of :data:`interfaces.METRICS` of a ``RunMetrics``."""
     return dict(travel_time_min=metrics.travel_time_min, stops=metrics.stops,
                 co2_g_veh_km=metrics.co2_g_per_veh_km, onramp_queue_m=metrics.onramp_queue_m,

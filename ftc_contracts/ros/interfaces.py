@@ -1,38 +1,20 @@
 """The ROS 2 interface of ftc_ros, defined once: topic names, types, array layouts, units, QoS.
 
-The simulator node (``sim_ros.sim_node``), the agent node (``ftc_ros.ros.agent_node``), the
-signal planner node (``arterial_ros.planner_node``), the bag recorder and the bag readers
-all import this module; ``docs/INTERFACES.md`` documents it for other ROS traffic stacks.
-
-Only standard ``common_interfaces`` types are used.  Every table-shaped topic is a
-``std_msgs/Float64MultiArray`` with a two-level ``MultiArrayLayout``:
-
-* ``dim[0]``: label = the row kind (``section`` or ``intersection``), size = rows,
-  stride = rows x fields;
-* ``dim[1]``: label = ``fields:`` followed by the comma-separated field names (units in the
-  names), size = fields, stride = fields;
-
-and record topics (one row) have a single ``dim`` labelled ``fields:...``.  ``data_offset``
-is 0.  Booleans are 0.0 / 1.0.  No NaN or infinity is ever published; a receiver rejects a
-message that carries one (:class:`InterfaceError` names the topic, row and field).
-
-Time: every row carries ``time_s``, the simulation time (s) at the end of the control cycle
-it describes or answers; the simulator node is the only ``/clock`` publisher.
-
-QoS (:func:`qos_profile`): state and commands are reliable, volatile, depth 10; the
-layout, scenario, signal plans and run metrics are reliable, TRANSIENT_LOCAL, depth 1, so
-that a late joiner gets the latest one; ``/clock`` is best effort, depth 1 (as rclpy's own
-time source subscribes).
-
-This module imports no rclpy at import time: decoding works on any object with
-``layout.dim[*].label/size`` and ``data`` (rclpy messages and ``rosbags`` messages alike);
-:meth:`ArrayLayout.to_msg` and :func:`qos_profile` import the ROS types when called.
+The simulator, agent and signal planner nodes, the bag recorder and the bag readers all
+import it.  Offers the :class:`Topic` definitions (:data:`TOPICS`), their
+``std_msgs/Float64MultiArray`` :class:`ArrayLayout` (encode, decode, checks that raise
+:class:`InterfaceError` naming the topic, row and field), :func:`qos_profile` and
+:func:`markdown_table` (``python -m ftc_contracts.ros.interfaces`` prints the topic table).
+No rclpy at import time: :meth:`ArrayLayout.to_msg` and :func:`qos_profile` import the ROS
+types when called.  Units are in the field names; times in s of simulation time.
+See docs/INTERFACES.md.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Any
 
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
 CLOCK = 'rosgraph_msgs/msg/Clock'
@@ -46,8 +28,8 @@ STATE_DEPTH = 10
 class InterfaceError(ValueError):
     """A message that does not match its topic's layout; names topic, row and field."""
 
-    def __init__(self, topic: str, message: str, *, row: Optional[int] = None,
-                 field: Optional[str] = None):
+    def __init__(self, topic: str, message: str, *, row: int | None = None,
+                 field: str | None = None):
         where = topic
         if row is not None:
             where += f' row {row}'
@@ -64,15 +46,15 @@ FIELDS_PREFIX = 'fields:'
 class ArrayLayout:
     """Layout of a ``Float64MultiArray`` topic: a table (``row_label`` set) or one record."""
 
-    fields: Tuple[str, ...]
-    row_label: Optional[str] = None
+    fields: tuple[str, ...]
+    row_label: str | None = None
 
     @property
     def fields_label(self) -> str:
         return FIELDS_PREFIX + ','.join(self.fields)
 
-    def encode(self, rows: Sequence[Mapping[str, float]]) -> Tuple[List[Tuple[str, int, int]],
-                                                                    List[float]]:
+    def encode(self, rows: Sequence[Mapping[str, float]]) -> tuple[list[tuple[str, int, int]],
+                                                                    list[float]]:
         """(dims as (label, size, stride), flat data) of ``rows`` (one row for a record)."""
         if self.row_label is None and len(rows) != 1:
             raise ValueError(f'a record layout takes exactly one row, got {len(rows)}')
@@ -99,7 +81,7 @@ class ArrayLayout:
         msg.data = data
         return msg
 
-    def decode(self, msg: Any, topic: str = '') -> List[Dict[str, float]]:
+    def decode(self, msg: Any, topic: str = '') -> list[dict[str, float]]:
         """The rows of a message, each a field -> value dict.
 
         Raises:
@@ -145,7 +127,7 @@ class Topic:
     name: str
     msg_type: str
     qos: str
-    layout: Optional[ArrayLayout] = None
+    layout: ArrayLayout | None = None
     description: str = ''
 
 
@@ -217,18 +199,18 @@ DIAGNOSTICS = Topic('/diagnostics', DIAGNOSTIC_ARRAY, STATE, None,
                     'Simulator health: fail-safe cycles, rejected commands, last error.')
 
 #: Every topic of the interface, in documentation order; the recorder records them all.
-TOPICS: Tuple[Topic, ...] = (CLOCK_TOPIC, LAYOUT, SCENARIO, SECTION_STATE, SECTION_REWARD,
+TOPICS: tuple[Topic, ...] = (CLOCK_TOPIC, LAYOUT, SCENARIO, SECTION_STATE, SECTION_REWARD,
                              INTERSECTION_STATE, SIGNAL_PLAN, SECTION_COMMANDS,
                              CORRIDOR_COMMANDS, METRICS, DIAGNOSTICS)
-BY_NAME: Dict[str, Topic] = {t.name: t for t in TOPICS}
+BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 
 
 #: History depth of the recorder's subscriptions: it must not drop a message while it writes.
 RECORDER_DEPTH = 1000
 
 
-def qos_profile(topic: Topic, depth: Optional[int] = None):
-    """The ``rclpy.qos.QoSProfile`` of a topic (see the module docstring).
+def qos_profile(topic: Topic, depth: int | None = None):
+    """The ``rclpy.qos.QoSProfile`` of a topic (see docs/INTERFACES.md).
 
     ``depth`` overrides the history depth (a recorder keeps more than a consumer)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -258,9 +240,9 @@ def message_class(topic: Topic):
 
 
 def rows_by_index(rows: Iterable[Mapping[str, float]], key: str, topic: str
-                  ) -> Dict[int, Dict[str, float]]:
+                  ) -> dict[int, dict[str, float]]:
     """Rows keyed by their integer ``key`` field; duplicates and non-integers rejected."""
-    out: Dict[int, Dict[str, float]] = {}
+    out: dict[int, dict[str, float]] = {}
     for r, row in enumerate(rows):
         v = row[key]
         if v != int(v) or v < 0:

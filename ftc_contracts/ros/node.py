@@ -6,14 +6,14 @@ by the node into a dataclass that the core receives.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 import time
-from typing import Callable, Iterable, Optional, Sequence, Tuple
 
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.interfaces import InterfaceError
 
 #: A parameter: (name, default value (its type is the parameter's type), description).
-Parameter = Tuple[str, object, str]
+Parameter = tuple[str, object, str]
 
 
 def declare(node, parameters: Iterable[Parameter]) -> dict:
@@ -26,8 +26,8 @@ def declare(node, parameters: Iterable[Parameter]) -> dict:
     return values
 
 
-def run_node(factory: Callable, args=None, spin: Optional[Callable] = None,
-             errors: Tuple[type, ...] = ()) -> int:
+def run_node(factory: Callable, args=None, spin: Callable | None = None,
+             errors: tuple[type, ...] = ()) -> int:
     """``main()`` of a node, after ros2/demos@jazzy: init, spin, clean shutdown.
 
     SIGINT and SIGTERM only ask the node to stop (rclpy's own handlers are off): the spin
@@ -120,7 +120,7 @@ class SubscriberGate:
         return self._open
 
 
-def subscribe(node, handlers, *, depth: Optional[int] = None, raw: bool = False) -> None:
+def subscribe(node, handlers, *, depth: int | None = None, raw: bool = False) -> None:
     """Subscribe ``node`` to each (topic, callback) with the topic's type and QoS."""
     for topic, callback in handlers:
         node.create_subscription(itf.message_class(topic), topic.name, callback,

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Optional, Union
 
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 from ftc_ros.agent.mdp import DiscretisationSpec, bin_grid
@@ -162,7 +161,7 @@ def _state_bins(section: Section) -> DiscretisationSpec:
     return DiscretisationSpec(**grids)
 
 
-def load_agent_config(path: Optional[Union[str, Path]] = None) -> AgentConfig:
+def load_agent_config(path: str | Path | None = None) -> AgentConfig:
     """Read ``config/agent.yaml`` (or ``path``) into an :class:`AgentConfig`.
 
     Raises:

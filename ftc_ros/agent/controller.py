@@ -1,56 +1,19 @@
 """The Q-learning FTC agent as a runner controller: readings in, section commands out.
 
-Yuan and Ioannou, subsection "Freeway Traffic Control Agent".  Implements the
-:class:`sim_ros.runner.Controller` protocol; it sees only the plain readings the runner
-hands it (no simulator import), so the same code runs in training workers, in evaluation
-runs and behind a ROS node.
+Yuan and Ioannou, subsection "Freeway Traffic Control Agent".  :class:`QLearningController`
+implements the :class:`sim_ros.runner.Controller` protocol on the plain readings alone (no
+simulator import), so the same code runs in training workers, evaluation runs and behind a
+ROS node.  Per 30 s cycle and section: :func:`build_observation`, a greedy or
+epsilon-greedy choice, :func:`action_command`; when learning, :func:`section_reward` and
+the transitions.  :func:`load_controller` builds it from ``config/agent.yaml``.
 
-Per control cycle (``CONTROL_CYCLE_S`` = 30 s) and per freeway section i:
-
-1. :func:`build_observation` turns the section's :class:`SectionReading` and the signal
-   state of the intersection beside it (plan's dominant phase n_p, estimated approach
-   demands) into a :class:`ftc_ros.agent.mdp.SectionObservation`, which the table's spec
-   discretises into the state x.
-2. The agent picks a joint action among :func:`ftc_ros.agent.mdp.available_actions` for the
-   section's current limit: greedy when not learning, epsilon-greedy (``QAgent.act``) when
-   learning.
-3. :func:`action_command` turns it into a :class:`SectionCommand`: new limit
-   ``apply_vsl(current, a)`` (never outside [60, 100] km/h, never more than 10 km/h from the
-   previous one); ramp red time and LC advice only where the section has an on-ramp
-   (None elsewhere, so the runner leaves those actuators alone).
-4. ``incident_lc_advice`` is on whenever any section reports a closed lane, off otherwise
-   (the paper: LC advice in the closed lane upstream of the incident is always on while it
-   lasts; it is not a learnt action).
-
-When learning, the reading of cycle t also gives the reward of the action chosen at t - 1
-(:func:`section_reward`), and the controller records
-``Transition(x_{t-1}, a_{t-1}, R_t, x_t, A(x_t))`` in :attr:`QLearningController.transitions`;
-with ``learn_online`` it also applies it at once.
-
-5. With ``upstream_vsl.enabled`` (``config/agent.yaml``) it also commands the most upstream
-   sign: v0 by the paper's three-case equation and L0 by its lower bound at the incident
-   time (:class:`ftc_ros.agent.upstream_vsl.UpstreamVsl`).  Off by default, see docs/AGENT.md.
-
-Choices where the paper is silent:
-
-* rho* = ``desired_density(d, C_b, v_f)`` with d = q_i + r_i, the section's measured
-  mainline inflow plus on-ramp flow over the cycle, veh/h; C_b is the incident capacity
-  while *this* section reports a closed lane, else the no-incident (merge) capacity
-  (``config/agent.yaml``, measured in docs/CAPACITY.md).
-* A cycle with d = 0 (empty freeway: rho* = 0 and the reward is undefined) gives no
-  transition; neither does a decision taken before the scenario's warm-up ends.
-* The mean travel time T_t is the mean of the reading's ``travel_times_s`` (None when no
-  vehicle crossed: the reward is then 0, see :func:`ftc_ros.agent.mdp.reward`).
-* The current limit is the controller's own last command, starting from the reading's
-  limit snapped to the VSL grid {60, ..., 100} km/h; a section reporting more than one
-  closed lane is observed as n_c = 1 (the paper's state has n_c in {0, 1}).
-* Without a signal state for the intersection beside a section (fixed signal plans), a
-  coordinated agent cannot build its state and raises ``ValueError``.
+Units: speed km/h, flows veh/h, density veh/km, queue m, time s.  See docs/AGENT.md
+("One control cycle").
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 import math
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ftc_contracts.control import Commands, ControlLayout, SectionCommand
 from ftc_contracts.readings import SectionReading
@@ -67,7 +30,7 @@ from .qtable_io import load_qtable
 
 
 def build_observation(reading: SectionReading,
-                      signal: Optional[IntersectionSignalState]) -> SectionObservation:
+                      signal: IntersectionSignalState | None) -> SectionObservation:
     """Observation of section i from its reading and intersection k's signal state.
 
     Args:
@@ -89,17 +52,17 @@ def build_observation(reading: SectionReading,
                               closed_lanes=min(1, int(reading.closed_lanes)), **arterial)
 
 
-def mean_travel_time_s(reading: SectionReading) -> Optional[float]:
+def mean_travel_time_s(reading: SectionReading) -> float | None:
     """Mean travel time T_t of the vehicles that crossed the section this cycle, s."""
     times = reading.travel_times_s
     return sum(times) / len(times) if times else None
 
 
-def section_reward(reading: SectionReading, config: AgentConfig) -> Optional[float]:
+def section_reward(reading: SectionReading, config: AgentConfig) -> float | None:
     """Reward R in [0, 1] of the cycle the reading covers, or None when d = q_i + r_i = 0.
 
     rho* uses C_b for the incident while the section reports a closed lane, else the
-    no-incident capacity; see the module docstring.
+    no-incident capacity; see docs/AGENT.md.
     """
     demand = float(reading.inflow_veh_h) + float(reading.onramp_flow_veh_h)
     if demand <= 0:
@@ -112,7 +75,7 @@ def section_reward(reading: SectionReading, config: AgentConfig) -> Optional[flo
 
 
 def due_reward(previous, reading: SectionReading, warmup_s: float,
-               config: AgentConfig) -> Optional[float]:
+               config: AgentConfig) -> float | None:
     """Reward owed to the section's last decision, or None when there is none to learn.
 
     Args:
@@ -177,14 +140,14 @@ class QLearningController:
         self.learn_online = learn_online
         self.spec = agent.table.spec
         self.name = 'ql_coordinated' if self.spec.include_arterial else 'ql_uncoordinated'
-        self.transitions: List[Transition] = []
-        self.rewards: List[float] = []
-        self._onramp: Dict[int, bool] = {}
-        self._beside: Dict[int, int] = {}
+        self.transitions: list[Transition] = []
+        self.rewards: list[float] = []
+        self._onramp: dict[int, bool] = {}
+        self._beside: dict[int, int] = {}
         self._warmup_s = 0.0
-        self._limits: Dict[int, float] = {}
-        self._previous: Dict[int, Tuple[Tuple[int, ...], int, float]] = {}
-        self._lanes: Dict[int, int] = {}
+        self._limits: dict[int, float] = {}
+        self._previous: dict[int, tuple[tuple[int, ...], int, float]] = {}
+        self._lanes: dict[int, int] = {}
         up = config.upstream_vsl
         self.upstream = UpstreamVsl(
             up, free_flow_speed_kmh=config.free_flow_speed_kmh,

@@ -1,81 +1,23 @@
 """MDP of the freeway traffic control (FTC) agent: observation, state, actions, reward.
 
-Yuan and Ioannou, "Integrated Freeway Traffic Control Using Q-Learning with Adjacent
-Arterial Traffic Considerations", section "Freeway Traffic Control Agent".  Pure module:
-plain data in, plain data out; no ROS and no simulator import.
+Yuan and Ioannou, section "Freeway Traffic Control Agent".  One step is one 30 s control
+cycle (``CONTROL_CYCLE_S``) of freeway section i with its adjacent intersection k.  Offers
+:class:`SectionObservation` and its binning (:class:`DiscretisationSpec`, eq.
+``eq:state_discre_FTC``), the 48 joint actions (:data:`ACTIONS`, :func:`available_actions`,
+:func:`apply_vsl`) and the reward (:func:`reward`, :func:`desired_density`, eq.
+``eq:QLreward``).  Pure module: plain data in, plain data out; no ROS and no simulator.
 
-One agent step is one control cycle of ``CONTROL_CYCLE_S`` = 30 s for one freeway
-section i with its adjacent arterial intersection k.
-
-State (eq. ``eq:state_discre_FTC``)
-    :class:`SectionObservation` holds the measured/estimated values; a
-    :class:`DiscretisationSpec` turns it into a tuple of integer bin indices, in this order:
-
-    ========================  ====================  ==========================
-    entry                     bin values            unit
-    ========================  ====================  ==========================
-    density rho_i             20, 30, ..., 150      veh/km, whole section
-    net flow q_i,net          0, 100, ..., 4000     veh/h
-    on-ramp queue w_i^o       0, 50, ..., 500       m
-    closed lanes n_c          0, 1                  lanes
-    dominant phase n_p        1, ..., 5             (arterial)
-    demand d_k^E, S, W, N     0, 100, ..., 4000     veh/h each (arterial)
-    ========================  ====================  ==========================
-
-    Entry j of the tuple is the index into the j-th list of
-    :meth:`DiscretisationSpec.state_values` (so phase 1 is index 0).  With
-    ``include_arterial=False`` (the paper's uncoordinated baseline) the five arterial
-    entries are absent and the tuple has four entries.
-
-    Choices where the paper is silent:
-
-    * Binning is to the nearest bin value, clamped to the first/last value; a value exactly
-      midway between two bins goes to the upper one (25 veh/km -> 30).  Consequently every
-      negative net flow (the section is emptying) maps to the 0 veh/h bin, as does every
-      density below 25 veh/km to the 20 veh/km bin.
-    * Non-finite values, negative density/queue/demand, ``closed_lanes`` not in {0, 1} and
-      ``dominant_phase`` not an integer in 1..5 raise :class:`ObservationError` naming the
-      field.  Arterial fields may be ``None`` (not measured); discretising such an
-      observation with a spec that includes the arterial variables raises.
-
-Actions
-    A joint action per section is (VSL change, ramp-meter red time, LC advice):
-
-    * VSL change in {0, -10, +10} km/h applied to the current limit and clamped to
-      [60, 100] km/h (``A(v_i)`` of the paper);
-    * RM red time in {0, 0.5, 1, 1.5, 2, 3, 4, 6} s with a fixed 3 s green; the on-ramp
-      rates are {1800, 1029, 900, 800, 720, 600, 514, 400} veh/h as printed in the paper
-      (one vehicle per green, 3600 / (3 + red); red 0 means the meter is off and the rate is
-      the 1800 veh/h single-lane ramp saturation flow);
-    * LC advice upstream of the on-ramp merge off/on.
-
-    The fixed list :data:`ACTIONS` has 3 * 8 * 2 = 48 entries with
-    ``index = 16 * vsl_i + 2 * red_i + lc_i``.  The VSL changes are ordered hold first, so
-    index 0 is "hold the limit, meter off, no advice": the greedy policy breaks ties by the
-    lowest index (see :mod:`ftc_ros.agent.qlearning`), so an untrained state does nothing.
-
-    :func:`available_actions` gives the indices usable in a situation.  A section without an
-    on-ramp has only the VSL component (red 0, LC off).  At a bound of the speed-limit range
-    the paper's set ``{max(60, v - 10), v, min(100, v + 10)}`` has two elements, so the
-    change that would be clamped into "hold" is dropped rather than kept as a duplicate:
-    N_a(x) is 48 (on-ramp) or 3 (none) inside the range and 32 or 2 at 60 and 100 km/h.
-    This keeps a Q-value of "-10 km/h" from being trained on outcomes of "hold".
-
-    Note that the paper's state does not contain the current speed limit; the available
-    set depends on it, so callers pass the available set with every state.
-
-Reward (eq. ``eq:QLreward``)
-    ``R = max{0, (1 - w_i / w_r) L_i / (T_t v_f) - (rho_i / rho* - 1)^2}`` in [0, 1]; see
-    :func:`reward` for the unit conversion and the choices where the paper is silent, and
-    :func:`desired_density` for ``rho* = min{d, 0.95 C_b} / v_f``.
+Units: density veh/km (whole section), flows and demands veh/h, queue m, speed km/h, red
+time s; the reward lies in [0, 1].  See docs/AGENT.md ("State", "Actions", "Reward").
 """
 from __future__ import annotations
 
 from bisect import bisect_right
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 import math
 import numbers
-from typing import Any, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any
 
 # The actuator ranges are the controller contract's (the agent, the baselines and the
 # command checks share them).
@@ -85,20 +27,20 @@ from ftc_contracts.control import (CONTROL_CYCLE_S, RM_GREEN_S, RM_RED_S,  # noq
 # -- Constants --------------------------------------------------------------------------
 
 #: VSL changes per cycle, km/h; hold first so that action index 0 means "no control".
-VSL_CHANGES_KMH: Tuple[int, ...] = (0, -10, 10)
+VSL_CHANGES_KMH: tuple[int, ...] = (0, -10, 10)
 
 #: On-ramp flow rates for ``RM_RED_S``, veh/h, as printed in the paper.
-RM_RATES_VEH_H: Tuple[float, ...] = (1800.0, 1029.0, 900.0, 800.0, 720.0, 600.0, 514.0, 400.0)
+RM_RATES_VEH_H: tuple[float, ...] = (1800.0, 1029.0, 900.0, 800.0, 720.0, 600.0, 514.0, 400.0)
 
 #: Lane-change advice upstream of the on-ramp merge: off, on.
-LC_OPTIONS: Tuple[bool, ...] = (False, True)
+LC_OPTIONS: tuple[bool, ...] = (False, True)
 
 #: Factor on the bottleneck capacity in the desired density (paper: 0.95).
 DESIRED_CAPACITY_FACTOR = 0.95
 
 #: Values of the categorical state variables.
-CLOSED_LANES_VALUES: Tuple[int, ...] = (0, 1)
-PHASE_VALUES: Tuple[int, ...] = (1, 2, 3, 4, 5)
+CLOSED_LANES_VALUES: tuple[int, ...] = (0, 1)
+PHASE_VALUES: tuple[int, ...] = (1, 2, 3, 4, 5)
 
 _SECONDS_PER_HOUR = 3600.0
 
@@ -161,13 +103,13 @@ class SectionObservation:
 
     density_veh_km: float
     net_flow_veh_h: float
-    demand_e_veh_h: Optional[float]
-    demand_s_veh_h: Optional[float]
-    demand_w_veh_h: Optional[float]
-    demand_n_veh_h: Optional[float]
+    demand_e_veh_h: float | None
+    demand_s_veh_h: float | None
+    demand_w_veh_h: float | None
+    demand_n_veh_h: float | None
     onramp_queue_m: float
     closed_lanes: int
-    dominant_phase: Optional[int]
+    dominant_phase: int | None
 
     def __post_init__(self):
         _check_real('density_veh_km', self.density_veh_km, non_negative=True)
@@ -181,7 +123,7 @@ class SectionObservation:
 
 # -- Discretisation ---------------------------------------------------------------------
 
-def bin_grid(start: float, stop: float, step: float) -> Tuple[float, ...]:
+def bin_grid(start: float, stop: float, step: float) -> tuple[float, ...]:
     """Bin values start, start + step, ..., stop (``stop - start`` a multiple of ``step``)."""
     count = int(round((stop - start) / step)) + 1
     return tuple(float(start + i * step) for i in range(count))
@@ -217,10 +159,10 @@ class DiscretisationSpec:
             agent) or not (the paper's "QL without coordination").
     """
 
-    density_bins_veh_km: Tuple[float, ...] = bin_grid(20.0, 150.0, 10.0)
-    net_flow_bins_veh_h: Tuple[float, ...] = bin_grid(0.0, 4000.0, 100.0)
-    demand_bins_veh_h: Tuple[float, ...] = bin_grid(0.0, 4000.0, 100.0)
-    onramp_queue_bins_m: Tuple[float, ...] = bin_grid(0.0, 500.0, 50.0)
+    density_bins_veh_km: tuple[float, ...] = bin_grid(20.0, 150.0, 10.0)
+    net_flow_bins_veh_h: tuple[float, ...] = bin_grid(0.0, 4000.0, 100.0)
+    demand_bins_veh_h: tuple[float, ...] = bin_grid(0.0, 4000.0, 100.0)
+    onramp_queue_bins_m: tuple[float, ...] = bin_grid(0.0, 500.0, 50.0)
     include_arterial: bool = True
 
     def __post_init__(self):
@@ -240,14 +182,14 @@ class DiscretisationSpec:
             raise ValueError('DiscretisationSpec.include_arterial must be a bool')
 
     @property
-    def state_fields(self) -> Tuple[str, ...]:
+    def state_fields(self) -> tuple[str, ...]:
         """Names of the state-tuple entries, in order (observation field names)."""
         base = ('density_veh_km', 'net_flow_veh_h', 'onramp_queue_m', 'closed_lanes')
         if not self.include_arterial:
             return base
         return base + _ARTERIAL_FIELDS
 
-    def state_values(self) -> Tuple[Tuple[float, ...], ...]:
+    def state_values(self) -> tuple[tuple[float, ...], ...]:
         """Bin values of each state-tuple entry, in order; entry j indexes list j."""
         base = (self.density_bins_veh_km, self.net_flow_bins_veh_h, self.onramp_queue_bins_m,
                 tuple(float(v) for v in CLOSED_LANES_VALUES))
@@ -265,7 +207,7 @@ class DiscretisationSpec:
         """Size of the full discrete state space (most of it is never visited)."""
         return math.prod(len(v) for v in self.state_values())
 
-    def discretise(self, obs: SectionObservation) -> Tuple[int, ...]:
+    def discretise(self, obs: SectionObservation) -> tuple[int, ...]:
         """The state tuple of ``obs``: one bin index per entry of :attr:`state_fields`.
 
         Raises:
@@ -280,7 +222,7 @@ class DiscretisationSpec:
             state.append(nearest_bin(float(value), values))
         return tuple(state)
 
-    def check_state(self, state: Sequence[int]) -> Tuple[int, ...]:
+    def check_state(self, state: Sequence[int]) -> tuple[int, ...]:
         """Validate a state tuple against this spec and return it as a tuple of ints.
 
         Raises:
@@ -312,7 +254,7 @@ class DiscretisationSpec:
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> 'DiscretisationSpec':
+    def from_dict(cls, data: Mapping[str, Any]) -> DiscretisationSpec:
         """Inverse of :meth:`to_dict`; refuses missing and unknown keys.
 
         Raises:
@@ -358,7 +300,7 @@ class JointAction:
         return self.red_s > 0.0
 
 
-ACTIONS: Tuple[JointAction, ...] = tuple(
+ACTIONS: tuple[JointAction, ...] = tuple(
     JointAction(index=16 * i_v + 2 * i_r + i_l, vsl_change_kmh=dv, red_s=red, lc_on=lc)
     for i_v, dv in enumerate(VSL_CHANGES_KMH)
     for i_r, red in enumerate(RM_RED_S)
@@ -397,7 +339,7 @@ def _check_speed_limit(speed_limit_kmh: float) -> float:
     return v
 
 
-def available_actions(has_onramp: bool, speed_limit_kmh: float) -> Tuple[int, ...]:
+def available_actions(has_onramp: bool, speed_limit_kmh: float) -> tuple[int, ...]:
     """Indices of the joint actions usable now, ascending.
 
     Args:
@@ -423,7 +365,7 @@ def available_actions(has_onramp: bool, speed_limit_kmh: float) -> Tuple[int, ..
     return tuple(out)
 
 
-def apply_vsl(current_kmh: float, action: Union[int, JointAction]) -> float:
+def apply_vsl(current_kmh: float, action: int | JointAction) -> float:
     """New speed limit after ``action``, km/h: ``min(100, max(60, v + change))``.
 
     The result never differs from ``current_kmh`` by more than 10 km/h and never leaves
@@ -480,7 +422,7 @@ def desired_density(demand_veh_h: float, bottleneck_capacity_veh_h: float,
     return min(d, DESIRED_CAPACITY_FACTOR * c_b) / v_f
 
 
-def reward(density_veh_km: float, onramp_queue_m: float, travel_time_s: Optional[float],
+def reward(density_veh_km: float, onramp_queue_m: float, travel_time_s: float | None,
            section_length_km: float, free_flow_speed_kmh: float,
            desired_density_veh_km: float, reference_queue_m: float) -> float:
     """Reward of one cycle, eq. ``eq:QLreward``, in [0, 1].

@@ -1,58 +1,28 @@
 """Tabular Q-learning of the FTC agent: sparse Q-table, learning rate, exploration, agent.
 
 Yuan and Ioannou, subsections "Reinforcement Learning" and "Other Variables and
-Parameters".  Pure module (numpy only).  States are the tuples of
-:meth:`ftc_ros.agent.mdp.DiscretisationSpec.discretise`; actions are indices into
-:data:`ftc_ros.agent.mdp.ACTIONS`; the caller passes the available action indices
-(:func:`ftc_ros.agent.mdp.available_actions`) with every state because they depend on the current
-speed limit and on the on-ramp, which are not part of the paper's state.
+Parameters".  Offers :func:`learning_rate` (eq. ``eq:Qlearningrate``),
+:func:`exploration_probability` (eq. ``eq:epsgreedyprob``), the sparse :class:`QTable`
+with its convergence rule, :class:`Transition` and :class:`QAgent` (greedy and
+epsilon-greedy choice, updates).  States are the tuples of
+:meth:`ftc_ros.agent.mdp.DiscretisationSpec.discretise`, actions indices into
+:data:`ftc_ros.agent.mdp.ACTIONS`; the caller passes the available actions with every
+state.  Pure module (numpy only).  Rewards and Q-values are dimensionless (R in [0, 1]).
 
-Update rule (n(x, a) counted *before* the update)::
-
-    Q(x, a) <- Q(x, a) + eta(n(x, a)) [R + gamma max_{a' in A(x')} Q(x', a') - Q(x, a)]
-    eta(n) = [1 / (1 + n (1 - gamma))]^0.8            (eq. eq:Qlearningrate)
-
-so the first update of a pair has eta = 1 and replaces the initial value by its target.
-
-Exploration (eq. eq:epsgreedyprob, the sum read as the number of prior visits n(x))::
-
-    delta(x) = max{0.05, 1 / (1 + n(x) / (4 N_a(x)))},   N_a(x) = len(available)
-
-Choices where the paper is silent:
-
-* Initial value: Q = 0 for every pair not yet updated; only states with at least one
-  update are stored.  Rewards lie in [0, 1], so Q lies in [0, 1 / (1 - gamma)].
-* gamma = 0.8 by default: with T = 30 s the effective horizon 1 / (1 - gamma) is 5 cycles
-  (2.5 min) and the weight of a reward 10 cycles ahead is 0.11.  That covers the 1-3 min
-  in which a VSL/RM action shows in the section (about 1 min to cross a 1.6 km section at
-  free flow) without letting a 30 min episode's distant, mostly exogenous future dominate.
-* Visit counts are counted by updates, not by ``act`` calls: n(x, a) is the number of
-  updates applied to the pair and n(x) = sum_a n(x, a).  ``act`` and ``greedy`` therefore
-  never change the table, so workers can act on a frozen copy while the learner applies
-  their transitions afterwards (:meth:`QAgent.apply_transitions`).
-* Greedy ties are broken by the lowest action index (deterministic, no random draw);
-  index 0 is "hold the speed limit, meter off, no LC advice", so an unknown state does
-  nothing.  ``act`` draws one uniform number per call, and one integer more when it
-  explores; the random action is drawn uniformly from the available set sorted ascending,
-  so the result does not depend on the order in which the caller lists the actions.
-* Convergence ("the difference between the updated and previous Q-value less than 0.01
-  for each state-action pair"): a pair is converged when each of its last ``window``
-  updates (default 3) changed Q by less than ``tolerance`` (default 0.01) in absolute
-  value; a pair with fewer than ``window`` updates is not converged.  Per pair the table
-  keeps only the length of the current streak of small updates (one int64).
+See docs/AGENT.md ("Reward and learning").
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 import math
 import numbers
-from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ftc_ros.agent.mdp import N_ACTIONS, DiscretisationSpec
 
-#: Default discount factor (see the module docstring).
+#: Default discount factor (see docs/AGENT.md).
 DEFAULT_GAMMA = 0.8
 #: Default convergence tolerance on |delta Q| (paper: 0.01).
 DEFAULT_TOLERANCE = 0.01
@@ -103,7 +73,7 @@ def exploration_probability(n_state_visits: int, n_available_actions: int) -> fl
     return max(MIN_EXPLORATION, 1.0 / (1.0 + n / (4.0 * n_a)))
 
 
-def _check_available(available: Sequence[int]) -> Tuple[int, ...]:
+def _check_available(available: Sequence[int]) -> tuple[int, ...]:
     try:
         items = list(available)
     except TypeError:
@@ -139,11 +109,11 @@ class Transition:
         next_available: Indices of the actions available in x'.
     """
 
-    state: Tuple[int, ...]
+    state: tuple[int, ...]
     action: int
     reward: float
-    next_state: Tuple[int, ...]
-    next_available: Tuple[int, ...]
+    next_state: tuple[int, ...]
+    next_available: tuple[int, ...]
 
     def __post_init__(self):
         object.__setattr__(self, 'state', tuple(int(v) for v in self.state))
@@ -215,7 +185,7 @@ class QTable:
         self.spec = spec
         self.gamma = _check_gamma(gamma)
         self.tolerance = float(tolerance)
-        self._entries: Dict[Tuple[int, ...], _Entry] = {}
+        self._entries: dict[tuple[int, ...], _Entry] = {}
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -223,7 +193,7 @@ class QTable:
     def __contains__(self, state) -> bool:
         return tuple(state) in self._entries
 
-    def states(self) -> Iterator[Tuple[int, ...]]:
+    def states(self) -> Iterator[tuple[int, ...]]:
         """Stored states, in ascending tuple order."""
         return iter(sorted(self._entries))
 
@@ -242,7 +212,7 @@ class QTable:
         entry = self._entries.get(self.spec.check_state(state))
         return 0 if entry is None else int(entry.visits.sum())
 
-    def copy(self) -> 'QTable':
+    def copy(self) -> QTable:
         """Independent deep copy (e.g. the frozen table handed to a worker)."""
         other = QTable(self.spec, self.gamma, self.tolerance)
         for key, entry in self._entries.items():
@@ -253,17 +223,17 @@ class QTable:
             other._entries[key] = new
         return other
 
-    def _entry(self, key: Tuple[int, ...]) -> _Entry:
+    def _entry(self, key: tuple[int, ...]) -> _Entry:
         entry = self._entries.get(key)
         if entry is None:
             entry = self._entries[key] = _Entry()
         return entry
 
-    def _lookup(self, key: Tuple[int, ...]) -> Optional[_Entry]:
+    def _lookup(self, key: tuple[int, ...]) -> _Entry | None:
         return self._entries.get(key)
 
     def convergence_report(self, window: int = DEFAULT_WINDOW) -> ConvergenceReport:
-        """Counts and share of converged pairs (see the module docstring)."""
+        """Counts and share of converged pairs (see docs/AGENT.md)."""
         window = _check_count('window', window)
         if window < 1:
             raise ValueError('window must be >= 1')
@@ -276,7 +246,7 @@ class QTable:
                                  pairs_converged=converged, share_converged=share,
                                  window=window, tolerance=self.tolerance)
 
-    def to_arrays(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def to_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(states int64 (S, L), q float64 (S, A), visits int64 (S, A), streak int64 (S, A)),
         rows in ascending state order."""
         keys = sorted(self._entries)
@@ -293,7 +263,7 @@ class QTable:
     @classmethod
     def from_arrays(cls, spec: DiscretisationSpec, gamma: float, tolerance: float,
                     states: np.ndarray, q: np.ndarray, visits: np.ndarray,
-                    streak: np.ndarray) -> 'QTable':
+                    streak: np.ndarray) -> QTable:
         """Inverse of :meth:`to_arrays`, validating shapes, dtypes and values.
 
         Raises:
@@ -427,7 +397,7 @@ class QAgent:
             entry.streak[a] = 0
         return delta
 
-    def apply_transitions(self, transitions: Iterable[Transition]) -> List[float]:
+    def apply_transitions(self, transitions: Iterable[Transition]) -> list[float]:
         """Apply transitions in the given order; return their Q changes in that order.
 
         The order is the caller's: to merge episodes collected by parallel workers with a

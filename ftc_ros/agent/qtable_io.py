@@ -1,40 +1,24 @@
 """Versioned, pickle-free persistence of the FTC Q-table.
 
-File format (``format_version`` 1): a NumPy ``.npz`` archive written with
-``numpy.savez_compressed`` and read with ``allow_pickle=False``, holding exactly
+:func:`save_qtable` writes a :class:`~ftc_ros.agent.qlearning.QTable` (or a
+:class:`~ftc_ros.agent.qlearning.QAgent`'s table) atomically as a NumPy ``.npz`` archive
+(``format_version`` 1: a JSON header and the ``states``, ``q``, ``visits`` and ``streak``
+arrays); :func:`load_qtable` reads it with ``allow_pickle=False`` and refuses, with a
+:class:`QTableError`, a corrupt file, another format version or action list, or (given
+``expected_spec``) another discretisation spec.
 
-=========  ===========================  =============================================
-array      dtype, shape                 content
-=========  ===========================  =============================================
-header     uint8 (n,)                   UTF-8 JSON object, see below
-states     int64 (S, L)                 state tuples (bin indices), ascending
-q          float64 (S, 48)              Q-values
-visits     int64 (S, 48)                update counts n(x, a)
-streak     int64 (S, 48)                current run of updates with |dQ| < tolerance
-=========  ===========================  =============================================
-
-The header holds ``format`` (``"ftc_ros.qtable"``), ``format_version``, ``spec``
-(:meth:`ftc_ros.agent.mdp.DiscretisationSpec.to_dict`), ``gamma``, ``tolerance``, ``actions``
-(the joint-action list, so a file from a build with another action order is refused)
-and free-form JSON ``metadata`` (training seed, episodes, convergence figures, ...).
-
-Why ``.npz`` and not JSON + gzip: the table can hold millions of floats; binary arrays are
-several times smaller and faster to read, round-trip float64 exactly, and ``np.load`` with
-``allow_pickle=False`` executes nothing from the file.  The small JSON header keeps the
-descriptive part human-readable (``python -c "import numpy, json; ..."``).
-
-Saving is atomic: the archive is written to a temporary file in the target directory,
-flushed and fsynced, then moved over the target with ``os.replace``; a crash or kill
-mid-save leaves the previous file intact (at worst a stray ``.*.tmp`` file after a kill).
+Units: Q-values dimensionless, visit counts and streaks in updates.  See docs/AGENT.md
+("Files").
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
 import tempfile
-from typing import Any, Mapping, Optional, Union
+from typing import Any
 import zipfile
 import zlib
 
@@ -52,7 +36,7 @@ _ARRAYS = ('header', 'states', 'q', 'visits', 'streak')
 class QTableError(ValueError):
     """A Q-table file cannot be used; the message names the file and the reason."""
 
-    def __init__(self, path: Union[str, os.PathLike], reason: str):
+    def __init__(self, path: str | os.PathLike, reason: str):
         super().__init__(f'{os.fspath(path)}: {reason}')
         self.path = os.fspath(path)
         self.reason = reason
@@ -78,8 +62,8 @@ def _actions_list() -> list:
                  lc_on=a.lc_on) for a in ACTIONS]
 
 
-def save_qtable(path: Union[str, os.PathLike], agent_or_table: Union[QAgent, QTable],
-                metadata: Optional[Mapping[str, Any]] = None) -> Path:
+def save_qtable(path: str | os.PathLike, agent_or_table: QAgent | QTable,
+                metadata: Mapping[str, Any] | None = None) -> Path:
     """Write the Q-table atomically to ``path`` (conventionally ``*.npz``); return the path.
 
     Args:
@@ -138,8 +122,8 @@ def _fsync_directory(directory: Path) -> None:
         os.close(dir_fd)
 
 
-def load_qtable(path: Union[str, os.PathLike],
-                expected_spec: Optional[DiscretisationSpec] = None) -> LoadedQTable:
+def load_qtable(path: str | os.PathLike,
+                expected_spec: DiscretisationSpec | None = None) -> LoadedQTable:
     """Read a Q-table written by :func:`save_qtable`.
 
     Args:
@@ -179,7 +163,8 @@ def load_qtable(path: Union[str, os.PathLike],
     if missing:
         raise QTableError(path, f'header lacks {sorted(missing)}')
     if header['actions'] != _actions_list():
-        raise QTableError(path, 'the action list in the file differs from ftc_ros.agent.mdp.ACTIONS')
+        raise QTableError(
+            path, 'the action list in the file differs from ftc_ros.agent.mdp.ACTIONS')
     if not isinstance(header['metadata'], dict):
         raise QTableError(path, 'header metadata is not a JSON object')
     try:

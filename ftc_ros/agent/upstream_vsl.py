@@ -1,27 +1,20 @@
 """Most-upstream VSL sign: its speed limit v0 and the lower bound of its distance L0.
 
 Yuan and Ioannou, subsection "Other Variables and Parameters", eqs. ``eq:v0_VSLcommand``
-and ``eq:l0_bound`` (after Yuan et al. 2022).  The Q-learning agent does not control the
-upstream zone; v0 is chosen so that the inflow q_1 does not exceed the bottleneck
-throughput.  With a triangular fundamental diagram the largest flow that a speed limit v0
-lets through is ``v0 w rho_j / (v0 + w)``; setting it equal to the throughput Q and
-solving for v0 gives ``v0 = w Q / (w rho_j - Q)`` with
+and ``eq:l0_bound``.  Offers the pure equations (:func:`upstream_speed_limit_kmh`,
+:func:`l0_lower_bound_km`, :func:`bottleneck_case`, :func:`snap_to_vsl_grid`) and
+:class:`UpstreamVsl`, which the coordinated controller runs when ``upstream_vsl.enabled``.
 
-* Q = C (no bottleneck): the paper then simply uses v0 = v_f;
-* Q = C_b (bottleneck without capacity drop);
-* Q = (1 - eps0) C_b (bottleneck with capacity drop).
-
-Units: w in km/h, rho_j in veh/km over all lanes, C_b in veh/h over all lanes, so v0 is in
-km/h.  The formula does not cap v0 at v_f (a value above v_f means the sign does not
-bind); :func:`snap_to_vsl_grid` turns it into a displayable limit in [60, 100] km/h.
+Units: w and v0 in km/h, rho_j in veh/km and C_b in veh/h over all lanes, L0 in km (m
+where named ``_m``).  See docs/AGENT.md ("Upstream VSL sign").
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import enum
 import math
 import numbers
-from typing import Optional, Sequence
 
 from ftc_ros.agent.mdp import SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH
 
@@ -34,7 +27,7 @@ class BottleneckCase(enum.Enum):
     CAPACITY_DROP = 'capacity_drop'
 
 
-def _finite(name: str, value: Optional[float], *, positive: bool = False,
+def _finite(name: str, value: float | None, *, positive: bool = False,
             non_negative: bool = False) -> float:
     if value is None or isinstance(value, bool) or not isinstance(value, numbers.Real) \
             or not math.isfinite(float(value)):
@@ -46,7 +39,7 @@ def _finite(name: str, value: Optional[float], *, positive: bool = False,
     return float(value)
 
 
-def _capacity_drop(value: Optional[float]) -> float:
+def _capacity_drop(value: float | None) -> float:
     eps0 = _finite('capacity_drop_factor', value)
     if not 0.0 < eps0 < 1.0:
         raise ValueError(f'capacity_drop_factor must be in (0, 1), got {value!r}')
@@ -54,7 +47,7 @@ def _capacity_drop(value: Optional[float]) -> float:
 
 
 def bottleneck_throughput_veh_h(case: BottleneckCase, bottleneck_capacity_veh_h: float,
-                                capacity_drop_factor: Optional[float] = None) -> float:
+                                capacity_drop_factor: float | None = None) -> float:
     """Throughput the upstream limit is sized for, veh/h: C_b or (1 - eps0) C_b.
 
     Raises:
@@ -69,10 +62,10 @@ def bottleneck_throughput_veh_h(case: BottleneckCase, bottleneck_capacity_veh_h:
 
 
 def upstream_speed_limit_kmh(case: BottleneckCase, *, free_flow_speed_kmh: float,
-                             backward_wave_speed_kmh: Optional[float] = None,
-                             jam_density_veh_km: Optional[float] = None,
-                             bottleneck_capacity_veh_h: Optional[float] = None,
-                             capacity_drop_factor: Optional[float] = None) -> float:
+                             backward_wave_speed_kmh: float | None = None,
+                             jam_density_veh_km: float | None = None,
+                             bottleneck_capacity_veh_h: float | None = None,
+                             capacity_drop_factor: float | None = None) -> float:
     """Upstream speed limit v0, km/h, eq. ``eq:v0_VSLcommand``.
 
     * ``NONE``: v_f.
@@ -238,11 +231,11 @@ class UpstreamVsl:
 
     def reset(self) -> None:
         self.speed_kmh = self.v_f
-        self.length_m: Optional[float] = None
+        self.length_m: float | None = None
         self.case = BottleneckCase.NONE
         self._placed = False
 
-    def step(self, sections, lanes: Sequence[int]) -> tuple[float, Optional[float]]:
+    def step(self, sections, lanes: Sequence[int]) -> tuple[float, float | None]:
         """(v0 km/h, L0 m or None for the whole zone) for the next cycle.
 
         Args:
@@ -273,7 +266,7 @@ class UpstreamVsl:
         self.case = case
         return self.speed_kmh, self.length_m
 
-    def _l0_m(self, sections, c_b: float, rho_j: float) -> Optional[float]:
+    def _l0_m(self, sections, c_b: float, rho_j: float) -> float | None:
         k = next(j for j, r in enumerate(sections) if r.closed_lanes > 0)
         upto = sections[:k + 1]
         c = self.config

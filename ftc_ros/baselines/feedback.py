@@ -1,95 +1,21 @@
 """Decentralized feedback-control baselines: ALINEA ramp metering, queue override, density VSL.
 
-Yuan and Ioannou, "Numerical Simulations": the "decentralized feedback control" baseline
-after Zhang and Ioannou (combined VSL and LC, 2017; integrated VSL, LC and RM, 2018).  Each
-freeway section runs its own laws on its own readings; nothing is coordinated and nothing is
-learnt.  Pure module: plain numbers and :class:`SectionReading` in, :class:`Commands` out; no
-ROS and no simulator import.  Units: flow veh/h, density veh/km, occupancy %, queue m (veh
-where named ``_veh``), speed km/h, time s.
+The paper's "decentralized feedback control" baseline (after Zhang and Ioannou) and ALINEA
+alone: each section runs its own laws on its own readings; nothing is coordinated or learnt.
+The pure laws (:func:`alinea_rate_veh_h`, :func:`queue_override_rate_veh_h`,
+:func:`red_time_s`, :func:`vsl_target_kmh`, :func:`next_speed_limit_kmh`,
+:func:`occupancy_percent`), their parameters (:class:`FeedbackConfig`) and the runner
+controllers :class:`FeedbackController` and :class:`AlineaController`.  No ROS and no
+simulator import.
 
-Laws, per section i and control cycle k (T = ``control_period_s`` = 30 s):
-
-1. **ALINEA** (Papageorgiou et al. 1991), :func:`alinea_rate_veh_h`::
-
-       r_A(k) = r(k-1) + K_R (o_set - o_out(k)),   K_R = 70 veh/h per % occupancy
-
-   o_out is the occupancy of section i itself (:func:`occupancy_percent` of its mean
-   density: the merge that the meter feeds lies inside section i, so its density is the
-   "downstream of the ramp" measurement available to us).  r(k-1) is the rate that was
-   actually commanded last cycle (after the override and the clamp, before snapping to the
-   red set), the usual anti-windup form.  The first rate is r_max (meter off).
-
-2. **Queue override** (Smaragdis and Papageorgiou 2003), :func:`queue_override_rate_veh_h`::
-
-       r_w(k) = -(1/T) [w_max - w(k)] + d(k-1),      r(k) = clamp(max(r_A, r_w), r_min, r_max)
-
-   the rate that fills the remaining storage w_max - w(k) in exactly one cycle given the
-   arrivals d(k-1); a larger rate keeps the queue below w_max.  Queues are turned from m into
-   vehicles with a jam spacing of 7.5 m/veh (5 m vehicle + 2.5 m standstill gap, SUMO's
-   default passenger car): w = queue_m / 7.5 and w_max = 400 m / 7.5 = 53.3 veh, the on-ramp
-   storage between the cross street and the meter (``config/networks.yaml``).  The reading's
-   on-ramp flow is counted *at the meter* (what left the ramp), not at the ramp entrance, so
-   the arrival flow is estimated by conservation over the ramp,
-   ``d(k-1) = r_meas(k) + (w(k) - w(k-1)) / T`` (>= 0), which is exact up to the mean-over-
-   cycle queue reading; on the first cycle d = r_meas.
-
-3. **Rate to red time**, :func:`red_time_s`: one vehicle per fixed 3 s green, so the
-   rate is 3600 / (3 + red) and ``red = 3600 / r - 3`` clamped to [0, 6] s; r >= 1800 veh/h
-   gives red 0 (meter off), and so does every r >= 1200 veh/h, the rate of a zero red, which
-   the fixed green cannot meter below 1800.  With ``snap_red`` the red is the one of the
-   paper's set {0, 0.5, 1, 1.5, 2, 3, 4, 6} s (rates {1800, 1029, 900, 800, 720, 600, 514,
-   400} veh/h, red 0 counted as 1800) whose rate is nearest to r (ties to the higher rate),
-   so that the baseline drives the same actuator settings as the Q-learning agent.
-
-4. **Density-feedback VSL**, :func:`vsl_target_kmh` and :func:`next_speed_limit_kmh`.  We do
-   not have Zhang's dissertation; this is our law, in the spirit of the Zhang-Ioannou
-   density feedback (the limit upstream of a bottleneck is lowered as the bottleneck density
-   exceeds the density that carries its capacity, so that the inflow to the bottleneck is
-   held near capacity, and released as the density falls), reusing their design constants
-   lambda = 70 mi/h, delta1 = 20 veh/mi, delta2 = 5 veh/mi in the roles below::
-
-       e(k)     = rho_b(k) - rho*_b(k)
-       v_des(k) = v_max - lambda * max(0, e(k) + delta2) / delta1
-       v(k)     = v(k-1) + clamp(grid(clamp(v_des, v_min, v_max)) - v(k-1), -10, +10)
-
-   * rho_b is the mean density of the bottleneck section: section i + 1 for section i (the
-     merge or incident of section i + 1 is what the limit of section i meters), section i
-     itself for the last section (``vsl_density='own'`` uses section i for all).
-   * rho*_b = critical density per lane x open lanes of that section (a closed lane lowers
-     the target in proportion), veh/km over the whole section.
-   * delta2 is a margin: the limit starts to fall at rho* - delta2, slightly below the
-     critical density, so the bottleneck is held just under capacity (the role of the
-     agent's 0.95 C_b); lambda / delta1 is the proportional gain, km/h per veh/km.
-   * grid() rounds to the VSL grid {60, 70, ..., 100} km/h (ties up); the change per cycle is
-     at most 10 km/h, like the agent.  v(0) is the reading's limit on the grid.
-
-   Units: Zhang's densities are totals over all lanes of a section (his example road has
-   rho_c = C / v_f = 6500 / 65 = 100 veh/mi), and so is our reading's density, so delta1 and
-   delta2 are taken as whole-section densities, converted but not rescaled to our lane
-   count: lambda = 70 x 1.609344 = 112.654 km/h, delta1 = 20 / 1.609344 = 12.427 veh/km,
-   delta2 = 5 / 1.609344 = 3.107 veh/km.  Gain lambda / delta1 = 9.06 km/h per veh/km.
-
-5. **Incident LC advice**: ``incident_lc_advice`` is on whenever a section reports a closed
-   lane, off otherwise (advice to leave the closed lane upstream of the incident).  The
-   on-ramp merge LC advice is not part of this baseline and is held off.
-
-Occupancy.  The readings carry density, not loop occupancy.  A loop's time occupancy is
-about density per lane x (vehicle length + detector length); SUMO's loops are points, so
-that would be density x 5 m.  :func:`occupancy_percent` uses an effective length of vehicle
-length + minimum gap (7.5 m), so 100 % is the jam density 1 / 7.5 m = 133 veh/km/lane.  The
-choice only scales the occupancy axis: the set-point o_set is computed by the same function
-from the critical density measured on *our* fundamental diagram (not a field value like the
-customary 18-20 %), so ALINEA's fixed point rho = rho_c does not depend on it; it does make
-K_R act on 7.5 m-occupancy (1.5 x a point-loop's) percent points.
-
-Before the scenario's warm-up ends nothing is commanded (the paper's control kicks in after
-the 10-min warm-up); the queue memory for the arrival estimate is still kept.
+Units: flow veh/h, density veh/km over the whole section, occupancy %, queue m (veh where
+named ``_veh``), speed km/h, time s.  See docs/BASELINES.md.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
-from typing import Dict, Mapping, Optional, Sequence
 
 from ftc_contracts.control import Commands, ControlLayout, SectionCommand
 from ftc_contracts.readings import SectionReading
@@ -110,7 +36,7 @@ _SECONDS_PER_HOUR = 3600.0
 
 @dataclass(frozen=True)
 class FeedbackConfig:
-    """Parameters of the feedback laws (see the module docstring for the laws).
+    """Parameters of the feedback laws (the laws: docs/BASELINES.md).
 
     Only the critical density has no default: it is the density at capacity measured on our
     SUMO fundamental diagram, to be set from config, not a literature value.
@@ -120,7 +46,7 @@ class FeedbackConfig:
     #: (x open lanes) and, through :func:`occupancy_percent`, the ALINEA set-point.
     critical_density_veh_km_lane: float
     #: ALINEA occupancy set-point o_set, %; None: occupancy_percent of the critical density.
-    occupancy_setpoint_percent: Optional[float] = None
+    occupancy_setpoint_percent: float | None = None
     #: ALINEA gain K_R, veh/h per % occupancy.
     alinea_gain_veh_h_per_percent: float = 70.0
     #: Metering-rate range, veh/h: the rates of the 6 s and 0 s reds.
@@ -202,7 +128,7 @@ def occupancy_percent(density_veh_km: float, lanes: int, vehicle_length_m: float
         density_veh_km: Density over all ``lanes``, veh/km.
         lanes: Lanes the density is spread over (> 0).
         vehicle_length_m, min_gap_m: The effective length is their sum, m (7.5 m: 100 % is
-            the jam density 133 veh/km/lane); see the module docstring for the choice.
+            the jam density 133 veh/km/lane); see docs/BASELINES.md for the choice.
     """
     if lanes <= 0:
         raise ValueError(f'lanes must be > 0, got {lanes!r}')
@@ -229,7 +155,7 @@ def queue_vehicles(queue_m: float, jam_spacing_m: float = 7.5) -> float:
 
 
 def ramp_arrivals_veh_h(metered_flow_veh_h: float, queue_veh: float,
-                        previous_queue_veh: Optional[float], period_s: float) -> float:
+                        previous_queue_veh: float | None, period_s: float) -> float:
     """Arrival flow d(k-1) at the on-ramp, veh/h, by conservation over the ramp.
 
     ``d = r_meas + (w(k) - w(k-1)) / T`` (not below 0); ``r_meas`` when there is no previous
@@ -329,7 +255,7 @@ def incident_lc_advice(sections: Sequence[SectionReading]) -> bool:
 @dataclass
 class _RampState:
     rate_veh_h: float
-    queue_veh: Optional[float] = None
+    queue_veh: float | None = None
 
 
 class AlineaController:
@@ -344,10 +270,10 @@ class AlineaController:
 
     def __init__(self, config: FeedbackConfig):
         self.config = config
-        self._lanes: Dict[int, int] = {}
-        self._onramp: Dict[int, bool] = {}
+        self._lanes: dict[int, int] = {}
+        self._onramp: dict[int, bool] = {}
         self._warmup_s = 0.0
-        self._ramps: Dict[int, _RampState] = {}
+        self._ramps: dict[int, _RampState] = {}
 
     def reset(self, layout: ControlLayout) -> None:
         """Start a run: the sections (on-ramps, lanes) and the warm-up; forgets the rates."""
@@ -366,7 +292,7 @@ class AlineaController:
             if r.index not in self._onramp:
                 raise ValueError(f'section {r.index} is not in the layout given to reset()')
 
-    def _meter(self, reading: SectionReading, active: bool) -> Optional[float]:
+    def _meter(self, reading: SectionReading, active: bool) -> float | None:
         """Update section ``reading.index``'s ramp; its red time, s (None: no on-ramp)."""
         ramp = self._ramps.get(reading.index)
         if ramp is None:
@@ -417,7 +343,7 @@ class FeedbackController(AlineaController):
 
     def __init__(self, config: FeedbackConfig):
         super().__init__(config)
-        self._limits: Dict[int, float] = {}
+        self._limits: dict[int, float] = {}
 
     def reset(self, layout: ControlLayout) -> None:
         super().reset(layout)

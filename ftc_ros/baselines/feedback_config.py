@@ -9,7 +9,6 @@ units (mi/h, veh/mi) and converted here (1 mi = 1.609344 km).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional, Union
 
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 from ftc_ros.baselines.feedback import KM_PER_MILE, FeedbackConfig
@@ -54,7 +53,7 @@ def _read(top: Section) -> dict:
     return values
 
 
-def load_feedback_config(path: Optional[Union[str, Path]] = None) -> FeedbackConfig:
+def load_feedback_config(path: str | Path | None = None) -> FeedbackConfig:
     """Read ``config/feedback.yaml`` (or ``path``) into a :class:`FeedbackConfig`.
 
     Raises:

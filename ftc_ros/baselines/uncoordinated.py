@@ -1,38 +1,20 @@
 """Q-learning without coordination: three separate sub-agents (VSL, LC, RM), one table each.
 
-Yuan and Ioannou, "Numerical Simulations", baseline 3 ("Q-learning without coordination"):
-the same learning algorithm as the coordinated agent (:mod:`ftc_ros.agent.qlearning`: learning
-rate, exploration, gamma, convergence rule unchanged), but
+The paper's baseline 3: the coordinated agent's learning algorithm
+(:mod:`ftc_ros.agent.qlearning`), but three independent learners, each choosing one action
+variable (:func:`sub_actions`, joined into one joint command by :func:`compose`), on a state
+without the arterial variables (``DiscretisationSpec(include_arterial=False)``), each
+rewarded with the section's R.  :class:`UncoordinatedController` runs them (it never reads
+the signal state); :func:`load_uncoordinated` loads the three
+``qtable_uncoordinated_<vsl|rm|lc>.npz`` tables.
 
-* three independent learners, each choosing **one action variable**: the VSL change
-  {0, -10, +10} km/h, the ramp-meter red time {0, 0.5, ..., 6} s (3 s green), or the LC
-  advice upstream of the on-ramp merge {off, on};
-* their state **lacks the arterial variables** (dominant phase n_p and the four estimated
-  demands): ``DiscretisationSpec(include_arterial=False)``, i.e. (rho_i, q_net, w_o, n_c);
-  the controller never reads the signal state;
-* each learner gets the section's reward R (:func:`ftc_ros.agent.controller.section_reward`) for
-  its own action, the other two being part of its environment (independent learners).
-
-Each sub-agent's table keeps the joint-action columns of :data:`ftc_ros.agent.mdp.ACTIONS` (so the
-table files and their checks are the same as the coordinated agent's) but acts only on its
-own slice: the VSL agent on the actions with red 0 and LC off, the RM agent on those with
-VSL hold and LC off, the LC agent on VSL hold and red 0 (:func:`sub_actions`).  Their three
-choices are composed into one joint command (:func:`compose`).  In a section without an
-on-ramp only the VSL agent acts (the other two have the single "off" action and record
-nothing).
-
-Training uses the coordinated trainer's scheme unchanged (:mod:`ftc_ros.training.coordinated`): same
-episode seeds, the same batches on frozen tables, transitions applied in episode order, the
-same budget when called with the same arguments; the three tables are saved atomically after
-every batch as ``qtable_uncoordinated_<vsl|rm|lc>.npz``.
+Units as in :mod:`ftc_ros.agent.mdp` (km/h, s, veh/h, veh/km).  See docs/BASELINES.md.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 import dataclasses
-from dataclasses import dataclass
 from pathlib import Path
-import time
-from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -41,23 +23,23 @@ from ftc_ros.agent.config import AgentConfig, load_agent_config
 from ftc_ros.agent.controller import (action_command, build_observation, due_reward,
                                       snap_speed_limit_kmh)
 from ftc_ros.agent.mdp import ACTIONS, action_index, available_actions
-from ftc_ros.agent.qlearning import QAgent, QTable, Transition
+from ftc_ros.agent.qlearning import QAgent, Transition
 from ftc_ros.agent.qtable_io import load_qtable
 
 #: The sub-agents, in the order their exploration generators are salted.
-SUB_AGENTS: Tuple[str, ...] = ('vsl', 'rm', 'lc')
+SUB_AGENTS: tuple[str, ...] = ('vsl', 'rm', 'lc')
 #: Shipped table folder (inside the package) and file name pattern.
 DATA_DIR = Path(__file__).resolve().parent.parent / 'data'
 FILE_PATTERN = 'qtable_uncoordinated_{}.npz'
 
 
-def table_paths(directory: Optional[Path] = None) -> Dict[str, Path]:
+def table_paths(directory: Path | None = None) -> dict[str, Path]:
     """The three table files in ``directory`` (default: the shipped ``ftc_ros/data``)."""
     folder = Path(directory) if directory is not None else DATA_DIR
     return {kind: folder / FILE_PATTERN.format(kind) for kind in SUB_AGENTS}
 
 
-def sub_actions(kind: str, has_onramp: bool, speed_limit_kmh: float) -> Tuple[int, ...]:
+def sub_actions(kind: str, has_onramp: bool, speed_limit_kmh: float) -> tuple[int, ...]:
     """Joint-action indices sub-agent ``kind`` may choose now (its one variable varies).
 
     Args:
@@ -112,12 +94,12 @@ class UncoordinatedController:
         self.config = config
         self.learning = learning
         self.spec = agents['vsl'].table.spec
-        self.transitions: Dict[str, List[Transition]] = {k: [] for k in SUB_AGENTS}
-        self.rewards: List[float] = []
-        self._onramp: Dict[int, bool] = {}
+        self.transitions: dict[str, list[Transition]] = {k: [] for k in SUB_AGENTS}
+        self.rewards: list[float] = []
+        self._onramp: dict[int, bool] = {}
         self._warmup_s = 0.0
-        self._limits: Dict[int, float] = {}
-        self._previous: Dict[int, Tuple[Tuple[int, ...], Dict[str, int], float]] = {}
+        self._limits: dict[int, float] = {}
+        self._previous: dict[int, tuple[tuple[int, ...], dict[str, int], float]] = {}
 
     def reset(self, layout: ControlLayout) -> None:
         """Start a run: the sections (on-ramps) and the warm-up; clears all memory."""
@@ -128,7 +110,7 @@ class UncoordinatedController:
         self.transitions = {k: [] for k in SUB_AGENTS}
         self.rewards = []
 
-    def state(self, reading) -> Tuple[int, ...]:
+    def state(self, reading) -> tuple[int, ...]:
         """Discretised state of a section: (rho, q_net, w_o, n_c); no arterial variable."""
         return self.spec.discretise(build_observation(reading, None))
 
@@ -159,7 +141,7 @@ class UncoordinatedController:
         incident = any(r.closed_lanes > 0 for r in sections)
         return Commands(sections=commands, incident_lc_advice=incident)
 
-    def _record(self, i: int, reading, state, available: Mapping[str, Tuple[int, ...]]):
+    def _record(self, i: int, reading, state, available: Mapping[str, tuple[int, ...]]):
         previous = self._previous.get(i)
         r = due_reward(previous, reading, self._warmup_s, self.config)
         if r is None:
@@ -173,8 +155,8 @@ class UncoordinatedController:
                 Transition(prev_state, prev_actions[kind], r, state, available[kind]))
 
 
-def load_uncoordinated(directory: Optional[Path] = None,
-                       config: Optional[AgentConfig] = None) -> UncoordinatedController:
+def load_uncoordinated(directory: Path | None = None,
+                       config: AgentConfig | None = None) -> UncoordinatedController:
     """A greedy controller from the three saved tables in ``directory`` (default: shipped).
 
     Raises:

@@ -3,30 +3,17 @@
     agent --ros-args --params-file config/agent_node.yaml -p learning:=true
 
 A thin wrapper around a runner controller (by default the Q-learning agent of
-:mod:`ftc_ros.agent.controller` with the shipped table).  It reads the layout and the scenario
-(TRANSIENT_LOCAL), and for every section state it answers with VSL, RM and LC commands
-for every section (``/ftc/commands/sections``) and the corridor-wide commands
-(``/ftc/commands/corridor``), stamped with the state's ``time_s``.  The coordinated agent
-needs the signal state of the same cycle: with ``sync_signal_plan`` it waits for the plan
-message of that time (the lockstep order of the in-process runner: plan first, then the
-agent).  A state it has already answered gets the same commands again.
-
-Learning (``learning: true``): epsilon-greedy exploration with the seeded generator
-(``exploration_seed``) and the Q-update of every transition as it is observed.  The table is
-saved atomically to ``save_path`` every ``save_every_cycles`` cycles and at shutdown; a
-restarted agent with ``learning`` resumes from ``save_path`` when it exists.
-
-Exploring (``explore: true``, without ``learning``): the same epsilon-greedy choices, but the
-table is not updated: the run is recorded and learnt from afterwards (``learn_from_bags``;
-the paper's online loop, ``online_learning``).  A greedy agent that learns only from its
-own greedy runs never changes its policy, so the loop explores.
+:mod:`ftc_ros.agent.controller` with the shipped table): it answers every section state
+with the section and corridor commands, stamped with the state's ``time_s``, and publishes
+the section rewards.  Parameters ``learning`` (online Q-updates, the table saved to
+``save_path``) and ``explore`` (epsilon-greedy choices, no updates).  Units as in the field
+names of :mod:`ftc_contracts.ros.interfaces`.  See docs/INTERFACES.md.
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 from rclpy.node import Node
@@ -128,14 +115,14 @@ class AgentNode(Node):
         self.controller, loaded = build_controller(self.config)
         self.needs_plan = bool(getattr(getattr(self.controller, 'spec', None),
                                        'include_arterial', False))
-        self.sections: Optional[list] = None
-        self.scenario: Optional[codec.ScenarioInfo] = None
+        self.sections: list | None = None
+        self.scenario: codec.ScenarioInfo | None = None
         self.answered_s = -1.0
         self.cycles = 0
         self._states = {}
         self._plans = {}
         self._last_msgs = None
-        self._upstream_kmh: Optional[float] = None
+        self._upstream_kmh: float | None = None
         self._pubs = publishers(self, (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS))
         # the reward of every state, for the recorder and offline learning (no one need listen)
         self._reward_config = load_agent_config(self.config.agent_config or None)
@@ -249,7 +236,7 @@ class AgentNode(Node):
         self._pubs[itf.SECTION_COMMANDS.name].publish(itf.SECTION_COMMANDS.layout.to_msg(rows))
 
     # -- saving -------------------------------------------------------------------------
-    def save(self) -> Optional[Path]:
+    def save(self) -> Path | None:
         """Save the learning table atomically (None when not learning)."""
         if not self.config.learning:
             return None

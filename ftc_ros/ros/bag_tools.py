@@ -4,23 +4,17 @@
     analyse_bag BAG [--out DIR]
 
 ``learn_from_bags`` applies the Q-updates of every transition the bags hold
-(:func:`ftc_ros.ros.bags.learn_from_bags`) and writes the new table; it reports, per bag, the
-transitions used and those skipped, with the reason.  A bag that cannot be read is
-reported and the others are still learnt (exit status 1 when any bag failed, 2 when
-nothing could be learnt).
-
-``analyse_bag`` prints the paper's metrics of the run the bag recorded (the simulator's
-``/ftc/metrics``; w_o and w_a are recomputed from the recorded state as a check) and
-writes PNG plots of the section densities, speed limits, on-ramp queues and signal plans
-over time.
+(:func:`ftc_ros.ros.bags.learn_from_bags`), writes the new table and reports the
+transitions used and skipped per bag.  ``analyse_bag`` prints the paper's metrics of the
+recorded run and writes PNG plots over time.  See docs/INTERFACES.md ("Bags").
 """
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import json
 from pathlib import Path
 import sys
-from typing import Optional, Sequence
 
 from ftc_contracts.config import ConfigError
 from ftc_ros.agent.qtable_io import QTableError
@@ -28,7 +22,7 @@ from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
 
 
-def learn_main(argv: Optional[Sequence[str]] = None) -> int:
+def learn_main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='learn_from_bags', description=__doc__.splitlines()[0])
     p.add_argument('bags', nargs='+', type=Path, help='bag folders (rosbag2, mcap or sqlite3)')
     p.add_argument('--out', type=Path, required=True, help='the new table (.npz)')
@@ -122,7 +116,7 @@ def plot_run(run: BagRun, out: Path) -> list[Path]:
     return written
 
 
-def analyse_main(argv: Optional[Sequence[str]] = None) -> int:
+def analyse_main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='analyse_bag', description=__doc__.splitlines()[0])
     p.add_argument('bag', type=Path)
     p.add_argument('--out', type=Path, help='folder for the PNG plots (default: '

@@ -1,31 +1,19 @@
 """Bag I/O at the boundary: rosbag2 bags -> plain per-cycle records -> Q-learning transitions.
 
-:func:`read_bag` opens a bag written by the recorder (or by ``ros2 bag record`` on a ROS
-install) with ``rosbags`` and turns its interface topics into a :class:`BagRun`: the layout,
-the scenario, and one :class:`Cycle` per control cycle (section readings with the actuator
-settings in force, intersection readings, the signal states, the metrics at the end).  The
-learner and the analysis consume only these records.
-
-:func:`transitions_from_run` rebuilds, per section, the transitions
-``(x_k, a_k, R_{k+1}, x_{k+1}, A(x_{k+1}))`` that :class:`ftc_ros.agent.controller.QLearningController`
-records online, from two consecutive cycles:
-
-* x_k from the readings of cycle k and the signal plan in force after it;
-* a_k from the actuator settings in force during cycle k + 1 (reported in the state of
-  k + 1): the speed-limit change from the limit of cycle k, the red time, the LC advice.
-  This is what the simulator applied, so rejected commands and fail-safe cycles are
-  learnt as what they did; settings outside the agent's action set are skipped;
-* R_{k+1} = :func:`ftc_ros.agent.controller.section_reward` of the readings of cycle k + 1 with
-  the learner's agent config.
-
-Skipped transitions are counted by reason.
+:func:`read_bag` turns a bag of the interface topics (written by the recorder or by
+``ros2 bag record``) into a :class:`BagRun`: the layout, the scenario and one
+:class:`Cycle` per control cycle; :func:`fill_missing_plans` fills in plans the recorder
+missed.  :func:`transitions_from_run` rebuilds, per section, the transitions that
+:class:`ftc_ros.agent.controller.QLearningController` records online, counting the skipped
+ones by reason; :func:`learn_from_bags` applies them to a table.  Units as in the field
+names of :mod:`ftc_contracts.ros.interfaces`.  See docs/INTERFACES.md ("Bags").
 """
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
 
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
@@ -46,11 +34,11 @@ class Cycle:
 
     time_s: float
     sections: list = field(default_factory=list)          # SectionReading, section order
-    actuators: Dict[int, codec.Actuators] = field(default_factory=dict)
+    actuators: dict[int, codec.Actuators] = field(default_factory=dict)
     intersections: list = field(default_factory=list)     # IntersectionReading
-    signals: Optional[tuple] = None                       # IntersectionSignalState
-    planned_at_s: Optional[float] = None
-    rewards: Dict[int, Optional[float]] = field(default_factory=dict)
+    signals: tuple | None = None                       # IntersectionSignalState
+    planned_at_s: float | None = None
+    rewards: dict[int, float | None] = field(default_factory=dict)
 
 
 @dataclass
@@ -58,13 +46,13 @@ class BagRun:
     """One bag as plain records."""
 
     path: Path
-    sections: List[codec.SectionInfo]
-    scenario: Optional[codec.ScenarioInfo]
-    cycles: List[Cycle]
-    metrics: Optional[Dict[str, float]]
+    sections: list[codec.SectionInfo]
+    scenario: codec.ScenarioInfo | None
+    cycles: list[Cycle]
+    metrics: dict[str, float] | None
     #: messages that did not decode, by topic
     bad_messages: Counter = field(default_factory=Counter)
-    topics: Dict[str, int] = field(default_factory=dict)
+    topics: dict[str, int] = field(default_factory=dict)
     #: cycles whose plan was not recorded and was filled in (:func:`fill_missing_plans`)
     filled_plans: int = 0
 
@@ -93,7 +81,7 @@ def read_bag(path) -> BagRun:
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     sections, scenario, metrics = None, None, None
-    cycles: Dict[float, Cycle] = {}
+    cycles: dict[float, Cycle] = {}
     bad: Counter = Counter()
     topics: Counter = Counter()
 
@@ -169,7 +157,7 @@ def _signal_beside(c: Cycle, info: codec.SectionInfo):
     return next((s for s in c.signals if s.index == info.intersection), None)
 
 
-def transitions_from_run(run: BagRun, spec, config) -> Tuple[list, Counter]:
+def transitions_from_run(run: BagRun, spec, config) -> tuple[list, Counter]:
     """(transitions in cycle-then-section order, skipped counts by reason) of a bag run.
 
     Args:

@@ -13,6 +13,7 @@ printed.  Ctrl-C stops everything the same way.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass
 import json
 import os
@@ -22,7 +23,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import List, Optional, Sequence
 
 from ftc_contracts.config import ConfigError, config_path
 from sim_ros.network import load_network_spec
@@ -42,7 +42,7 @@ class Process:
     popen: subprocess.Popen
 
 
-def node_command(name: str, overrides: Sequence[tuple]) -> List[str]:
+def node_command(name: str, overrides: Sequence[tuple]) -> list[str]:
     """The command line that starts node ``name`` with parameter ``overrides``."""
     module, params = NODES[name]
     cmd = [sys.executable, '-m', module, '--ros-args', '--params-file',
@@ -54,7 +54,7 @@ def node_command(name: str, overrides: Sequence[tuple]) -> List[str]:
     return cmd
 
 
-def uses_planner(scenario: str, scenarios_file: Optional[Path]) -> bool:
+def uses_planner(scenario: str, scenarios_file: Path | None) -> bool:
     """Whether the scenario's signals come from the planner (else fixed plans)."""
     book = load_scenarios(scenarios_file)
     sc = book.get(scenario)
@@ -94,17 +94,17 @@ class BringupOptions:
         log_dir: Folder of the nodes' logs; None: a temporary folder.
     """
 
-    record: Optional[Path] = None
+    record: Path | None = None
     storage: str = 'mcap'
     controller: str = 'ql_coordinated'
     learning: bool = False
     explore: bool = False
     exploration_seed: int = 0
-    table: Optional[Path] = None
-    save_path: Optional[Path] = None
-    scenarios_file: Optional[Path] = None
+    table: Path | None = None
+    save_path: Path | None = None
+    scenarios_file: Path | None = None
     timeout_s: float = 3600.0
-    log_dir: Optional[Path] = None
+    log_dir: Path | None = None
 
 
 def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions()) -> dict:
@@ -138,7 +138,7 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
              if record else []) + plan + [('agent', agent)]
     sim = common + [('result_file', str(result_file)),
                     ('wait_for_subscribers', len(order))]
-    processes: List[Process] = []
+    processes: list[Process] = []
     try:
         for name, overrides in order + [('sim', sim)]:
             log = open(log_dir / f'{name}.log', 'w')
@@ -168,7 +168,7 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
     return out
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='high_incident')
     p.add_argument('--seed', type=int, default=1)

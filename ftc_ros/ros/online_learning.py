@@ -3,35 +3,23 @@
     online_learning --out runs/online [--scenario moderate ...] [--seed 1]
                     [--max-iterations 10] [--workers 2]
 
-Iteration i runs every scenario (default: the paper's four) through the ROS nodes
-(:func:`ftc_ros.ros.bringup.bring_up`, lockstep, the agent on table i, exploring with the
-adaptive epsilon-greedy rule and an exploration seed of the iteration's own), records each
-run to a bag, and learns table i + 1 from those bags (:func:`ftc_ros.ros.bags.learn_from_bags`).
-The metrics are those of the exploring runs, as the paper measures its continuously
-learning deployment.  ``--greedy`` deploys without exploring instead; a greedy agent that
-learns only from its own runs keeps its policy (the taken action's value only moves
-towards the rewards, which are >= 0, while the others stay 0), so that loop stops at
-once.
-It stops when the mean travel time T_t, the mean on-ramp queue w_o and the mean arterial
-queue w_a over the scenarios each changed by less than ``--tolerance`` (1 %) between the
-iterations of the last three pairs (three consecutive iterations), or after
-``--max-iterations``.  Everything of iteration i is kept in ``OUT/iter_<i>/`` (bags, logs,
-``table.npz`` = the table it deployed); ``OUT/report.json`` and the printed table report
-every iteration.  An interrupted loop resumes: a finished iteration is read back, not rerun.
-
-Parallel runs (``--workers``) each get a ROS domain of their own, so that their nodes do not
-hear each other.
+Iteration i runs every scenario through the ROS nodes (:func:`ftc_ros.ros.bringup.bring_up`,
+the agent on table i, exploring unless ``--greedy``), records each run to a bag and learns
+table i + 1 from the bags (:func:`ftc_ros.ros.bags.learn_from_bags`), until the mean T_t,
+w_o and w_a change by less than ``--tolerance`` over three iterations or
+``--max-iterations``.  Everything is kept under ``OUT/iter_<i>/``; an interrupted loop
+resumes.  Units: T_t in min, queues in m.  See docs/AGENT.md ("The paper's online loop").
 """
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 import json
 import os
 from pathlib import Path
 import shutil
 import sys
-from typing import List, Optional, Sequence
 
 from ftc_contracts.config import ConfigError
 from ftc_ros.agent.config import load_agent_config
@@ -73,7 +61,7 @@ def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool
                for a, b in zip(tail, tail[1:]) for k in WATCHED)
 
 
-def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path],
+def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             max_iterations: int, tolerance: float, workers: int, base_domain: int,
             explore: bool = True) -> dict:
     """Run the loop (see the module docstring); returns the report."""
@@ -82,7 +70,7 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path
     if not current.exists():
         current.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(table or load_agent_config().resolved_table_path(), current)
-    history: List[dict] = []
+    history: list[dict] = []
     for i in range(max_iterations):
         folder = out / f'iter_{i}'
         done = folder / 'runs.json'
@@ -115,7 +103,7 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Optional[Path
     return report
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='online_learning', description=__doc__.splitlines()[0])
     p.add_argument('--out', type=Path, required=True, help='folder of the iterations')
     p.add_argument('--scenario', action='append', help='repeat; default: the paper\'s 4')

@@ -3,11 +3,12 @@
     recorder --ros-args -p bag_path:=runs/moderate_s1 -p storage:=mcap
 
 There is no ``ros2 bag`` here (no rosbag2 wheels), so this node records: it subscribes to
-every topic of :data:`ftc_contracts.ros.interfaces.TOPICS` as serialized CDR (``raw=True``, with each
-topic's own QoS) and writes the bytes unchanged, with the message definitions embedded, to a
-rosbag2 bag (MCAP by default, or sqlite3), version 9: ``ros2 bag info``, Foxglove and
-PlotJuggler open it.  Timestamps are the node clock (the simulator's ``/clock`` under
-``use_sim_time``), ns.  The bag is closed (and so complete) when the node shuts down.
+every topic of :data:`ftc_contracts.ros.interfaces.TOPICS` as serialized CDR (``raw=True``,
+with each topic's own QoS) and writes the bytes unchanged, with the message definitions
+embedded, to a rosbag2 bag (MCAP by default, or sqlite3), version 9: ``ros2 bag info``,
+Foxglove and PlotJuggler open it.  Timestamps are the node clock (the simulator's
+``/clock`` under ``use_sim_time``), ns.  The bag is closed (and so complete) when the node
+shuts down.
 """
 from __future__ import annotations
 

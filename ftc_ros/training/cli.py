@@ -6,10 +6,10 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import os
 from pathlib import Path
 import sys
-from typing import Optional, Sequence
 
 from ftc_contracts.config import ConfigError
 
@@ -21,7 +21,7 @@ from .loop import TrainingOptions
 from .uncoordinated import train_uncoordinated
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """``train_agent``: offline training; defaults from ``config/agent.yaml``."""
     parser = argparse.ArgumentParser(prog='train_agent', description=__doc__.splitlines()[0])
     parser.add_argument('--config', type=Path, default=None,

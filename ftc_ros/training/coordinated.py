@@ -8,10 +8,10 @@ table is saved atomically after every batch, so a killed run resumes (docs/AGENT
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 import dataclasses
 from dataclasses import dataclass
 import time
-from typing import Callable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -65,7 +65,7 @@ class EpisodeResult:
     seed: int
     demand_factor: float
     incident: bool
-    transitions: Tuple[Transition, ...]
+    transitions: tuple[Transition, ...]
     wall_s: float
 
     @property
@@ -121,7 +121,7 @@ class TrainingResult:
 
     table: QTable
     episodes_done: int
-    reports: Tuple[BatchReport, ...]
+    reports: tuple[BatchReport, ...]
     wall_s: float
     metadata: dict
 
@@ -130,8 +130,8 @@ def _nan_to_none(value: float):
     return None if not np.isfinite(value) else float(value)
 
 
-def train(config: AgentConfig, options: TrainingOptions, *, table: Optional[QTable] = None,
-          episodes_done: int = 0, prior: Optional[Mapping] = None,
+def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None = None,
+          episodes_done: int = 0, prior: Mapping | None = None,
           runner: Callable[[EpisodeTask], EpisodeResult] = run_episode) -> TrainingResult:
     """Train for ``options.episodes`` more episodes; return the table and batch reports.
 
@@ -156,12 +156,12 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: Optional[QTab
     load_network(scenario.network)  # build (or check) the cache once, before the workers
     agent = QAgent(table, np.random.default_rng(seed))  # the learner never draws
     started = time.monotonic()
-    reports: List[BatchReport] = []
+    reports: list[BatchReport] = []
     first, last = episodes_done, episodes_done + options.episodes
     metadata: dict = {}
     postfix: dict = {}
 
-    def batch_tasks(start: int, stop: int) -> List[EpisodeTask]:
+    def batch_tasks(start: int, stop: int) -> list[EpisodeTask]:
         frozen = table.copy()
         return [EpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
                 for e in range(start, stop)]
@@ -170,7 +170,7 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: Optional[QTab
                                           runner, options.workers,
                                           desc='train_agent' if options.progress else None,
                                           postfix=lambda: postfix):
-        batch: List[Transition] = [tr for r in results for tr in r.transitions]
+        batch: list[Transition] = [tr for r in results for tr in r.transitions]
         agent.apply_transitions(batch)
         mean_reward = float(np.mean([t.reward for t in batch])) if batch else float('nan')
         conv = table.convergence_report(config.window).as_dict()

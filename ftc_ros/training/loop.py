@@ -6,10 +6,10 @@ the learner applies them in the same order on any worker count (docs/AGENT.md).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 import multiprocessing
 from pathlib import Path
-from typing import Callable, Optional
 
 from tqdm import tqdm
 
@@ -35,7 +35,7 @@ class TrainingOptions:
     workers: int = 1
     scenario: object = None
     book: object = None
-    out: Optional[Path] = None
+    out: Path | None = None
     progress: bool = False
 
     def __post_init__(self):
@@ -46,7 +46,7 @@ class TrainingOptions:
 
 def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: int,
                     batch_episodes: int, runner: Callable, workers: int, *,
-                    desc: Optional[str] = None, postfix: Optional[Callable[[], dict]] = None):
+                    desc: str | None = None, postfix: Callable[[], dict] | None = None):
     """Run episodes ``first`` .. ``last - 1`` in batches; yield (tasks, results) per batch.
 
     ``batch_tasks(start, stop)`` makes a batch's tasks (on a table frozen for the batch);

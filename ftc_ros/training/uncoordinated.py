@@ -6,10 +6,10 @@ tables are saved as ``qtable_uncoordinated_<vsl|rm|lc>.npz`` (docs/BASELINES.md)
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 import dataclasses
 from dataclasses import dataclass
 import time
-from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -45,8 +45,8 @@ class SubEpisodeResult:
     seed: int
     demand_factor: float
     incident: bool
-    transitions: Mapping[str, Tuple[Transition, ...]]
-    rewards: Tuple[float, ...]
+    transitions: Mapping[str, tuple[Transition, ...]]
+    rewards: tuple[float, ...]
     wall_s: float
 
 
@@ -66,9 +66,9 @@ def run_sub_episode(task: SubEpisodeTask) -> SubEpisodeResult:
 
 
 def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
-                        tables: Optional[Mapping[str, QTable]] = None, episodes_done: int = 0,
+                        tables: Mapping[str, QTable] | None = None, episodes_done: int = 0,
                         prior_wall_s: float = 0.0,
-                        runner=run_sub_episode) -> Tuple[Dict[str, QTable], dict]:
+                        runner=run_sub_episode) -> tuple[dict[str, QTable], dict]:
     """Train the three sub-agents as :func:`~ftc_ros.training.coordinated.train` trains the
     joint one: same episode seeds, same batches of ``config.batch_episodes`` on frozen
     tables, transitions applied in episode order; with ``options.out`` (a folder) the three
@@ -87,10 +87,10 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
     learners = {k: QAgent(t, np.random.default_rng(seed)) for k, t in tables.items()}
     load_network(scenario.network)
     started = time.monotonic()
-    rewards_per_batch: List[Optional[float]] = []
+    rewards_per_batch: list[float | None] = []
     metadata: dict = {}
 
-    def batch_tasks(start: int, stop: int) -> List[SubEpisodeTask]:
+    def batch_tasks(start: int, stop: int) -> list[SubEpisodeTask]:
         frozen = {k: t.copy() for k, t in tables.items()}
         return [SubEpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
                 for e in range(start, stop)]

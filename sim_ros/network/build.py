@@ -75,7 +75,7 @@ class BuiltNetwork:
 
 
 #: Bump when the generator changes what it writes, so cached networks are rebuilt.
-_GENERATOR_VERSION = 'gen-1'
+_GENERATOR_VERSION = 'gen-2'
 
 
 def build_network(spec: NetworkSpec, *, cache: Path | None = None,

@@ -77,7 +77,8 @@ def _generate(spec: NetworkSpec, net_file: str) -> tuple[_Xml, Layout]:
         ys.append(ys[-1] - d)
     terminals = {i + 1 for i in range(len(spec.sections))}
     for k, y in enumerate(ys, start=1):
-        _intersection(x, spec, layout, k, y, terminal=k in terminals)
+        _intersection(x, spec, layout, k, y, terminal=k in terminals,
+                      added_lane=k in terminals and free_right(spec, k))
     fw = spec.freeway
     if fw is None:
         return x, layout
@@ -87,23 +88,32 @@ def _generate(spec: NetworkSpec, net_file: str) -> tuple[_Xml, Layout]:
     prev, last = _freeway_upstream(x, fw, layout, fw_x, y_top)
     for i in range(1, len(spec.sections) + 1):
         prev, last = _freeway_section(x, spec, layout, ys, fw_x, i, prev, last)
-        _ramp_terminal_connections(x, i)
+        _ramp_terminal_connections(x, i, shift=1 if free_right(spec, i) else 0)
     _freeway_exit(x, fw, layout, fw_x, _section_end_y(fw, ys, len(spec.sections)), prev, last)
     return x, layout
+
+
+def free_right(spec: NetworkSpec, k: int) -> bool:
+    """Whether the off-ramp of section ``k`` ends in a free right turn into its own added
+    lane of the westbound cross street (``offramp_terminal: free_right``)."""
+    fw = spec.freeway
+    return (fw is not None and fw.offramp_terminal == 'free_right'
+            and k <= len(spec.sections) and spec.sections[k - 1].offramp)
 
 
 # ---------------------------------------------------------------------------------------
 # The arterial: intersections, their legs, the cross streets at the ramp terminals
 # ---------------------------------------------------------------------------------------
 def _intersection(x: _Xml, spec: NetworkSpec, layout: Layout, k: int, y: float,
-                  terminal: bool) -> None:
+                  terminal: bool, added_lane: bool = False) -> None:
     """Signalised intersection ``J{k}``, drawn at (0, ``y``) m, with its four legs.
 
     The north and south legs run to the neighbouring intersections (``spec.spacing_m``, m) or
     ``arterial.cross_street_m`` m to the network's ends, the west leg ``cross_street_m`` m;
     the east leg runs ``arterial.ramp_terminal_m`` m to the ramp terminal ``R{k}`` when
     ``terminal`` (the cross street then goes on east of it), else ``cross_street_m`` m. All
-    at the arterial speed limit (km/h). Adds the intersection and its entrances to ``layout``.
+    at the arterial speed limit (km/h). With ``added_lane`` the westbound link has a third
+    lane, the off-ramp's. Adds the intersection and its entrances to ``layout``.
     """
     art = spec.arterial
     K = spec.n_intersections
@@ -121,7 +131,7 @@ def _intersection(x: _Xml, spec: NetworkSpec, layout: Layout, k: int, y: float,
                'S': (spec.spacing_m[k - 1] if k < K else art.cross_street_m),
                'W': art.cross_street_m,
                'E': art.ramp_terminal_m if terminal else art.cross_street_m}
-    approaches = _arrivals(x, art, k, y, j, ends, leg_len)
+    approaches = _arrivals(x, art, k, y, j, ends, leg_len, added_lane)
     out_edge = _departures(x, art, k, K, j, ends, leg_len, terminal)
     layout.intersections.append(IntersectionLayout(index=k, tls=j, approaches=approaches))
     for d in APPROACHES:
@@ -142,12 +152,14 @@ def _intersection(x: _Xml, spec: NetworkSpec, layout: Layout, k: int, y: float,
 
 
 def _arrivals(x: _Xml, art: ArterialSpec, k: int, y: float, j: str, ends: dict[str, str],
-              leg_len: dict[str, float]) -> dict[str, list[str]]:
+              leg_len: dict[str, float], added_lane: bool = False) -> dict[str, list[str]]:
     """The four approaches of ``J{k}`` (drawn at y, m), by direction of travel.
 
     Each is a 2-lane link of ``leg_len - approach_m`` m from the far end of its leg, then the
     4-lane approach (right, 2 through, left) over the last ``arterial.approach_m`` m, at the
-    arterial speed limit (km/h). Returns the link and approach edges of each.
+    arterial speed limit (km/h). With ``added_lane`` the westbound link has 3 lanes: lane 0
+    (the off-ramp's) feeds approach lanes 0-1, lane 1 lanes 1-2, lane 2 lanes 2-3. Returns
+    the link and approach edges of each.
     """
     app = art.approach_m
     v_art = art.speed_limit_kmh
@@ -157,13 +169,14 @@ def _arrivals(x: _Xml, art: ArterialSpec, k: int, y: float, j: str, ends: dict[s
     for d in APPROACHES:
         leg = ARRIVES_FROM[d]
         a = x.node(f'A{k}{d}', *stub[leg])
-        link = x.edge(f'j{k}_{d}_link', ends[leg], a, art.link_lanes, v_art,
+        extra = added_lane and d == 'W'
+        link = x.edge(f'j{k}_{d}_link', ends[leg], a, art.link_lanes + extra, v_art,
                       length=leg_len[leg] - app, priority=2)
         ap = x.edge(f'j{k}_{d}_app', a, j, art.approach_lanes, v_art, length=app)
-        x.con(link, ap, 0, 0)
-        x.con(link, ap, 0, 1)
-        x.con(link, ap, 1, 2)
-        x.con(link, ap, 1, 3)
+        feeds = (((0, 0), (0, 1), (1, 1), (1, 2), (2, 2), (2, 3)) if extra
+                 else ((0, 0), (0, 1), (1, 2), (1, 3)))
+        for lane, to_lane in feeds:
+            x.con(link, ap, lane, to_lane)
         approaches[d] = [link, ap]
     return approaches
 
@@ -204,14 +217,15 @@ def _cross_street_east(x: _Xml, art: ArterialSpec, k: int, y: float, terminal: s
            priority=2)
 
 
-def _ramp_terminal_connections(x: _Xml, k: int) -> None:
+def _ramp_terminal_connections(x: _Xml, k: int, shift: int = 0) -> None:
     """The cross street's own lane connections through ramp terminal ``R{k}`` (2 lanes each
-    way, lane to lane; no lengths or speeds here). The ramps' connections to the cross street
-    are made with the freeway section."""
+    way, lane to lane; no lengths or speeds here); westbound into the link's lanes
+    ``shift`` and up (1 when its lane 0 is the off-ramp's added lane). The ramps'
+    connections to the cross street are made with the freeway section."""
     x.con(f'x{k}_toramp', f'x{k}_east', 0, 0)
     x.con(f'x{k}_toramp', f'x{k}_east', 1, 1)
-    x.con(f'x{k}_west', f'j{k}_W_link', 0, 0)
-    x.con(f'x{k}_west', f'j{k}_W_link', 1, 1)
+    x.con(f'x{k}_west', f'j{k}_W_link', 0, 0 + shift)
+    x.con(f'x{k}_west', f'j{k}_W_link', 1, 1 + shift)
 
 
 # ---------------------------------------------------------------------------------------
@@ -276,7 +290,8 @@ def _freeway_section(x: _Xml, spec: NetworkSpec, layout: Layout, ys: list[float]
                          lanes=fw.lanes)
     y_div = ys[i - 1] + fw.diverge_to_merge_m / 2
     y_mrg = ys[i - 1] - fw.diverge_to_merge_m / 2
-    d_node, last = _diverge(x, fw, slay, sec.offramp, fw_x, y_div, prev, last)
+    d_node, last = _diverge(x, fw, slay, sec.offramp, fw_x, y_div, prev, last,
+                            free_right(spec, i))
     inc = spec.incident if (spec.incident and spec.incident.section == i) else None
     g_node, last = _between_ramps(x, fw, slay, sec.offramp, inc, fw_x, y_div, y_mrg, d_node,
                                   last)
@@ -290,12 +305,15 @@ def _freeway_section(x: _Xml, spec: NetworkSpec, layout: Layout, ys: list[float]
 
 
 def _diverge(x: _Xml, fw: FreewaySpec, slay: SectionLayout, offramp: bool, fw_x: float,
-             y_div: float, prev: str, last: str) -> tuple[str, str]:
+             y_div: float, prev: str, last: str, free_right_turn: bool = False
+             ) -> tuple[str, str]:
     """The deceleration lane ``s{i}_dec`` (``fw.deceleration_lane_m`` m, with an auxiliary
     lane on the right when the section has an off-ramp) from ``prev`` to the diverge node
-    ``D{i}`` at y_div m, and the 1-lane off-ramp ``off{i}`` (``fw.offramp_m`` m, at
-    ``fw.ramp_speed_kmh`` km/h) to ramp terminal ``R{i}``, where it joins the westbound cross
-    street. Returns the diverge node and the deceleration-lane edge."""
+    ``D{i}`` at y_div m, and the off-ramp ``off{i}`` (``fw.offramp_m`` m, at
+    ``fw.ramp_speed_kmh`` km/h) to ramp terminal ``R{i}``. With ``free_right_turn`` it has
+    2 lanes: the right one turns free into its own lane 0 of the westbound link, the left one
+    turns east and yields; else 1 lane that yields to the cross street both ways. Returns
+    the diverge node and the deceleration-lane edge."""
     i = slay.index
     n = fw.lanes
     d_node = x.node(f'D{i}', fw_x, y_div)
@@ -303,12 +321,16 @@ def _diverge(x: _Xml, fw: FreewaySpec, slay: SectionLayout, offramp: bool, fw_x:
                     fw.deceleration_lane_m)
     if offramp:
         _connect_widening(x, last, dec, n, extra_right=True)
-        slay.offramp = x.edge(f'off{i}', d_node, f'R{i}', 1, fw.ramp_speed_kmh,
-                              length=fw.offramp_m)
+        slay.offramp = x.edge(f'off{i}', d_node, f'R{i}', 1 + free_right_turn,
+                              fw.ramp_speed_kmh, length=fw.offramp_m)
         x.con(dec, slay.offramp, 0, 0)
-        # off-ramp joins the westbound cross street towards the intersection
-        x.con(slay.offramp, f'j{i}_W_link', 0, 0)
-        x.con(slay.offramp, f'x{i}_east', 0, 0)
+        if free_right_turn:
+            x.con(dec, slay.offramp, 0, 1)
+            x.con(slay.offramp, f'j{i}_W_link', 0, 0)
+            x.con(slay.offramp, f'x{i}_east', 1, 0)
+        else:   # one lane, yielding to the cross street both ways
+            x.con(slay.offramp, f'j{i}_W_link', 0, 0)
+            x.con(slay.offramp, f'x{i}_east', 0, 0)
     else:
         for lane in range(n):
             x.con(last, dec, lane, lane)

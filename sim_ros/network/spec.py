@@ -31,6 +31,15 @@ class FreewaySpec:
     onramp_storage_m: float
     onramp_meter_to_merge_m: float
     ramp_speed_kmh: float
+    #: off-ramp terminal design, one of :data:`OFFRAMP_TERMINALS`
+    offramp_terminal: str = 'yield'
+
+
+#: ``yield``: a 1-lane off-ramp that yields at the ramp terminal to the cross street both
+#: ways. ``free_right``: a 2-lane off-ramp whose right lane turns free (no yield) into its
+#: own added lane of the westbound cross street (the third lane of ``j{k}_W_link``), its
+#: left lane the left turn east (yields). docs/CORRIDOR.md.
+OFFRAMP_TERMINALS = ('yield', 'free_right')
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,7 @@ def _read_freeway(s: Section) -> FreewaySpec:
         onramp_storage_m=s.number('onramp_storage_m', min=300),
         onramp_meter_to_merge_m=s.number('onramp_meter_to_merge_m', min=20),
         ramp_speed_kmh=s.number('ramp_speed_kmh', min=10, max=120),
+        offramp_terminal=s.string('offramp_terminal', 'yield', choices=OFFRAMP_TERMINALS),
     )
 
 

@@ -33,6 +33,7 @@ class Passage:
         teleports: How often SUMO teleported it.
         loss_s: While under way: its delay so far (SUMO's timeLoss plus the insertion
             wait), s, as of the last :meth:`Ledger.update_open`; NaN once it has left.
+        offramp: The section whose off-ramp it leaves the freeway by (0: none).
     """
 
     vehicle: str
@@ -43,6 +44,7 @@ class Passage:
     arrive_s: float = math.nan
     teleports: int = 0
     loss_s: float = math.nan
+    offramp: int = 0
 
 
 def route_kind(route_id: str, edges: list[str], layout: Layout) -> str:
@@ -73,7 +75,8 @@ class Ledger:
         self.teleports = 0
         #: cohort vehicles inserted and not yet arrived
         self.cohort_open = 0
-        self._routes: dict[str, tuple[str, float, float]] = {}
+        self._routes: dict[str, tuple[str, float, float, int]] = {}
+        self._offramps = {s.offramp: s.index for s in layout.sections if s.offramp}
 
     def start(self, ls, dt: float) -> None:
         """Classify the routes and time them at the speed limits (step ``dt``, s)."""
@@ -85,7 +88,9 @@ class Ledger:
             free = sum(ls.lane.getLength(f'{e}_0') / ls.lane.getMaxSpeed(f'{e}_0')
                        for e in edges)
             first_speed = ls.lane.getMaxSpeed(f'{edges[0]}_0')
-            self._routes[rid] = (route_kind(rid, edges, self._layout), free, first_speed)
+            offramp = next((self._offramps[e] for e in edges if e in self._offramps), 0)
+            self._routes[rid] = (route_kind(rid, edges, self._layout), free, first_speed,
+                                 offramp)
 
     def update_open(self, ls) -> None:
         """Give each vehicle still under way its delay so far (``Passage.loss_s``)."""
@@ -102,10 +107,12 @@ class Ledger:
             if vid.startswith(BLOCKER_PREFIX):
                 continue
             rid = ls.vehicle.getRouteID(vid)
-            kind, free, first_speed = self._routes.get(rid, ('arterial', math.nan, math.nan))
+            kind, free, first_speed, offramp = self._routes.get(
+                rid, ('arterial', math.nan, math.nan, 0))
             depart = ls.vehicle.getDeparture(vid)
             p = Passage(vid, kind, depart - ls.vehicle.getDepartDelay(vid), depart,
-                        free - ls.vehicle.getLanePosition(vid) / first_speed)
+                        free - ls.vehicle.getLanePosition(vid) / first_speed,
+                        offramp=offramp)
             self.passages[vid] = p
             if self.in_cohort(p):
                 self.cohort_open += 1

@@ -96,9 +96,14 @@ def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[s
             lines.append(f'  <laneAreaDetector id="qs{sec.index}" '
                          f'lane="x{sec.index}_toramp_0" pos="0" endPos="-1" '
                          f'period="{period}" file="NUL"/>')
-        if sec.offramp:
-            lines.append(f'  <inductionLoop id="off{sec.index}" lane="{sec.offramp}_0" '
-                         f'pos="5" period="{period}" file="NUL"/>')
+        if sec.offramp:   # off{i} on lane 0, off{i}_{ln} on any further lane
+            for ln in range(lanes[sec.offramp]):
+                lid = f'off{sec.index}' + (f'_{ln}' if ln else '')
+                lines.append(f'  <inductionLoop id="{lid}" lane="{sec.offramp}_{ln}" '
+                             f'pos="5" period="{period}" file="NUL"/>')
+                lines.append(f'  <laneAreaDetector id="oq{sec.index}_{ln}" '
+                             f'lane="{sec.offramp}_{ln}" pos="0" endPos="-0.1" '
+                             f'period="{period}" file="NUL"/>')
     if lay.exit_edge:
         for ln in range(lanes[lay.exit_edge]):
             lines.append(f'  <inductionLoop id="exit_{ln}" lane="{lay.exit_edge}_{ln}" '
@@ -106,11 +111,13 @@ def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[s
     for inter in lay.intersections:
         for d in APPROACHES:
             link, app = inter.approaches[d]
-            for ln in range(2):
+            n_link = lanes[link]
+            for ln in range(n_link):
                 lines.append(f'  <inductionLoop id="c{inter.index}{d}_{ln}" '
                              f'lane="{link}_{ln}" pos="2" period="{period}" file="NUL"/>')
             for ln in range(4):
-                feeder = 0 if ln < 2 else 1
+                # the link lane feeding approach lane ln (2 link lanes: 0 0 1 1; 3: 0 0 1 2)
+                feeder = min(n_link - 1, (ln * n_link) // 4)
                 lines.append(f'  <laneAreaDetector id="a{inter.index}{d}_{ln}" '
                              f'lanes="{link}_{feeder} {app}_{ln}" pos="0" endPos="-0.1" '
                              f'period="{period}" file="NUL"/>')

@@ -68,15 +68,20 @@ class SectionSensors:
         n = len(layout.sections)
         self._density_sum = [0.0] * n
         self._queue_sum = [0.0] * n
+        self._off_queue_sum = [0.0] * n
         self._samples = [0] * n
 
     def on_step(self, ls) -> None:
-        """A sample (every sample period): vehicles per km and the on-ramp queue, m."""
+        """A sample (every sample period): vehicles per km and the ramps' queues, m."""
         density, queue, samples = self._density_sum, self._queue_sum, self._samples
+        off_queue = self._off_queue_sum
         for i, sec in enumerate(self._layout.sections):
             n = sum(ls.edge.getLastStepVehicleNumber(e) for e in sec.edges)
             density[i] += n / (sec.length_m / 1000.0)
             queue[i] += self._onramp_queue(ls, sec)
+            if sec.offramp:   # the longest queue of the ramp's lanes
+                off_queue[i] += max(ls.lanearea.getJamLengthMeters(f'oq{sec.index}_{ln}')
+                                    for ln in range(self._lanes[sec.offramp]))
             samples[i] += 1
 
     @staticmethod
@@ -99,9 +104,9 @@ class SectionSensors:
         out = []
         n = len(lay.sections)
 
-        def loops(prefix: str, count: int) -> float:
+        def loops(prefix: str, count: int, first: int = 0) -> float:
             return sum(ls.inductionloop.getLastIntervalVehicleNumber(f'{prefix}_{ln}')
-                       for ln in range(count))
+                       for ln in range(first, count))
 
         inflows = [loops(f'in{s.index}', self._lanes[s.edges[0]]) for s in lay.sections]
         exit_n = loops('exit', self._lanes[lay.exit_edge]) if n else 0
@@ -110,6 +115,7 @@ class SectionSensors:
             r = (ls.inductionloop.getLastIntervalVehicleNumber(f'on{sec.index}')
                  if sec.onramp else 0)
             s_ = (ls.inductionloop.getLastIntervalVehicleNumber(f'off{sec.index}')
+                  + loops(f'off{sec.index}', self._lanes[sec.offramp], first=1)
                   if sec.offramp else 0)
             samples = max(1, self._samples[i])
             out.append(SectionReading(
@@ -118,10 +124,11 @@ class SectionSensors:
                 inflow_veh_h=inflows[i] / period_h, outflow_veh_h=out_n / period_h,
                 onramp_flow_veh_h=r / period_h, offramp_flow_veh_h=s_ / period_h,
                 onramp_queue_m=self._queue_sum[i] / samples,
+                offramp_queue_m=self._off_queue_sum[i] / samples,
                 closed_lanes=1 if sec.index == closed_section else 0,
                 travel_times_s=self._travel_times.take(i),
                 speed_limit_kmh=speed_limits_kmh[i], length_m=sec.length_m))
-            self._density_sum[i] = self._queue_sum[i] = 0.0
+            self._density_sum[i] = self._queue_sum[i] = self._off_queue_sum[i] = 0.0
             self._samples[i] = 0
         return out
 
@@ -130,8 +137,9 @@ class IntersectionSensors:
     """Each intersection approach's queue (the longest of its 4 lanes), sampled; its loop
     counts; its readings."""
 
-    def __init__(self, layout: Layout):
+    def __init__(self, layout: Layout, lanes: dict[str, int]):
         self._layout = layout
+        self._lanes = lanes
         self._queue = [{d: 0.0 for d in APPROACHES} for _ in layout.intersections]
         self._samples = 0
 
@@ -152,7 +160,8 @@ class IntersectionSensors:
         samples = max(1, self._samples)
         for inter, acc in zip(self._layout.intersections, self._queue):
             counts = {d: sum(ls.inductionloop.getLastIntervalVehicleNumber(
-                f'c{inter.index}{d}_{ln}') for ln in range(2)) / period_h for d in APPROACHES}
+                f'c{inter.index}{d}_{ln}') for ln in range(self._lanes[inter.approaches[d][0]]))
+                / period_h for d in APPROACHES}
             out.append(IntersectionReading(inter.index, now, counts,
                                            {d: acc[d] / samples for d in APPROACHES}))
             for d in APPROACHES:

@@ -109,7 +109,7 @@ class Simulation:
             on_arrival=[self._queue_memory.forget, self._lc_advice.forget])
         self._travel_times = TravelTimes(lay, on_exit=self._trip_recorder.reach_exit)
         self._section_sensors = SectionSensors(lay, self._lanes, self._travel_times)
-        self._intersection_sensors = IntersectionSensors(lay)
+        self._intersection_sensors = IntersectionSensors(lay, self._lanes)
         #: every vehicle of the run; the cohort: those scheduled in [warmup_s, demand_end_s)
         self._ledger = Ledger(lay, (self.warmup_s, float(demand_end_s)))
         self._edge_speeds = EdgeSpeeds(lay)
