@@ -26,6 +26,10 @@ class SectionReading:
     #: mean queue on the off-ramp over the cycle, m (0 without off-ramp); a queue near the
     #: ramp's length spills back onto the freeway
     offramp_queue_m: float = 0.0
+    #: occupancy over the cycle of the detectors just downstream of the on-ramp merge
+    #: (where the acceleration lane has ended; all mainline lanes), % (0 without on-ramp):
+    #: ALINEA's o_out
+    merge_occupancy_pct: float = 0.0
 
     @property
     def net_flow_veh_h(self) -> float:

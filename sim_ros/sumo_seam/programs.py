@@ -75,6 +75,18 @@ def lane_counts(net_file: Path) -> dict[str, int]:
             if e.get('function') != 'internal'}
 
 
+#: Where ALINEA's detectors lie: this far into the edge after the acceleration lane, m.
+MERGE_DETECTOR_M = 40.0
+
+
+def after_merge(sec) -> str | None:
+    """The mainline edge after section ``sec``'s acceleration lane (None: no on-ramp)."""
+    if not sec.merge_edge or sec.merge_edge not in sec.edges:
+        return None
+    j = sec.edges.index(sec.merge_edge) + 1
+    return sec.edges[j] if j < len(sec.edges) else None
+
+
 def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[str, int],
                      run_dir: Path) -> list[Path]:
     """Detectors and the default signal programs, as SUMO additional files in ``run_dir``."""
@@ -96,6 +108,11 @@ def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[s
             lines.append(f'  <laneAreaDetector id="qs{sec.index}" '
                          f'lane="x{sec.index}_toramp_0" pos="0" endPos="-1" '
                          f'period="{period}" file="NUL"/>')
+        down = after_merge(sec)
+        if down is not None:   # just downstream of the merge: ALINEA's detector
+            for ln in range(lanes[down]):
+                lines.append(f'  <inductionLoop id="dn{sec.index}_{ln}" lane="{down}_{ln}" '
+                             f'pos="{MERGE_DETECTOR_M}" period="{period}" file="NUL"/>')
         if sec.offramp:   # off{i} on lane 0, off{i}_{ln} on any further lane
             for ln in range(lanes[sec.offramp]):
                 lid = f'off{sec.index}' + (f'_{ln}' if ln else '')

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from ftc_contracts.readings import IntersectionReading, SectionReading
 
 from ..network import APPROACHES, Layout
+from .programs import after_merge
 
 
 class TravelTimes:
@@ -84,6 +85,15 @@ class SectionSensors:
                                     for ln in range(self._lanes[sec.offramp]))
             samples[i] += 1
 
+    def _merge_occupancy(self, ls, sec) -> float:
+        """Mean occupancy of the detectors just downstream of the merge over the cycle, %."""
+        down = after_merge(sec)
+        if down is None:
+            return 0.0
+        n = self._lanes[down]
+        return sum(ls.inductionloop.getLastIntervalOccupancy(f'dn{sec.index}_{ln}')
+                   for ln in range(n)) / n
+
     @staticmethod
     def _onramp_queue(ls, sec) -> float:
         if not sec.onramp:
@@ -125,6 +135,7 @@ class SectionSensors:
                 onramp_flow_veh_h=r / period_h, offramp_flow_veh_h=s_ / period_h,
                 onramp_queue_m=self._queue_sum[i] / samples,
                 offramp_queue_m=self._off_queue_sum[i] / samples,
+                merge_occupancy_pct=self._merge_occupancy(ls, sec),
                 closed_lanes=1 if sec.index == closed_section else 0,
                 travel_times_s=self._travel_times.take(i),
                 speed_limit_kmh=speed_limits_kmh[i], length_m=sec.length_m))

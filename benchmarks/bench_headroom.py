@@ -1,0 +1,197 @@
+"""Benchmark: how much can a freeway controller win on this corridor? (not a test)
+
+    .venv/bin/python benchmarks/bench_headroom.py [--scenario high_incident ...]
+                                                  [--seeds 1 2 3 4] [--workers 2]
+
+Runs, paired by seed, on the incident scenarios (every vehicle of the window counted):
+
+* ``none``: no freeway control;
+* ``informed_merge``: the incident's LC advice on from the start to the end of the
+  incident (drivers in the closed lane told of it 800 m ahead, docs/CORRIDOR.md);
+* ``alinea_downstream``: ALINEA at every metered on-ramp on the occupancy of the detectors
+  just downstream of its merge (``SectionReading.merge_occupancy_pct``), set-point
+  ``--alinea-setpoint`` % (below the critical occupancy), K_R 70 veh/h/%, with the queue
+  override of config/feedback.yaml;
+* ``mainstream_vsl``: mainstream metering by VSL on the section upstream of the incident
+  while it lasts: an integral law on the incident section's density,
+  v(k) = v(k-1) + K (rho_target - rho(k)), on the 10 km/h grid in [``--vsl-min``, 100].
+
+It prints each variant's paired change against ``none`` in TTS (veh-h) and complete-cohort
+T_t (min), mean and 95 % half-width over the seeds. Results: docs/BENCHMARKS.md.
+"""
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import math
+import multiprocessing
+from pathlib import Path
+import sys
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ftc_contracts.control import Commands, ControlLayout, NoControl, SectionCommand  # noqa
+from ftc_eval.report import mean_ci  # noqa: E402
+from ftc_ros.baselines.feedback import (alinea_rate_veh_h, queue_override_rate_veh_h,  # noqa
+                                        queue_vehicles, ramp_arrivals_veh_h, red_time_s)
+from ftc_ros.baselines.feedback_config import load_feedback_config  # noqa: E402
+from sim_ros.network import load_network  # noqa: E402
+from sim_ros.runner import RunSetup, run  # noqa: E402
+from sim_ros.scenario import load_scenarios, realise  # noqa: E402
+
+
+class InformedMerge:
+    """The incident's LC advice on while a lane is closed."""
+
+    name = 'informed_merge'
+
+    def reset(self, layout: ControlLayout) -> None:
+        pass
+
+    def act(self, time_s, sections, intersections, signals) -> Commands:
+        return Commands(incident_lc_advice=any(r.closed_lanes > 0 for r in sections))
+
+
+class DownstreamAlinea:
+    """ALINEA on the occupancy just downstream of each merge, with the queue override."""
+
+    name = 'alinea_downstream'
+
+    def __init__(self, setpoint_pct: float):
+        self.c = load_feedback_config()
+        self.setpoint_pct = setpoint_pct
+
+    def reset(self, layout: ControlLayout) -> None:
+        self.rate = {s.index: self.c.rate_max_veh_h for s in layout.sections if s.has_onramp}
+        self.queue = {i: None for i in self.rate}
+        self.warmup_s = layout.warmup_s
+
+    def act(self, time_s, sections, intersections, signals) -> Commands:
+        c, out = self.c, {}
+        for r in sections:
+            if r.index not in self.rate:
+                continue
+            w = queue_vehicles(r.onramp_queue_m, c.jam_spacing_m)
+            arrivals = ramp_arrivals_veh_h(r.onramp_flow_veh_h, w, self.queue[r.index],
+                                           c.control_period_s)
+            self.queue[r.index] = w
+            if time_s < self.warmup_s:
+                continue
+            rate = alinea_rate_veh_h(self.rate[r.index], r.merge_occupancy_pct,
+                                     self.setpoint_pct, c.alinea_gain_veh_h_per_percent,
+                                     c.rate_min_veh_h, c.rate_max_veh_h)
+            w_max = queue_vehicles(c.queue_max_m, c.jam_spacing_m)
+            rate = max(rate, queue_override_rate_veh_h(w, w_max, arrivals, c.control_period_s))
+            rate = min(max(rate, c.rate_min_veh_h), c.rate_max_veh_h)
+            self.rate[r.index] = rate
+            out[r.index] = SectionCommand(ramp_red_s=red_time_s(
+                rate, c.meter_green_s, c.red_max_s, off_rate_veh_h=c.rate_max_veh_h))
+        return Commands(sections=out)
+
+
+class MainstreamVsl:
+    """Mainstream metering: VSL on the section upstream of the incident, an integral law on
+    the incident section's density (veh/km over all lanes)."""
+
+    name = 'mainstream_vsl'
+
+    def __init__(self, target_veh_km: float, gain_kmh_per_veh_km: float, v_min_kmh: float):
+        self.target, self.gain, self.v_min = target_veh_km, gain_kmh_per_veh_km, v_min_kmh
+
+    def reset(self, layout: ControlLayout) -> None:
+        self.v = 100.0
+        self.section: int | None = None
+
+    def act(self, time_s, sections, intersections, signals) -> Commands:
+        closed = [r for r in sections if r.closed_lanes > 0]
+        if closed:
+            inc = closed[0]
+            self.section = inc.index - 1
+            wanted = self.v + self.gain * (self.target - inc.density_veh_km)
+            self.v = min(100.0, max(self.v_min, 10.0 * round(wanted / 10.0)))
+        elif self.section is not None:
+            self.v = min(100.0, self.v + 10.0)   # back to the limit at 10 km/h a cycle
+        if self.section is None or self.section < 1:
+            return Commands()
+        return Commands(sections={self.section: SectionCommand(speed_limit_kmh=self.v)})
+
+
+def make(variant: str, args):
+    if variant == 'none':
+        return NoControl()
+    if variant == 'informed_merge':
+        return InformedMerge()
+    if variant == 'alinea_downstream':
+        return DownstreamAlinea(args.alinea_setpoint)
+    if variant == 'mainstream_vsl':
+        return MainstreamVsl(args.vsl_target, args.vsl_gain, args.vsl_min)
+    raise ValueError(variant)
+
+
+def one(job) -> dict:
+    scenario, seed, variant, args = job
+    book = load_scenarios()
+    plan = realise(book.get(scenario), seed)
+    result = run(RunSetup(plan, book, net=load_network(plan.scenario.network)),
+                 make(variant, args))
+    m = result.metrics
+    return dict(scenario=scenario, seed=seed, variant=variant, tts=m.tts_veh_h,
+                tt=m.travel_time_min, delay=m.delay_veh_h, unfinished=m.unfinished,
+                teleports=m.teleports, end_min=result.end_s / 60)
+
+
+VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl')
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', action='append')
+    p.add_argument('--seeds', type=int, nargs='+', default=[1, 2, 3, 4])
+    p.add_argument('--variant', action='append', choices=VARIANTS)
+    p.add_argument('--workers', type=int, default=2)
+    p.add_argument('--alinea-setpoint', type=float, default=18.0, help='%% (default 18)')
+    p.add_argument('--vsl-target', type=float, default=100.0,
+                   help='incident section density target, veh/km (default 100)')
+    p.add_argument('--vsl-gain', type=float, default=1.0, help='km/h per veh/km (default 1)')
+    p.add_argument('--vsl-min', type=float, default=30.0, help='km/h (default 30)')
+    args = p.parse_args(argv)
+    scenarios = args.scenario or ['high_incident', 'moderate_incident']
+    variants = args.variant or list(VARIANTS)
+    if 'none' not in variants:
+        variants = ['none'] + variants
+    jobs = [(s, seed, v, args) for s in scenarios for seed in args.seeds for v in variants]
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context('spawn')) \
+            as pool:
+        rows = list(pool.map(one, jobs))
+    print('| scenario | variant | seed | TTS (veh-h) | T_t (min) | delay (veh-h) | '
+          'unfinished | teleports | run ended (min) |')
+    print('|---|---|---:|---:|---:|---:|---:|---:|---:|')
+    for r in rows:
+        print(f"| {r['scenario']} | {r['variant']} | {r['seed']} | {r['tts']:.1f} | "
+              f"{r['tt']:.2f} | {r['delay']:.1f} | {r['unfinished']} | {r['teleports']} | "
+              f"{r['end_min']:.1f} |")
+    print()
+    print('Paired by seed, variant - none (mean ± 95 % half-width):')
+    print()
+    print('| scenario | variant | seeds | dTTS (veh-h) | dTTS (%) | dT_t (min) |')
+    print('|---|---|---:|---:|---:|---:|')
+    base = {(r['scenario'], r['seed']): r for r in rows if r['variant'] == 'none'}
+    for s in scenarios:
+        for v in variants:
+            if v == 'none':
+                continue
+            mine = [r for r in rows if r['scenario'] == s and r['variant'] == v]
+            d_tts = [r['tts'] - base[(s, r['seed'])]['tts'] for r in mine]
+            d_pct = [100 * (r['tts'] / base[(s, r['seed'])]['tts'] - 1) for r in mine]
+            d_tt = [r['tt'] - base[(s, r['seed'])]['tt'] for r in mine]
+            (m1, c1, n), (m2, c2, _), (m3, c3, _) = mean_ci(d_tts), mean_ci(d_pct), \
+                mean_ci(d_tt)
+            fmt = (lambda m, c, d: f'{m:+.{d}f} ± {c:.{d}f}' if math.isfinite(c)
+                   else f'{m:+.{d}f}')
+            print(f'| {s} | {v} | {n} | {fmt(m1, c1, 1)} | {fmt(m2, c2, 1)} | '
+                  f'{fmt(m3, c3, 2)} |')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
