@@ -23,7 +23,7 @@ from ftc_contracts.config import ConfigError
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers, run_node,
-                                    subscribe)
+                                    subscribe, usage)
 from sim_ros.network import NetworkBuildError, load_network
 from sim_ros.runner import RunSetup, signal_control
 from sim_ros.scenario import load_scenarios, realise
@@ -110,7 +110,9 @@ class PlannerNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(PlannerNode, args, errors=(ConfigError, NetworkBuildError))
+    return run_node(PlannerNode, args, errors=(ConfigError, NetworkBuildError),
+                    help_text=usage('signal_planner', __doc__, PARAMETERS, (itf.SIGNAL_PLAN,),
+                                    (itf.SECTION_STATE, itf.INTERSECTION_STATE)))
 
 
 if __name__ == '__main__':

@@ -24,7 +24,7 @@ from ftc_contracts.config import ConfigError
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_node,
-                                    spin_until_stopped, subscribe)
+                                    spin_until_stopped, subscribe, usage)
 from sim_ros.network import NetworkBuildError
 from sim_ros.runner import Episode, RunSetup, apply_commands
 from sim_ros.scenario import load_scenarios, realise
@@ -367,7 +367,13 @@ def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:
 
 def main(args=None) -> int:
     return run_node(SimNode, args, spin=spin_until_finished,
-                    errors=(ConfigError, NetworkBuildError, SimulationError))
+                    errors=(ConfigError, NetworkBuildError, SimulationError),
+                    help_text=usage('sim', __doc__, PARAMETERS,
+                                    (itf.CLOCK_TOPIC, itf.LAYOUT, itf.SCENARIO,
+                                     itf.SECTION_STATE, itf.INTERSECTION_STATE, itf.METRICS,
+                                     itf.DIAGNOSTICS),
+                                    (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS,
+                                     itf.SIGNAL_PLAN)))
 
 
 if __name__ == '__main__':

@@ -73,3 +73,25 @@ def test_build_networks(capsys):
     assert '(0 sections, 1 intersections)' in out
     assert build_networks_main(['nope']) == 2
     assert "unknown network 'nope'" in capsys.readouterr().err
+
+
+def _console_scripts() -> list[str]:
+    import re
+    from pathlib import Path
+    text = (Path(__file__).resolve().parent.parent / 'setup.py').read_text()
+    return re.findall(r"'(\w+) = [\w.]+:\w+'", text)
+
+
+@pytest.mark.parametrize('script', _console_scripts())
+def test_every_console_script_answers_help_without_starting(script, tmp_path):
+    # run in an empty folder: --help must print its usage, exit 0 at once and write nothing
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    exe = Path(sys.executable).with_name(script)
+    out = subprocess.run([str(exe), '--help'], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=60, env=dict(os.environ, ROS_DOMAIN_ID='201'))
+    assert out.returncode == 0, out.stderr
+    assert 'usage' in out.stdout.lower()
+    assert list(tmp_path.iterdir()) == []

@@ -26,9 +26,35 @@ def declare(node, parameters: Iterable[Parameter]) -> dict:
     return values
 
 
+def wants_help(args: Sequence[str] | None) -> bool:
+    """True when the command line asks for help (``-h`` or ``--help`` before ``--ros-args``)."""
+    import sys
+    argv = list(sys.argv[1:] if args is None else args)
+    if '--ros-args' in argv:
+        argv = argv[:argv.index('--ros-args')]
+    return '-h' in argv or '--help' in argv
+
+
+def usage(executable: str, doc: str, parameters: Iterable[Parameter],
+          publishes: Iterable[itf.Topic], subscribes: Iterable[itf.Topic]) -> str:
+    """A node's ``--help``: what it is, how to run it, its parameters and its topics."""
+    lines = [doc.strip(), '',
+             f'usage: {executable} [--ros-args [-p NAME:=VALUE ...] [--params-file FILE]]',
+             '', 'parameters:']
+    for name, default, description in parameters:
+        lines.append(f'  {name} ({type(default).__name__}, default {default!r}): '
+                     f'{description}')
+    lines += ['', 'publishes:'] + [f'  {t.name} [{t.msg_type}]' for t in publishes]
+    lines += ['', 'subscribes:'] + [f'  {t.name} [{t.msg_type}]' for t in subscribes]
+    return '\n'.join(lines)
+
+
 def run_node(factory: Callable, args=None, spin: Callable | None = None,
-             errors: tuple[type, ...] = ()) -> int:
+             errors: tuple[type, ...] = (), help_text: str | None = None) -> int:
     """``main()`` of a node, after ros2/demos@jazzy: init, spin, clean shutdown.
+
+    With ``-h`` or ``--help`` (before any ``--ros-args``) it prints ``help_text`` and returns
+    0 without starting anything.
 
     SIGINT and SIGTERM only ask the node to stop (rclpy's own handlers are off): the spin
     loop ends after the callback in progress, and ``destroy_node`` runs in full, so the
@@ -41,6 +67,9 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         errors: Exceptions that mean bad configuration: printed as one ``error:`` line,
             exit status 2.
     """
+    if help_text is not None and wants_help(args):
+        print(help_text)
+        return 0
     import signal
     import threading
 

@@ -23,7 +23,7 @@ from ftc_contracts.readings import SectionReading
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers, run_node,
-                                    subscribe)
+                                    subscribe, usage)
 
 from ..agent.config import AgentConfig, load_agent_config
 from ..agent.controller import QLearningController, section_reward
@@ -254,7 +254,12 @@ class AgentNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(AgentNode, args, errors=(ValueError, FileNotFoundError, QTableError))
+    return run_node(AgentNode, args, errors=(ValueError, FileNotFoundError, QTableError),
+                    help_text=usage('agent', __doc__, PARAMETERS,
+                                    (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS,
+                                     itf.SECTION_REWARD),
+                                    (itf.LAYOUT, itf.SCENARIO, itf.SECTION_STATE,
+                                     itf.SIGNAL_PLAN)))
 
 
 if __name__ == '__main__':

@@ -18,7 +18,7 @@ import time
 from rclpy.node import Node
 
 from ftc_contracts.ros import interfaces as itf
-from ftc_contracts.ros.node import declare, run_node, subscribe
+from ftc_contracts.ros.node import declare, run_node, subscribe, usage
 
 STORAGES = ('mcap', 'sqlite3')
 
@@ -87,7 +87,8 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(RecorderNode, args, errors=(ValueError,))
+    return run_node(RecorderNode, args, errors=(ValueError,),
+                    help_text=usage('recorder', __doc__, PARAMETERS, (), itf.TOPICS))
 
 
 if __name__ == '__main__':
