@@ -145,6 +145,8 @@ def load_yaml(path: str | Path) -> Section:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ConfigError(f'{path}: cannot read: {exc.strerror or exc}') from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path}: not UTF-8 text (byte {exc.start}: {exc.reason})') from exc
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

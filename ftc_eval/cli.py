@@ -38,9 +38,14 @@ def parse_seeds(text: str) -> List[int]:
         part = part.strip()
         if not part:
             continue
+        if part.startswith('-'):
+            raise ValueError(f'seeds must be >= 0, got {part!r}')
         if '-' in part:
             a, b = part.split('-', 1)
-            lo, hi = int(a), int(b)
+            try:
+                lo, hi = int(a), int(b)
+            except ValueError:
+                raise ValueError(f'{part!r} is not a seed range like 1-10') from None
             if hi < lo:
                 raise ValueError(f'empty seed range {part!r}')
             seeds.extend(range(lo, hi + 1))

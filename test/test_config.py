@@ -295,3 +295,9 @@ def test_a_calibrated_cycle_model_needs_the_left_phase_rule_it_was_fitted_with(t
         data['simulation'].update(cycle_model=model, left_phase_ratio=rule)
         settings = load_scenarios(write(tmp_path, 'scenarios.yaml', data)).settings
         assert (settings.cycle_model, settings.left_phase_ratio) == (model, rule)
+
+
+def test_a_file_that_is_not_utf8_names_the_file(tmp_path):
+    bad = tmp_path / 'scenarios.yaml'
+    bad.write_bytes(b'simulation:\n  step_length_s: 0.5 \xff\xfe\n')
+    expect_error(load_scenarios, bad, 'not UTF-8 text')

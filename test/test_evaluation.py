@@ -22,6 +22,10 @@ def test_parse_seeds():
     for bad in ('', '5-1', 'x', '-1'):
         with pytest.raises(ValueError):
             parse_seeds(bad)
+    with pytest.raises(ValueError, match="seeds must be >= 0, got '-5'"):
+        parse_seeds('-5')
+    with pytest.raises(ValueError, match="'1-x' is not a seed range"):
+        parse_seeds('1-x')
 
 
 def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
