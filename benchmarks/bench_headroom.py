@@ -137,7 +137,20 @@ def one(job) -> dict:
     m = result.metrics
     return dict(scenario=scenario, seed=seed, variant=variant, tts=m.tts_veh_h,
                 tt=m.travel_time_min, delay=m.delay_veh_h, unfinished=m.unfinished,
-                teleports=m.teleports, end_min=result.end_s / 60)
+                teleports=m.teleports, end_min=result.end_s / 60,
+                discharge=incident_discharge_veh_h(result))
+
+
+def incident_discharge_veh_h(result, from_s: float = 900.0, to_s: float = 1800.0) -> float:
+    """Mean flow past the incident in [from_s, to_s), veh/h: the incident section's outflow
+    less its on-ramp's inflow (its off-ramp lies upstream of the incident)."""
+    inc = result.plan.incident
+    if inc is None:
+        return math.nan
+    k = next(i for i, r in enumerate(result.section_log[-1]) if r.index ==
+             load_network(result.plan.scenario.network).layout.incident_section)
+    cycles = [c[k] for c in result.section_log if from_s < c[k].time_s <= to_s]
+    return sum(r.outflow_veh_h - r.onramp_flow_veh_h for r in cycles) / len(cycles)
 
 
 VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl')
@@ -164,17 +177,19 @@ def main(argv=None) -> int:
             as pool:
         rows = list(pool.map(one, jobs))
     print('| scenario | variant | seed | TTS (veh-h) | T_t (min) | delay (veh-h) | '
-          'unfinished | teleports | run ended (min) |')
-    print('|---|---|---:|---:|---:|---:|---:|---:|---:|')
+          'discharge past the incident, min 15-30 (veh/h) | unfinished | teleports | '
+          'run ended (min) |')
+    print('|---|---|---:|---:|---:|---:|---:|---:|---:|---:|')
     for r in rows:
         print(f"| {r['scenario']} | {r['variant']} | {r['seed']} | {r['tts']:.1f} | "
-              f"{r['tt']:.2f} | {r['delay']:.1f} | {r['unfinished']} | {r['teleports']} | "
-              f"{r['end_min']:.1f} |")
+              f"{r['tt']:.2f} | {r['delay']:.1f} | {r['discharge']:.0f} | "
+              f"{r['unfinished']} | {r['teleports']} | {r['end_min']:.1f} |")
     print()
     print('Paired by seed, variant - none (mean ± 95 % half-width):')
     print()
-    print('| scenario | variant | seeds | dTTS (veh-h) | dTTS (%) | dT_t (min) |')
-    print('|---|---|---:|---:|---:|---:|')
+    print('| scenario | variant | seeds | dTTS (veh-h) | dTTS (%) | dT_t (min) | '
+          'd discharge (veh/h) |')
+    print('|---|---|---:|---:|---:|---:|---:|')
     base = {(r['scenario'], r['seed']): r for r in rows if r['variant'] == 'none'}
     for s in scenarios:
         for v in variants:
@@ -184,12 +199,13 @@ def main(argv=None) -> int:
             d_tts = [r['tts'] - base[(s, r['seed'])]['tts'] for r in mine]
             d_pct = [100 * (r['tts'] / base[(s, r['seed'])]['tts'] - 1) for r in mine]
             d_tt = [r['tt'] - base[(s, r['seed'])]['tt'] for r in mine]
-            (m1, c1, n), (m2, c2, _), (m3, c3, _) = mean_ci(d_tts), mean_ci(d_pct), \
-                mean_ci(d_tt)
+            d_q = [r['discharge'] - base[(s, r['seed'])]['discharge'] for r in mine]
+            (m1, c1, n), (m2, c2, _), (m3, c3, _), (m4, c4, _) = (
+                mean_ci(d_tts), mean_ci(d_pct), mean_ci(d_tt), mean_ci(d_q))
             fmt = (lambda m, c, d: f'{m:+.{d}f} ± {c:.{d}f}' if math.isfinite(c)
                    else f'{m:+.{d}f}')
             print(f'| {s} | {v} | {n} | {fmt(m1, c1, 1)} | {fmt(m2, c2, 1)} | '
-                  f'{fmt(m3, c3, 2)} |')
+                  f'{fmt(m3, c3, 2)} | {fmt(m4, c4, 0)} |')
     return 0
 
 

@@ -345,55 +345,112 @@ def test_set_speed_limit_applies_to_the_section_edges(make_sim, single_section_n
 
 
 @pytest.mark.requires_sumo
-def test_lc_advice_moves_right_lane_drivers_left_into_safe_gaps(book, make_plan,
-                                                                single_section_net, tmp_path):
-    """Advice on: fewer drivers keep to the right lane of the 800 m zone before the merge;
-    each advised driver has the advice lane-change mode (into safe gaps, no braking to
-    make one), drivers bound for the off-ramp in the zone are not advised, and none stops."""
-    from sim_ros.runner import prepare_run
-    from sim_ros.sumo_seam import LC_ADVICE_MODE
+def test_merge_lc_advice_informs_right_lane_drivers(book, make_plan, single_section_net,
+                                                    tmp_path):
+    """Past d_LC = 800 m before the merge the through drivers in
+    the right lane are informed (the informed class, which the merge edge's right lane
+    disallows) and fewer keep to that lane; drivers bound for the off-ramp are not informed
+    and take their exit; nobody stops in the zone; everybody gets their class back once
+    past the zone, and when the advice ends the lane allows every class again."""
+    from sim_ros.runner import RunSetup, prepare_run
+    from sim_ros.sumo_seam import LC_DEFAULT_CLASS, LC_INFORMED_CLASS, LC_ZONE_M
     plan = make_plan(1, duration_s=300, warmup_s=0, factor=1.2)
     section = single_section_net.layout.sections[0]
     merge, diverge = section.merge_edge, section.edges[0]
 
     def right_lane(on: bool):
-        run_dir = tmp_path / f'advice-{on}'
+        run_dir = tmp_path / f'inform-{on}'
         run_dir.mkdir()
         sim = prepare_run(RunSetup(plan, book, net=single_section_net), run_dir)
         with sim:
             ls = sim._sumo
             zone = sim._lc_advice.zones[1]
-            assert zone.end_edge == merge and len(zone.lanes) >= 2    # 800 m of lanes
+            assert zone.closed_lane == f'{merge}_1'          # the acceleration lane is 0
+            lengths = [ls.lane.getLength(lane) for lane in zone.lanes]
+            assert sum(lengths) - zone.starts[-1] == pytest.approx(LC_ZONE_M)  # cut at d_LC
             sim.advance(60)
             sim.set_lc_advice(1, on)
-            # Three drivers bound for the off-ramp, in the zone's lane at the start of the
-            # deceleration lane (index 1 there): they have to move right, not left.
             ls.route.add('probe_exit', [diverge, section.offramp])
             probes = [f'probe_exit_{i}' for i in range(3)]
             for i, vid in enumerate(probes):
                 ls.vehicle.add(vid, 'probe_exit', typeID='car', departLane='1',
                                departPos=str(5 + 40 * i), departSpeed='max')
             exited = set()
-            count, stopped, modes = 0, 0, {True: set(), False: set()}
+            count, stopped, classes = 0, 0, {True: set(), False: set()}
             for second in range(240):
                 sim.advance(1)
-                vids = [v for lane_id, _ in zone.lanes
+                vids = [v for lane_id in zone.lanes
                         for v in ls.lane.getLastStepVehicleIDs(lane_id)]
-                if second >= 60:          # the first minute of advice moves the drivers over
+                if second >= 60:
                     count += len(vids)
                 stopped += sum(ls.vehicle.getSpeed(v) < 0.1 for v in vids)
                 for v in vids:
-                    modes[merge in ls.vehicle.getRoute(v)].add(ls.vehicle.getLaneChangeMode(v))
+                    classes[merge in ls.vehicle.getRoute(v)].add(ls.vehicle.getVehicleClass(v))
                 exited |= set(ls.edge.getLastStepVehicleIDs(section.offramp)) & set(probes)
-            return count, stopped, modes, exited == set(probes)
-    off, off_stopped, off_modes, _ = right_lane(False)
-    on, stopped, modes, probes_exited = right_lane(True)
-    assert off > 500 and off_stopped == 0 and LC_ADVICE_MODE not in off_modes[True]
+                downstream = ls.edge.getLastStepVehicleIDs(section.edges[-1])
+                assert all(ls.vehicle.getVehicleClass(v) == LC_DEFAULT_CLASS
+                           for v in downstream)                  # past the zone: released
+            banned = set(ls.lane.getDisallowed(zone.closed_lane))
+            sim.set_lc_advice(1, False)
+            sim.advance(1)
+            after = {ls.vehicle.getVehicleClass(v) for v in ls.vehicle.getIDList()}
+            assert LC_INFORMED_CLASS not in ls.lane.getDisallowed(zone.closed_lane)
+            assert after == {LC_DEFAULT_CLASS}
+            return count, stopped, classes, exited == set(probes), banned
+    off, off_stopped, off_classes, _, off_banned = right_lane(False)
+    on, stopped, classes, probes_exited, banned = right_lane(True)
+    assert off > 500 and off_stopped == 0 and off_classes[True] == {LC_DEFAULT_CLASS}
+    assert LC_INFORMED_CLASS not in off_banned and LC_INFORMED_CLASS in banned
     assert on < 0.6 * off
-    assert modes[True] == {LC_ADVICE_MODE}                 # through drivers: advised
-    assert modes[False] and LC_ADVICE_MODE not in modes[False]   # off-ramp drivers: not
-    assert probes_exited                                   # and they take their exit
+    assert LC_INFORMED_CLASS in classes[True]               # through drivers: informed
+    assert classes[False] == {LC_DEFAULT_CLASS}             # off-ramp drivers: not
+    assert probes_exited
     assert stopped == 0
+
+
+@pytest.mark.requires_sumo
+def test_incident_lc_advice_informs_every_lane_and_ends_with_the_incident(
+        make_sim, single_section_net):
+    """Incident advice: the closed lane disallows the informed class; the
+    drivers of every lane past d_LC who pass the incident are informed, none upstream of
+    d_LC; their best lanes leave the closed lane; clearing the incident gives everybody
+    their class back and the lane its permissions."""
+    from sim_ros.sumo_seam import LC_DEFAULT_CLASS, LC_INFORMED_CLASS, LC_ZONE_M
+    sim = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.2)
+    lay = single_section_net.layout
+    edge = lay.sections[0].incident_edge
+    with sim:
+        ls = sim._sumo
+        sim.advance(90)
+        before = ls.lane.getDisallowed(f'{edge}_{lay.incident_lane}')
+        sim.set_incident_lc_advice(True)
+        sim.block_incident_lane()
+        zone = sim._lc_advice.incident_zone
+        assert zone.closed_lane == f'{edge}_{lay.incident_lane}' and zone.blocked
+        upstream = sum(ls.lane.getLength(lane) for lane in zone.lanes[1:])
+        assert upstream - zone.starts[-1] == pytest.approx(LC_ZONE_M)
+        lanes_seen = set()
+        for _ in range(60):
+            sim.advance(1)
+            assert LC_INFORMED_CLASS in ls.lane.getDisallowed(zone.closed_lane)
+            for v in sim._lc_advice.informed['incident']:
+                lanes_seen.add(ls.vehicle.getLaneIndex(v))
+                assert ls.vehicle.getVehicleClass(v) == LC_INFORMED_CLASS
+            far = [v for v in ls.lane.getLastStepVehicleIDs(zone.lanes[-1])
+                   if ls.vehicle.getLanePosition(v) < zone.starts[-1] - 5]
+            assert not set(far) & sim._lc_advice.informed['incident']     # not before d_LC
+        on_edge = [v for v in ls.edge.getLastStepVehicleIDs(zone.lanes[1].rsplit('_', 1)[0])
+                   if v in sim._lc_advice.informed['incident']]
+        assert on_edge
+        for v in on_edge:    # the closed lane ends for them at the incident edge
+            best = {b[0]: b for b in ls.vehicle.getBestLanes(v)}
+            assert best[zone.lanes[1]][1] < 400 and not best[zone.lanes[1]][4]
+        assert len(lanes_seen) >= 3                              # every lane, not one
+        sim.clear_incident()
+        sim.advance(1)
+        assert {ls.vehicle.getVehicleClass(v) for v in ls.vehicle.getIDList()} == \
+            {LC_DEFAULT_CLASS}
+        assert ls.lane.getDisallowed(zone.closed_lane) == before
 
 
 # -- Readings ------------------------------------------------------------------------------

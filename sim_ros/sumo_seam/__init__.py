@@ -11,7 +11,7 @@ speed field);
 Units: time s, speed km/h, length m, flow veh/h, density veh/km. See docs/INTERFACES.md
 and docs/CORRIDOR.md.
 """
-from .lc_advice import LC_ADVICE_HOLD_S, LC_ADVICE_MODE, LC_ZONE_M, LcZone
+from .lc_advice import LC_DEFAULT_CLASS, LC_INFORMED_CLASS, LC_RELEASE_M, LC_ZONE_M, LcZone
 from .ledger import CLASSES, Passage
 from .programs import (INCIDENT_ROUTE, PHASE_MOVEMENTS, VEH_SPACE_M, incident_blockers,
                        meter_phases, signal_phases)
@@ -19,7 +19,8 @@ from .simulation import Simulation, SimulationError, sumo_available
 from .speeds import SpeedField
 from .trips import MAINLINE_PREFIX, Trip
 
-__all__ = ['CLASSES', 'Passage', 'SpeedField', 'INCIDENT_ROUTE', 'LC_ADVICE_HOLD_S', 'LC_ADVICE_MODE', 'LC_ZONE_M',
+__all__ = ['CLASSES', 'Passage', 'SpeedField', 'INCIDENT_ROUTE', 'LC_DEFAULT_CLASS', 'LC_INFORMED_CLASS',
+           'LC_RELEASE_M', 'LC_ZONE_M',
            'MAINLINE_PREFIX', 'PHASE_MOVEMENTS', 'VEH_SPACE_M', 'LcZone', 'Simulation',
            'SimulationError', 'Trip', 'incident_blockers', 'meter_phases', 'signal_phases',
            'sumo_available']

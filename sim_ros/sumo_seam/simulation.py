@@ -312,13 +312,15 @@ class Simulation:
 
     def set_lc_advice(self, section: int, on: bool) -> None:
         """Lane-change advice upstream of the section's on-ramp merge (d_LC = 800 m): the
-        drivers in the right lane there move left where a safe gap is (``LC_ADVICE_MODE``)."""
+        right lane's through drivers are told it is closed at the merge and leave it early
+        (:mod:`.lc_advice`)."""
         sec, _ = self._section(section)
         self._lc_advice.set_section(section - 1, bool(on) and sec.merge_edge is not None)
 
     def set_incident_lc_advice(self, on: bool) -> None:
-        """Lane-change advice for the closed lane upstream of the incident (d_LC = 800 m),
-        followed into safe gaps as at the merges (``LC_ADVICE_MODE``)."""
+        """Lane-change advice upstream of the incident (d_LC = 800 m), in force while the
+        incident is on: a "lane closed ahead" sign that every lane's drivers see
+        (:mod:`.lc_advice`)."""
         self._lc_advice.set_incident(bool(on))
 
     def set_signal_plan(self, intersection: int, cycle_s: float, greens_s: list[float]) -> None:
