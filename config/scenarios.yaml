@@ -19,6 +19,13 @@ simulation:
   # green at all and its vehicles wait until SUMO teleports them (docs/SIGNALS.md).
   min_green_s: 4
   cycle_model: paper
+  # Phase 5's flow ratio: 'per_lane' sizes the left-turn phase by its critical lane (the
+  # single left lane of the busier of the two approaches), as the critical-lane method
+  # does; 'paper' divides the left turns by the whole 4-lane approach's saturation flow,
+  # which gives the westbound lefts at the interchanges a 7-8 s green they cannot
+  # discharge in: their queue blocks the through lanes and backs onto the ramp terminals
+  # (docs/SIGNALS.md).
+  left_phase_ratio: per_lane
   # Fixed 5-phase plan: what the signals run before the first plan, and with 'fixed'.
   default_signal_plan: {cycle_s: 90, greens_s: [12, 26, 12, 16, 8]}
   yellow_s: 3               # after each phase; with the all-red the lost time is 16 s
