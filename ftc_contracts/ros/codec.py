@@ -103,7 +103,8 @@ def section_state_rows(readings: Sequence[SectionReading],
             onramp_queue_m=r.onramp_queue_m, closed_lanes=r.closed_lanes,
             mean_travel_time_s=sum(times) / len(times) if times else 0.0,
             travel_time_count=len(times), speed_limit_kmh=r.speed_limit_kmh,
-            ramp_red_s=act.ramp_red_s, lc_advice=float(act.lc_advice), length_m=r.length_m))
+            ramp_red_s=act.ramp_red_s, lc_advice=float(act.lc_advice), length_m=r.length_m,
+            offramp_queue_m=r.offramp_queue_m, merge_occupancy_pct=r.merge_occupancy_pct))
     return rows
 
 
@@ -123,7 +124,8 @@ def readings_from_rows(rows: Sequence[Mapping[str, float]]
             onramp_flow_veh_h=r['onramp_flow_veh_h'],
             offramp_flow_veh_h=r['offramp_flow_veh_h'], onramp_queue_m=r['onramp_queue_m'],
             closed_lanes=int(r['closed_lanes']), travel_times_s=times,
-            speed_limit_kmh=r['speed_limit_kmh'], length_m=r['length_m']))
+            speed_limit_kmh=r['speed_limit_kmh'], length_m=r['length_m'],
+            offramp_queue_m=r['offramp_queue_m'], merge_occupancy_pct=r['merge_occupancy_pct']))
         acts[i] = Actuators(r['speed_limit_kmh'], r['ramp_red_s'], bool(r['lc_advice']))
     return readings, acts
 

@@ -138,7 +138,7 @@ SECTION_STATE = Topic(
         'section', 'time_s', 'density_veh_km', 'inflow_veh_h', 'outflow_veh_h',
         'onramp_flow_veh_h', 'offramp_flow_veh_h', 'onramp_queue_m', 'closed_lanes',
         'mean_travel_time_s', 'travel_time_count', 'speed_limit_kmh', 'ramp_red_s',
-        'lc_advice', 'length_m'), 'section'),
+        'lc_advice', 'length_m', 'offramp_queue_m', 'merge_occupancy_pct'), 'section'),
     'Per-section detector readings over the control cycle that ended at time_s, and the '
     'actuator settings that were in force (simulator -> agent, planner, recorder).')
 SECTION_REWARD = Topic(

@@ -242,7 +242,7 @@ class Simulation:
 
     def speed_field(self) -> SpeedField:
         """Mean speed per freeway mainline edge per minute so far."""
-        return self._edge_speeds.field()
+        return self._edge_speeds.speed_field()
 
     def open_trips(self) -> list[Trip]:
         """Tracked trips still under way (``arrive_s`` is NaN), e.g. at the end of a run."""

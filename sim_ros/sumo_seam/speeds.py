@@ -99,7 +99,7 @@ class EdgeSpeeds:
         self._n = [0] * len(self.edges)
         self._bin += 1
 
-    def field(self) -> SpeedField:
+    def speed_field(self) -> SpeedField:
         """The speed field so far (the bin under way included)."""
         rows = list(self._rows)
         if any(self._n):
