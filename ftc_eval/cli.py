@@ -14,13 +14,13 @@ the rest), 2 bad input (nothing was run).
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import json
 from pathlib import Path
 import shlex
 import subprocess
 import sys
 import time
-from typing import List, Optional, Sequence
 
 from ftc_contracts.config import ConfigError
 from ftc_ros.agent.config import load_agent_config
@@ -31,9 +31,9 @@ from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, d
                       evaluate, grid)
 
 
-def parse_seeds(text: str) -> List[int]:
+def parse_seeds(text: str) -> list[int]:
     """'1-10' -> 1..10; '1,3,5-6' -> [1, 3, 5, 6]; raises ValueError on bad text."""
-    seeds: List[int] = []
+    seeds: list[int] = []
     for part in text.split(','):
         part = part.strip()
         if not part:
@@ -71,7 +71,7 @@ def git_revision() -> str:
         return 'unknown'
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='evaluate', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', action='append',
                    help=f'scenario (repeat; default: {", ".join(DEFAULT_SCENARIOS)})')
@@ -95,8 +95,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                    help='a scenarios.yaml to use instead of the shipped one (e.g. another '
                         'driver model); its runs are cached under their own keys')
     args = p.parse_args(argv)
-    command = 'evaluate ' + ' '.join(shlex.quote(a) for a in
-                                     (argv if argv is not None else sys.argv[1:]))
+    command = 'evaluate ' + shlex.join(argv if argv is not None else sys.argv[1:])
     try:
         seeds = parse_seeds(args.seeds)
     except ValueError as exc:

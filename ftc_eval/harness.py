@@ -21,6 +21,7 @@
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
 import concurrent.futures as cf
 import dataclasses
 from dataclasses import dataclass
@@ -32,7 +33,6 @@ from pathlib import Path
 import tempfile
 import time
 import traceback
-from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_ros.agent.config import load_agent_config
@@ -67,8 +67,8 @@ class RunSpec:
     scenario: str
     controller: str
     seed: int
-    duration_s: Optional[float] = None
-    warmup_s: Optional[float] = None
+    duration_s: float | None = None
+    warmup_s: float | None = None
 
     def __post_init__(self):
         # Normalised, so that 720 and 720.0 give the same config hash.
@@ -91,9 +91,9 @@ def _file_digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def controller_inputs(name: str) -> Dict[str, str]:
+def controller_inputs(name: str) -> dict[str, str]:
     """Files a controller reads, as {path: sha256}: its tables or its config."""
-    paths: List[Path] = []
+    paths: list[Path] = []
     if name == 'ql_coordinated':
         paths = [load_agent_config().resolved_table_path(), config_path('agent.yaml')]
     elif name == 'ql_uncoordinated':
@@ -137,7 +137,7 @@ def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
     return hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]
 
 
-def _common_digests(scenarios_file: Optional[Path] = None) -> Dict[str, str]:
+def _common_digests(scenarios_file: Path | None = None) -> dict[str, str]:
     """Digests of the shared config files (``scenarios_file`` in place of the shipped
     ``scenarios.yaml`` when given)."""
     paths = {n: config_path(n) for n in _COMMON_FILES}
@@ -167,8 +167,8 @@ def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
 
 # -- One run (in a worker process) ------------------------------------------------------------
 
-def execute(spec: RunSpec, key: str, registry: Optional[Mapping[str, Callable]] = None,
-            scenarios_file: Optional[Path] = None) -> dict:
+def execute(spec: RunSpec, key: str, registry: Mapping[str, Callable] | None = None,
+            scenarios_file: Path | None = None) -> dict:
     """Run ``spec`` in this process; the record (never raises for a failed run).
 
     ``scenarios_file`` replaces the shipped ``scenarios.yaml`` (settings and scenarios)."""
@@ -207,7 +207,7 @@ def _execute_packed(args) -> dict:
 
 # -- Cache -------------------------------------------------------------------------------------
 
-def cache_read(cache_dir: Path, key: str) -> Optional[dict]:
+def cache_read(cache_dir: Path, key: str) -> dict | None:
     """A cached successful record, or None (missing or unreadable: the run is redone)."""
     path = cache_dir / f'{key}.json'
     try:
@@ -238,8 +238,8 @@ def cache_write(cache_dir: Path, record: dict) -> None:
 # -- The grid ----------------------------------------------------------------------------------
 
 def grid(scenarios: Iterable[str], controllers: Iterable[str], seeds: Iterable[int], *,
-         duration_s: Optional[float] = None, warmup_s: Optional[float] = None
-         ) -> List[RunSpec]:
+         duration_s: float | None = None, warmup_s: float | None = None
+         ) -> list[RunSpec]:
     """All runs, seed-major, then scenario, then controller: an interrupted evaluation has
     every scenario and controller of its first seeds (common random numbers), so its cache
     already answers ``--seeds`` of those."""
@@ -251,18 +251,18 @@ def grid(scenarios: Iterable[str], controllers: Iterable[str], seeds: Iterable[i
 class EvaluationResult:
     """Records of every run (cached or new, in grid order) and what happened."""
 
-    records: List[dict]
+    records: list[dict]
     ran: int
     cached: int
-    failed: List[dict]
+    failed: list[dict]
     wall_s: float
 
 
-def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[Path] = None,
+def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | None = None,
              use_cache: bool = True, progress: bool = False,
-             registry: Optional[Mapping[str, Callable]] = None,
-             on_record: Optional[Callable[[dict], None]] = None,
-             scenarios_file: Optional[Path] = None) -> EvaluationResult:
+             registry: Mapping[str, Callable] | None = None,
+             on_record: Callable[[dict], None] | None = None,
+             scenarios_file: Path | None = None) -> EvaluationResult:
     """Run ``specs`` (cache first), ``workers`` processes; never raises for a failed run.
 
     Args:
@@ -294,7 +294,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
     inputs = {c: controller_inputs(c) for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
     started = time.monotonic()
-    done: Dict[int, dict] = {}
+    done: dict[int, dict] = {}
     if use_cache:
         for i, key in enumerate(keys):
             hit = cache_read(cache_dir, key)
@@ -309,11 +309,11 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Optional[
         from tqdm import tqdm
         bar = tqdm(total=len(specs), initial=cached, unit='run', desc='evaluate',
                    file=sys.stderr)
-    attempts: Dict[int, int] = {i: 0 for i in todo}
+    attempts: dict[int, int] = {i: 0 for i in todo}
     ctx = multiprocessing.get_context('spawn')
     try:
         while todo:
-            lost: List[int] = []
+            lost: list[int] = []
             with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
                                         max_tasks_per_child=1) as pool:
                 futures = {pool.submit(_execute_packed,

@@ -9,9 +9,9 @@
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 import math
 from pathlib import Path
-from typing import Mapping, Optional, Sequence
 
 from ftc_ros.agent.config import load_agent_config
 from sim_ros.sumo_seam import SpeedField
@@ -27,7 +27,7 @@ def _plt():
     return plt
 
 
-def rho_star_line(times_s: Sequence[float], incident: Optional[Sequence[float]],
+def rho_star_line(times_s: Sequence[float], incident: Sequence[float] | None,
                   capacity_veh_h: float, incident_capacity_veh_h: float,
                   free_flow_speed_kmh: float) -> list[float]:
     """rho* = 0.95 C_b / v_f at each time (veh/km), C_b the incident one during it."""
@@ -40,7 +40,7 @@ def rho_star_line(times_s: Sequence[float], incident: Optional[Sequence[float]],
 
 
 def density_plot(records: Sequence[dict], scenario: str, path: Path, *, section: int = 4,
-                 agent_config=None) -> Optional[Path]:
+                 agent_config=None) -> Path | None:
     """Section ``section``'s density over time for every controller of ``scenario``; PNG.
 
     Returns the path, or None when no record has that section.

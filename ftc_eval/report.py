@@ -14,11 +14,11 @@ reference only: different simulator, network and demand.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 import csv
 import io
 import json
 import math
-from typing import Dict, Mapping, Optional, Sequence
 
 #: (record key, column title, decimals)
 METRICS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),
@@ -112,14 +112,14 @@ def metric_value(metrics: Mapping, key: str) -> float:
     return math.nan
 
 
-def summarise(records: Sequence[dict]) -> Dict[str, Dict[str, dict]]:
+def summarise(records: Sequence[dict]) -> dict[str, dict[str, dict]]:
     """scenario -> controller -> {metric: {mean, ci95, n, pct_vs_none, paired_vs_none},
     seeds: [...]}; ``paired_vs_none`` = {mean, ci95, n} of the per-seed differences against
     'none' over the seeds both ran (absent without a 'none' row).
 
     Only successful records count; scenarios and controllers keep the records' order.
     """
-    out: Dict[str, Dict[str, dict]] = {}
+    out: dict[str, dict[str, dict]] = {}
     for r in records:
         if r.get('status') != 'ok':
             continue
@@ -152,7 +152,7 @@ def _fmt(x: float, digits: int) -> str:
     return '-' if not math.isfinite(x) else f'{x:.{digits}f}'
 
 
-def shown_pct(stat: dict, reference: Optional[dict], digits: int) -> float:
+def shown_pct(stat: dict, reference: dict | None, digits: int) -> float:
     """``stat``'s % vs none as the tables and plots show it: NaN when no control's mean
     shows as 0 at ``digits`` (a change against 0.004 m of queue says nothing)."""
     if reference is None or not abs(reference['mean']) >= 0.5 * 10 ** -digits:
@@ -160,7 +160,7 @@ def shown_pct(stat: dict, reference: Optional[dict], digits: int) -> float:
     return stat['pct_vs_none']
 
 
-def _cell(stat: dict, digits: int, controller: str, reference: Optional[dict]) -> str:
+def _cell(stat: dict, digits: int, controller: str, reference: dict | None) -> str:
     """``mean ± ci (% vs none)``; the % is left out where :func:`shown_pct` gives none."""
     text = _fmt(stat['mean'], digits)
     if math.isfinite(stat['ci95']):
@@ -171,7 +171,7 @@ def _cell(stat: dict, digits: int, controller: str, reference: Optional[dict]) -
     return text
 
 
-def _paper_cell(value: float, base: Optional[float], controller: str) -> str:
+def _paper_cell(value: float, base: float | None, controller: str) -> str:
     text = f'{value:g}'
     if controller != 'none' and base:
         text += f' ({100 * (value - base) / base:+.0f} %)'
@@ -203,7 +203,7 @@ def _paired_lines(rows: Mapping[str, dict], columns: tuple = METRICS) -> list[st
 
 
 def markdown(summary: Mapping[str, Mapping[str, dict]], *,
-             descriptions: Optional[Mapping[str, str]] = None) -> str:
+             descriptions: Mapping[str, str] | None = None) -> str:
     """One Markdown section per scenario: ours (mean ± 95 % CI (% vs none)), then the paper's."""
     parts = []
     for scenario, rows in summary.items():

@@ -25,9 +25,9 @@ the demand); with a cool-down the run goes on until they have all left.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 import math
-from typing import Iterable
 
 from ftc_contracts.readings import IntersectionReading, SectionReading
 

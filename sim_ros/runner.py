@@ -7,11 +7,11 @@ described by one value, :class:`RunSetup`; :class:`RunHooks` observe it. Units: 
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 import shutil
 import tempfile
-from typing import Callable
 
 import numpy as np
 
@@ -165,7 +165,7 @@ class Episode:
         self._run_dir: Path | None = None
         self._started = self._cleared = False
 
-    def open(self) -> 'Episode':
+    def open(self) -> Episode:
         self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
         try:
             self.sim = prepare_run(self.setup, self._run_dir)
@@ -182,7 +182,7 @@ class Episode:
             shutil.rmtree(self._run_dir, ignore_errors=True)
             self._run_dir = None
 
-    def __enter__(self) -> 'Episode':
+    def __enter__(self) -> Episode:
         return self.open()
 
     def __exit__(self, *exc) -> None:

@@ -18,8 +18,8 @@ def plot_time_space(field: SpeedField, path: Path, title: str, *,
     incident as a box over its duration, the end of the demand as a vertical line."""
     import matplotlib
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
+    import matplotlib.pyplot as plt
     import numpy as np
 
     speeds = np.array([[math.nan if v is None else v for v in row]

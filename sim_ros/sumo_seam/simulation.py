@@ -130,7 +130,7 @@ class Simulation:
                     '--device.emissions.probability', '1']
         return cmd
 
-    def start(self) -> 'Simulation':
+    def start(self) -> Simulation:
         ls = _libsumo()
         try:
             ls.start(self.command())
@@ -163,7 +163,7 @@ class Simulation:
                 p.unlink()
             self.run_dir.rmdir()
 
-    def __enter__(self) -> 'Simulation':
+    def __enter__(self) -> Simulation:
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -42,7 +42,7 @@ class SpeedField:
                     marks={k: list(v) for k, v in self.marks.items()})
 
     @classmethod
-    def from_dict(cls, d: dict) -> 'SpeedField':
+    def from_dict(cls, d: dict) -> SpeedField:
         return cls(tuple(d['edges']), tuple(d['start_m']), tuple(d['length_m']),
                    float(d['bin_s']),
                    tuple(tuple(math.nan if v is None else float(v) for v in row)
