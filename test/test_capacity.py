@@ -27,6 +27,7 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
     assert '--memory-jam-kmh > 0' in capsys.readouterr().err
 
 
+@pytest.mark.requires_sumo
 def test_the_merge_bed_lets_its_mainline_in_along_the_entry_edge(single_section_net):
     # The merge bed's demand must reach the merge; the incident bed's enters at the start.
     assert BEDS['merge'].depart_pos == 'free' and BEDS['incident'].depart_pos == 'base'
@@ -50,6 +51,7 @@ def test_the_merge_bed_lets_its_mainline_in_along_the_entry_edge(single_section_
 
 
 @pytest.mark.slow
+@pytest.mark.requires_sumo
 def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override():
     # The shipped driver model remembers the queue (config/scenarios.yaml vehicle.queue_memory).
     assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
@@ -73,6 +75,7 @@ def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override()
     assert '| incident | 1 |' in table and '(4 lanes)' in table
 
 
+@pytest.mark.requires_sumo
 def test_queue_memory_refuses_a_factor_below_one_or_a_nan():
     cycles = ramp_bed_cycles(load_scenarios().settings, 1, 120.0, start_veh_h=2000,
                              max_veh_h=2000, onramp_veh_h=0, incident=False,
@@ -91,6 +94,7 @@ def test_queue_memory_refuses_a_factor_below_one_or_a_nan():
 
 
 @pytest.mark.slow
+@pytest.mark.requires_sumo
 def test_queue_memory_gives_the_drivers_their_own_time_gap_back():
     import libsumo
     settings = load_scenarios().settings
