@@ -342,3 +342,24 @@ def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):
     assert wall >= 6.0
     assert sim.failsafe_cycles == 0 and sim.rejected == 0
     assert sim.result.metrics.vehicles > 0 and nodes[1].cycles >= 10
+
+
+@pytest.mark.slow
+def test_two_bring_ups_at_once_each_give_the_run_they_give_alone(monkeypatch):
+    # without ROS_DOMAIN_ID each bring-up takes a domain of its own: neither hears the other
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+    from sim_ros.runner import run_scenario
+    monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
+    seeds = (1, 2)
+    with ThreadPoolExecutor(2) as pool:
+        runs = list(pool.map(lambda s: bring_up(SCENARIO, s, BringupOptions(
+            controller='none', timeout_s=600)), seeds))
+    assert runs[0]['ros_domain_id'] != runs[1]['ros_domain_id']
+    for seed, out in zip(seeds, runs):
+        alone = run_scenario(SCENARIO, seed).metrics
+        assert (out['travel_time_min'], out['stops'], out['trips']) == \
+            (alone.travel_time_min, alone.stops, alone.vehicles)
+        assert out['failsafe_cycles'] == 0
+        assert 'log_dir' not in out          # its temporary log folder was removed

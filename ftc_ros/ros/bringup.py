@@ -8,17 +8,22 @@ The stand-in for ``ros2 launch ftc_ros ftc_bringup.launch.py`` where there is no
 started as ``python -m <module> --ros-args --params-file config/<node>.yaml -p ...``.  The
 simulator runs the scenario in lockstep and exits when it is over; then the other nodes get
 SIGINT (the agent saves its table, the recorder closes its bag) and the run's metrics are
-printed.  Ctrl-C stops everything the same way.
+printed.  Ctrl-C stops everything the same way.  Without ``ROS_DOMAIN_ID`` in the
+environment each run takes a ROS domain of its own, so runs at once never hear each other
+(docs/INTERFACES.md).
 """
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
+import fcntl
 import json
 import os
 from pathlib import Path
 import signal
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,6 +39,47 @@ NODES = {  # name -> (module, params file)
     'agent': ('ftc_ros.ros.agent_node', 'agent_node.yaml'),
     'sim': ('sim_ros.sim_node', 'sim_node.yaml'),
 }
+
+
+#: The ROS domain ids bring-up gives its runs when the environment sets none: each run the
+#: first one no other run on this machine holds (a lock file in the temporary folder).
+DOMAIN_IDS = range(120, 200)
+
+
+@contextmanager
+def run_domain() -> Iterator[str]:
+    """The ROS domain of a run: ``ROS_DOMAIN_ID`` when the environment sets it, else the
+    first id of :data:`DOMAIN_IDS` that no other bring-up holds, held until the end."""
+    if os.environ.get('ROS_DOMAIN_ID'):
+        yield os.environ['ROS_DOMAIN_ID']
+        return
+    for domain in DOMAIN_IDS:
+        lock = open(Path(tempfile.gettempdir()) / f'ftc-ros-domain-{domain}.lock', 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        try:
+            yield str(domain)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+            lock.close()
+        return
+    raise RuntimeError(f'every ROS domain id {DOMAIN_IDS.start}-{DOMAIN_IDS.stop - 1} is '
+                       'held by another bring-up; set ROS_DOMAIN_ID')
+
+
+def error_line(log: Path) -> str:
+    """The node's own error line from its log ('' when there is none)."""
+    try:
+        lines = log.read_text(errors='replace').splitlines()
+    except OSError:
+        return ''
+    for line in reversed(lines):
+        if line.startswith('error:') or 'Error' in line.split(':', 1)[0]:
+            return line.strip()
+    return lines[-1].strip() if lines else ''
 
 
 @dataclass
@@ -114,8 +160,13 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
         RuntimeError: A node failed, or the run took longer than ``options.timeout_s``
             (wall s); the nodes' logs are named.
     """
-    o = options
+    with run_domain() as domain:
+        return _bring_up(scenario, seed, options, domain)
+
+
+def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     record, scenarios_file = o.record, o.scenarios_file
+    own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
     log_dir.mkdir(parents=True, exist_ok=True)
     result_file = log_dir / 'result.json'
@@ -139,32 +190,41 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
     sim = common + [('result_file', str(result_file)),
                     ('wait_for_subscribers', len(order))]
     processes: list[Process] = []
+    env = dict(os.environ, ROS_DOMAIN_ID=domain)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
         for name, overrides in order + [('sim', sim)]:
             log = open(log_dir / f'{name}.log', 'w')
             processes.append(Process(name, subprocess.Popen(
-                node_command(name, overrides), stdout=log, stderr=subprocess.STDOUT)))
+                node_command(name, overrides), stdout=log, stderr=subprocess.STDOUT,
+                env=env)))
         sim_p = processes[-1].popen
         end = time.monotonic() + o.timeout_s
         while sim_p.poll() is None:
             for p in processes[:-1]:
                 if p.popen.poll() is not None:
-                    raise RuntimeError(f'node {p.name} exited with {p.popen.returncode}; '
-                                       f'log: {log_dir / (p.name + ".log")}')
+                    log = log_dir / f'{p.name}.log'
+                    raise RuntimeError(f'node {p.name} exited with {p.popen.returncode}: '
+                                       f'{error_line(log)} (log: {log})')
             if time.monotonic() > end:
                 raise RuntimeError(f'the run took longer than {o.timeout_s:g} s; logs in '
                                    f'{log_dir}')
             time.sleep(0.2)
         if sim_p.returncode != 0 or not result_file.exists():
-            raise RuntimeError(f'the simulator exited with {sim_p.returncode}; log: '
-                               f'{log_dir / "sim.log"}')
+            raise RuntimeError(f'the simulator exited with {sim_p.returncode}: '
+                               f'{error_line(log_dir / "sim.log")} (log: '
+                               f'{log_dir / "sim.log"})')
     finally:
         # the recorder last, so that it has everything the others sent
         stop([p for p in processes if p.name != 'recorder'])
         stop([p for p in processes if p.name == 'recorder'])
     out = json.loads(result_file.read_text())
     out['return_codes'] = {p.name: p.popen.returncode for p in processes}
-    out['log_dir'] = str(log_dir)
+    out['ros_domain_id'] = int(domain)
+    if own_logs:   # a temporary folder of ours, and the run went well: nothing to keep
+        shutil.rmtree(log_dir, ignore_errors=True)
+    else:
+        out['log_dir'] = str(log_dir)
     return out
 
 
