@@ -103,10 +103,12 @@ def test_refuses_truncated_file(tmp_path):
 
 
 def test_refuses_a_file_that_is_not_an_archive(tmp_path):
+    # saying what the file is not, not numpy's advice to load pickles
     path = tmp_path / 'q.npz'
     path.write_text('{"format_version": 1}')
-    with pytest.raises(QTableError, match='corrupt'):
+    with pytest.raises(QTableError, match='not a Q-table file') as info:
         load_qtable(path)
+    assert 'pickle' not in str(info.value)
 
 
 def test_refuses_wrong_version(tmp_path):

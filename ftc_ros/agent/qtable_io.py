@@ -138,6 +138,11 @@ def load_qtable(path: str | os.PathLike,
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'{path}: no such Q-table file')
+    with open(path, 'rb') as f:
+        magic = f.read(4)
+    if magic != b'PK\x03\x04':   # not even the start of a zip archive
+        raise QTableError(path, 'not a Q-table file: a Q-table is an .npz (zip) archive '
+                          'written by train_agent or learn_from_bags')
     try:
         with np.load(path, allow_pickle=False) as archive:
             names = set(archive.files)
