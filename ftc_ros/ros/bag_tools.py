@@ -91,9 +91,21 @@ def plot_run(run: BagRun, out: Path) -> list[Path]:
     figure('density', 'density (veh/km)',
            {f'section {i}': [b[i].density_veh_km for b in by] for i in idx},
            'Section densities')
-    figure('speed_limit', 'speed limit (km/h)',
-           {f'section {i}': [b[i].speed_limit_kmh for b in by] for i in idx},
-           'Speed limits in force')
+    # one panel per section: equal limits would hide each other on one axis
+    fig, axes = plt.subplots(len(idx), 1, figsize=(8, 1.2 + 0.9 * len(idx)), sharex=True,
+                             squeeze=False)
+    for ax, i in zip(axes[:, 0], idx):
+        ax.step(t_min, [b[i].speed_limit_kmh for b in by], where='post')
+        ax.set_ylabel(f'sec. {i}', fontsize=8)
+        ax.set_ylim(50, 110)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title('Speed limits in force (km/h)')
+    axes[-1, 0].set_xlabel('simulation time (min)')
+    fig.tight_layout()
+    path = out / 'speed_limit.png'
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
     figure('onramp_queue', 'on-ramp queue (m)',
            {f'on-ramp {s.index}': [b[s.index].onramp_queue_m for b in by]
             for s in run.sections if s.has_onramp}, 'On-ramp queues')
@@ -128,7 +140,8 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     sc = run.scenario
-    print(f'{run.path}: {len(run.cycles)} cycles, {len(run.sections)} sections'
+    states = sum(1 for c in run.cycles if c.sections)
+    print(f'{run.path}: {states} control cycles, {len(run.sections)} sections'
           + (f', seed {sc.seed}, {sc.duration_s / 60:g} min, warm-up {sc.warmup_s / 60:g} min'
              if sc else ''))
     if run.bad_messages:
