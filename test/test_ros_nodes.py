@@ -215,7 +215,7 @@ def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
 
 @pytest.mark.slow
 def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
-        in_process, tmp_path):
+        in_process, tmp_path, capsys):
     from ftc_ros.agent.qtable_io import load_qtable
     from ftc_ros.ros.bags import BagError, learn_from_bags, read_bag
     from ftc_ros.ros.bringup import BringupOptions, bring_up
@@ -230,6 +230,12 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     run = read_bag(bag)
     assert run.metrics['travel_time_min'] == m.travel_time_min
     assert len([c for c in run.cycles if c.sections]) == 20
+    from ftc_ros.ros.bag_tools import analyse_main
+    assert analyse_main([str(bag), '--out', str(tmp_path / 'plots')]) == 0
+    printed = capsys.readouterr().out
+    assert '20 control cycles' in printed
+    assert {p.name for p in (tmp_path / 'plots').glob('*.png')} >= {'density.png',
+                                                                   'speed_limit.png'}
     assert run.topics[itf.CLOCK_TOPIC.name] >= 20
     # the nodes held their first answers until the recorder had matched: nothing missed
     assert run.filled_plans == 0
