@@ -468,15 +468,19 @@ def test_readings_are_well_formed(make_sim, single_section_net):
             assert sim.advance() == pytest.approx(len(sections) * 30 + 30)
             sections.append(sim.read_sections())
             inters.append(sim.read_intersections())
-        assert sim.pending_vehicles() >= 0
+        # at this demand every vehicle gets in: nothing waits to be inserted
+        assert sim.pending_vehicles() == 0
     assert len(sections) == 10
+    # the merge's downstream detectors see the traffic (occupancy in %)
+    occupancy = [c[0].merge_occupancy_pct for c in sections[2:]]
+    assert all(0 <= o < 100 for o in occupancy) and max(occupancy) > 0, occupancy
     crossed = []
     for cycle in sections:
         (r,) = cycle
         assert r.index == 1 and r.length_m == 1600 and r.speed_limit_kmh == 100
         assert finite_non_negative(r.density_veh_km, r.inflow_veh_h, r.outflow_veh_h,
                                    r.onramp_flow_veh_h, r.offramp_flow_veh_h,
-                                   r.onramp_queue_m)
+                                   r.onramp_queue_m, r.offramp_queue_m)
         assert r.closed_lanes == 0
         assert all(t > 0 for t in r.travel_times_s)
         crossed += r.travel_times_s
