@@ -173,9 +173,14 @@ def main(argv=None) -> int:
     if 'none' not in variants:
         variants = ['none'] + variants
     jobs = [(s, seed, v, args) for s in scenarios for seed in args.seeds for v in variants]
+    rows = []
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context('spawn')) \
             as pool:
-        rows = list(pool.map(one, jobs))
+        for r in pool.map(one, jobs):   # one line per run as it ends (stderr), in job order
+            rows.append(r)
+            print(f"# {r['scenario']} {r['variant']} seed {r['seed']}: TTS {r['tts']:.1f} "
+                  f"veh-h, T_t {r['tt']:.2f} min, ended at {r['end_min']:.1f} min",
+                  file=sys.stderr, flush=True)
     print('| scenario | variant | seed | TTS (veh-h) | T_t (min) | delay (veh-h) | '
           'discharge past the incident, min 15-30 (veh/h) | unfinished | teleports | '
           'run ended (min) |')
