@@ -31,7 +31,6 @@ setup(
     maintainer_email='maintainers@ftc-ros.invalid',
     description='Integrated freeway traffic control by Q-learning with arterial state, on SUMO.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'run_scenario = sim_ros.cli:main',
