@@ -31,7 +31,7 @@ import math
 
 from ftc_contracts.readings import IntersectionReading, SectionReading
 
-from .sumo_seam import CLASSES, Passage, Trip
+from .sumo_seam import CLASSES, Passage, Trip, in_window
 
 
 @dataclass(frozen=True)
@@ -82,15 +82,14 @@ class Cohort:
     teleports: int = 0
 
     def includes(self, scheduled_s: float) -> bool:
-        return self.window_s[0] - 1e-9 <= scheduled_s < self.window_s[1] - 1e-9
+        return in_window(scheduled_s, self.window_s)
 
 
 def trip_metrics(trips: Iterable[Trip], window_s: tuple[float, float]
                  ) -> tuple[float, float, float, int, float]:
     """(T_t min, stops, E g/veh/km, N_v, queue-style stops) over the finished mainline trips
     scheduled to enter in ``window_s`` (s)."""
-    lo, hi = window_s
-    chosen = [t for t in trips if lo - 1e-9 <= t.scheduled_s < hi - 1e-9
+    chosen = [t for t in trips if in_window(t.scheduled_s, window_s)
               and math.isfinite(t.arrive_s) and math.isfinite(t.enter_s)]
     if not chosen:
         return math.nan, math.nan, math.nan, 0, math.nan

@@ -17,6 +17,12 @@ CLASSES = ('mainline', 'entry_offramp', 'onramp', 'arterial')
 MAINLINE_ROUTE = 'r_mainline'
 
 
+def in_window(scheduled_s: float, window_s: tuple[float, float]) -> bool:
+    """Whether a vehicle scheduled to enter at ``scheduled_s`` belongs to the cohort of the
+    measurement window [start, end), s (the one rule the seam and the metrics share)."""
+    return window_s[0] - 1e-9 <= scheduled_s < window_s[1] - 1e-9
+
+
 @dataclass
 class Passage:
     """One vehicle's passage through the network (times s).
@@ -99,7 +105,7 @@ class Ledger:
                 p.loss_s = ls.vehicle.getTimeLoss(p.vehicle) + (p.depart_s - p.scheduled_s)
 
     def in_cohort(self, p: Passage) -> bool:
-        return self.window_s[0] - 1e-9 <= p.scheduled_s < self.window_s[1] - 1e-9
+        return in_window(p.scheduled_s, self.window_s)
 
     def on_step(self, ls, now: float) -> None:
         """Every step: departures, arrivals and the teleports that started."""
