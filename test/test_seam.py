@@ -172,6 +172,48 @@ def test_the_cohort_is_complete_and_tts_is_sumos_own(book, single_section_net, t
     assert m.stops > 0.05 and m.queue_stops > 0.05
 
 
+def fcd_queue_stops(path: Path) -> dict[str, int]:
+    """Queue-style stops per vehicle from SUMO's own FCD output alone: the speed falls below
+    5 km/h, and the next stop counts only after it has risen above 10 km/h again."""
+    stops: dict[str, int] = {}
+    armed: dict[str, bool] = {}
+    for _, el in ET.iterparse(path):
+        if el.tag == 'vehicle':
+            vid, v_kmh = el.get('id'), float(el.get('speed')) * 3.6
+            if armed.setdefault(vid, True):
+                if v_kmh < 5.0:
+                    stops[vid] = stops.get(vid, 0) + 1
+                    armed[vid] = False
+            elif v_kmh > 10.0:
+                armed[vid] = True
+        elif el.tag == 'timestep':
+            el.clear()
+    return stops
+
+
+@pytest.mark.requires_sumo
+def test_queue_stops_agree_with_an_fcd_count(make_sim, single_section_net, tmp_path,
+                                             monkeypatch):
+    # every vehicle's queue-style stops (at the signal, on the ramp, finished or not),
+    # against a count from SUMO's FCD output
+    fcd = tmp_path / 'fcd.xml'
+    command = Simulation.command
+    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
+        self, binary) + ['--fcd-output', str(fcd), '--fcd-output.attributes', 'speed'])
+    p = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.4)
+    sim = Simulation(p.net, p.settings, p.routes_file, seed=p.seed, run_dir=p.run_dir,
+                     tripinfo_file=tmp_path / 'ti.xml', track='all')
+    with sim:
+        while sim.time_s < 300:
+            sim.advance()
+        trips = sim.trips + sim.open_trips()
+    counted = fcd_queue_stops(fcd)
+    assert len(trips) > 500
+    assert sum(t.queue_stops for t in trips) > 100     # the signal and the ramp stop them
+    assert {t.vehicle: t.queue_stops for t in trips} == {
+        t.vehicle: counted.get(t.vehicle, 0) for t in trips}
+
+
 @pytest.mark.requires_sumo
 def test_teleports_are_counted(book, single_section_net):
     settings = dataclasses.replace(book.settings, time_to_teleport_s=20.0)
@@ -317,6 +359,48 @@ def test_set_ramp_red_switches_the_meter_within_a_green(make_sim, single_section
             sim.advance(0.5)
             states.append(sim._sumo.trafficlight.getRedYellowGreenState('M1'))
         assert states.count('r') == 12 and states.count('G') == 6
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.parametrize('red_s', [0.5, 1.0, 2.0])
+def test_short_meter_reds_run_at_their_rate(make_sim, single_section_net, red_s):
+    # the agent's shortest reds: at the 0.5 s step each cycle is 3 s green then red_s red,
+    # so the meter lets a green start every 3 + red_s s
+    sim = make_sim(single_section_net, duration_s=120, warmup_s=0)
+    with sim:
+        sim.advance(10)
+        sim.set_ramp_red(1, red_s)
+        period = 3.0 + red_s
+        states = []
+        for _ in range(int(4 * period / 0.5)):   # four meter cycles
+            sim.advance(0.5)
+            states.append(sim._sumo.trafficlight.getRedYellowGreenState('M1'))
+    assert states.count('r') == 4 * red_s / 0.5 and states.count('G') == 4 * 3.0 / 0.5
+    greens = sum(1 for a, b in zip(states, states[1:]) if a == 'r' and b == 'G')
+    assert greens in (3, 4)
+
+
+@pytest.mark.requires_sumo
+def test_ramp_queue_reading_does_not_hang_on_the_jam_threshold(make_sim, single_section_net):
+    # the ramp queue detector's jamThreshold (2 m, below the 2.5 m standstill gap) reads the
+    # same jam as SUMO's default 10 m on a standing queue behind a red meter (SUMO 1.28)
+    sim = make_sim(single_section_net, duration_s=420, warmup_s=0, factor=1.6)
+    q = next(line for line in sim.additional_files[0].read_text().splitlines()
+             if 'id="q1"' in line)
+    assert 'jamThreshold="2"' in q
+    extra = sim.run_dir / 'jam10.add.xml'
+    extra.write_text('<additional>' + q.replace('id="q1"', 'id="q1_10"').replace(
+        'jamThreshold="2"', 'jamThreshold="10"') + '</additional>')
+    sim.additional_files.append(extra)
+    with sim:
+        sim.set_ramp_red(1, 30.0)
+        jams = []
+        while sim.time_s < 420:
+            sim.advance()
+            area = sim._sumo.lanearea
+            jams.append((area.getJamLengthMeters('q1'), area.getJamLengthMeters('q1_10')))
+    assert max(j for j, _ in jams) > 200
+    assert [a for a, _ in jams] == pytest.approx([b for _, b in jams])
 
 
 @pytest.mark.requires_sumo

@@ -110,6 +110,7 @@ def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[s
             lines.append(f'  <inductionLoop id="on{sec.index}" '
                          f'lane="{sec.onramp_meter_edge}_0" pos="-1" period="{period}" '
                          f'file="NUL"/>')
+            # (jamThreshold 2 m reads the same queue as SUMO's default 10 m: test_seam)
             lines.append(f'  <laneAreaDetector id="q{sec.index}" lanes="{sec.onramp}_0 '
                          f'{sec.onramp_meter_edge}_0" pos="0" endPos="-1" '
                          f'period="{period}" file="NUL" jamThreshold="2"/>')
