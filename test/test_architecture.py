@@ -28,6 +28,7 @@ UNITS = (
     ('registry', 4, ('ftc_ros.registry',)),
     ('training', 4, ('ftc_ros.training',)),
     ('ros', 5, ('ftc_ros.ros',)),
+    ('envs', 5, ('ftc_ros.envs',)),        # Gymnasium / PettingZoo environments
     ('sim.tools', 5, ('sim_ros.cli',)),
     ('sim.node', 5, ('sim_ros.sim_node',)),
     ('sim', 3, ('sim_ros',)),
