@@ -2,8 +2,8 @@
 
 * Every run is a :class:`RunSpec` (scenario, controller, seed, optional duration and warm-up
   overrides).  Its **config hash** (:func:`run_key`) covers the spec, the scenario as the
-  book defines it, the simulation settings, the demand and network config files, the
-  controller's own inputs (its Q-table files or ``config/feedback.yaml``) and
+  book defines it, the simulation settings, the demand and network config files (and a
+  scenario's field-data demand source, its files and options), the controller's own inputs (its Q-table files or ``config/feedback.yaml``) and
   :data:`EVAL_VERSION`; a finished run is cached as ``<cache>/<hash>.json`` (written
   atomically), so an interrupted evaluation picks up where it stopped and a changed input
   reruns only what it touches.  Failed runs are not cached.  The code is not in the hash:
@@ -139,8 +139,19 @@ def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
                 settings=_without_unset(dataclasses.asdict(book.settings)),
                 controller_inputs=dict(inputs),
                 config_files=dict(common))
+    source = book.demand_sources.get(spec.scenario)
+    if source is not None:   # field data: its files' contents and the import options
+        blob['demand_source'] = demand_source_digests(source)
     text = json.dumps(blob, sort_keys=True, default=str)
     return hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]
+
+
+def demand_source_digests(source) -> dict:
+    """A scenario's field-data demand source (``sim_ros.field_data``) as data for the config
+    hash: the sha256 of each of its files and its import options."""
+    files = [source.file, *source.pems, source.mapping, source.counts, source.base]
+    return dict(files=[_file_digest(p) if p is not None else None for p in files],
+                options=dataclasses.asdict(source.options))
 
 
 def _common_digests(scenarios_file: Path | None = None) -> dict[str, str]:

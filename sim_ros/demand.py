@@ -7,13 +7,18 @@ matter. Routes are then enumerated through the network's decision points (freewa
 diverges, ramp terminals, intersection approaches), each with the probability implied by the
 drawn ratios, and written as SUMO ``<flow>`` elements with Poisson arrivals.
 
+A table may carry a :class:`DemandProfile` (field data, ``sim_ros.field_data``): the
+freeway input, off-ramp and on-ramp flows per interval. The run then draws one demand per
+interval (:func:`draw_profile`) and writes one ``<flow>`` per route and interval, with its
+begin and end (:func:`write_profile_routes`); without a profile the flows are constant.
+
 A vehicle uses the freeway at most once: after an off-ramp it does not take another
 on-ramp. Freeway vehicles that travel the whole corridor get the flow id ``mainline`` so
 the metrics can tell them apart.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from pathlib import Path
 
@@ -33,8 +38,34 @@ MIN_ROUTE_RATE_VEH_H = 0.01
 
 
 @dataclass(frozen=True)
+class DemandProfile:
+    """Time-varying freeway demand: one (mean, sd) flow, veh/h, per interval.
+
+    Interval i covers run time [i * interval_s, (i + 1) * interval_s), s. The freeway input
+    and the off-ramp flows replace the table's constant ones in each interval; an on-ramp's
+    flow is met by scaling the arterial traffic that turns onto it (:func:`fit_onramps`).
+    Sections without a series keep the table's values.
+    """
+
+    interval_s: float
+    freeway_input: tuple[Normal, ...]
+    #: section -> one (mean, sd) per interval, veh/h
+    offramps: dict[int, tuple[Normal, ...]] = field(default_factory=dict)
+    onramps: dict[int, tuple[Normal, ...]] = field(default_factory=dict)
+    #: time of day of run time 0, HH:MM (information only)
+    start_time: str = '00:00'
+
+    @property
+    def n_intervals(self) -> int:
+        return len(self.freeway_input)
+
+
+@dataclass(frozen=True)
 class DemandTable:
-    """Moderate-level demand: every value a (mean, sd) pair in veh/h."""
+    """Moderate-level demand: every value a (mean, sd) pair in veh/h.
+
+    With a :attr:`profile` the freeway flows vary per interval; the constant values are
+    then their means over the profile (the planner's historical demand)."""
 
     freeway_input: Normal
     offramp_mean_veh_h: tuple[float, ...]
@@ -43,6 +74,7 @@ class DemandTable:
     #: intersection k -> approach -> movement -> (mean, sd)
     intersections: dict[int, dict[str, dict[str, Normal]]]
     source: str = ''
+    profile: DemandProfile | None = None
 
 
 def _normal(s: Section, name: str) -> Normal:
@@ -50,11 +82,45 @@ def _normal(s: Section, name: str) -> Normal:
     return (mu, sd)
 
 
+def _series(s: Section, name: str) -> tuple[Normal, ...]:
+    value = s.raw(name)
+    if not isinstance(value, list) or not value:
+        raise s.error(f'expected a list of [mean, sd] pairs, got {value!r}', name)
+    out = []
+    for i, pair in enumerate(value):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise s.error(f'expected [mean, sd], got {pair!r}', f'{name}[{i}]')
+        out.append(tuple(s.check_number(v, f'{name}[{i}][{j}]', min=0)
+                         for j, v in enumerate(pair)))
+    return tuple(out)
+
+
+def _read_profile(s: Section) -> DemandProfile:
+    s.reject_unknown({'interval_s', 'start_time', 'freeway_input_veh_h', 'offramps',
+                      'onramps'})
+    fw = _series(s, 'freeway_input_veh_h')
+    ramps: dict[str, dict[int, tuple[Normal, ...]]] = {'offramps': {}, 'onramps': {}}
+    for kind, series in ramps.items():
+        for row in (s.sections(kind) if kind in s else []):
+            row.reject_unknown({'section', 'veh_h'})
+            k = row.integer('section', min=1)
+            if k in series:
+                raise row.error(f'section {k} given twice', 'section')
+            series[k] = _series(row, 'veh_h')
+            if len(series[k]) != len(fw):
+                raise row.error(f'{len(series[k])} intervals, freeway_input_veh_h has '
+                                f'{len(fw)}', 'veh_h')
+    return DemandProfile(interval_s=s.number('interval_s', min=1), freeway_input=fw,
+                         offramps=ramps['offramps'], onramps=ramps['onramps'],
+                         start_time=s.string('start_time', '00:00'))
+
+
 def load_demand_table(path: str | Path | None = None) -> DemandTable:
-    """Read ``demand.yaml``; errors name the file and key."""
+    """Read ``demand.yaml`` (or a demand file with a ``profile``); errors name the file and
+    key."""
     path = Path(path) if path is not None else config_path('demand.yaml')
     top = load_yaml(path)
-    top.reject_unknown({'freeway', 'ramp_terminal', 'intersections'})
+    top.reject_unknown({'freeway', 'ramp_terminal', 'intersections', 'profile'})
     fw = top.section('freeway')
     fw.reject_unknown({'input_veh_h', 'offramp_mean_veh_h'})
     terminals: dict[int, dict[str, dict[str, Normal]]] = {}
@@ -78,7 +144,9 @@ def load_demand_table(path: str | Path | None = None) -> DemandTable:
             inters[k][d] = {m: _normal(a, m) for m in MOVEMENTS}
     return DemandTable(freeway_input=_normal(fw, 'input_veh_h'),
                        offramp_mean_veh_h=tuple(fw.numbers('offramp_mean_veh_h', min=0)),
-                       terminals=terminals, intersections=inters, source=str(path))
+                       terminals=terminals, intersections=inters, source=str(path),
+                       profile=_read_profile(top.section('profile')) if 'profile' in top
+                       else None)
 
 
 @dataclass(frozen=True)
@@ -91,15 +159,21 @@ class DrawnDemand:
     intersections: dict[int, dict[str, dict[str, float]]]
 
 
+def _pick(n: Normal, factor: float, rng: np.random.Generator | None) -> float:
+    """One flow drawn from N(mean, sd), truncated at 0, times ``factor``, veh/h (the mean
+    with ``rng=None`` or sd 0, and then no random number is used)."""
+    mu, sd = n
+    value = mu if rng is None or sd == 0 else float(rng.normal(mu, sd))
+    return max(0.0, value) * factor
+
+
 def draw_demand(table: DemandTable, factor: float, rng: np.random.Generator | None
                 ) -> DrawnDemand:
     """Draw every movement from N(mean, sd) (truncated at 0) and scale by ``factor``.
 
     With ``rng=None`` the means are used (the expected demand)."""
     def pick(n: Normal) -> float:
-        mu, sd = n
-        value = mu if rng is None or sd == 0 else float(rng.normal(mu, sd))
-        return max(0.0, value) * factor
+        return _pick(n, factor, rng)
 
     # Fixed iteration order (sorted keys) keeps the draws reproducible for a seed.
     fw = pick(table.freeway_input)
@@ -279,6 +353,81 @@ def build_routes(layout: Layout, spec: NetworkSpec, demand: DrawnDemand) -> list
     return w.routes
 
 
+def fit_onramps(layout: Layout, spec: NetworkSpec, demand: DrawnDemand,
+                target_veh_h: dict[int, float]) -> DrawnDemand:
+    """``demand`` with its ramp terminals changed so that the expected flow onto the on-ramp
+    of each section in ``target_veh_h`` is that target, veh/h.
+
+    Section k's on-ramp takes a share y of the eastbound traffic that reaches its ramp
+    terminal from the arterial (a, veh/h) plus the westbound on-ramp flow w from the east
+    entrance: a y + w. Both parts are scaled by target / (a y + w), the share capped at 1
+    and the rest added to w (with a y + w = 0: the share target / a, capped, then w). The
+    traffic that reaches a terminal does not depend on any terminal's on-ramp options
+    (who takes an on-ramp has used the freeway and takes none again), so one walk with
+    every targeted share at 1 and no westbound on-ramp flow gives every a."""
+    if not target_veh_h:
+        return demand
+    probe = dict(demand.terminals)
+    for k in target_veh_h:
+        points = dict(probe.get(k, {}))
+        points['eastbound'] = {'onramp': 1.0, 'east': 0.0}
+        points['westbound'] = {o: v for o, v in points.get('westbound', {}).items()
+                               if o != 'onramp'}
+        probe[k] = points
+    arriving = expected_onramp_flows(layout, spec, replace(demand, terminals=probe))
+    terminals = dict(demand.terminals)
+    for k, target in target_veh_h.items():
+        points = dict(terminals.get(k, {}))
+        east = points.get('eastbound', {})
+        a = arriving.get(k, 0.0)
+        total = east.get('onramp', 0.0) + east.get('east', 0.0)
+        y = east.get('onramp', 0.0) / total if total > 0 else 0.0
+        west = dict(points.get('westbound', {}))
+        w = west.get('onramp', 0.0)
+        now = a * y + w
+        if now > 0:
+            share = min(1.0, y * target / now)
+        else:
+            share = min(1.0, target / a) if a > 0 else 0.0
+        west['onramp'] = max(0.0, target - a * share)
+        points['eastbound'] = {'onramp': share, 'east': 1.0 - share}
+        points['westbound'] = west
+        terminals[k] = points
+    return replace(demand, terminals=terminals)
+
+
+def draw_profile(table: DemandTable, factor: float, rng: np.random.Generator | None,
+                 layout: Layout, spec: NetworkSpec, duration_s: float
+                 ) -> list[tuple[float, float, DrawnDemand]]:
+    """One drawn demand per profile interval over [0, duration_s): (begin s, end s, demand).
+
+    The arterial and the ramp terminals are drawn once (:func:`draw_demand`, the same
+    draws as a table without a profile); then, interval by interval, the freeway input,
+    the off-ramp flows and the on-ramp targets (section order), each from N(mean, sd) and
+    times ``factor``, veh/h. Refuses a profile shorter than ``duration_s``."""
+    prof = table.profile
+    if prof is None:
+        raise ValueError(f'{table.source}: the demand table has no profile')
+    n = math.ceil(duration_s / prof.interval_s - 1e-9)
+    if n > prof.n_intervals:
+        raise ConfigError(f'{table.source}: profile: {prof.n_intervals} intervals of '
+                          f'{prof.interval_s:g} s cover {prof.n_intervals * prof.interval_s:g}'
+                          f' s, the run needs {duration_s:g} s')
+    base = draw_demand(table, factor, rng)
+    out = []
+    for i in range(n):
+        off = list(base.offramp_mean_veh_h)
+        for k, series in sorted(prof.offramps.items()):
+            off[k - 1] = _pick(series[i], factor, rng)
+        drawn = replace(base, freeway_input_veh_h=_pick(prof.freeway_input[i], factor, rng),
+                        offramp_mean_veh_h=tuple(off))
+        targets = {k: _pick(series[i], factor, rng)
+                   for k, series in sorted(prof.onramps.items())}
+        out.append((i * prof.interval_s, min(duration_s, (i + 1) * prof.interval_s),
+                    fit_onramps(layout, spec, drawn, targets)))
+    return out
+
+
 #: Where SUMO inserts the vehicles that enter at the freeway entry: at a free place of the
 #: 1.2 km insertion stretch (SUMO ``departPos="free"``: at its start while there is room
 #: there). From the start alone the 5 lanes took only about 8,000-9,000 veh/h, and in the
@@ -287,22 +436,52 @@ def build_routes(layout: Layout, spec: NetworkSpec, demand: DrawnDemand) -> list
 FREEWAY_ENTRY_DEPART_POS = 'free'
 
 
+def _route_xml(route_id: str, edges: list[str]) -> str:
+    return f'  <route id="r_{route_id}" edges="{" ".join(edges)}"/>'
+
+
+def _flow_xml(flow_id: str, route_id: str, r: RouteFlow, begin_s: float, end_s: float) -> str:
+    """One SUMO ``<flow>`` of route ``r_<route_id>``: Poisson arrivals at ``r``'s rate over
+    [begin_s, end_s), s."""
+    rate_s = r.rate_veh_h / 3600.0
+    pos = (f' departPos="{FREEWAY_ENTRY_DEPART_POS}"' if r.origin == 'freeway' else '')
+    head = (f'  <flow id="{flow_id}" route="r_{route_id}" type="car" begin="{begin_s:.0f}" '
+            f'end="{end_s:.0f}" period="exp({rate_s:.6f})" departLane="best" '
+            f'departSpeed="max"{pos}')
+    if route_id == MAINLINE_FLOW_ID:  # the metrics read SUMO's stop count of these
+        return head + '>\n    <param key="has.tripinfo.device" value="true"/>\n  </flow>'
+    return head + '/>'
+
+
 def write_routes(path: Path, routes: list[RouteFlow], vtypes_xml: str, end_s: float) -> None:
     """Write the routes as SUMO flows with Poisson arrivals over [0, end_s)."""
     lines = ['<routes>', vtypes_xml]
-    for r in routes:
-        lines.append(f'  <route id="r_{r.flow_id}" edges="{" ".join(r.edges)}"/>')
-    for r in sorted(routes, key=lambda r: r.flow_id):
-        rate_s = r.rate_veh_h / 3600.0
-        pos = (f' departPos="{FREEWAY_ENTRY_DEPART_POS}"' if r.origin == 'freeway' else '')
-        head = (f'  <flow id="{r.flow_id}" route="r_{r.flow_id}" type="car" begin="0" '
-                f'end="{end_s:.0f}" period="exp({rate_s:.6f})" departLane="best" '
-                f'departSpeed="max"{pos}')
-        if r.flow_id == MAINLINE_FLOW_ID:  # the metrics read SUMO's stop count of these
-            lines.append(head + '>\n    <param key="has.tripinfo.device" value="true"/>\n'
-                         '  </flow>')
-        else:
-            lines.append(head + '/>')
+    lines += [_route_xml(r.flow_id, r.edges) for r in routes]
+    lines += [_flow_xml(r.flow_id, r.flow_id, r, 0, end_s)
+              for r in sorted(routes, key=lambda r: r.flow_id)]
+    lines.append('</routes>')
+    path.write_text('\n'.join(lines) + '\n')
+
+
+def write_profile_routes(path: Path, intervals: list[tuple[float, float, list[RouteFlow]]],
+                         vtypes_xml: str) -> None:
+    """Write the routes of each interval (begin s, end s, routes) as SUMO flows with Poisson
+    arrivals over [begin, end), in time order.
+
+    A route is declared once, by its edges: ``r_mainline`` for the freeway's whole length
+    (the metrics' mainline route), ``r_<origin>_<n>`` for the others. Its flow in interval i
+    is ``<route>.<i>``, so that the mainline's vehicles are still ``mainline.<...>``."""
+    ids: dict[tuple[str, ...], str] = {}
+    for _, _, routes in intervals:
+        for r in routes:
+            if tuple(r.edges) not in ids:
+                ids[tuple(r.edges)] = (MAINLINE_FLOW_ID if r.flow_id == MAINLINE_FLOW_ID
+                                       else f'{r.origin}_{len(ids)}')
+    lines = ['<routes>', vtypes_xml]
+    lines += [_route_xml(rid, list(edges)) for edges, rid in ids.items()]
+    for i, (begin_s, end_s, routes) in enumerate(intervals):
+        named = sorted(((ids[tuple(r.edges)], r) for r in routes), key=lambda x: x[0])
+        lines += [_flow_xml(f'{rid}.{i}', rid, r, begin_s, end_s) for rid, r in named]
     lines.append('</routes>')
     path.write_text('\n'.join(lines) + '\n')
 
@@ -319,5 +498,12 @@ def check_table_covers(table: DemandTable, spec: NetworkSpec) -> None:
                               f'section {i}')
         if i not in table.terminals:
             raise ConfigError(f'{table.source}: ramp_terminal: no entry for intersection {i}')
+    if table.profile is not None:
+        for ramp, series in (('onramp', table.profile.onramps),
+                             ('offramp', table.profile.offramps)):
+            for k in series:
+                if not (k <= len(spec.sections) and getattr(spec.sections[k - 1], ramp)):
+                    raise ConfigError(f'{table.source}: profile.{ramp}s: section {k} has no '
+                                      f'{ramp} in network {spec.name!r}')
     if not math.isfinite(table.freeway_input[0]):
         raise ConfigError(f'{table.source}: freeway.input_veh_h: not finite')

@@ -20,8 +20,9 @@ from arterial_ros.planner import PlannerConfig
 from ftc_contracts.control import Commands, ControlLayout, ControlledSection, Controller, NoControl
 from ftc_contracts.readings import IntersectionReading, SectionReading
 
-from .demand import (DemandTable, build_routes, check_table_covers, draw_demand, load_demand_table,
-                     write_routes)
+from .demand import (DemandTable, build_routes, check_table_covers, draw_demand, draw_profile,
+                     load_demand_table, write_profile_routes, write_routes)
+from .field_data.table import load_source
 from .metrics import Cohort, RunMetrics, run_metrics
 from .network import BuiltNetwork, load_network
 from .scenario import RunPlan, ScenarioBook, load_scenarios, realise
@@ -37,7 +38,9 @@ class RunSetup:
         plan: The realised scenario (seed, demand level, incident).
         book: The scenario book (simulation settings).
         net: The network; None builds (or reuses from the cache) the scenario's network.
-        demand: The demand table; None reads the shipped ``demand.yaml``.
+        demand: The demand table; None reads the scenario's demand source (the book's
+            :attr:`~sim_ros.scenario.ScenarioBook.demand_sources`), or the shipped
+            ``demand.yaml`` when it has none.
         tripinfo_file: If given, SUMO writes its tripinfo output (with emissions) there.
         sumo_log_file: If given, SUMO writes its messages there, warnings included
             (teleports and their reasons, collisions, emergency braking).
@@ -59,8 +62,14 @@ class RunSetup:
         return self.net if self.net is not None else load_network(self.plan.scenario.network)
 
     def demand_table(self) -> DemandTable:
-        """The run's demand table (:attr:`demand`, or the shipped one)."""
-        return self.demand if self.demand is not None else load_demand_table()
+        """The run's demand table (:attr:`demand`, the scenario's source, or the shipped
+        one)."""
+        if self.demand is not None:
+            return self.demand
+        source = self.book.demand_sources.get(self.plan.scenario.name)
+        if source is None:
+            return load_demand_table()
+        return load_source(source, self.plan.scenario.network).table
 
 
 @dataclass(frozen=True)
@@ -136,11 +145,15 @@ def prepare_run(setup: RunSetup, run_dir: Path) -> Simulation:
     table = setup.demand_table()
     check_table_covers(table, net.spec)
     rng = np.random.default_rng([plan.seed, 0xD3A4D])
-    drawn = draw_demand(table, plan.demand_factor, rng)
-    routes = build_routes(net.layout, net.spec, drawn)
     routes_file = run_dir / 'routes.rou.xml'
-    write_routes(routes_file, routes, book.settings.vehicle.vtype_xml(),
-                 plan.scenario.duration_s)
+    vtypes, duration = book.settings.vehicle.vtype_xml(), plan.scenario.duration_s
+    if table.profile is None:
+        drawn = draw_demand(table, plan.demand_factor, rng)
+        write_routes(routes_file, build_routes(net.layout, net.spec, drawn), vtypes, duration)
+    else:  # time-varying: one set of flows per profile interval
+        intervals = draw_profile(table, plan.demand_factor, rng, net.layout, net.spec, duration)
+        write_profile_routes(routes_file, [(b, e, build_routes(net.layout, net.spec, d))
+                                           for b, e, d in intervals], vtypes)
     return Simulation(net, book.settings, routes_file, seed=plan.seed,
                       warmup_s=plan.scenario.warmup_s, demand_end_s=plan.scenario.duration_s,
                       run_dir=run_dir, tripinfo_file=setup.tripinfo_file,

@@ -4,16 +4,21 @@ A :class:`Scenario` names its network, demand level, duration, warm-up and incid
 :class:`SimulationSettings` holds the step, the control period, the driver model and how
 incidents are met. Per run, :func:`realise` turns a scenario and a seed into a
 :class:`RunPlan` (the demand level and the incident drawn when the scenario leaves them to
-chance), so that the same seed always gives the same run.
+chance), so that the same seed always gives the same run. A scenario may take its demand
+from field data (``demand_source``, :mod:`sim_ros.field_data`) instead of
+``config/demand.yaml``; the book keeps those sources apart from the :class:`Scenario` values
+(:attr:`ScenarioBook.demand_sources`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
+
+from .field_data.table import DemandSource, read_demand_source
 
 
 @dataclass(frozen=True)
@@ -209,7 +214,7 @@ def _read_settings(top: Section) -> SimulationSettings:
 
 def _read_scenario(name: str, s: Section) -> Scenario:
     s.reject_unknown({'description', 'network', 'demand_factor', 'duration_s', 'warmup_s',
-                      'incident', 'cooldown_max_s'})
+                      'incident', 'cooldown_max_s', 'demand_source'})
     raw = s.raw('demand_factor')
     factors = (tuple(s.numbers('demand_factor', min=0)) if isinstance(raw, list)
                else (s.number('demand_factor', min=0),))
@@ -240,6 +245,9 @@ class ScenarioBook:
     path: str
     settings: SimulationSettings
     scenarios: dict[str, Scenario]
+    #: scenario name -> where its demand comes from (scenarios without one use
+    #: ``config/demand.yaml``)
+    demand_sources: dict[str, DemandSource] = field(default_factory=dict)
 
     def get(self, name: str) -> Scenario:
         if name not in self.scenarios:
@@ -256,7 +264,10 @@ def load_scenarios(path: str | Path | None = None) -> ScenarioBook:
     settings = _read_settings(top)
     scen = top.section('scenarios')
     book = {name: _read_scenario(name, scen.section(name)) for name in scen.keys()}
-    return ScenarioBook(str(path), settings, book)
+    sources = {name: read_demand_source(scen.section(name).section('demand_source'),
+                                        path.parent)
+               for name in scen.keys() if 'demand_source' in scen.section(name)}
+    return ScenarioBook(str(path), settings, book, sources)
 
 
 def realise(scenario: Scenario, seed: int) -> RunPlan:

@@ -1,0 +1,85 @@
+"""``import_demand``: PeMS station 5-minute files and turning counts -> a demand file.
+
+    import_demand --pems d07_text_station_5min_2019_04_0[2-4].txt.gz \\
+        --mapping config/field_data/corridor_stations.yaml --counts counts.csv \\
+        --start 07:00 --end 09:00 --out config/field_data/demand_i710_am.yaml
+
+The demand file is ``config/demand.yaml``'s format with a ``profile`` (docs/FIELD_DATA.md);
+a scenario names it with ``demand_source: {file: ...}``. The gaps (samples not used) are
+listed on stderr and in the file's header. Exit status 2 on bad input, with a one-line
+message.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+
+from ftc_contracts.config import ConfigError
+
+from ..demand import load_demand_table
+from ..network import load_network_spec
+from .pems import load_station_map
+from .profile import ImportOptions
+from .table import demand_yaml, field_demand
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='import_demand', description='Convert PeMS station 5-minute files and '
+        'turning-movement counts into a demand file (docs/FIELD_DATA.md).')
+    p.add_argument('--pems', nargs='+', type=Path, default=[], metavar='FILE',
+                   help='PeMS station 5-minute text files (.txt or .txt.gz), one or more days')
+    p.add_argument('--mapping', type=Path, help='station map (YAML) of the PeMS files')
+    p.add_argument('--counts', type=Path, help='turning-count CSV')
+    p.add_argument('--network', help='network (default: the station map\'s, else corridor)')
+    p.add_argument('--base', type=Path, default=None,
+                   help='table for what the field data do not give (default: the shipped '
+                        'demand.yaml)')
+    d = ImportOptions()
+    p.add_argument('--start', default=d.start_time, help='window start, HH:MM (run time 0)')
+    p.add_argument('--end', default=d.end_time, help='window end, HH:MM')
+    p.add_argument('--interval', type=int, default=d.interval_s,
+                   help='profile interval, s (a multiple of 300)')
+    p.add_argument('--min-observed', type=float, default=d.min_observed_pct,
+                   help='PeMS samples below this %% observed are gaps, not used')
+    p.add_argument('--out', type=Path, required=True, help='demand file to write (YAML)')
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
+        stations = load_station_map(args.mapping) if args.mapping is not None else None
+        network = args.network or (stations.network if stations else 'corridor')
+        found = field_demand(load_demand_table(args.base), load_network_spec(network),
+                             pems=args.pems, stations=stations, counts=args.counts,
+                             options=options, source=str(args.out))
+    except (ConfigError, ValueError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    table = found.table
+    header = ['Demand written by import_demand from field data (docs/FIELD_DATA.md).',
+              f'network: {network}; base tables: {args.base or "the shipped demand.yaml"}']
+    if args.pems:
+        header += [f'PeMS: {", ".join(map(str, args.pems))}', f'stations: {args.mapping}',
+                   f'days: {", ".join(map(str, found.days))}',
+                   f'window {options.start_time}-{options.end_time}, {options.interval_s} s '
+                   f'intervals; samples below {options.min_observed_pct:g} % observed are '
+                   f'gaps', f'{len(found.gaps)} gap(s), not used:']
+        header += [f'  {g}' for g in found.gaps]
+    if args.counts is not None:
+        header.append(f'turning counts: {args.counts}')
+    args.out.write_text(demand_yaml(table, header), encoding='utf-8')
+    for g in found.gaps:
+        print(f'gap (not used): {g}', file=sys.stderr)
+    prof = table.profile
+    what = (f'{prof.n_intervals} intervals of {prof.interval_s:g} s from {len(found.days)} '
+            f'day(s), {len(found.gaps)} gap(s)' if prof else 'turning counts')
+    print(f'wrote {args.out}: {what}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
