@@ -1,0 +1,165 @@
+"""Benchmark (not a test): the learner's costs, and the cluster plan they and the runs give.
+
+Training runs episodes in parallel on a table frozen per batch and applies their transitions
+in one learner, in episode order (``ftc_ros/training/loop.py``).  However many cores run
+episodes, every transition passes through that one learner, and every task carries a copy
+of the table.  This measures, on tables of the shipped table's states and on larger ones
+drawn over the same state space:
+
+- the learner's update rate (``QAgent.apply_transitions``, transitions/s);
+- the per-batch learner work: the frozen copy, the convergence report, saving the table;
+- what goes over the wire: the pickled size of a task's table and of an episode's
+  transitions;
+- what a fresh worker pays once: building the networks into an empty cache (netconvert).
+
+It prints them, and the number of cores at which the learner would be busy all the time,
+given an episode's CPU cost (``--episode-cpu-s``, the single-section episode by default)
+and its transitions (``--transitions``).  Training parallelises over the episodes of one
+batch only (``batch_episodes`` of ``config/agent.yaml``), so the plan also names the batch
+size a cluster needs.
+
+With ``--records`` (an evaluation's ``runs.json``, or the run cache's folder) it also prints the plan of the
+evaluation on 16, 64 and 256 cores: the runs are independent, so the wall time is the
+greedy schedule of the measured run times (longest first) over the cores, plus a network
+build per node.
+
+    .venv/bin/python benchmarks/bench_cluster_plan.py [--states 933 7221 30000] \
+        [--network single_section --network corridor] [--records evaluation/runs.json]
+"""
+from __future__ import annotations
+
+import argparse
+import heapq
+import io
+import json
+from pathlib import Path
+import pickle
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ftc_ros.agent.config import load_agent_config  # noqa: E402
+from ftc_ros.agent.mdp import N_ACTIONS  # noqa: E402
+from ftc_ros.agent.qlearning import QAgent, QTable, Transition  # noqa: E402
+from ftc_ros.agent.qtable_io import save_qtable  # noqa: E402
+from sim_ros.network import load_network  # noqa: E402
+
+
+def random_states(sizes: np.ndarray, n: int, rng: np.random.Generator) -> list[tuple]:
+    """``n`` distinct state tuples drawn uniformly over bin sizes ``sizes``."""
+    out: set[tuple] = set()
+    while len(out) < n:
+        out.update(tuple(int(v) for v in row)
+                   for row in rng.integers(0, sizes, size=(n - len(out), len(sizes))))
+    return list(out)
+
+
+def transitions(states: list[tuple], n: int, rng: np.random.Generator) -> list[Transition]:
+    """``n`` transitions between the given states, every action available."""
+    avail = tuple(range(N_ACTIONS))
+    i, j = rng.integers(len(states), size=n), rng.integers(len(states), size=n)
+    return [Transition(states[a], int(rng.integers(N_ACTIONS)), float(rng.random()),
+                       states[b], avail) for a, b in zip(i, j)]
+
+
+def timed(fn, repeat: int = 3) -> float:
+    """Best wall time of ``repeat`` calls, s."""
+    best = float('inf')
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def schedule_s(durations: list[float], cores: int) -> float:
+    """Wall time of independent runs of ``durations`` (s) on ``cores``, longest first."""
+    free = [0.0] * cores
+    for d in sorted(durations, reverse=True):
+        heapq.heapreplace(free, free[0] + d)
+    return max(free)
+
+
+def evaluation_plan(records_path: Path, build_s: float) -> None:
+    """Print the evaluation's wall time on 16, 64 and 256 cores from its records."""
+    if records_path.is_dir():   # a run cache: one record per file
+        records = [json.loads(f.read_text()) for f in sorted(records_path.glob('*.json'))]
+    else:
+        records = json.loads(records_path.read_text())
+    runs = [r for r in records if r.get('status') == 'ok' and r.get('duration_s') is None]
+    walls = [float(r['wall_s']) for r in runs]
+    print(f'\n{len(runs)} runs of {records_path}: {sum(walls) / 3600:.2f} h of run time '
+          f'(mean {np.mean(walls):.0f} s, longest {max(walls):.0f} s), as measured there')
+    print('| cores | evaluation wall time (min) |\n|---:|---:|')
+    for cores in (2, 16, 64, 256):
+        print(f'| {cores} | {(schedule_s(walls, cores) + build_s) / 60:.1f} |')
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--states', type=int, nargs='+', default=[933, 7221, 30000],
+                   help='table sizes (states) to measure')
+    p.add_argument('--updates', type=int, default=200_000, help='transitions to apply')
+    p.add_argument('--episode-cpu-s', type=float, default=3600 / 278,
+                   help='CPU s of one training episode (default: the single section, '
+                        'docs/BENCHMARKS.md)')
+    p.add_argument('--transitions', type=int, default=50,
+                   help='transitions one episode gives (the single section: 50)')
+    p.add_argument('--network', action='append',
+                   help='networks to build into an empty cache (default: single_section, '
+                        'corridor)')
+    p.add_argument('--records', type=Path,
+                   help="an evaluation's runs.json, or its run cache folder: print the "
+                        "evaluation's cluster plan (full-length runs only)")
+    args = p.parse_args(argv)
+    config = load_agent_config()
+    sizes = np.asarray([len(v) for v in config.spec().state_values()], dtype=np.int64)
+    rng = np.random.default_rng(1)
+    print(f'state space {sizes.tolist()}, {N_ACTIONS} actions; episodes of '
+          f'{args.episode_cpu_s:.1f} CPU s and {args.transitions} transitions')
+    print('| states | updates/s | copy (ms) | convergence report (ms) | save (ms) | '
+          'task table (kB) | episode transitions (kB) | cores the learner keeps up with |')
+    print('|---:|---:|---:|---:|---:|---:|---:|---:|')
+    for n_states in args.states:
+        states = random_states(sizes, n_states, rng)
+        table = QTable(config.spec(), config.gamma, config.tolerance)
+        agent = QAgent(table, np.random.default_rng(0))
+        agent.apply_transitions(transitions(states, 4 * n_states, rng))   # fill the table
+        batch = transitions(states, args.updates, rng)
+        t0 = time.perf_counter()
+        agent.apply_transitions(batch)
+        rate = args.updates / (time.perf_counter() - t0)
+        copy_s = timed(table.copy)
+        report_s = timed(lambda: table.convergence_report(config.window))
+        with tempfile.TemporaryDirectory() as tmp:
+            save_s = timed(lambda: save_qtable(Path(tmp) / 'q.npz', table, {}))
+        task_kb = len(pickle.dumps(table)) / 1e3
+        buf = io.BytesIO()
+        pickle.dump(batch[:args.transitions], buf)
+        episode_kb = buf.tell() / 1e3
+        # per episode the learner applies its transitions; per batch (batch_episodes
+        # episodes) it copies, reports and saves once
+        learner_s = (args.transitions / rate
+                     + (copy_s + report_s + save_s) / config.batch_episodes)
+        cores = args.episode_cpu_s / learner_s
+        print(f'| {n_states:,} | {rate:,.0f} | {copy_s * 1e3:.1f} | {report_s * 1e3:.1f} | '
+              f'{save_s * 1e3:.1f} | {task_kb:.0f} | {episode_kb:.1f} | {cores:,.0f} |')
+    print('\n| network | build into an empty cache (s) |\n|---|---:|')
+    build_s = 0.0
+    for name in args.network or ['single_section', 'corridor']:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            load_network(name, cache=Path(tmp))
+            build_s += time.perf_counter() - t0
+            print(f'| {name} | {time.perf_counter() - t0:.1f} |')
+    if args.records is not None:
+        evaluation_plan(args.records, build_s)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
