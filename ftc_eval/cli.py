@@ -149,6 +149,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f'{" on " + backend.describe() if backend.is_ray else ""}, '
             f'{result.wall_s:.0f} s wall.\n\n')
     text = head + report.markdown(summary, descriptions=descriptions)
+    bar = report.bar_lines(result.records)
+    if bar:
+        text += '\n' + '\n'.join(bar) + '\n'
     failures = report.failures_markdown(result.failed)
     if failures:
         text += '\n' + failures

@@ -249,6 +249,71 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
             + PAPER_NOTE + '\n\n' + '\n\n'.join(parts) + '\n')
 
 
+#: The bar a controller must clear (docs/RESULTS.md): lower TTS and T_t than no control,
+#: paired by seed with a 95 % interval below 0, in these scenarios ...
+BAR_GAIN_SCENARIOS = ('moderate_incident', 'high', 'high_incident')
+#: ... no worse on average than these controllers there (paired mean difference <= 0) ...
+BAR_RIVALS = ('feedback', 'ql_uncoordinated')
+#: ... and within this many % of no control (paired mean change of TTS and T_t) here.
+BAR_NEUTRAL = {'moderate': 1.0}
+_BAR_METRICS = (('tts_veh_h', 'TTS'), ('travel_time_min', 'T_t'))
+
+
+def _paired(records: Sequence[dict], scenario: str, controller: str, other: str,
+            key: str) -> tuple[list[float], list[float]]:
+    """Per-seed differences ``controller - other`` of ``key`` in ``scenario``, absolute and
+    in % of ``other``, over the seeds both ran successfully."""
+    by = {}
+    for r in records:
+        if r.get('status') == 'ok' and r['scenario'] == scenario:
+            by.setdefault(r['controller'], {})[r['seed']] = metric_value(r['metrics'], key)
+    mine, ref = by.get(controller, {}), by.get(other, {})
+    seeds = sorted(set(mine) & set(ref))
+    return ([mine[s] - ref[s] for s in seeds],
+            [100 * (mine[s] - ref[s]) / ref[s] if ref[s] else math.nan for s in seeds])
+
+
+def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> list[str]:
+    """The bar of docs/RESULTS.md for ``controller``, as a Markdown table: per scenario and
+    rival, the paired mean change of TTS and T_t (% of the rival's, ± 95 % half-width) and
+    whether it passes. Empty when the records hold no run of ``controller``."""
+    scenarios = list(dict.fromkeys(r['scenario'] for r in records
+                                   if r.get('controller') == controller))
+    if not scenarios:
+        return []
+    lines = [f'The bar for {controller}, paired by seed (% change against the row\'s '
+             'reference, mean ± 95 % half-width; pass: against none the interval lies below 0 '
+             f'in {", ".join(BAR_GAIN_SCENARIOS)} and the mean is within '
+             '± ' + ', '.join(f'{v:g} % in {k}' for k, v in BAR_NEUTRAL.items())
+             + f'; against {" and ".join(BAR_RIVALS)} the mean is not above 0):', '',
+             '| scenario | against | seeds | TTS (%) | T_t (%) | pass |',
+             '|---|---|---:|---:|---:|---|']
+    for scenario in scenarios:
+        others = ['none'] + (list(BAR_RIVALS) if scenario in BAR_GAIN_SCENARIOS else [])
+        for other in others:
+            cells, ok, n = [], True, 0
+            for key, _ in _BAR_METRICS:
+                _, pct = _paired(records, scenario, controller, other, key)
+                m, ci, n = mean_ci(pct)
+                cells.append((f'{m:+.1f}' + ('' if math.isnan(ci) else f' ± {ci:.1f}'))
+                             if n else '-')
+                if not n:
+                    ok = False
+                elif other != 'none':
+                    ok = ok and m <= 0
+                elif scenario in BAR_GAIN_SCENARIOS:
+                    ok = ok and math.isfinite(ci) and m + ci < 0
+                elif scenario in BAR_NEUTRAL:
+                    ok = ok and abs(m) <= BAR_NEUTRAL[scenario]
+            if other == 'none' and scenario not in BAR_GAIN_SCENARIOS \
+                    and scenario not in BAR_NEUTRAL:
+                verdict = '(no bar)'
+            else:
+                verdict = 'yes' if ok else 'no'
+            lines.append(f'| {scenario} | {other} | {n} | {cells[0]} | {cells[1]} | {verdict} |')
+    return lines
+
+
 def csv_text(summary: Mapping[str, Mapping[str, dict]]) -> str:
     """Long CSV: scenario, controller, metric, mean, ci95, n, pct_vs_none, paired_diff and
     paired_ci95 (against none, per seed; empty for none), paper, paper_pct."""

@@ -51,6 +51,36 @@ def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
         assert run_key(spec, other, {}, {}) != key
 
 
+def test_bar_lines_by_hand():
+    def rec(scenario, controller, seed, tts, tt):
+        return dict(status='ok', scenario=scenario, controller=controller, seed=seed,
+                    metrics=dict(tts_veh_h=tts, travel_time_min=tt))
+    records = []
+    for seed, base in ((1, 100.0), (2, 200.0), (3, 300.0)):
+        records += [rec('high', 'none', seed, base, 10.0),
+                    # -10 %, -9 %, -11 %: the interval lies below 0
+                    rec('high', 'ql_coordinated', seed, base * (0.9 + (seed - 2) * -0.01), 9.0),
+                    rec('high', 'feedback', seed, base * 0.95, 8.5),   # better T_t
+                    rec('high', 'ql_uncoordinated', seed, base * 0.95, 9.5),
+                    rec('moderate', 'none', seed, base, 10.0),
+                    rec('moderate', 'ql_coordinated', seed, base * 1.02, 10.0)]
+    records.append(rec('high', 'ql_coordinated', 4, 1.0, 1.0))   # no none: not paired
+    lines = report.bar_lines(records)
+    rows = {tuple(c.strip() for c in line.split('|')[1:3]): line.split('|')[3:-1]
+            for line in lines if line.startswith('| high') or line.startswith('| moderate')}
+    n, tts, tt, verdict = (c.strip() for c in rows[('high', 'none')])
+    assert n == '3' and tts.startswith('-10.0 ± ') and tt == '-10.0 ± 0.0' and verdict == 'yes'
+    # ci of (-9, -10, -11) %: s = 1, t(0.975, 2) = 4.303 -> 2.5
+    assert tts == '-10.0 ± 2.5'
+    assert [c.strip() for c in rows[('high', 'feedback')]] == ['3', '-5.3 ± 2.6', '+5.9 ± 0.0',
+                                                              'no']
+    assert rows[('high', 'ql_uncoordinated')][-1].strip() == 'yes'
+    assert [c.strip() for c in rows[('moderate', 'none')]] == ['3', '+2.0 ± 0.0', '+0.0 ± 0.0',
+                                                              'no']
+    assert ('moderate', 'feedback') not in rows
+    assert report.bar_lines([rec('high', 'none', 1, 1.0, 1.0)]) == []
+
+
 def test_mean_ci_hand_computed():
     m, ci, n = report.mean_ci([1.0, 2.0, 3.0])
     # s = 1, t(0.975, 2) = 4.303: 4.303 / sqrt(3)
