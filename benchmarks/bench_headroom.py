@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_headroom.py [--scenario high_incident ...]
                                                   [--seeds 1 2 3 4] [--workers 2]
+                                                  [--demand-factor F]
 
 Runs, paired by seed, on the incident scenarios (every vehicle of the window counted):
 
@@ -17,7 +18,9 @@ Runs, paired by seed, on the incident scenarios (every vehicle of the window cou
   while it lasts: an integral law on the incident section's density,
   v(k) = v(k-1) + K (rho_target - rho(k)), on the 10 km/h grid in [``--vsl-min``, 100].
 
-It prints each variant's paired change against ``none`` in TTS (veh-h) and complete-cohort
+``--demand-factor F`` runs the scenarios at demand level F instead of their own (e.g.
+``--scenario high --demand-factor 1.6 --variant alinea_downstream``: where the recurrent
+bottleneck forms). It prints each variant's paired change against ``none`` in TTS (veh-h) and complete-cohort
 T_t (min), mean and 95 % half-width over the seeds. Results: docs/BENCHMARKS.md.
 """
 from __future__ import annotations
@@ -99,7 +102,10 @@ def make(variant: str, args):
 def one(job) -> dict:
     scenario, seed, variant, args = job
     book = load_scenarios()
-    plan = realise(book.get(scenario), seed)
+    sc = book.get(scenario)
+    if args.demand_factor is not None:
+        sc = dataclasses.replace(sc, demand_factors=(args.demand_factor,))
+    plan = realise(sc, seed)
     result = run(RunSetup(plan, book, net=load_network(plan.scenario.network)),
                  make(variant, args))
     m = result.metrics
@@ -137,6 +143,8 @@ def main(argv=None) -> int:
                    help='incident section density target, veh/km (default 100)')
     p.add_argument('--vsl-gain', type=float, default=1.0, help='km/h per veh/km (default 1)')
     p.add_argument('--vsl-min', type=float, default=30.0, help='km/h (default 30)')
+    p.add_argument('--demand-factor', type=float, default=None,
+                   help="demand level instead of each scenario's own (e.g. 1.6)")
     args = p.parse_args(argv)
     scenarios = args.scenario or ['high_incident', 'moderate_incident']
     variants = args.variant or list(VARIANTS)
