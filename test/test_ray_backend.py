@@ -211,3 +211,20 @@ def test_training_tables_are_the_same_on_ray_and_local_processes(tmp_path,
         np.testing.assert_array_equal(a, b)
     assert local.metadata['mean_reward_per_batch'] == ray.metadata['mean_reward_per_batch']
     assert local.metadata['table_per_batch'] == ray.metadata['table_per_batch']
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.slow
+def test_the_online_loop_gives_the_same_runs_on_ray_and_local_processes(tmp_path):
+    # one iteration of the paper's online loop (the ROS nodes in lockstep, recording a bag)
+    pytest.importorskip('ray')
+    from ftc_ros.ros.online_learning import iterate
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    runs = {}
+    for j, name in enumerate(backends.BACKENDS):
+        report = iterate(tmp_path / name, ['smoke'], 3, None, max_iterations=1,
+                         tolerance=0.01, workers=1, base_domain=domain + 1 + j,
+                         backend=Backend(name))
+        assert (tmp_path / name / 'iter_0' / 'bag_smoke').is_dir()
+        runs[name] = report['iterations'][0]['runs']
+    assert runs['ray'] == runs['local'] and runs['local'][0]['trips'] > 300

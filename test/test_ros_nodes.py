@@ -295,6 +295,29 @@ def test_the_subscriber_gate_opens_when_matched_or_at_the_timeout(context):
     node.destroy_node()
 
 
+def test_nodes_start_with_sigint_at_its_default_under_a_parent_that_ignores_it():
+    # a background job of a script ignores SIGINT and a Ray worker blocks it, and both are
+    # inherited across exec: bring-up's nodes must still stop cleanly on SIGINT
+    import signal
+    import subprocess
+    import sys
+
+    from ftc_ros.ros.bringup import _default_sigint
+    probe = [sys.executable, '-c', 'import signal; print(signal.getsignal(signal.SIGINT), '
+             'signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []))']
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        inherited = subprocess.run(probe, capture_output=True, text=True).stdout.strip()
+        reset = subprocess.run(probe, capture_output=True, text=True,
+                               preexec_fn=_default_sigint).stdout.strip()
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, before)
+    assert inherited == f'{int(signal.SIG_IGN)} True'     # ignored and blocked, as the parent
+    assert reset == '<built-in function default_int_handler> False'
+
+
 def test_online_loop_convergence_rule():
     from ftc_ros.ros.online_learning import converged
     h = [dict(travel_time_min=t, onramp_queue_m=q, arterial_queue_m=50.0)

@@ -88,6 +88,15 @@ class Process:
     popen: subprocess.Popen
 
 
+def _default_sigint() -> None:
+    """In a node's process before it starts: SIGINT back to its default, and unblocked. A
+    parent that ignores SIGINT (a background job of a script) or blocks it (a Ray worker)
+    passes that on across exec, and the node could not be stopped cleanly (the recorder
+    would leave its bag without metadata)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def node_command(name: str, overrides: Sequence[tuple]) -> list[str]:
     """The command line that starts node ``name`` with parameter ``overrides``."""
     module, params = NODES[name]
@@ -204,7 +213,8 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     def start(name: str, mode: str = 'w') -> subprocess.Popen:
         log = open(log_dir / f'{name}.log', mode)
         return subprocess.Popen(node_command(name, overrides_of[name]), stdout=log,
-                                stderr=subprocess.STDOUT, env=env)
+                                stderr=subprocess.STDOUT, env=env,
+                                preexec_fn=_default_sigint)
 
     try:
         for name, _ in order + [('sim', sim)]:

@@ -1,14 +1,18 @@
 """The paper's online loop: deploy through ROS, record, learn from the bags, repeat.
 
     online_learning --out runs/online [--scenario moderate ...] [--seed 1]
-                    [--max-iterations 10] [--workers 2]
+                    [--max-iterations 10] [--workers 2] [--backend ray [--address A]]
 
 Iteration i runs every scenario through the ROS nodes (:func:`ftc_ros.ros.bringup.bring_up`,
 the agent on table i, exploring unless ``--greedy``), records each run to a bag and learns
 table i + 1 from the bags (:func:`ftc_ros.ros.bags.learn_from_bags`), until the mean T_t,
 w_o and w_a change by less than ``--tolerance`` over three iterations or
 ``--max-iterations``.  Everything is kept under ``OUT/iter_<i>/``; an interrupted loop
-resumes.  Units: T_t in min, queues in m.  See docs/AGENT.md ("The paper's online loop").
+resumes.  An iteration's runs go to ``--workers`` local processes, or with ``--backend ray``
+to Ray tasks (each run its own ROS domain and a fresh worker process; the nodes, the bags
+and ``OUT`` must then be on the machine or a shared file system every Ray node sees,
+docs/SCALE_OUT.md).  Units: T_t in min, queues in m.  See docs/AGENT.md ("The paper's
+online loop").
 """
 from __future__ import annotations
 
@@ -22,6 +26,7 @@ import shutil
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.ros.bags import learn_from_bags
 from ftc_ros.ros.bringup import BringupOptions, bring_up
@@ -63,8 +68,9 @@ def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool
 
 def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             max_iterations: int, tolerance: float, workers: int, base_domain: int,
-            explore: bool = True) -> dict:
-    """Run the loop (see the module docstring); returns the report."""
+            explore: bool = True, backend: backends.Backend | None = None) -> dict:
+    """Run the loop (see the module docstring); returns the report.  ``backend``: where an
+    iteration's runs go (None: local processes)."""
     out.mkdir(parents=True, exist_ok=True)
     current = out / 'iter_0' / 'table.npz'
     if not current.exists():
@@ -79,8 +85,12 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
         else:
             jobs = [(sc, seed, folder / 'table.npz', folder / f'bag_{sc}', folder / f'log_{sc}',
                      base_domain + j, explore, 1000 * i + j) for j, sc in enumerate(scenarios)]
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                runs = list(pool.map(_run_one, jobs))
+            if backend is not None and backend.is_ray:
+                with backends.ray_tasks(backend, workers, fresh_process=True) as remote:
+                    runs = remote.map(_run_one, jobs)
+            else:
+                with ProcessPoolExecutor(max_workers=workers) as pool:
+                    runs = list(pool.map(_run_one, jobs))
             done.write_text(json.dumps(runs, indent=1))
         means = {k: sum(r[k] for r in runs) / len(runs) for k in WATCHED}
         history.append(dict(iteration=i, **means, runs=runs))
@@ -115,16 +125,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--greedy', action='store_true', help='deploy without exploring')
     p.add_argument('--base-domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0))
                    + 1, help='ROS domain of the first parallel run (default: ours + 1)')
+    backends.add_arguments(p)
     args = p.parse_args(argv)
     scenarios = args.scenario or list(PAPER_SCENARIOS)
     try:
+        backend = backends.from_arguments(args)
         book = load_scenarios()
         for sc in scenarios:
             book.get(sc)
         report = iterate(args.out, scenarios, args.seed, args.table, args.max_iterations,
                          args.tolerance, args.workers, args.base_domain,
-                         explore=not args.greedy)
-    except (ConfigError, RuntimeError, FileNotFoundError) as exc:
+                         explore=not args.greedy, backend=backend)
+    except (ConfigError, RuntimeError, FileNotFoundError) as exc:   # BackendError too
         print(f'error: {exc}', file=sys.stderr)
         return 2
     print('| iteration | T_t (min) | w_o (m) | w_a (m) |')
