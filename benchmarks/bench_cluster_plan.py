@@ -15,8 +15,9 @@ drawn over the same state space:
 It prints them, and the number of cores at which the learner would be busy all the time,
 given an episode's CPU cost (``--episode-cpu-s``, the single-section episode by default)
 and its transitions (``--transitions``).  Training parallelises over the episodes of one
-batch only (``batch_episodes`` of ``config/agent.yaml``), so the plan also names the batch
-size a cluster needs.
+batch only (``batch_episodes`` of ``config/agent.yaml``), so the training plan (the wall time
+of ``--budget-episodes`` episodes on 16, 64 and 256 cores) is given with the shipped batch
+and with a batch as large as the cluster.
 
 With ``--records`` (an evaluation's ``runs.json``, or the run cache's folder) it also prints the plan of the
 evaluation on 16, 64 and 256 cores: the runs are independent, so the wall time is the
@@ -99,6 +100,29 @@ def evaluation_plan(records_path: Path, build_s: float) -> None:
         print(f'| {cores} | {(schedule_s(walls, cores) + build_s) / 60:.1f} |')
 
 
+def training_plan(args, cost: dict, n_states: int, shipped_batch: int) -> None:
+    """Print the wall time of ``--budget-episodes`` training episodes on 16, 64 and 256
+    cores: a batch runs its episodes in parallel (one round when batch = cores), then the
+    learner applies their transitions, copies, reports and saves the table, and every task
+    receives a copy of it (at ``--bandwidth-mb-s``)."""
+    def batch_s(batch: int, cores: int) -> float:
+        rounds = -(-batch // cores)
+        learner = (batch * args.transitions / cost['rate'] + cost['batch_s']
+                   + batch * cost['task_mb'] / args.bandwidth_mb_s)
+        return rounds * args.episode_cpu_s + learner
+    print(f'\n{args.budget_episodes:,} training episodes of {args.episode_cpu_s:.1f} CPU s, '
+          f'a table of {n_states:,} states ({cost["task_mb"]:.1f} MB per task, sent at '
+          f'{args.bandwidth_mb_s:.0f} MB/s):')
+    print('| cores | batch_episodes | learner share of a batch | wall time (h) |')
+    print('|---:|---:|---:|---:|')
+    for cores in (16, 64, 256):
+        for batch in (shipped_batch, cores):
+            t = batch_s(batch, cores)
+            share = 1 - -(-batch // cores) * args.episode_cpu_s / t
+            hours = args.budget_episodes / batch * t / 3600
+            print(f'| {cores} | {batch} | {share:.0%} | {hours:,.1f} |')
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--states', type=int, nargs='+', default=[933, 7221, 30000],
@@ -112,6 +136,12 @@ def main(argv=None) -> int:
     p.add_argument('--network', action='append',
                    help='networks to build into an empty cache (default: single_section, '
                         'corridor)')
+    p.add_argument('--budget-episodes', type=int, default=367_404,
+                   help="training episodes to plan for (default: the paper's convergence "
+                        'rule at its bins, a lower bound, docs/AGENT.md)')
+    p.add_argument('--bandwidth-mb-s', type=float, default=1000.0,
+                   help='what the driver sends tasks per second, MB/s (an assumption; '
+                        'default 1000)')
     p.add_argument('--records', type=Path,
                    help="an evaluation's runs.json, or its run cache folder: print the "
                         "evaluation's cluster plan (full-length runs only)")
@@ -124,6 +154,7 @@ def main(argv=None) -> int:
     print('| states | updates/s | copy (ms) | convergence report (ms) | save (ms) | '
           'task table (kB) | episode transitions (kB) | cores the learner keeps up with |')
     print('|---:|---:|---:|---:|---:|---:|---:|---:|')
+    costs = {}
     for n_states in args.states:
         states = random_states(sizes, n_states, rng)
         table = QTable(config.spec(), config.gamma, config.tolerance)
@@ -146,6 +177,8 @@ def main(argv=None) -> int:
         learner_s = (args.transitions / rate
                      + (copy_s + report_s + save_s) / config.batch_episodes)
         cores = args.episode_cpu_s / learner_s
+        costs[n_states] = dict(rate=rate, batch_s=copy_s + report_s + save_s,
+                               task_mb=task_kb / 1e3)
         print(f'| {n_states:,} | {rate:,.0f} | {copy_s * 1e3:.1f} | {report_s * 1e3:.1f} | '
               f'{save_s * 1e3:.1f} | {task_kb:.0f} | {episode_kb:.1f} | {cores:,.0f} |')
     print('\n| network | build into an empty cache (s) |\n|---|---:|')
@@ -156,6 +189,7 @@ def main(argv=None) -> int:
             load_network(name, cache=Path(tmp))
             build_s += time.perf_counter() - t0
             print(f'| {name} | {time.perf_counter() - t0:.1f} |')
+    training_plan(args, costs[max(costs)], max(costs), config.batch_episodes)
     if args.records is not None:
         evaluation_plan(args.records, build_s)
     return 0
