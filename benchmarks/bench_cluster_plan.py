@@ -139,6 +139,9 @@ def main(argv=None) -> int:
     p.add_argument('--budget-episodes', type=int, default=367_404,
                    help="training episodes to plan for (default: the paper's convergence "
                         'rule at its bins, a lower bound, docs/AGENT.md)')
+    p.add_argument('--plan-states', type=int, default=7221,
+                   help="the table size of the training plan (the measured size nearest it; "
+                        "default: the paper's bins after 200 episodes, docs/AGENT.md)")
     p.add_argument('--bandwidth-mb-s', type=float, default=1000.0,
                    help='what the driver sends tasks per second, MB/s (an assumption; '
                         'default 1000)')
@@ -189,7 +192,8 @@ def main(argv=None) -> int:
             load_network(name, cache=Path(tmp))
             build_s += time.perf_counter() - t0
             print(f'| {name} | {time.perf_counter() - t0:.1f} |')
-    training_plan(args, costs[max(costs)], max(costs), config.batch_episodes)
+    plan_states = min(costs, key=lambda n: abs(n - args.plan_states))
+    training_plan(args, costs[plan_states], plan_states, config.batch_episodes)
     if args.records is not None:
         evaluation_plan(args.records, build_s)
     return 0
