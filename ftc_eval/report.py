@@ -275,8 +275,9 @@ def _paired(records: Sequence[dict], scenario: str, controller: str, other: str,
 
 def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> list[str]:
     """The bar of docs/RESULTS.md for ``controller``, as a Markdown table: per scenario and
-    rival, the paired mean change of TTS and T_t (% of the rival's, ± 95 % half-width) and
-    whether it passes. Empty when the records hold no run of ``controller``."""
+    rival that ran, the paired mean change of TTS and T_t (% of the rival's, ± 95 %
+    half-width) and whether it passes. Empty when the records hold no run of
+    ``controller``."""
     scenarios = list(dict.fromkeys(r['scenario'] for r in records
                                    if r.get('controller') == controller))
     if not scenarios:
@@ -288,8 +289,10 @@ def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> li
              + f'; against {" and ".join(BAR_RIVALS)} the mean is not above 0):', '',
              '| scenario | against | seeds | TTS (%) | T_t (%) | pass |',
              '|---|---|---:|---:|---:|---|']
+    ran = {(r['scenario'], r['controller']) for r in records if r.get('status') == 'ok'}
     for scenario in scenarios:
-        others = ['none'] + (list(BAR_RIVALS) if scenario in BAR_GAIN_SCENARIOS else [])
+        others = ['none'] + [c for c in BAR_RIVALS if scenario in BAR_GAIN_SCENARIOS
+                             and (scenario, c) in ran]
         for other in others:
             cells, ok, n = [], True, 0
             for key, _ in _BAR_METRICS:

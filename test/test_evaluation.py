@@ -79,6 +79,11 @@ def test_bar_lines_by_hand():
                                                               'no']
     assert ('moderate', 'feedback') not in rows
     assert report.bar_lines([rec('high', 'none', 1, 1.0, 1.0)]) == []
+    # a rival that did not run gets no row
+    alone = report.bar_lines([rec('high', 'none', 1, 1.0, 1.0),
+                              rec('high', 'ql_coordinated', 1, 0.9, 0.9)])
+    assert [line.split('|')[2].strip() for line in alone if line.startswith('| high')] == \
+        ['none']
 
 
 def test_mean_ci_hand_computed():
