@@ -8,6 +8,7 @@ described by one value, :class:`RunSetup`; :class:`RunHooks` observe it. Units: 
 from __future__ import annotations
 
 from collections.abc import Callable
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 import shutil
@@ -188,6 +189,8 @@ class Episode:
         self._started = self._cleared = False
 
     def open(self) -> Episode:
+        if self.setup.demand is None:   # read the demand (field data included) once a run
+            self.setup = dataclasses.replace(self.setup, demand=self.setup.demand_table())
         self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
         try:
             self.sim = prepare_run(self.setup, self._run_dir)
@@ -277,7 +280,7 @@ def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -
     plan = setup.plan
     with Episode(setup) as episode:
         sim = episode.sim
-        signals = signal_control(setup, sim.net)
+        signals = signal_control(episode.setup, sim.net)
         if signals is not None:
             signals.start(sim)
         controller.reset(control_layout(sim, plan))

@@ -217,7 +217,7 @@ class ControlLoop:
         setup = RunSetup(self.plan, self.book, net=self.net, measure=False)
         self._episode = Episode(setup).open()
         sim = self._episode.sim
-        self._signals = signal_control(setup, sim.net)
+        self._signals = signal_control(self._episode.setup, sim.net)
         if self._signals is not None:
             self._signals.start(sim)
         layout = control_layout(sim, self.plan)
