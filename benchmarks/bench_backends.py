@@ -28,8 +28,8 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ftc_eval.cli import parse_seeds  # noqa: E402
-from ftc_eval.harness import evaluate, grid  # noqa: E402
+from eval_grid import add_grid_arguments, grid_specs  # noqa: E402
+from ftc_eval.harness import evaluate  # noqa: E402
 from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.backends import BACKENDS, Backend  # noqa: E402
 from ftc_ros.training.coordinated import train  # noqa: E402
@@ -42,18 +42,13 @@ def _without_wall_time(records):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scenario', action='append')
-    p.add_argument('--controller', action='append')
-    p.add_argument('--seeds', default='1-2')
-    p.add_argument('--duration', type=float, default=1200.0, help='simulated s per run')
-    p.add_argument('--warmup', type=float, default=600.0, help='warm-up s per run')
+    add_grid_arguments(p)
     p.add_argument('--workers', type=int, default=2, help='processes, or Ray tasks in flight')
     p.add_argument('--episodes', type=int, default=0,
                    help='training episodes per backend (0: no training figure)')
     p.add_argument('--train-seed', type=int, default=1)
     args = p.parse_args(argv)
-    specs = grid(args.scenario or ['moderate', 'high'], args.controller or ['none', 'alinea'],
-                 parse_seeds(args.seeds), duration_s=args.duration, warmup_s=args.warmup)
+    specs = grid_specs(args)
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, {args.workers} workers, '
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
     walls, records = {}, {}
