@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Iterator, Sequence
 import contextlib
+import dataclasses
 from dataclasses import dataclass
 import importlib.util
 import logging
@@ -164,16 +165,34 @@ class RayTasks:
         self._options = dict(num_cpus=1, max_retries=RAY_RETRIES,
                              max_calls=1 if fresh_process else 0)
 
-    def as_completed(self, fn: Callable, items: Sequence) -> Iterator[tuple[int, object]]:
+    def as_completed(self, fn: Callable, items: Sequence, *, shared: str | None = None
+                     ) -> Iterator[tuple[int, object]]:
         """Run ``fn(item)`` for every item; yield ``(index, result)`` as each finishes.
 
         ``result`` is what ``fn`` returned, or a :class:`WorkerLost` when the task's worker
         died on every attempt.  An exception raised by ``fn`` is raised here (Ray's
         ``RayTaskError``, also an instance of the original exception's class).  Tasks not
         yet finished when the caller stops are cancelled.
+
+        ``shared`` names a field of the items (dataclasses) that holds one object for all
+        of them (a batch's frozen Q-table): it is serialised into Ray's object store once
+        (``ray.put``) and each task gets it back in place of the field, instead of a copy
+        inside every task's arguments (:func:`split_shared`).
         """
         ray = self._ray
-        remote = ray.remote(**self._options)(fn)
+        if shared is None:
+            remote = ray.remote(**self._options)(fn)
+
+            def submit(item):
+                return remote.remote(item)
+        else:
+            value, stripped = split_shared(items, shared)
+            items = stripped
+            value_ref = ray.put(value)
+            remote = ray.remote(**self._options)(_call_with_shared)
+
+            def submit(item):
+                return remote.remote(fn, shared, item, value_ref)
         queue = iter(enumerate(items))
         pending: dict = {}
 
@@ -182,7 +201,7 @@ class RayTasks:
                 nxt = next(queue, None)
                 if nxt is None:
                     return
-                pending[remote.remote(nxt[1])] = nxt[0]
+                pending[submit(nxt[1])] = nxt[0]
 
         try:
             top_up()
@@ -204,15 +223,35 @@ class RayTasks:
             for ref in pending:
                 ray.cancel(ref, force=True)
 
-    def map(self, fn: Callable, items: Sequence) -> list:
+    def map(self, fn: Callable, items: Sequence, *, shared: str | None = None) -> list:
         """``[fn(item) for item in items]`` as Ray tasks, in the items' order; raises what a
-        task raised, or :class:`WorkerLost`."""
+        task raised, or :class:`WorkerLost`.  ``shared``: as in :meth:`as_completed`."""
         results: list = [None] * len(items)
-        for index, result in self.as_completed(fn, items):
+        for index, result in self.as_completed(fn, items, shared=shared):
             if isinstance(result, WorkerLost):
                 raise result
             results[index] = result
         return results
+
+
+def split_shared(items: Sequence, field: str) -> tuple[object, list]:
+    """(the object every item holds in ``field``, the items with ``field`` None).
+
+    Raises:
+        ValueError: No items, or items that do not all hold the same object there.
+    """
+    if not items:
+        raise ValueError(f'no items to share {field!r} between')
+    value = getattr(items[0], field)
+    if any(getattr(item, field) is not value for item in items):
+        raise ValueError(f'the items do not all hold the same {field!r}')
+    return value, [dataclasses.replace(item, **{field: None}) for item in items]
+
+
+def _call_with_shared(fn: Callable, field: str, item, value):
+    """``fn(item)`` with ``value`` (resolved by Ray from the object store) put back in
+    ``field``."""
+    return fn(dataclasses.replace(item, **{field: value}))
 
 
 @contextlib.contextmanager

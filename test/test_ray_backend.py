@@ -1,6 +1,7 @@
 """Tests of the backend choice (ftc_ros.backends): the options and their errors (pure), and
 small real SUMO runs on a local Ray instance of 2 CPUs: the same records and tables as the
 local processes, a killed task's process retried, a killed driver resumed from the cache."""
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -61,6 +62,39 @@ def test_ray_backend_without_ray_says_how_to_install_it(tmp_path, capsys, monkey
     with pytest.raises(BackendError, match='requirements-ray.txt'):
         with backends.ray_tasks(RAY, 1):
             pass
+
+
+@dataclasses.dataclass(frozen=True)
+class _Task:
+    n: int
+    table: object = None
+
+
+def _scaled(task):
+    return task.n * task.table['k'], id(task.table) != 0
+
+
+def test_split_shared_needs_one_object_in_every_item():
+    table = {'k': 3}
+    value, stripped = backends.split_shared([_Task(1, table), _Task(2, table)], 'table')
+    assert value is table and stripped == [_Task(1), _Task(2)]
+    with pytest.raises(ValueError, match="same 'table'"):
+        backends.split_shared([_Task(1, table), _Task(2, {'k': 3})], 'table')
+    with pytest.raises(ValueError, match='no items'):
+        backends.split_shared([], 'table')
+
+
+@pytest.mark.slow
+def test_a_shared_field_is_put_once_and_given_back_to_every_task(monkeypatch):
+    pytest.importorskip('ray')
+    path = os.environ.get('PYTHONPATH')   # the workers import this module's task type
+    monkeypatch.setenv('PYTHONPATH', str(HERE) + (os.pathsep + path if path else ''))
+    table = {'k': 3}
+    tasks = [_Task(n, table) for n in range(5)]
+    with backends.ray_tasks(RAY, 2) as remote:
+        shared = remote.map(_scaled, tasks, shared='table')
+        inline = remote.map(_scaled, tasks)
+    assert shared == inline == [(3 * n, True) for n in range(5)]
 
 
 def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path, capsys):

@@ -76,6 +76,26 @@ def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(single_se
               runner=fake_runner)
 
 
+def test_save_every_saves_after_every_nth_batch_and_after_the_last(monkeypatch, tmp_path):
+    import ftc_ros.training.coordinated as coordinated
+    saved = []
+    monkeypatch.setattr(coordinated, 'save_qtable',
+                        lambda path, table, meta: saved.append(meta['episodes']))
+    cfg = dataclasses.replace(CONFIG, coordinated=False)
+    opts = TrainingOptions(10, seed=5, scenario=_Scenario(), book=object(),
+                           out=tmp_path / 'q.npz', save_every=2)
+    monkeypatch.setattr(coordinated, 'load_network', lambda name: None)
+    every_second = train(cfg, opts, runner=fake_runner)
+    assert saved == [4, 8, 10]            # batches 2 and 4, and the last (5)
+    saved.clear()
+    every = train(cfg, dataclasses.replace(opts, save_every=1), runner=fake_runner)
+    assert saved == [2, 4, 6, 8, 10]
+    assert_same_table(every.table, every_second.table)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match='save_every'):
+            dataclasses.replace(opts, save_every=bad)
+
+
 # -- Real SUMO runs ---------------------------------------------------------------------
 
 @pytest.mark.requires_sumo

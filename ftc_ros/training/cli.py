@@ -40,6 +40,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="training scenario of scenarios.yaml (default: the config's "
                              "training.scenario, the single section; corridor_training "
                              "learns on the corridor, every section updating the one table)")
+    parser.add_argument('--save-every', type=int, default=1, metavar='N',
+                        help='save the table after every N batches and after the last '
+                             '(default 1; a killed run resumes from the last save)')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     parser.add_argument('--uncoordinated', action='store_true',
                         help='train the three uncoordinated sub-agents (VSL, RM, LC; no '
@@ -69,7 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = TrainingOptions(args.episodes or config.episodes, seed,
                                   args.workers or config.workers, out=out,
                                   progress=not args.no_progress,
-                                  scenario=_scenario(args.scenario), backend=backend)
+                                  scenario=_scenario(args.scenario), backend=backend,
+                                  save_every=args.save_every)
         result = train(config, options, table=table, episodes_done=done, prior=prior)
     except (ConfigError, QTableError, FileNotFoundError, ValueError,
             backends.BackendError) as exc:
@@ -98,7 +102,8 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         seed = config.seed if args.seed is None else int(args.seed)
         options = TrainingOptions(args.episodes or config.episodes, seed,
                                   args.workers or config.workers, out=out,
-                                  progress=not args.no_progress, backend=backend)
+                                  progress=not args.no_progress, backend=backend,
+                                  save_every=args.save_every)
         tables, meta = train_uncoordinated(config, options)
     except (ConfigError, FileNotFoundError, ValueError, backends.BackendError) as exc:
         print(f'train_agent: {exc}', file=sys.stderr)

@@ -4,7 +4,8 @@ Yuan and Ioannou, subsection "Freeway Traffic Control Agent": episodes of the ``
 scenario (30 min, 5 min warm-up, an incident with probability 0.2, a demand level drawn
 per episode), repeated until the Q-values converge. Episodes explore on frozen tables in
 workers and the learner applies them in episode order (:mod:`ftc_ros.training.loop`); the
-table is saved atomically after every batch, so a killed run resumes (docs/AGENT.md).
+table is saved atomically after every batch (or every ``save_every``), so a killed run
+resumes (docs/AGENT.md).
 """
 from __future__ import annotations
 
@@ -167,10 +168,10 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
         return [EpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
                 for e in range(start, stop)]
 
-    for tasks, results in episode_batches(batch_tasks, first, last, config.batch_episodes,
-                                          runner, options.workers,
-                                          desc='train_agent' if options.progress else None,
-                                          postfix=lambda: postfix, backend=options.backend):
+    for number, (tasks, results) in enumerate(episode_batches(
+            batch_tasks, first, last, config.batch_episodes, runner, options.workers,
+            desc='train_agent' if options.progress else None, postfix=lambda: postfix,
+            backend=options.backend, shared='table'), start=1):
         batch: list[Transition] = [tr for r in results for tr in r.transitions]
         agent.apply_transitions(batch)
         mean_reward = float(np.mean([t.reward for t in batch])) if batch else float('nan')
@@ -179,7 +180,7 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
         reports.append(BatchReport(done, mean_reward, len(batch), conv))
         metadata = _metadata(config, seed, done, options.episodes, scenario, reports, conv,
                              time.monotonic() - started, prior or {})
-        if out is not None:
+        if options.saves_after(number, done == last):
             save_qtable(out, table, metadata)
         postfix.update(reward=f'{mean_reward:.3f}', converged=f'{conv["share_converged"]:.1%}')
     return TrainingResult(table, last, tuple(reports), time.monotonic() - started, metadata)

@@ -30,9 +30,12 @@ class TrainingOptions:
             config's ``scenario`` from the book.
         book: Scenario book; None loads ``scenarios.yaml``.
         out: Where the table (or, uncoordinated, the folder of the three tables) is saved
-            after every batch, atomically; None saves nothing.
+            atomically, after every ``save_every`` batches and after the last; None saves
+            nothing.
         progress: Show a tqdm bar.
         backend: Where the episodes run (``ftc_ros.backends``); None: local processes.
+        save_every: Save after every this many batches (>= 1; 1: after each).  A killed
+            run resumes from the last save, so it reruns at most ``save_every`` batches.
     """
 
     episodes: int
@@ -43,24 +46,34 @@ class TrainingOptions:
     out: Path | None = None
     progress: bool = False
     backend: Backend | None = None
+    save_every: int = 1
 
     def __post_init__(self):
         if self.episodes < 1 or self.workers < 1:
             raise ValueError(f'episodes and workers must be >= 1, got {self.episodes} and '
                              f'{self.workers}')
+        if isinstance(self.save_every, bool) or not isinstance(self.save_every, int) \
+                or self.save_every < 1:
+            raise ValueError(f'save_every must be an integer >= 1, got {self.save_every!r}')
+
+    def saves_after(self, batch_number: int, last_batch: bool) -> bool:
+        """Whether the table is saved after batch ``batch_number`` (1-based) of this call."""
+        return self.out is not None and (last_batch or batch_number % self.save_every == 0)
 
 
 def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: int,
                     batch_episodes: int, runner: Callable, workers: int, *,
                     desc: str | None = None, postfix: Callable[[], dict] | None = None,
-                    backend: Backend | None = None):
+                    backend: Backend | None = None, shared: str | None = None):
     """Run episodes ``first`` .. ``last - 1`` in batches; yield (tasks, results) per batch.
 
     ``batch_tasks(start, stop)`` makes a batch's tasks (on a table frozen for the batch);
     they run in ``workers`` spawned processes (in this one for 1), or as Ray tasks with
     ``workers`` in flight, and the results come back in episode order, so the learner
     applies them in the same order on any worker count and backend.  ``backend`` None is
-    local processes.
+    local processes.  ``shared`` names the tasks' field that holds the batch's frozen
+    table(s): on Ray it is put into the object store once per batch rather than sent with
+    every task (:meth:`ftc_ros.backends.RayTasks.map`).
     With ``desc`` a tqdm bar counts the episodes (``postfix()`` after each batch).  The
     pool (or the Ray connection) and the bar are closed at the end, also on error.
     """
@@ -73,7 +86,7 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
             remote = stack.enter_context(ray_tasks(backend, workers))
 
             def run_batch(tasks):
-                return remote.map(runner, tasks)
+                return remote.map(runner, tasks, shared=shared)
         elif workers > 1:
             pool = multiprocessing.get_context('spawn').Pool(workers)
             stack.callback(pool.join)

@@ -73,7 +73,7 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
     """Train the three sub-agents as :func:`~ftc_ros.training.coordinated.train` trains the
     joint one: same episode seeds, same batches of ``config.batch_episodes`` on frozen
     tables, transitions applied in episode order; with ``options.out`` (a folder) the three
-    tables are saved atomically after every batch.
+    tables are saved atomically after every batch (or every ``options.save_every``).
 
     Returns:
         (tables by sub-agent, metadata of the last save).
@@ -96,11 +96,12 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
         return [SubEpisodeTask(e, episode_seed(seed, e), frozen, config, scenario, book)
                 for e in range(start, stop)]
 
-    for tasks, results in episode_batches(
-            batch_tasks, episodes_done, episodes_done + episodes, config.batch_episodes,
+    last = episodes_done + episodes
+    for number, (tasks, results) in enumerate(episode_batches(
+            batch_tasks, episodes_done, last, config.batch_episodes,
             runner, options.workers,
             desc='train_agent --uncoordinated' if options.progress else None,
-            backend=options.backend):
+            backend=options.backend, shared='tables'), start=1):
         for kind in SUB_AGENTS:
             learners[kind].apply_transitions([tr for r in results
                                               for tr in r.transitions[kind]])
@@ -121,7 +122,7 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
                        capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
                        capacity_incident_veh_h=config.capacity_incident_veh_h,
                        coordinated=False, config_file=config.path))
-        if out_dir is not None:
+        if options.saves_after(number, done == last):
             for kind, path in table_paths(out_dir).items():
                 conv = tables[kind].convergence_report(config.window).as_dict()
                 save_qtable(path, tables[kind], dict(metadata, sub_agent=kind,
