@@ -9,7 +9,7 @@ drawn over the same state space:
 - the learner's update rate (``QAgent.apply_transitions``, transitions/s);
 - the per-batch learner work: the frozen copy, the convergence report, saving the table;
 - what goes over the wire: the pickled size of a task's table and of an episode's
-  transitions;
+  transitions, and the time to serialise the table;
 - what a fresh worker pays once: building the networks into an empty cache (netconvert).
 
 It prints them, and the number of cores at which the learner would be busy all the time,
@@ -19,17 +19,25 @@ batch only (``batch_episodes`` of ``config/agent.yaml``), so the training plan (
 of ``--budget-episodes`` episodes on 16, 64 and 256 cores) is given with the shipped batch
 and with a batch as large as the cluster.
 
+On Ray the trainers put a batch's frozen table into the object store once
+(``ray.put``, ``RayTasks.map(..., shared='table')``) rather than inside every task's
+arguments; ``--ray-batch B`` measures both ways on a local Ray instance (``--ray-cpus``):
+the wall time of a batch of B tasks that only read the table, at the plan's table size.
+The plan gives both (``--save-every``: the table saved every so many batches).
+
 With ``--records`` (an evaluation's ``runs.json``, or the run cache's folder) it also prints the plan of the
 evaluation on 16, 64 and 256 cores: the runs are independent, so the wall time is the
 greedy schedule of the measured run times (longest first) over the cores, plus a network
 build per node.
 
     .venv/bin/python benchmarks/bench_cluster_plan.py [--states 933 7221 30000] \
-        [--network single_section --network corridor] [--records evaluation/runs.json]
+        [--network single_section --network corridor] [--records evaluation/runs.json] \
+        [--ray-batch 16 --ray-cpus 2] [--save-every 1]
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import heapq
 import io
 import json
@@ -103,24 +111,60 @@ def evaluation_plan(records_path: Path, build_s: float) -> None:
 def training_plan(args, cost: dict, n_states: int, shipped_batch: int) -> None:
     """Print the wall time of ``--budget-episodes`` training episodes on 16, 64 and 256
     cores: a batch runs its episodes in parallel (one round when batch = cores), then the
-    learner applies their transitions, copies, reports and saves the table, and every task
-    receives a copy of it (at ``--bandwidth-mb-s``)."""
-    def batch_s(batch: int, cores: int) -> float:
+    learner applies their transitions, copies, reports and saves the table (every
+    ``--save-every`` batches), and ships it: serialised and sent (at ``--bandwidth-mb-s``)
+    with every task, or once per batch into the object store."""
+    ship_once = cost['serialise_s'] + cost['task_mb'] / args.bandwidth_mb_s
+
+    def batch_s(batch: int, cores: int, per_task: bool) -> float:
         rounds = -(-batch // cores)
-        learner = (batch * args.transitions / cost['rate'] + cost['batch_s']
-                   + batch * cost['task_mb'] / args.bandwidth_mb_s)
+        learner = (batch * args.transitions / cost['rate'] + cost['copy_report_s']
+                   + cost['save_s'] / args.save_every
+                   + (batch if per_task else 1) * ship_once)
         return rounds * args.episode_cpu_s + learner
     print(f'\n{args.budget_episodes:,} training episodes of {args.episode_cpu_s:.1f} CPU s, '
-          f'a table of {n_states:,} states ({cost["task_mb"]:.1f} MB per task, sent at '
-          f'{args.bandwidth_mb_s:.0f} MB/s):')
-    print('| cores | batch_episodes | learner share of a batch | wall time (h) |')
-    print('|---:|---:|---:|---:|')
+          f'a table of {n_states:,} states ({cost["task_mb"]:.1f} MB, serialised in '
+          f'{cost["serialise_s"] * 1e3:.0f} ms, sent at {args.bandwidth_mb_s:.0f} MB/s), '
+          f'saved every {args.save_every} batch(es):')
+    print('| cores | batch_episodes | table shipped | learner share of a batch | '
+          'wall time (h) |')
+    print('|---:|---:|---|---:|---:|')
     for cores in (16, 64, 256):
         for batch in (shipped_batch, cores):
-            t = batch_s(batch, cores)
-            share = 1 - -(-batch // cores) * args.episode_cpu_s / t
-            hours = args.budget_episodes / batch * t / 3600
-            print(f'| {cores} | {batch} | {share:.0%} | {hours:,.1f} |')
+            for per_task in (True, False):
+                t = batch_s(batch, cores, per_task)
+                share = 1 - -(-batch // cores) * args.episode_cpu_s / t
+                hours = args.budget_episodes / batch * t / 3600
+                print(f'| {cores} | {batch} | {"with every task" if per_task else "once"} | '
+                      f'{share:.0%} | {hours:,.1f} |')
+
+
+@dataclasses.dataclass(frozen=True)
+class _ReadTask:
+    """A task that only reads its table (the shipping cost, without an episode)."""
+
+    episode: int
+    table: object = None
+
+
+def _read_table(task: _ReadTask) -> int:
+    return task.episode + len(task.table)
+
+
+def ray_shipping(table, batch: int, cpus: int, repeat: int = 3) -> None:
+    """Print the wall time of a batch of ``batch`` table-reading tasks on a local Ray
+    instance of ``cpus`` CPUs, the table inside every task against put once."""
+    from ftc_ros.backends import Backend, ray_tasks
+    tasks = [_ReadTask(e, table) for e in range(batch)]
+    with ray_tasks(Backend('ray'), cpus) as remote:
+        remote.map(_read_table, tasks[:cpus])                       # start the workers
+        inline = timed(lambda: remote.map(_read_table, tasks), repeat)
+        once = timed(lambda: remote.map(_read_table, tasks, shared='table'), repeat)
+    print(f'\nA batch of {batch} tasks reading a table of {len(table):,} states, local Ray '
+          f'on {cpus} CPUs (best of {repeat}):')
+    print('| table shipped | batch wall time (s) |\n|---|---:|')
+    print(f'| with every task | {inline:.2f} |\n| once (ray.put) | {once:.2f} |')
+    print(f'ratio: {inline / once:.2f}x')
 
 
 def main(argv=None) -> int:
@@ -145,6 +189,12 @@ def main(argv=None) -> int:
     p.add_argument('--bandwidth-mb-s', type=float, default=1000.0,
                    help='what the driver sends tasks per second, MB/s (an assumption; '
                         'default 1000)')
+    p.add_argument('--save-every', type=int, default=1,
+                   help='the plan saves the table every N batches (train_agent --save-every)')
+    p.add_argument('--ray-batch', type=int, default=None, metavar='B',
+                   help='measure shipping the plan-sized table to B tasks on local Ray, '
+                        'inside every task and once per batch (needs Ray)')
+    p.add_argument('--ray-cpus', type=int, default=2, help='CPUs of that Ray instance')
     p.add_argument('--records', type=Path,
                    help="an evaluation's runs.json, or its run cache folder: print the "
                         "evaluation's cluster plan (full-length runs only)")
@@ -155,8 +205,9 @@ def main(argv=None) -> int:
     print(f'state space {sizes.tolist()}, {N_ACTIONS} actions; episodes of '
           f'{args.episode_cpu_s:.1f} CPU s and {args.transitions} transitions')
     print('| states | updates/s | copy (ms) | convergence report (ms) | save (ms) | '
-          'task table (kB) | episode transitions (kB) | cores the learner keeps up with |')
-    print('|---:|---:|---:|---:|---:|---:|---:|---:|')
+          'task table (kB) | serialise it (ms) | episode transitions (kB) | '
+          'cores the learner keeps up with |')
+    print('|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
     costs = {}
     for n_states in args.states:
         states = random_states(sizes, n_states, rng)
@@ -172,6 +223,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             save_s = timed(lambda: save_qtable(Path(tmp) / 'q.npz', table, {}))
         task_kb = len(pickle.dumps(table)) / 1e3
+        serialise_s = timed(lambda: pickle.dumps(table, protocol=5))
         buf = io.BytesIO()
         pickle.dump(batch[:args.transitions], buf)
         episode_kb = buf.tell() / 1e3
@@ -180,10 +232,11 @@ def main(argv=None) -> int:
         learner_s = (args.transitions / rate
                      + (copy_s + report_s + save_s) / config.batch_episodes)
         cores = args.episode_cpu_s / learner_s
-        costs[n_states] = dict(rate=rate, batch_s=copy_s + report_s + save_s,
-                               task_mb=task_kb / 1e3)
+        costs[n_states] = dict(rate=rate, copy_report_s=copy_s + report_s, save_s=save_s,
+                               task_mb=task_kb / 1e3, serialise_s=serialise_s, table=table)
         print(f'| {n_states:,} | {rate:,.0f} | {copy_s * 1e3:.1f} | {report_s * 1e3:.1f} | '
-              f'{save_s * 1e3:.1f} | {task_kb:.0f} | {episode_kb:.1f} | {cores:,.0f} |')
+              f'{save_s * 1e3:.1f} | {task_kb:.0f} | {serialise_s * 1e3:.1f} | '
+              f'{episode_kb:.1f} | {cores:,.0f} |')
     print('\n| network | build into an empty cache (s) |\n|---|---:|')
     build_s = 0.0
     for name in args.network or ['single_section', 'corridor']:
@@ -194,6 +247,8 @@ def main(argv=None) -> int:
             print(f'| {name} | {time.perf_counter() - t0:.1f} |')
     plan_states = min(costs, key=lambda n: abs(n - args.plan_states))
     training_plan(args, costs[plan_states], plan_states, config.batch_episodes)
+    if args.ray_batch is not None:
+        ray_shipping(costs[plan_states]['table'], args.ray_batch, args.ray_cpus)
     if args.records is not None:
         evaluation_plan(args.records, build_s)
     return 0
