@@ -61,13 +61,20 @@ upstream_vsl:
   jam_density_veh_km_lane: 133.3
   # A section at or above this density per lane is an active bottleneck (v0 sized for C_b).
   critical_density_veh_km_lane: 28.1
-  # L0 = margin x the paper's lower bound at the incident time ("slightly greater"), at
+  # When the incident (a closed lane) is the bottleneck v0 is sized for, (1 - eps0) C_b:
+  # 'queue' once its section or one upstream of it is active, i.e. once its demand exceeds
+  # what it passes and a queue forms; 'closed_lane' from the closure on, whether it queues
+  # or not.  At moderate demand the informed incident does not queue, and 'closed_lane'
+  # slows the upstream zone for nothing (docs/AGENT.md, "Upstream VSL sign").
+  activation: queue
+  # L0 = margin x the paper's lower bound when the incident becomes the bottleneck (t0;
+  # the incident time with activation closed_lane) ("slightly greater"), at
   # least l0_min_m; it covers the last L0 of the 4 km upstream zone (all of it if longer).
   l0_margin: 1.1
   l0_min_m: 500
   # The sign's lowest limit, km/h, a multiple of 10 in [10, 100]: the paper's 60.  With it
   # the sign cannot hold the inflow to the incident's discharge (the lowest limit still
-  # passes about 9,900 veh/h); v0 for the incident is 13.2 km/h, which 10 would allow
+  # passes about 9,800 veh/h); v0 for the incident is 17.0 km/h, which 10 would allow
   # (docs/AGENT.md, "Upstream VSL sign").  In-process runs only: the simulator node's
   # command check refuses upstream limits below 60 km/h.
   speed_min_kmh: 60

@@ -139,11 +139,12 @@ def _reading(density, closed=0, inflow=6000.0, length=1600.0):
                            length_m=length)
 
 
-def _sign():
+def _sign(activation='closed_lane'):
     # explicit constants (the hand-worked figures below), not the shipped ones
     config = UpstreamVslConfig(enabled=True, backward_wave_speed_kmh=19.9,
                                jam_density_veh_km_lane=133.3,
-                               critical_density_veh_km_lane=28.4, lane_drop_offset_m=550.0)
+                               critical_density_veh_km_lane=28.4, lane_drop_offset_m=550.0,
+                               activation=activation)
     return UpstreamVsl(config, free_flow_speed_kmh=100.0,
                        capacity_no_incident_veh_h=10250.0, capacity_incident_veh_h=5900.0,
                        capacity_drop_factor=0.07)
@@ -153,7 +154,20 @@ def test_bottleneck_case_from_readings():
     assert bottleneck_case([100.0, 141.0], [5, 5], [0, 0], 28.4) is BottleneckCase.NONE
     assert bottleneck_case([100.0, 142.0], [5, 5], [0, 0], 28.4) is \
         BottleneckCase.NO_CAPACITY_DROP
-    assert bottleneck_case([10.0, 10.0], [5, 5], [0, 1], 28.4) is BottleneckCase.CAPACITY_DROP
+    # critical: 28.4 x 5 = 142 veh/km
+    assert bottleneck_case([10.0, 10.0], [5, 5], [0, 1], 28.4,
+                           activation='closed_lane') is BottleneckCase.CAPACITY_DROP
+    # 'queue' (the default): a closed lane below the critical density does not queue
+    assert bottleneck_case([10.0, 10.0], [5, 5], [0, 1], 28.4) is BottleneckCase.NONE
+    assert bottleneck_case([10.0, 142.0], [5, 5], [0, 1], 28.4) is \
+        BottleneckCase.CAPACITY_DROP                     # the incident's section queues
+    assert bottleneck_case([142.0, 10.0, 10.0], [5] * 3, [0, 1, 0], 28.4) is \
+        BottleneckCase.CAPACITY_DROP                     # its queue reached upstream
+    # only a section downstream of the incident is active: a bottleneck without drop
+    assert bottleneck_case([10.0, 10.0, 142.0], [5] * 3, [0, 1, 0], 28.4) is \
+        BottleneckCase.NO_CAPACITY_DROP
+    with pytest.raises(ValueError, match='activation'):
+        bottleneck_case([10.0], [5], [1], 28.4, activation='always')
 
 
 def test_upstream_sign_v0_follows_the_case_at_10_kmh_per_cycle():
@@ -177,6 +191,21 @@ def test_stretch_to_lane_drop():
     assert stretch_to_lane_drop([1600.0], [70.0], 0.0) == (0.0, 70.0)
     # an offset beyond the section ends with it
     assert stretch_to_lane_drop([1000.0], [70.0], 1500.0) == (pytest.approx(1.0), 70.0)
+
+
+def test_with_queue_activation_the_sign_waits_for_the_incident_to_queue():
+    sign = _sign('queue')
+    # the lane is closed, but its section is below the critical density: no bottleneck
+    assert sign.step([_reading(80.0), _reading(90.0, closed=1)], [5, 5]) == (100.0, None)
+    assert sign.case is BottleneckCase.NONE
+    # it queues: v0 sized for the incident, and L0 placed now, on this cycle's densities
+    v, l0 = sign.step([_reading(80.0), _reading(150.0, closed=1)], [5, 5])
+    rho_bar = (1600 * 80 + 550 * 150) / 2150
+    bound = (100 * rho_bar - 5487) * 60 * 2.15 / ((5487 - 60 * 60) * 100)
+    assert sign.case is BottleneckCase.CAPACITY_DROP
+    assert v == 90.0 and l0 == pytest.approx(1.1 * bound * 1000, rel=1e-5)
+    # the queue clears while the lane is still closed: the sign goes back up, L0 stays
+    assert sign.step([_reading(80.0), _reading(90.0, closed=1)], [5, 5]) == (100.0, l0)
 
 
 def test_upstream_sign_l0_is_placed_once_at_the_incident():
@@ -206,6 +235,9 @@ def _corridor(densities, inflow):
 def _shipped_sign(**changes):
     config = load_agent_config()
     assert config.upstream_vsl.enabled and config.upstream_vsl.lane_drop_offset_m == 550.0
+    assert config.upstream_vsl.activation == 'queue'
+    # the figures below size the sign for the incident from its first cycle
+    changes.setdefault('activation', 'closed_lane')
     return UpstreamVsl(dataclasses.replace(config.upstream_vsl, **changes),
                        free_flow_speed_kmh=config.free_flow_speed_kmh,
                        capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
@@ -253,3 +285,19 @@ def test_shipped_l0_on_the_distance_to_the_lane_drop():
         sign = _shipped_sign(speed_min_kmh=minimum)
         assert sign.step(_corridor((60, 70, 80, 120), 5000.0), [5] * 4)[1] == \
             pytest.approx(l0, rel=1e-6)
+
+
+def test_an_unknown_activation_is_refused_with_its_key(tmp_path):
+    from ftc_contracts.config import ConfigError
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    assert 'activation: queue' in text
+    bad = tmp_path / 'agent.yaml'
+    bad.write_text(text.replace('activation: queue', 'activation: sometimes'))
+    with pytest.raises(ConfigError, match='activation'):
+        load_agent_config(bad)
+    old = tmp_path / 'old.yaml'                 # a config without the key: 'queue'
+    old.write_text(text.replace('  activation: queue\n', ''))
+    assert load_agent_config(old).upstream_vsl.activation == 'queue'
+    paper = tmp_path / 'paper.yaml'
+    paper.write_text(text.replace('activation: queue', 'activation: closed_lane'))
+    assert load_agent_config(paper).upstream_vsl.activation == 'closed_lane'

@@ -12,7 +12,7 @@ from pathlib import Path
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 from ftc_ros.agent.mdp import (SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_STEP_KMH, DiscretisationSpec,
                                bin_grid)
-from ftc_ros.agent.upstream_vsl import UpstreamVslConfig
+from ftc_ros.agent.upstream_vsl import ACTIVATIONS, UpstreamVslConfig
 
 __all__ = ['AgentConfig', 'ConfigError', 'load_agent_config']
 
@@ -130,7 +130,7 @@ def _upstream_vsl(up: Section) -> UpstreamVslConfig:
     """The ``upstream_vsl`` section: the most upstream sign (v0, L0)."""
     up.reject_unknown({'enabled', 'backward_wave_speed_kmh', 'jam_density_veh_km_lane',
                        'critical_density_veh_km_lane', 'l0_margin', 'l0_min_m',
-                       'speed_min_kmh', 'lane_drop_offset_m'})
+                       'speed_min_kmh', 'lane_drop_offset_m', 'activation'})
     speed_min = up.number('speed_min_kmh', min=SPEED_LIMIT_STEP_KMH, max=SPEED_LIMIT_MAX_KMH)
     steps = speed_min / SPEED_LIMIT_STEP_KMH
     if abs(steps - round(steps)) > 1e-9:
@@ -142,7 +142,8 @@ def _upstream_vsl(up: Section) -> UpstreamVslConfig:
         jam_density_veh_km_lane=up.number('jam_density_veh_km_lane', min=1),
         critical_density_veh_km_lane=up.number('critical_density_veh_km_lane', min=1),
         l0_margin=up.number('l0_margin', min=1), l0_min_m=up.number('l0_min_m', min=0),
-        speed_min_kmh=speed_min, lane_drop_offset_m=up.number('lane_drop_offset_m', min=0))
+        speed_min_kmh=speed_min, lane_drop_offset_m=up.number('lane_drop_offset_m', min=0),
+        activation=up.string('activation', 'queue', choices=ACTIVATIONS))
 
 
 # state_bins key -> DiscretisationSpec field; each value is [first, last, step].

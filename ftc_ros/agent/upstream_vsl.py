@@ -172,18 +172,33 @@ def l0_lower_bound_km(*, free_flow_speed_kmh: float, mean_density_veh_km: float,
     return (v_f * rho_bar - dropped) * v0 * l_b / denominator
 
 
+#: When a closed lane counts as a bottleneck (``upstream_vsl.activation``): 'queue', once
+#: its section or one upstream of it reaches the critical density (the demand exceeds what
+#: the incident passes, and a queue forms); 'closed_lane', from the closure on.
+ACTIVATIONS = ('queue', 'closed_lane')
+
+
 def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
                     closed_lanes: Sequence[int],
-                    critical_density_veh_km_lane: float) -> BottleneckCase:
+                    critical_density_veh_km_lane: float, *,
+                    activation: str = 'queue') -> BottleneckCase:
     """The corridor's bottleneck situation from one cycle of section readings.
 
-    A closed lane (the incident) is a bottleneck with capacity drop; otherwise a section
-    whose density reaches its critical density (per lane x lanes) is an active bottleneck
-    without capacity drop; otherwise there is none.
+    A section whose density reaches its critical density (per lane x lanes) is an active
+    bottleneck: there the demand exceeds the capacity and a queue forms.  A closed lane
+    (the incident) is a bottleneck with capacity drop, with ``activation`` 'queue' once
+    its section or a section upstream of it is active (before that its demand is below
+    what it passes, and there is no inflow to hold back), with 'closed_lane' from the
+    closure on.  Otherwise an active section is a bottleneck without capacity drop;
+    otherwise there is none.
     """
-    if any(c > 0 for c in closed_lanes):
+    if activation not in ACTIVATIONS:
+        raise ValueError(f'activation must be one of {ACTIVATIONS}, got {activation!r}')
+    active = [d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)]
+    closed = [k for k, c in enumerate(closed_lanes) if c > 0]
+    if closed and (activation == 'closed_lane' or any(active[:closed[0] + 1])):
         return BottleneckCase.CAPACITY_DROP
-    if any(d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)):
+    if any(active):
         return BottleneckCase.NO_CAPACITY_DROP
     return BottleneckCase.NONE
 
@@ -226,6 +241,8 @@ class UpstreamVslConfig:
         speed_min_kmh: The sign's lowest limit, km/h, a multiple of 10 (the paper's 60).
         lane_drop_offset_m: Where the lane drop (the start of the blocked stretch) lies in
             the section that reports the closed lane, m from the section's start.
+        activation: When a closed lane is a bottleneck (:data:`ACTIVATIONS`): 'queue'
+            once it queues, 'closed_lane' from the closure on.
     """
 
     enabled: bool = True
@@ -236,15 +253,18 @@ class UpstreamVslConfig:
     l0_min_m: float = 500.0
     speed_min_kmh: float = SPEED_LIMIT_MIN_KMH
     lane_drop_offset_m: float = 550.0
+    activation: str = 'queue'
 
 
 class UpstreamVsl:
-    """v0 every cycle (eq. ``eq:v0_VSLcommand``) and L0 once, at the incident time t0.
+    """v0 every cycle (eq. ``eq:v0_VSLcommand``) and L0 once, when the incident becomes a
+    bottleneck (t0).
 
     v0 is sized for the bottleneck case of the cycle (:func:`bottleneck_case`), snapped down
     to the VSL grid {speed_min_kmh, ..., 100} km/h, and changed by at most 10 km/h per
-    cycle like every limit.  L0 (eq. ``eq:l0_bound``) is computed at the first cycle that
-    reports a closed lane, with L_b the distance from the start of section 1 to the lane
+    cycle like every limit.  L0 (eq. ``eq:l0_bound``) is computed at the first cycle whose
+    case is the incident's (a closed lane that queues, or any closed lane with activation
+    'closed_lane'), with L_b the distance from the start of section 1 to the lane
     drop (``lane_drop_offset_m`` into the first section with a closed lane), rho_bar(t0)
     the mean density over it (:func:`stretch_to_lane_drop`), and rho_0(t0) estimated as the
     inflow of section 1 over v_f (the upstream zone is not detected); it is then kept (it
@@ -280,7 +300,7 @@ class UpstreamVsl:
         lanes = list(lanes)
         case = bottleneck_case([r.density_veh_km for r in sections], lanes,
                                [r.closed_lanes for r in sections],
-                               c.critical_density_veh_km_lane)
+                               c.critical_density_veh_km_lane, activation=c.activation)
         c_b = self.c_incident if case is BottleneckCase.CAPACITY_DROP else self.c_merge
         rho_j = c.jam_density_veh_km_lane * max(lanes)
         try:
