@@ -19,6 +19,7 @@ The cores must be free for the figures to mean anything.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 import shutil
@@ -36,8 +37,11 @@ from ftc_ros.training.coordinated import train  # noqa: E402
 from ftc_ros.training.loop import TrainingOptions  # noqa: E402
 
 
-def _without_wall_time(records):
-    return [{k: v for k, v in r.items() if k != 'wall_s'} for r in records]
+def _without_wall_time(records) -> str:
+    """The records less their wall times, as canonical JSON: equal texts are equal records
+    (a metric of a run with no finished trip is NaN, and NaN == NaN is False)."""
+    return json.dumps([{k: v for k, v in r.items() if k != 'wall_s'} for r in records],
+                      sort_keys=True)
 
 
 def main(argv=None) -> int:
