@@ -131,10 +131,13 @@ def test_the_upstream_sign_is_commanded_by_default():
     sig = (signal(1), signal(2))
     cmd = ctl.act(30.0, [reading(1), reading(2)], (), sig)
     assert (cmd.upstream_speed_kmh, cmd.upstream_length_m) == (100.0, None)   # no bottleneck
+    # a closed lane that does not queue (90 veh/km, below 28.1 x 5 = 140.5): no bottleneck
     cmd = ctl.act(60.0, [reading(1, density=80.0), reading(2, density=90.0, closed=1)], (), sig)
-    # the incident: v0 clamps to 60 km/h, reached 10 km/h per cycle; L_b = 1.6 + 0.55 km,
-    # rho_bar = (1600 * 80 + 550 * 90) / 2150, rho_0 = 6000 / 100 = 60 veh/km
-    rho_bar = (1600 * 80 + 550 * 90) / 2150
+    assert (cmd.upstream_speed_kmh, cmd.upstream_length_m) == (100.0, None)
+    cmd = ctl.act(90.0, [reading(1, density=80.0), reading(2, density=150.0, closed=1)], (), sig)
+    # it queues: v0 clamps to 60 km/h, reached 10 km/h per cycle; L_b = 1.6 + 0.55 km,
+    # rho_bar = (1600 * 80 + 550 * 150) / 2150, rho_0 = 6000 / 100 = 60 veh/km
+    rho_bar = (1600 * 80 + 550 * 150) / 2150
     bound_km = (100 * rho_bar - 0.95 * 6350) * 60 * 2.15 / ((0.95 * 6350 - 60 * 60) * 100)
     assert cmd.upstream_speed_kmh == 90.0
     assert cmd.upstream_length_m == pytest.approx(1.1 * bound_km * 1000)
