@@ -85,10 +85,8 @@ def test_split_shared_needs_one_object_in_every_item():
 
 
 @pytest.mark.slow
-def test_a_shared_field_is_put_once_and_given_back_to_every_task(monkeypatch):
-    pytest.importorskip('ray')
-    path = os.environ.get('PYTHONPATH')   # the workers import this module's task type
-    monkeypatch.setenv('PYTHONPATH', str(HERE) + (os.pathsep + path if path else ''))
+def test_a_shared_field_is_put_once_and_given_back_to_every_task(
+        ray_workers_import_the_tests):
     table = {'k': 3}
     tasks = [_Task(n, table) for n in range(5)]
     with backends.ray_tasks(RAY, 2) as remote:
