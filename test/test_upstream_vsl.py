@@ -170,6 +170,24 @@ def test_bottleneck_case_from_readings():
         bottleneck_case([10.0], [5], [1], 28.4, activation='always')
 
 
+def test_spillback_activation_waits_for_the_queue_to_leave_the_incident_section():
+    spill = dict(activation='spillback')
+    # the incident's own section at the critical density: the queue has not spilled back
+    assert bottleneck_case([10.0, 142.0, 10.0], [5] * 3, [0, 1, 0], 28.4, **spill) is \
+        BottleneckCase.NO_CAPACITY_DROP
+    assert bottleneck_case([10.0, 142.0, 10.0], [5] * 3, [0, 1, 0], 28.4) is \
+        BottleneckCase.CAPACITY_DROP                     # 'queue' acts on it
+    # the section upstream reaches it: the incident is the bottleneck
+    assert bottleneck_case([142.0, 150.0, 10.0], [5] * 3, [0, 1, 0], 28.4, **spill) is \
+        BottleneckCase.CAPACITY_DROP
+    # below the critical density nowhere: none
+    assert bottleneck_case([10.0, 100.0], [5, 5], [0, 1], 28.4, **spill) is \
+        BottleneckCase.NONE
+    # the incident in the first section (the single-section network): its own section
+    assert bottleneck_case([142.0], [5], [1], 28.4, **spill) is BottleneckCase.CAPACITY_DROP
+    assert bottleneck_case([141.0], [5], [1], 28.4, **spill) is BottleneckCase.NONE
+
+
 def test_upstream_sign_v0_follows_the_case_at_10_kmh_per_cycle():
     sign = _sign()
     assert sign.step([_reading(50.0), _reading(60.0)], [5, 5]) == (100.0, None)

@@ -174,8 +174,10 @@ def l0_lower_bound_km(*, free_flow_speed_kmh: float, mean_density_veh_km: float,
 
 #: When a closed lane counts as a bottleneck (``upstream_vsl.activation``): 'queue', once
 #: its section or one upstream of it reaches the critical density (the demand exceeds what
-#: the incident passes, and a queue forms); 'closed_lane', from the closure on.
-ACTIVATIONS = ('queue', 'closed_lane')
+#: the incident passes, and a queue forms); 'spillback', once a section upstream of its
+#: own does (the queue has grown out of the incident's section; its own section when it
+#: is the first, with no detected section upstream); 'closed_lane', from the closure on.
+ACTIVATIONS = ('queue', 'spillback', 'closed_lane')
 
 
 def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
@@ -188,16 +190,21 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     bottleneck: there the demand exceeds the capacity and a queue forms.  A closed lane
     (the incident) is a bottleneck with capacity drop, with ``activation`` 'queue' once
     its section or a section upstream of it is active (before that its demand is below
-    what it passes, and there is no inflow to hold back), with 'closed_lane' from the
-    closure on.  Otherwise an active section is a bottleneck without capacity drop;
-    otherwise there is none.
+    what it passes, and there is no inflow to hold back), with 'spillback' once a section
+    upstream of its own is active (its own if it is the first section), with
+    'closed_lane' from the closure on.  Otherwise an active section is a bottleneck
+    without capacity drop; otherwise there is none.
     """
     if activation not in ACTIVATIONS:
         raise ValueError(f'activation must be one of {ACTIVATIONS}, got {activation!r}')
     active = [d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)]
     closed = [k for k, c in enumerate(closed_lanes) if c > 0]
-    if closed and (activation == 'closed_lane' or any(active[:closed[0] + 1])):
-        return BottleneckCase.CAPACITY_DROP
+    if closed:
+        k = closed[0]
+        watched = {'closed_lane': None, 'queue': active[:k + 1],
+                   'spillback': active[:k] or active[:1]}[activation]
+        if watched is None or any(watched):
+            return BottleneckCase.CAPACITY_DROP
     if any(active):
         return BottleneckCase.NO_CAPACITY_DROP
     return BottleneckCase.NONE
@@ -242,7 +249,8 @@ class UpstreamVslConfig:
         lane_drop_offset_m: Where the lane drop (the start of the blocked stretch) lies in
             the section that reports the closed lane, m from the section's start.
         activation: When a closed lane is a bottleneck (:data:`ACTIVATIONS`): 'queue'
-            once it queues, 'closed_lane' from the closure on.
+            once it queues, 'spillback' once its queue leaves its section, 'closed_lane'
+            from the closure on.
     """
 
     enabled: bool = True
@@ -263,8 +271,8 @@ class UpstreamVsl:
     v0 is sized for the bottleneck case of the cycle (:func:`bottleneck_case`), snapped down
     to the VSL grid {speed_min_kmh, ..., 100} km/h, and changed by at most 10 km/h per
     cycle like every limit.  L0 (eq. ``eq:l0_bound``) is computed at the first cycle whose
-    case is the incident's (a closed lane that queues, or any closed lane with activation
-    'closed_lane'), with L_b the distance from the start of section 1 to the lane
+    case is the incident's (a closed lane that queues, or whose queue spills back, or any
+    closed lane, by ``activation``), with L_b the distance from the start of section 1 to the lane
     drop (``lane_drop_offset_m`` into the first section with a closed lane), rho_bar(t0)
     the mean density over it (:func:`stretch_to_lane_drop`), and rho_0(t0) estimated as the
     inflow of section 1 over v_f (the upstream zone is not detected); it is then kept (it
