@@ -172,8 +172,12 @@ def test_bottleneck_case_from_readings():
 
 def test_spillback_activation_waits_for_the_queue_to_leave_the_incident_section():
     spill = dict(activation='spillback')
-    # the incident's own section at the critical density: the queue has not spilled back
+    # the incident's own section at the critical density: the queue has not spilled back,
+    # and that section is no bottleneck of its own
     assert bottleneck_case([10.0, 142.0, 10.0], [5] * 3, [0, 1, 0], 28.4, **spill) is \
+        BottleneckCase.NONE
+    # a section downstream of it still is
+    assert bottleneck_case([10.0, 142.0, 142.0], [5] * 3, [0, 1, 0], 28.4, **spill) is \
         BottleneckCase.NO_CAPACITY_DROP
     assert bottleneck_case([10.0, 142.0, 10.0], [5] * 3, [0, 1, 0], 28.4) is \
         BottleneckCase.CAPACITY_DROP                     # 'queue' acts on it

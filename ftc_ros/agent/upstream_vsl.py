@@ -191,9 +191,10 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     (the incident) is a bottleneck with capacity drop, with ``activation`` 'queue' once
     its section or a section upstream of it is active (before that its demand is below
     what it passes, and there is no inflow to hold back), with 'spillback' once a section
-    upstream of its own is active (its own if it is the first section), with
-    'closed_lane' from the closure on.  Otherwise an active section is a bottleneck
-    without capacity drop; otherwise there is none.
+    upstream of its own is active (its own if it is the first section; until then the
+    incident's own section is not a bottleneck either), with 'closed_lane' from the
+    closure on.  Otherwise an active section is a bottleneck without capacity drop;
+    otherwise there is none.
     """
     if activation not in ACTIVATIONS:
         raise ValueError(f'activation must be one of {ACTIVATIONS}, got {activation!r}')
@@ -205,6 +206,8 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
                    'spillback': active[:k] or active[:1]}[activation]
         if watched is None or any(watched):
             return BottleneckCase.CAPACITY_DROP
+        if activation == 'spillback':
+            active[k] = False     # the incident's queue, still inside its own section
     if any(active):
         return BottleneckCase.NO_CAPACITY_DROP
     return BottleneckCase.NONE
