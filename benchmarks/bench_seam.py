@@ -66,15 +66,16 @@ def incident_xml(net, book, plan) -> tuple[str, str]:
     return vehicles, '\n'.join(lines) + '\n'
 
 
-def plain_run(plan, book, net, metrics_output: bool = False) -> float:
-    """Wall s of the plain binary on the run's files; ``metrics_output`` adds the tripinfo
-    file with the emissions device (what plain SUMO needs to give T_t, stops and E)."""
+def plain_run(plan, book, net, end_s: float, metrics_output: bool = False) -> float:
+    """Wall s of the plain binary on the run's files up to ``end_s`` (simulated s, where the
+    seam's run ended); ``metrics_output`` adds the tripinfo file with the emissions device
+    (what plain SUMO needs to give T_t, stops and E)."""
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bench-'))
     t0 = time.perf_counter()  # like the seam run, this includes writing the run's files
     try:
         sim = prepare_run(RunSetup(plan, book, net=net, tripinfo_file=run_dir / 'tripinfo.xml'
                                    if metrics_output else None), run_dir)
-        cmd = sim.command('sumo') + ['--end', str(plan.scenario.duration_s)]
+        cmd = sim.command('sumo') + ['--end', f'{end_s:g}']
         if plan.incident is not None:
             vehicles, sign = incident_xml(net, book, plan)
             (run_dir / 'incident.rou.xml').write_text(vehicles)
@@ -105,19 +106,21 @@ def main(argv=None) -> int:
     memory = shipped.settings.vehicle.queue_memory is not None
     print('| scenario | plain sumo wall (s) | plain + tripinfo/emissions wall (s) | '
           'seam wall (s) | ratio to plain | ratio to plain + tripinfo | '
-          'sim-s per wall-s (seam) | peak vehicles | seam + queue memory wall (s) | '
+          'simulated (min) | sim-s per wall-s (seam) | peak vehicles | seam + queue memory wall (s) | '
           'memory ratio |')
-    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
+    print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
     rows = []
     for name in args.scenarios:
         sc = book.get(name)
         plan = realise(sc, args.seed)
         net = load_network(sc.network)
-        plain = plain_run(plan, book, net)
-        with_metrics = plain_run(plan, book, net, metrics_output=True)
+        # The seam's run goes on after the demand until the window's vehicles have left;
+        # the plain binary simulates the same span.
         t0 = time.perf_counter()
         result = run(RunSetup(plan, book, net=net), NoControl())
         seam = time.perf_counter() - t0
+        plain = plain_run(plan, book, net, result.end_s)
+        with_metrics = plain_run(plan, book, net, result.end_s, metrics_output=True)
         rows.append((f'{name} / none / seed {args.seed}', result.metrics))
         remembering, with_memory = '-', '-'
         if memory:
@@ -127,8 +130,9 @@ def main(argv=None) -> int:
             remembering, with_memory = f'{wall:.1f}', f'{wall / seam:.2f}'
             rows.append((f'{name} / none / seed {args.seed} / queue memory', mem_result.metrics))
         print(f'| {name} | {plain:.1f} | {with_metrics:.1f} | {seam:.1f} | '
-              f'{seam / plain:.2f} | {seam / with_metrics:.2f} | {sc.duration_s / seam:.0f} | '
-              f'{result.peak_vehicles} | {remembering} | {with_memory} |', flush=True)
+              f'{seam / plain:.2f} | {seam / with_metrics:.2f} | {result.end_s / 60:.1f} | '
+              f'{result.end_s / seam:.0f} | {result.peak_vehicles} | {remembering} | '
+              f'{with_memory} |', flush=True)
     print('\nMetrics of the seam runs (no control):\n')
     print(format_table(rows))
     return 0
