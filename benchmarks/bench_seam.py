@@ -88,12 +88,9 @@ def plain_run(plan, book, net, end_s: float, metrics_output: bool = False) -> fl
         shutil.rmtree(run_dir, ignore_errors=True)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scenarios', nargs='+',
-                   default=['moderate', 'moderate_incident', 'high', 'high_incident'])
-    p.add_argument('--seed', type=int, default=1)
-    args = p.parse_args(argv)
+def comparison_books():
+    """(the shipped scenarios with fixed signal plans, the same without the drivers' queue
+    memory): what the seam runs to compare with the plain binary."""
     shipped = load_scenarios()
     # The plain binary runs the default fixed signal plans from the additional file, so the
     # seam runs them too: the signal planner would change the programs, and so the traffic.
@@ -103,6 +100,16 @@ def main(argv=None) -> int:
     book = dataclasses.replace(shipped, settings=dataclasses.replace(
         shipped.settings, vehicle=dataclasses.replace(shipped.settings.vehicle,
                                                       queue_memory=None)))
+    return shipped, book
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scenarios', nargs='+',
+                   default=['moderate', 'moderate_incident', 'high', 'high_incident'])
+    p.add_argument('--seed', type=int, default=1)
+    args = p.parse_args(argv)
+    shipped, book = comparison_books()
     memory = shipped.settings.vehicle.queue_memory is not None
     print('| scenario | plain sumo wall (s) | plain + tripinfo/emissions wall (s) | '
           'seam wall (s) | ratio to plain | ratio to plain + tripinfo | '

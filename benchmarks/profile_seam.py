@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import dataclasses
 import pstats
 
+from bench_seam import comparison_books      # this folder, on sys.path as the script's
 from ftc_contracts.control import NoControl
 from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
-from sim_ros.scenario import load_scenarios, realise
+from sim_ros.scenario import realise
 
 
 def main(argv=None) -> int:
@@ -27,11 +27,7 @@ def main(argv=None) -> int:
     p.add_argument('--seed', type=int, default=1)
     p.add_argument('--top', type=int, default=15, help='functions listed by own time')
     args = p.parse_args(argv)
-    book = load_scenarios()
-    settings = dataclasses.replace(
-        book.settings, signal_control='fixed',
-        vehicle=dataclasses.replace(book.settings.vehicle, queue_memory=None))
-    book = dataclasses.replace(book, settings=settings)
+    _, book = comparison_books()
     sc = book.get(args.scenario)
     plan = realise(sc, args.seed)
     net = load_network(sc.network)
