@@ -15,6 +15,7 @@ from ftc_contracts.config import ConfigError
 from ftc_ros.agent.controller import load_controller
 from ftc_ros.registry import CONTROLLERS
 
+from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
 from .network import NetworkBuildError, load_network, load_network_spec
 from .runner import RunHooks, RunSetup, run
@@ -52,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
                         "upstream_vsl speed range)")
     p.add_argument('--time-space', type=Path, metavar='DIR',
                    help='write the time-space diagram of each run (PNG) into DIR')
+    p.add_argument('--cycle-log', type=Path, metavar='DIR',
+                   help="write each run's control cycles (the sections' densities and "
+                        "closed lanes, the controller's commands) as CSV into DIR")
     p.add_argument('--sumo-log', type=Path, metavar='DIR',
                    help="write SUMO's messages of each run, warnings included (teleports and "
                         "their reasons, collisions, emergency braking), into DIR")
@@ -83,8 +87,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.sumo_log is not None:
                 args.sumo_log.mkdir(parents=True, exist_ok=True)
                 log = args.sumo_log / f'sumo_{scenario.name}_{args.controller}_s{seed}.log'
+            cycles = CycleLog() if args.cycle_log is not None else None
             result = run(RunSetup(plan, book, net=net, sumo_log_file=log), controller,
-                         RunHooks(progress=update))
+                         RunHooks(progress=update,
+                                  on_commands=cycles.record if cycles else None))
             wall = time.perf_counter() - t0
             if bar is not None:
                 bar.close()
@@ -100,6 +106,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f'# {scenario.name}, seed {seed}: {wall:.1f} s wall, run ended at '
                   f'{result.end_s / 60:.1f} min, peak {result.peak_vehicles} vehicles, '
                   f'{result.pending_at_end} waiting to enter at the end', file=sys.stderr)
+            if cycles is not None:
+                csv_path = cycles.write_csv(
+                    args.cycle_log / f'cycles_{scenario.name}_{args.controller}_s{seed}.csv')
+                print(f'# control cycles: {csv_path}', file=sys.stderr)
             if args.time_space is not None:
                 png = plot_time_space(
                     result.speed_field,

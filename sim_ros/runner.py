@@ -81,10 +81,13 @@ class RunHooks:
         progress: ``progress(time_s, duration_s)`` after every control cycle.
         on_cycle: ``on_cycle(sim, sections, intersections)`` after every cycle's readings
             and signal planning, before the controller acts.
+        on_commands: ``on_commands(time_s, sections, commands)`` after the controller has
+            answered the cycle's readings, before its commands are applied.
     """
 
     progress: Callable[[float, float], None] | None = None
     on_cycle: Callable[[Simulation, list, list], None] | None = None
+    on_commands: Callable[[float, list, Commands], None] | None = None
 
 
 def control_layout(sim: Simulation, plan: RunPlan) -> ControlLayout:
@@ -291,7 +294,10 @@ def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -
             if hooks.on_cycle is not None:
                 hooks.on_cycle(sim, sections, inters)
             state = signals.state if signals is not None else ()
-            apply_commands(sim, controller.act(sim.time_s, sections, inters, state))
+            commands = controller.act(sim.time_s, sections, inters, state)
+            if hooks.on_commands is not None:
+                hooks.on_commands(sim.time_s, sections, commands)
+            apply_commands(sim, commands)
             if hooks.progress is not None:
                 hooks.progress(sim.time_s, plan.scenario.duration_s)
         return episode.result(controller.name, signals.log if signals is not None else [])

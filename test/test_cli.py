@@ -1,4 +1,5 @@
 """The run_scenario and build_networks command lines."""
+import csv
 import json
 
 import pytest
@@ -70,6 +71,37 @@ def test_smoke_run_prints_the_table_and_writes_json(tmp_path, capsys):
 
 
 @pytest.mark.requires_sumo
+@pytest.mark.requires_sumo
+def test_cycle_log_has_a_row_per_cycle_with_the_readings_and_commands(tmp_path, capsys):
+    assert main(['--scenario', 'smoke', '--controller', 'ql_coordinated',
+                 '--cycle-log', str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    path = tmp_path / 'cycles_smoke_ql_coordinated_s1.csv'
+    assert f'# control cycles: {path}' in err
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    times = [float(r['t_s']) for r in rows]
+    # one row per 30 s cycle, from the first cycle's end to the run's end
+    assert times[0] == 30.0 and all(b - a == 30.0 for a, b in zip(times, times[1:]))
+    sections = sorted({int(k.split('_')[1]) for k in rows[0] if k.startswith('density_')})
+    assert sections == list(range(1, len(sections) + 1)) and len(sections) >= 1
+    warmup_s = 120.0                   # config/scenarios.yaml: smoke
+    for r in rows:
+        assert all(float(r[f'density_{i}_veh_km']) >= 0 for i in sections)
+        if float(r['t_s']) < warmup_s:  # the agent leaves everything as it is
+            assert r['upstream_speed_kmh'] == '' and r['speed_limit_1_kmh'] == ''
+            continue
+        # then it commands the upstream sign and every section, on the VSL grid
+        v0 = float(r['upstream_speed_kmh'])
+        assert 60 <= v0 <= 100 and v0 % 10 == 0
+        for i in sections:
+            assert 60 <= float(r[f'speed_limit_{i}_kmh']) <= 100
+            assert float(r[f'ramp_red_{i}_s']) >= 0
+            assert r[f'lc_advice_{i}'] in ('0', '1')
+    # traffic reaches the sections once the warm-up has filled them
+    assert max(float(r['density_1_veh_km']) for r in rows) > 0
+
+
 def test_build_networks(capsys):
     assert build_networks_main(['isolated_intersection']) == 0
     out = capsys.readouterr().out
