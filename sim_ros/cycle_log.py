@@ -1,5 +1,5 @@
 """The control cycles of a run as a table: what the sections read and what the controller
-commanded (``run_scenario --cycle-log FILE``).
+commanded (``run_scenario --cycle-log DIR``).
 
 One row per control cycle, written as CSV:
 
@@ -34,13 +34,10 @@ class CycleLog:
 
     def __init__(self) -> None:
         self.rows: list[dict[str, str]] = []
-        self._sections: list[int] | None = None
 
     def record(self, time_s: float, sections: Sequence, commands: Commands) -> None:
         """One cycle: its readings (``SectionReading``, in section order) and the commands
         the controller answered with."""
-        if self._sections is None:
-            self._sections = [r.index for r in sections]
         row = {'t_s': _cell(float(time_s))}
         for r in sections:
             i = r.index

@@ -202,9 +202,8 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     closed = [k for k, c in enumerate(closed_lanes) if c > 0]
     if closed:
         k = closed[0]
-        watched = {'closed_lane': None, 'queue': active[:k + 1],
-                   'spillback': active[:k] or active[:1]}[activation]
-        if watched is None or any(watched):
+        if activation == 'closed_lane' or any(active[:k + 1]) and (
+                activation == 'queue' or k == 0 or any(active[:k])):
             return BottleneckCase.CAPACITY_DROP
         if activation == 'spillback':
             active[k] = False     # the incident's queue, still inside its own section
