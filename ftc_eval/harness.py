@@ -91,7 +91,7 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / '.cache' / 'ftc_ros' / 'evaluation'
 
 
-def _file_digest(path: Path) -> str:
+def file_digest(path: Path) -> str:
     h = hashlib.sha256()
     h.update(path.read_bytes())
     return h.hexdigest()
@@ -106,7 +106,7 @@ def controller_inputs(name: str) -> dict[str, str]:
         paths = list(table_paths().values()) + [config_path('agent.yaml')]
     elif name in ('feedback', 'alinea'):
         paths = [config_path('feedback.yaml')]
-    return {p.name: _file_digest(p) for p in paths if p.is_file()}
+    return {p.name: file_digest(p) for p in paths if p.is_file()}
 
 
 def plan_for(spec: RunSpec, book):
@@ -150,17 +150,17 @@ def demand_source_digests(source) -> dict:
     """A scenario's field-data demand source (``sim_ros.field_data``) as data for the config
     hash: the sha256 of each of its files and its import options."""
     files = [source.file, *source.pems, source.mapping, source.counts, source.base]
-    return dict(files=[_file_digest(p) if p is not None else None for p in files],
+    return dict(files=[file_digest(p) if p is not None else None for p in files],
                 options=dataclasses.asdict(source.options))
 
 
-def _common_digests(scenarios_file: Path | None = None) -> dict[str, str]:
+def common_digests(scenarios_file: Path | None = None) -> dict[str, str]:
     """Digests of the shared config files (``scenarios_file`` in place of the shipped
     ``scenarios.yaml`` when given)."""
     paths = {n: config_path(n) for n in _COMMON_FILES}
     if scenarios_file is not None:
         paths['scenarios.yaml'] = Path(scenarios_file)
-    return {n: _file_digest(p) for n, p in paths.items() if p.is_file()}
+    return {n: file_digest(p) for n, p in paths.items() if p.is_file()}
 
 
 def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
@@ -312,7 +312,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     check_inputs(sorted({s.scenario for s in specs}), sorted({s.controller for s in specs}),
                  book, registry)
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    common = _common_digests(scenarios_file)
+    common = common_digests(scenarios_file)
     inputs = {c: controller_inputs(c) for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
     started = time.monotonic()

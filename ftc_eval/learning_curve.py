@@ -10,8 +10,11 @@ the one of the budget before it; budget 0 is the table after ``--pretrain-episod
 greedy on each evaluation scenario and seed beside no control on the same seeds (common
 random numbers), and the paired change of TTS (%) and of the complete cohort's T_t (min)
 is reported with its 95 % interval. Tables and runs are kept under OUT, so an interrupted
-curve resumes where it stopped. Writes ``OUT/curve.json``, ``OUT/curve.md`` (also printed)
-and ``OUT/curve.png``. See docs/AGENT.md ("The learning curve").
+curve resumes where it stopped. ``OUT/inputs.json`` records what the tables and runs were
+made from (the digests of the config files, the training seed and the pre-training), and a
+resume with other inputs is refused, so a folder never mixes tables or runs of two
+configurations. Writes ``OUT/curve.json``, ``OUT/curve.md`` (also printed) and
+``OUT/curve.png``. See docs/AGENT.md ("The learning curve").
 """
 from __future__ import annotations
 
@@ -27,7 +30,7 @@ import sys
 
 import numpy as np
 
-from ftc_contracts.config import ConfigError
+from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.agent.controller import QLearningController
@@ -35,6 +38,7 @@ from ftc_ros.agent.qlearning import QAgent, QTable
 from ftc_ros.agent.qtable_io import QTableError, load_qtable, save_qtable
 from ftc_ros.training.coordinated import train
 from ftc_ros.training.loop import TrainingOptions
+from ftc_eval.harness import EVAL_VERSION, common_digests, file_digest
 from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
@@ -77,6 +81,60 @@ def preset_config(preset: str, config_path: Path | None = None,
     if preset not in presets:
         raise ConfigError(f'--preset: unknown preset {preset!r}; known: {", ".join(presets)}')
     return dataclasses.replace(load_agent_config(config_path), state_bins=presets[preset])
+
+
+def curve_inputs(config_file: Path | None, scenarios_file: Path | None, *, seed: int,
+                 pretrain_scenario: str, pretrain_episodes: int,
+                 train_scenario: str) -> dict:
+    """What a curve folder's tables and runs are made from: the evaluation's record version,
+    the sha256 of every config file they read (agent.yaml or ``config_file``,
+    state_bins.yaml, scenarios.yaml or ``scenarios_file``, demand.yaml, networks.yaml), the
+    training seed and the pre-training.  The budgets, presets and evaluation seeds are not
+    in it: a resume may add to them."""
+    files = common_digests(scenarios_file)
+    files['agent.yaml'] = file_digest(Path(config_file) if config_file is not None
+                                       else config_path('agent.yaml'))
+    files['state_bins.yaml'] = file_digest(config_path('state_bins.yaml'))
+    return dict(version=EVAL_VERSION, files=dict(sorted(files.items())), seed=int(seed),
+                pretrain_scenario=pretrain_scenario, pretrain_episodes=int(pretrain_episodes),
+                train_scenario=train_scenario)
+
+
+def _flat(inputs: dict) -> dict:
+    """``inputs`` with its ``files`` digests as top-level ``files.<name>`` keys."""
+    files = inputs.get('files')
+    out = {k: v for k, v in inputs.items() if k != 'files'}
+    out.update({f'files.{k}': v for k, v in (files if isinstance(files, dict) else {}).items()})
+    return out
+
+
+def claim_folder(out: Path, inputs: dict) -> None:
+    """Record ``inputs`` in ``out/inputs.json``, or check them against the recorded ones.
+
+    Raises:
+        ConfigError: The folder was made with other inputs (the message names them), holds
+            tables or runs but no ``inputs.json``, or its ``inputs.json`` is unreadable.
+            Nothing in the folder is changed then.
+    """
+    path = out / 'inputs.json'
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ConfigError(f'{path}: unreadable ({exc})') from exc
+        if saved != inputs:
+            a, b = _flat(saved if isinstance(saved, dict) else {}), _flat(inputs)
+            changed = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+            raise ConfigError(f'{path}: this folder holds tables and runs made from other '
+                              f'inputs (changed: {", ".join(changed)}); use another --out')
+        return
+    if any(out.glob('*/table_*.npz')) or any(out.glob('runs/*.json')):
+        raise ConfigError(f'{out}: holds tables or runs but no inputs.json, so what they were '
+                          'made from is unknown; use another --out')
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix('.tmp')
+    tmp.write_text(json.dumps(inputs, indent=1) + '\n')
+    os.replace(tmp, path)
 
 
 def _table_at(path: Path, config: AgentConfig) -> tuple[QTable, int, dict] | None:
@@ -259,6 +317,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name in scenarios + [args.train_scenario, args.pretrain_scenario]:
             book.get(name)
         configs = {pr: preset_config(pr, args.config) for pr in (args.preset or ['coarse'])}
+        claim_folder(args.out, curve_inputs(
+            args.config, args.scenarios_file, seed=args.seed,
+            pretrain_scenario=args.pretrain_scenario,
+            pretrain_episodes=args.pretrain_episodes, train_scenario=args.train_scenario))
         points, jobs, tables = [], {}, {}
         for pr, config in configs.items():
             tables[pr] = train_budgets(

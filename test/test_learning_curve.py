@@ -3,10 +3,10 @@ import json
 
 import pytest
 
-from ftc_contracts.config import ConfigError
+from ftc_contracts.config import ConfigError, config_path
 from ftc_ros.agent.config import load_state_bin_presets
 from ftc_ros.agent.qtable_io import load_qtable
-from ftc_eval.learning_curve import main, paired, preset_config
+from ftc_eval.learning_curve import claim_folder, curve_inputs, main, paired, preset_config
 
 
 def test_the_presets_hold_the_papers_bins_and_a_coarse_set():
@@ -26,6 +26,41 @@ def test_paired_changes_are_per_seed_differences():
     (tts, _), (tt, _) = paired(mine, none)
     assert tts == pytest.approx(-5.0)          # -5 % on both seeds
     assert tt == pytest.approx(-0.75)          # -0.5 and -1.0 min
+
+
+def _inputs(**kw):
+    args = dict(seed=1, pretrain_scenario='training', pretrain_episodes=20,
+                train_scenario='corridor_training')
+    args.update(kw)
+    return curve_inputs(None, None, **args)
+
+
+def test_a_curve_folder_is_refused_when_its_inputs_changed(tmp_path):
+    claim_folder(tmp_path, _inputs())
+    recorded = (tmp_path / 'inputs.json').read_text()
+    assert json.loads(recorded)['files'].keys() == {
+        'agent.yaml', 'demand.yaml', 'networks.yaml', 'scenarios.yaml', 'state_bins.yaml'}
+    claim_folder(tmp_path, _inputs())                      # same inputs: a resume
+    with pytest.raises(ConfigError, match=r'inputs.json: .*changed: pretrain_episodes, seed'):
+        claim_folder(tmp_path, _inputs(seed=2, pretrain_episodes=40))
+    other = tmp_path / 'agent.yaml'
+    other.write_text(config_path('agent.yaml').read_text() + '# a comment is a change\n')
+    with pytest.raises(ConfigError, match=r'changed: files\.agent\.yaml\)'):
+        claim_folder(tmp_path, curve_inputs(other, None, seed=1, pretrain_scenario='training',
+                                            pretrain_episodes=20,
+                                            train_scenario='corridor_training'))
+    assert (tmp_path / 'inputs.json').read_text() == recorded   # nothing was changed
+
+
+def test_a_curve_folder_without_its_inputs_is_refused(tmp_path):
+    (tmp_path / 'paper').mkdir()
+    (tmp_path / 'paper' / 'table_0.npz').write_bytes(b'')
+    with pytest.raises(ConfigError, match='holds tables or runs but no inputs.json'):
+        claim_folder(tmp_path, _inputs())
+    assert not (tmp_path / 'inputs.json').exists()
+    (tmp_path / 'inputs.json').write_text('{not json')
+    with pytest.raises(ConfigError, match=r'inputs.json: unreadable'):
+        claim_folder(tmp_path, _inputs())
 
 
 @pytest.mark.slow
@@ -56,3 +91,7 @@ def test_a_tiny_curve_trains_evaluates_and_resumes(tmp_path, capsys):
     assert main(args) == 0
     assert {p: p.stat().st_mtime_ns for p in stamp} == stamp
     assert '# ' not in capsys.readouterr().err.replace('# figure', '')
+    # another training seed is other inputs: refused, with nothing trained or run again
+    assert main(args + ['--seed', '2']) == 2
+    assert 'changed: seed' in capsys.readouterr().err
+    assert {p: p.stat().st_mtime_ns for p in stamp} == stamp
