@@ -200,6 +200,28 @@ def test_greedy_follows_the_table():
     assert ctl.transitions == []   # not learning: nothing recorded
 
 
+def test_deployment_on_evidence_holds_where_the_table_tried_an_action_too_rarely(tmp_path):
+    spec = DiscretisationSpec()
+    table = QTable(spec, gamma=0.8)
+    state = spec.discretise(build_observation(reading(), signal()))
+    once = action_index(-10, 3.0, True)
+    QAgent(table, np.random.default_rng(0)).update(state, once, 0.2, state, (0,))
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    path = tmp_path / 'agent.yaml'
+    path.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  deploy_min_visits: 2\n'))
+    config = load_agent_config(path)
+    assert config.deploy_min_visits == 2 and CONFIG.deploy_min_visits == 0
+    for cfg, limit, red, advice in ((CONFIG, 90.0, 3.0, True), (config, 100.0, 0.0, False)):
+        ctl = QLearningController(QAgent(table, np.random.default_rng(0)), cfg)
+        ctl.reset(control_layout((1, True, 5, 1)))
+        section = ctl.act(30.0, [reading()], (), (signal(),)).sections[1]
+        assert (section.speed_limit_kmh, section.ramp_red_s, section.lc_advice) == \
+            (limit, red, advice)
+    path.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  deploy_min_visits: -1\n'))
+    with pytest.raises(ConfigError, match=r'agent\.yaml: agent\.deploy_min_visits:'):
+        load_agent_config(path)
+
+
 # -- Reward and transitions -------------------------------------------------------------
 
 def test_reward_recorded_matches_mdp_reward_by_hand():

@@ -41,6 +41,9 @@ class AgentConfig:
         upstream_vsl: The most upstream VSL sign (v0, L0); on by default.
         state_bins: Bin values of the continuous state variables (its ``include_arterial``
             is ignored: :attr:`coordinated` decides); default the paper's.
+        deploy_min_visits: Deployment (greedy, not learning) acts on evidence: only actions
+            tried at least this many times in the state compete, and a state with none
+            holds (action 0).  0 (the default): plain greedy over every available action.
         path: The file read ('' when built by hand).
     """
 
@@ -61,6 +64,7 @@ class AgentConfig:
     table_path: str = 'data/qtable.npz'
     upstream_vsl: UpstreamVslConfig = UpstreamVslConfig()
     state_bins: DiscretisationSpec = DiscretisationSpec()
+    deploy_min_visits: int = 0
     path: str = ''
 
     def resolved_table_path(self) -> Path:
@@ -83,7 +87,8 @@ def _read(top: Section) -> dict:
     top.reject_unknown({'agent', 'convergence', 'training', 'upstream_vsl', 'state_bins'})
     agent = top.section('agent')
     agent.reject_unknown({'gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'coordinated',
-                          'bottleneck_capacity_veh_h', 'capacity_drop_factor'})
+                          'bottleneck_capacity_veh_h', 'capacity_drop_factor',
+                          'deploy_min_visits'})
     gamma = agent.number('gamma', min=0)
     if gamma >= 1:
         raise agent.error(f'{gamma!r} must be below 1', 'gamma')
@@ -108,6 +113,7 @@ def _read(top: Section) -> dict:
         capacity_no_incident_veh_h=cap.number('no_incident', min=1),
         capacity_incident_veh_h=cap.number('incident', min=1),
         capacity_drop_factor=eps0,
+        deploy_min_visits=agent.integer('deploy_min_visits', 0, min=0),
         tolerance=tolerance,
         window=conv.integer('window', min=1),
         scenario=train.string('scenario'),
