@@ -107,22 +107,22 @@ def test_greedy_ties_go_to_lowest_index_and_respect_available():
     assert agent.greedy(S, (40, 1)) == 40              # 0.2 > 0
 
 
-def test_greedy_on_evidence_chooses_only_among_actions_tried_often_enough():
+def test_greedy_with_min_visits_chooses_only_among_actions_tried_that_often():
     agent = new_agent()
     agent.update(S, 20, 0.1, S2, ALL)                  # one visit: plain greedy replays it
     assert agent.greedy(S, ALL) == 20
-    assert agent.greedy_on_evidence(S, ALL, 0) == 20   # 0: plain greedy
-    assert agent.greedy_on_evidence(S, ALL, 2) == 0    # not known: hold
-    assert agent.greedy_on_evidence(S2, ALL, 2) == 0   # unvisited state: hold
+    assert agent.greedy(S, ALL, 0) == 20   # 0: plain greedy
+    assert agent.greedy(S, ALL, 2) == 0    # not known: hold
+    assert agent.greedy(S2, ALL, 2) == 0   # unvisited state: hold
     for _ in range(2):
         agent.update(S, 30, 0.05, S2, ALL)
     agent.update(S, 40, 0.9, S2, ALL)                  # the best Q, but a single try
     assert agent.greedy(S, ALL) == 40
-    assert agent.greedy_on_evidence(S, ALL, 2) == 30   # the one known action
-    assert agent.greedy_on_evidence(S, (0, 20, 40), 2) == 0
+    assert agent.greedy(S, ALL, 2) == 30   # the one known action
+    assert agent.greedy(S, (0, 20, 40), 2) == 0
     assert agent.table.visits(S)[[20, 30, 40]].tolist() == [1, 2, 1]   # read only
     with pytest.raises(ValueError, match='min_visits'):
-        agent.greedy_on_evidence(S, ALL, -1)
+        agent.greedy(S, ALL, -1)
 
 
 def test_act_explores_only_available_and_does_not_touch_the_table():

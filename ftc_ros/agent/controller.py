@@ -221,8 +221,7 @@ class QLearningController:
                 self._record(i, reading, state, available)
                 action = self.agent.act(state, available)
             else:
-                action = self.agent.greedy_on_evidence(state, available,
-                                                       self.config.deploy_min_visits)
+                action = self.agent.greedy(state, available, self.config.deploy_min_visits)
             command = action_command(action, limit, self._onramp[i])
             self._limits[i] = command.speed_limit_kmh
             self._previous[i] = (state, action, float(time_s))

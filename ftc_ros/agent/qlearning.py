@@ -330,39 +330,29 @@ class QAgent:
         """Discount factor of the table."""
         return self.table.gamma
 
-    def greedy(self, state: Sequence[int], available: Sequence[int]) -> int:
-        """Available action with the largest Q(x, a); ties go to the lowest index."""
-        key = self.table.spec.check_state(state)
-        avail = _check_available(available)
-        entry = self.table._lookup(key)
-        if entry is None:
-            return avail[0]
-        idx = np.asarray(avail, dtype=np.intp)
-        return int(idx[int(np.argmax(entry.q[idx]))])
+    def greedy(self, state: Sequence[int], available: Sequence[int],
+               min_visits: int = 0) -> int:
+        """Available action with the largest Q(x, a); ties go to the lowest index.
 
-    def greedy_on_evidence(self, state: Sequence[int], available: Sequence[int],
-                           min_visits: int) -> int:
-        """Greedy among the available actions tried at least ``min_visits`` times in
-        ``state``; the first available action (hold) when none was.
-
-        The table starts at Q = 0 and the rewards are >= 0, so after a single visit the one
-        action tried has the state's largest Q, whatever it earned: plain :meth:`greedy`
-        then replays that exploratory action.  Here an action must have been tried
-        ``min_visits`` times to be chosen (the "known" state-action pairs of R-MAX,
-        Brafman and Tennenholtz 2002); 0 gives :meth:`greedy`.
+        With ``min_visits`` > 0 only the actions tried at least that many times in
+        ``state`` compete, and the first available action (hold) is taken when none was.
+        The table starts at Q = 0 and the rewards are >= 0, so after a single visit the
+        one action tried has the state's largest Q, whatever it earned, and plain greedy
+        replays that exploratory action; ``min_visits`` keeps to the "known" state-action
+        pairs of R-MAX (Brafman and Tennenholtz 2002).
         """
-        if _check_count('min_visits', min_visits) == 0:
-            return self.greedy(state, available)
         key = self.table.spec.check_state(state)
         avail = _check_available(available)
+        m = _check_count('min_visits', min_visits)
         entry = self.table._lookup(key)
         if entry is None:
             return avail[0]
         idx = np.asarray(avail, dtype=np.intp)
-        known = idx[entry.visits[idx] >= min_visits]
-        if known.size == 0:
-            return avail[0]
-        return int(known[int(np.argmax(entry.q[known]))])
+        if m > 0:
+            idx = idx[entry.visits[idx] >= m]
+            if idx.size == 0:
+                return avail[0]
+        return int(idx[int(np.argmax(entry.q[idx]))])
 
     def exploration(self, state: Sequence[int], available: Sequence[int]) -> float:
         """Current exploration probability delta(x) for ``state`` with ``available``."""

@@ -132,8 +132,9 @@ class UncoordinatedController:
                 self._record(i, reading, state, available)
                 chosen = {k: self.agents[k].act(state, available[k]) for k in SUB_AGENTS}
             else:
-                chosen = {k: self.agents[k].greedy_on_evidence(
-                    state, available[k], self.config.deploy_min_visits) for k in SUB_AGENTS}
+                chosen = {k: self.agents[k].greedy(state, available[k],
+                                                   self.config.deploy_min_visits)
+                          for k in SUB_AGENTS}
             joint = compose(chosen['vsl'], chosen['rm'], chosen['lc'])
             command = action_command(joint, limit, self._onramp[i])
             self._limits[i] = command.speed_limit_kmh
