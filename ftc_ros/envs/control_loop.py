@@ -89,7 +89,10 @@ class _CallerChoice(QAgent):
     def expect(self, steps: Sequence[SectionStep], actions: Sequence[int]) -> None:
         self._pending = [(s.state, s.available, a) for s, a in zip(steps, actions)]
 
-    def greedy(self, state: Sequence[int], available: Sequence[int]) -> int:
+    def greedy(self, state: Sequence[int], available: Sequence[int],
+               min_visits: int = 0) -> int:
+        """The caller's action for this section (``min_visits`` does not apply: the
+        environment's caller chooses)."""
         if not self._pending:
             raise RuntimeError('ftc_ros.envs: the controller asks for more actions than '
                                'there are sections')
