@@ -14,7 +14,7 @@ import argparse
 import statistics
 import time
 
-from ftc_ros.agent.controller import load_controller
+from ftc_ros.registry import load_coordinated
 from sim_ros.runner import Episode, RunSetup, apply_commands, control_layout, signal_control
 from sim_ros.scenario import load_scenarios, realise
 
@@ -26,7 +26,7 @@ def main() -> int:
     args = p.parse_args()
     book = load_scenarios()
     plan = realise(book.get(args.scenario), args.seed)
-    controller = load_controller()
+    controller = load_coordinated()
     decide, simulate = [], []
     setup = RunSetup(plan, book)
     with Episode(setup) as ep:

@@ -19,7 +19,7 @@ import argparse
 import os
 import time
 
-from ftc_ros.agent.controller import load_controller
+from ftc_ros.registry import load_coordinated
 from ftc_ros.ros.bringup import bring_up
 from sim_ros.runner import run_scenario
 
@@ -31,7 +31,7 @@ def main() -> int:
     args = p.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     t0 = time.perf_counter()
-    local = run_scenario(args.scenario, args.seed, load_controller())
+    local = run_scenario(args.scenario, args.seed, load_coordinated())
     wall_local = time.perf_counter() - t0
     t0 = time.perf_counter()
     ros = bring_up(args.scenario, args.seed)

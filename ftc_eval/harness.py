@@ -106,6 +106,8 @@ def controller_inputs(name: str) -> dict[str, str]:
         paths = list(table_paths().values()) + [config_path('agent.yaml')]
     elif name in ('feedback', 'alinea'):
         paths = [config_path('feedback.yaml')]
+    if name.startswith('ql_') and load_agent_config().fallback != 'none':
+        paths.append(config_path('feedback.yaml'))  # the law it falls back on
     return {p.name: file_digest(p) for p in paths if p.is_file()}
 
 

@@ -33,6 +33,7 @@ import numpy as np
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
+from ftc_ros.baselines.feedback_config import load_fallback
 from ftc_ros.agent.controller import QLearningController
 from ftc_ros.agent.qlearning import QAgent, QTable
 from ftc_ros.agent.qtable_io import QTableError, load_qtable, save_qtable
@@ -88,13 +89,16 @@ def curve_inputs(config_file: Path | None, scenarios_file: Path | None, *, seed:
                  train_scenario: str) -> dict:
     """What a curve folder's tables and runs are made from: the evaluation's record version,
     the sha256 of every config file they read (agent.yaml or ``config_file``,
-    state_bins.yaml, scenarios.yaml or ``scenarios_file``, demand.yaml, networks.yaml), the
+    state_bins.yaml, scenarios.yaml or ``scenarios_file``, demand.yaml, networks.yaml, and
+    feedback.yaml when the agent falls back on the law), the
     training seed and the pre-training.  The budgets, presets and evaluation seeds are not
     in it: a resume may add to them."""
     files = common_digests(scenarios_file)
     files['agent.yaml'] = file_digest(Path(config_file) if config_file is not None
                                        else config_path('agent.yaml'))
     files['state_bins.yaml'] = file_digest(config_path('state_bins.yaml'))
+    if load_agent_config(config_file).fallback != 'none':
+        files['feedback.yaml'] = file_digest(config_path('feedback.yaml'))
     return dict(version=EVAL_VERSION, files=dict(sorted(files.items())), seed=int(seed),
                 pretrain_scenario=pretrain_scenario, pretrain_episodes=int(pretrain_episodes),
                 train_scenario=train_scenario)
@@ -205,7 +209,7 @@ def _eval_run(job: tuple) -> dict:
     else:
         loaded = load_qtable(table_path, expected_spec=config.spec())
         controller = QLearningController(QAgent(loaded.table, np.random.default_rng(0)),
-                                         config)
+                                         config, fallback=load_fallback(config))
     result = run(RunSetup(plan, book, net=load_network(plan.scenario.network)), controller)
     metrics = result.metrics.as_dict()
     return {k: metrics[k] for k in KEPT}

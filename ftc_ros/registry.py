@@ -10,14 +10,27 @@ from collections.abc import Callable
 
 from ftc_contracts.control import Controller, NoControl
 
-from .agent.controller import load_controller
+from .agent.config import load_agent_config
+from .agent.controller import QLearningController, load_controller
 from .baselines.feedback import AlineaController, FeedbackController
-from .baselines.feedback_config import load_feedback_config
+from .baselines.feedback_config import load_fallback, load_feedback_config
 from .baselines.uncoordinated import load_uncoordinated
 
 
+def load_coordinated(config_path=None) -> QLearningController:
+    """The coordinated agent of ``config/agent.yaml`` (or ``config_path``) with its table,
+    and the feedback law to fall back on where ``agent.fallback`` says so.
+
+    Raises:
+        QTableError: The table is missing, corrupt, or made for another state spec.
+        ConfigError: A malformed agent or feedback config.
+    """
+    fallback = load_fallback(load_agent_config(config_path))
+    return load_controller(config_path=config_path, coordinated=True, fallback=fallback)
+
+
 def _ql_coordinated() -> Controller:
-    return load_controller(coordinated=True)
+    return load_coordinated()
 
 
 def _feedback() -> Controller:

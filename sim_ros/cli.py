@@ -12,8 +12,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_ros.agent.controller import load_controller
-from ftc_ros.registry import CONTROLLERS
+from ftc_ros.registry import CONTROLLERS, load_coordinated
 
 from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
@@ -72,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.agent_config is not None:
                 if args.controller != 'ql_coordinated':
                     raise ConfigError('--agent-config applies to --controller ql_coordinated')
-                controller = load_controller(config_path=args.agent_config)
+                controller = load_coordinated(args.agent_config)
             else:
                 controller = CONTROLLERS[args.controller]()
         except (ValueError, FileNotFoundError) as exc:  # a missing or mismatched Q-table

@@ -15,6 +15,9 @@ from ftc_ros.agent.controller import (QLearningController, build_observation, se
 from ftc_ros.agent.mdp import (DiscretisationSpec, SectionObservation, action_index,
                                available_actions, desired_density, reward)
 from ftc_ros.agent.qlearning import QAgent, QTable
+from ftc_ros.baselines.feedback import FeedbackController
+from ftc_ros.baselines.feedback_config import load_fallback, load_feedback_config
+from ftc_ros.registry import CONTROLLERS, load_coordinated
 
 CONFIG = AgentConfig()
 
@@ -392,3 +395,82 @@ def test_n_p_varies_within_one_signal_plan_in_sumo(book, make_plan, single_secti
     assert len(set(n_p)) >= 2, n_p
     # and the agent's own states carry them (entry 4: the index of n_p)
     assert len({tr.state[4] for tr in spy.inner.transitions}) >= 2
+
+
+# -- The feedback law as the fallback -----------------------------------------------------
+
+def _fallback_config(tmp_path, extra=''):
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    path = tmp_path / 'agent.yaml'
+    path.write_text(text.replace('  gamma: 0.8\n', f'  gamma: 0.8\n  fallback: feedback\n{extra}'))
+    return load_agent_config(path)
+
+
+def _dense_readings(time_s):
+    """Section 1 (on-ramp, merge occupancy above ALINEA's set-point) upstream of a section 2
+    that is queued, so the law lowers 1's limit and meters its ramp."""
+    return [dataclasses.replace(reading(1, time_s=time_s, density=60.0),
+                                merge_occupancy_pct=30.0),
+            reading(2, time_s=time_s, density=200.0, onramp=0.0, arrivals=0.0, queue=0.0)]
+
+
+def test_fallback_gives_the_feedback_law_s_commands_where_the_table_has_no_evidence(tmp_path):
+    config = _fallback_config(tmp_path)
+    assert config.fallback == 'feedback' and CONFIG.fallback == 'none'
+    assert load_fallback(CONFIG) is None
+    layout = control_layout((1, True, 5, 1), (2, False, 5, 2))
+    ctl = QLearningController(QAgent(QTable(DiscretisationSpec(), gamma=0.8),
+                                     np.random.default_rng(0)), config,
+                              fallback=load_fallback(config))
+    twin = FeedbackController(load_feedback_config())
+    ctl.reset(layout)
+    twin.reset(layout)
+    signals = (signal(1), signal(2))
+    for t in (30.0, 60.0, 90.0):
+        got = ctl.act(t, _dense_readings(t), (), signals)
+        want = twin.act(t, _dense_readings(t))
+        assert got.sections == want.sections
+        assert got.incident_lc_advice == want.incident_lc_advice
+        assert got.upstream_speed_kmh is not None     # the agent's own sign stays on
+    # the law acted: section 1 came down 10 km/h a cycle and its ramp is metered
+    assert [got.sections[1].speed_limit_kmh, got.sections[1].ramp_red_s > 0] == [70.0, True]
+
+
+def test_fallback_keeps_the_table_s_choice_where_it_has_evidence_and_the_law_follows_it(
+        tmp_path):
+    config = _fallback_config(tmp_path)
+    spec = DiscretisationSpec()
+    table = QTable(spec, gamma=0.8)
+    first = _dense_readings(30.0)
+    state = spec.discretise(build_observation(first[0], signal(1)))
+    hold = action_index(0, 0.0, False)
+    QAgent(table, np.random.default_rng(0)).update(state, hold, 0.5, state, (0,))
+    law = load_fallback(config)
+    ctl = QLearningController(QAgent(table, np.random.default_rng(0)), config, fallback=law)
+    ctl.reset(control_layout((1, True, 5, 1), (2, False, 5, 2)))
+    got = ctl.act(30.0, first, (), (signal(1), signal(2))).sections
+    # section 1's state is in the table: its hold, not the law's 90 km/h and metering
+    assert (got[1].speed_limit_kmh, got[1].ramp_red_s, got[1].lc_advice) == \
+        (100.0, 0.0, False)
+    assert got[2].speed_limit_kmh == 100.0            # last section: the law's top limit
+    # bumpless: the law's memory is what section 1 was given, meter off (its top rate)
+    assert law.rate_veh_h(1) == law.config.rate_max_veh_h
+    light = [dataclasses.replace(first[0], density_veh_km=20.0, time_s=60.0), first[1]]
+    assert ctl.act(60.0, light, (), (signal(1), signal(2))).sections[1].speed_limit_kmh \
+        == 90.0                                       # one 10 km/h step from the 100 held
+
+
+def test_fallback_key_is_checked(tmp_path):
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    path = tmp_path / 'agent.yaml'
+    path.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: alinea\n'))
+    with pytest.raises(ConfigError, match=r"agent\.yaml: agent\.fallback: 'alinea' is not one"):
+        load_agent_config(path)
+
+
+def test_the_registry_s_agent_falls_back_as_its_config_says(tmp_path):
+    shipped = load_coordinated()
+    assert (shipped.fallback is None) == (shipped.config.fallback == 'none')
+    ctl = load_coordinated(_fallback_config(tmp_path).path)
+    assert isinstance(ctl.fallback, FeedbackController)
+    assert CONTROLLERS['ql_coordinated']().config.fallback == load_agent_config().fallback

@@ -51,6 +51,23 @@ def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
         assert run_key(spec, other, {}, {}) != key
 
 
+def test_an_agent_that_falls_back_on_the_law_keys_its_runs_on_feedback_yaml(monkeypatch):
+    import dataclasses
+
+    from ftc_eval import harness
+    shipped = harness.load_agent_config()
+    plain = harness.controller_inputs('ql_coordinated')
+    assert 'agent.yaml' in plain and 'qtable.npz' in plain
+    expected = 'feedback.yaml' in plain   # the shipped config may already fall back
+    assert expected == (shipped.fallback == 'feedback')
+    for fallback, listed in (('none', False), ('feedback', True)):
+        monkeypatch.setattr(harness, 'load_agent_config', lambda *a, f=fallback, **k:
+                            dataclasses.replace(shipped, fallback=f))
+        for name in ('ql_coordinated', 'ql_uncoordinated'):
+            assert ('feedback.yaml' in harness.controller_inputs(name)) == listed
+    assert 'feedback.yaml' not in harness.controller_inputs('none')
+
+
 def test_bar_lines_by_hand():
     def rec(scenario, controller, seed, tts, tt):
         return dict(status='ok', scenario=scenario, controller=controller, seed=seed,

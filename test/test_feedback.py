@@ -14,8 +14,8 @@ from ftc_ros.baselines.feedback import (ZHANG_DELTA1_VEH_KM_LANE, ZHANG_DELTA2_V
                                         bottleneck_discharge_veh_h, desired_inflow_veh_h,
                                         incident_lc_advice, next_speed_limit_kmh,
                                         queue_override_rate_veh_h, queue_vehicles,
-                                        ramp_arrivals_veh_h, recovering, red_time_s,
-                                        snap_to_grid_kmh, speed_for_flow_kmh,
+                                        ramp_arrivals_veh_h, rate_for_red_veh_h, recovering,
+                                        red_time_s, snap_to_grid_kmh, speed_for_flow_kmh,
                                         target_density_veh_km)
 
 # ALINEA set-point 16.5 %; the VSL constants are the library defaults.
@@ -118,6 +118,13 @@ def test_red_time_continuous(rate, red):
                                       (1500.0, 0.0), (650.0, 3.0)])
 def test_red_time_snapped_to_paper_set(rate, red):
     assert red_time_s(rate, snap=True) == red
+
+
+@pytest.mark.parametrize('red', [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0])
+def test_rate_for_red_is_the_inverse_of_the_snapped_red(red):
+    # the paper's table: 1800, 1029, 900, 800, 720, 600, 514, 400 veh/h
+    assert red_time_s(rate_for_red_veh_h(red), snap=True) == red
+    assert rate_for_red_veh_h(3.0) == 600.0 and rate_for_red_veh_h(0.0) == 1800.0
 
 
 def test_red_time_rejects_non_positive_rate():

@@ -125,6 +125,19 @@ def test_greedy_with_min_visits_chooses_only_among_actions_tried_that_often():
         agent.greedy(S, ALL, -1)
 
 
+def test_known_says_whether_greedy_has_evidence_for_the_state():
+    agent = new_agent()
+    assert not agent.known(S, ALL)                     # unvisited state
+    agent.update(S, 20, 0.1, S2, ALL)
+    assert agent.known(S, ALL) and agent.known(S, ALL, 0)   # 0 counts as 1: a try at all
+    assert not agent.known(S, ALL, 2)
+    assert not agent.known(S, (0, 30))                 # tried, but not available now
+    agent.update(S, 20, 0.1, S2, ALL)
+    assert agent.known(S, ALL, 2) and not agent.known(S, ALL, 3)
+    with pytest.raises(ValueError, match='min_visits'):
+        agent.known(S, ALL, -1)
+
+
 def test_act_explores_only_available_and_does_not_touch_the_table():
     agent = new_agent(seed=3)
     avail = available_actions(False, 60)               # (0, 32)

@@ -10,6 +10,8 @@ from ftc_ros.agent.config import AgentConfig
 from ftc_ros.agent.mdp import ACTIONS, DiscretisationSpec, action_index
 from ftc_ros.agent.qlearning import QAgent, QTable
 from ftc_ros.agent.qtable_io import load_qtable
+from ftc_ros.baselines.feedback import FeedbackController
+from ftc_ros.baselines.feedback_config import load_feedback_config
 from ftc_ros.baselines.uncoordinated import (SUB_AGENTS, UncoordinatedController, compose,
                                              load_uncoordinated, sub_actions, table_paths)
 from ftc_ros.training.loop import TrainingOptions
@@ -69,6 +71,23 @@ def test_state_lacks_arterial_variables_and_signals_are_ignored():
     out = c.act(630.0, [reading()], bogus, bogus)
     assert out.sections[1].ramp_red_s == 6.0 and out.sections[1].speed_limit_kmh == 100.0
     assert out.sections[1].lc_advice is False
+
+
+def test_fallback_replaces_what_each_sub_agent_without_evidence_decides():
+    law = FeedbackController(load_feedback_config())
+    c = UncoordinatedController(agents(), dataclasses.replace(CONFIG, fallback='feedback'),
+                                fallback=law)
+    c.reset(control_layout((1, True), (2, False)))
+    ahead = [dataclasses.replace(reading(1, density=60.0), merge_occupancy_pct=30.0),
+             reading(2, density=200.0)]
+    s = c.state(ahead[0])
+    red6 = action_index(0, 6.0, False)
+    c.agents['rm'].update(s, red6, 1.0, s, sub_actions('rm', True, 100.0))
+    out = c.act(630.0, ahead).sections[1]
+    # the RM agent knows the state (red 6 s); the VSL and LC agents do not: the law's 90
+    # km/h (a 10 km/h step towards its queued section 2) and its merge advice off
+    assert (out.ramp_red_s, out.speed_limit_kmh, out.lc_advice) == (6.0, 90.0, False)
+    assert law.rate_veh_h(1) == 400.0                  # the law follows the 6 s red
 
 
 def test_rejects_arterial_tables_and_missing_agents():

@@ -14,6 +14,9 @@ from ftc_ros.agent.mdp import (SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_STEP_KMH, Discre
                                bin_grid)
 from ftc_ros.agent.upstream_vsl import ACTIVATIONS, UpstreamVslConfig
 
+#: Values of ``agent.fallback`` (:attr:`AgentConfig.fallback`).
+FALLBACKS = ('none', 'feedback')
+
 __all__ = ['AgentConfig', 'ConfigError', 'load_agent_config']
 
 
@@ -44,6 +47,11 @@ class AgentConfig:
         deploy_min_visits: Deployment (greedy, not learning) acts on evidence: only actions
             tried at least this many times in the state compete, and a state with none
             holds (action 0).  0 (the default): plain greedy over every available action.
+        fallback: What deployment does in a section whose state has no action tried at
+            least ``max(1, deploy_min_visits)`` times: 'none' (the default) takes the
+            greedy choice above (hold where nothing was tried); 'feedback' takes the
+            decentralized feedback law's command for that section and cycle
+            (``config/feedback.yaml``; docs/AGENT.md, "Deployment on evidence").
         path: The file read ('' when built by hand).
     """
 
@@ -65,6 +73,7 @@ class AgentConfig:
     upstream_vsl: UpstreamVslConfig = UpstreamVslConfig()
     state_bins: DiscretisationSpec = DiscretisationSpec()
     deploy_min_visits: int = 0
+    fallback: str = 'none'
     path: str = ''
 
     def resolved_table_path(self) -> Path:
@@ -88,7 +97,7 @@ def _read(top: Section) -> dict:
     agent = top.section('agent')
     agent.reject_unknown({'gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'coordinated',
                           'bottleneck_capacity_veh_h', 'capacity_drop_factor',
-                          'deploy_min_visits'})
+                          'deploy_min_visits', 'fallback'})
     gamma = agent.number('gamma', min=0)
     if gamma >= 1:
         raise agent.error(f'{gamma!r} must be below 1', 'gamma')
@@ -114,6 +123,7 @@ def _read(top: Section) -> dict:
         capacity_incident_veh_h=cap.number('incident', min=1),
         capacity_drop_factor=eps0,
         deploy_min_visits=agent.integer('deploy_min_visits', 0, min=0),
+        fallback=agent.string('fallback', 'none', choices=FALLBACKS),
         tolerance=tolerance,
         window=conv.integer('window', min=1),
         scenario=train.string('scenario'),

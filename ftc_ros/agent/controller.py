@@ -15,6 +15,7 @@ Units: speed km/h, flows veh/h, density veh/km, queue m, time s.  See docs/AGENT
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+import dataclasses
 import math
 
 from ftc_contracts.control import Commands, ControlLayout, SectionCommand
@@ -125,6 +126,20 @@ def action_command(action: int, current_limit_kmh: float, has_onramp: bool) -> S
                           lc_advice=a.lc_on if has_onramp else None)
 
 
+#: The SectionCommand fields a fallback law may set.
+FALLBACK_FIELDS = ('speed_limit_kmh', 'ramp_red_s', 'lc_advice')
+
+
+def with_fallback(command: SectionCommand, law: SectionCommand | None,
+                  fields: Sequence[str]) -> SectionCommand:
+    """``command`` with the named fields ('speed_limit_kmh', 'ramp_red_s', 'lc_advice')
+    taken from the fallback law's command ``law`` where it sets them (None: ``command``)."""
+    if law is None:
+        return command
+    changes = {f: getattr(law, f) for f in fields if getattr(law, f) is not None}
+    return dataclasses.replace(command, **changes) if changes else command
+
+
 class QLearningController:
     """Runner controller driven by a :class:`QAgent` (one table shared by all sections).
 
@@ -137,6 +152,11 @@ class QLearningController:
             records.
         learn_online: Also apply each transition to the table as it is recorded (requires
             ``learning``).
+        fallback: A runner controller (the feedback law, ``agent.fallback``) whose
+            section command is taken in deployment where the state has no action tried
+            at least ``max(1, config.deploy_min_visits)`` times.  It is stepped every
+            cycle and told what each section was given (its ``follow``).  Not used while
+            learning.
 
     Attributes:
         transitions: Transitions recorded since the last :meth:`reset`, in recording order
@@ -146,13 +166,14 @@ class QLearningController:
     """
 
     def __init__(self, agent: QAgent, config: AgentConfig, *, learning: bool = False,
-                 learn_online: bool = False):
+                 learn_online: bool = False, fallback=None):
         if learn_online and not learning:
             raise ValueError('learn_online requires learning=True')
         self.agent = agent
         self.config = config
         self.learning = learning
         self.learn_online = learn_online
+        self.fallback = fallback
         self.spec = agent.table.spec
         self.name = 'ql_coordinated' if self.spec.include_arterial else 'ql_uncoordinated'
         self.transitions: list[Transition] = []
@@ -179,6 +200,8 @@ class QLearningController:
         if self.upstream is not None:
             self.upstream.reset()
         self._warmup_s = layout.warmup_s
+        if self.fallback is not None:
+            self.fallback.reset(layout)
         self._limits = {}
         self._previous = {}
         self.transitions = []
@@ -202,6 +225,9 @@ class QLearningController:
             return Commands()
         by_index: Mapping[int, IntersectionSignalState] = {s.index: s for s in signals}
         readings_by: Mapping[int, IntersectionReading] = {r.index: r for r in intersections}
+        law = None
+        if self.fallback is not None and not self.learning:
+            law = self.fallback.act(time_s, sections, intersections, signals).sections
         commands = {}
         for reading in sections:
             i = reading.index
@@ -223,6 +249,10 @@ class QLearningController:
             else:
                 action = self.agent.greedy(state, available, self.config.deploy_min_visits)
             command = action_command(action, limit, self._onramp[i])
+            if law is not None:
+                if not self.agent.known(state, available, self.config.deploy_min_visits):
+                    command = with_fallback(command, law.get(i), FALLBACK_FIELDS)
+                self.fallback.follow(i, command)
             self._limits[i] = command.speed_limit_kmh
             self._previous[i] = (state, action, float(time_s))
             commands[i] = command
@@ -246,20 +276,21 @@ class QLearningController:
             self.agent.update(tr.state, tr.action, tr.reward, tr.next_state, tr.next_available)
 
 
-def load_controller(table_path=None, config_path=None, *, coordinated: bool | None = None
-                    ) -> QLearningController:
+def load_controller(table_path=None, config_path=None, *, coordinated: bool | None = None,
+                    fallback=None) -> QLearningController:
     """A greedy (deployment) controller from a saved Q-table.
 
     Args:
         table_path: The table file; default: the agent config's table (the shipped one).
         config_path: ``agent.yaml`` to read; default: the shipped config.
         coordinated: Override the config's state (arterial variables or not).
+        fallback: The law to fall back on where the table has no evidence (see
+            :class:`QLearningController`); :func:`ftc_ros.registry.load_coordinated` passes
+            the one ``agent.fallback`` names.
 
     Raises:
         QTableError: The table is missing, corrupt, or made for another state spec.
     """
-    import dataclasses
-
     import numpy as np
 
     config = load_agent_config(config_path)
@@ -267,4 +298,5 @@ def load_controller(table_path=None, config_path=None, *, coordinated: bool | No
         config = dataclasses.replace(config, coordinated=coordinated)
     path = table_path or config.resolved_table_path()
     loaded = load_qtable(path, expected_spec=config.spec())
-    return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config)
+    return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config,
+                               fallback=fallback)

@@ -354,6 +354,18 @@ class QAgent:
                 return avail[0]
         return int(idx[int(np.argmax(entry.q[idx]))])
 
+    def known(self, state: Sequence[int], available: Sequence[int],
+              min_visits: int = 1) -> bool:
+        """Whether an available action was tried at least ``max(1, min_visits)`` times in
+        ``state``: the evidence :meth:`greedy` acts on with that ``min_visits``."""
+        key = self.table.spec.check_state(state)
+        avail = _check_available(available)
+        m = max(1, _check_count('min_visits', min_visits))
+        entry = self.table._lookup(key)
+        if entry is None:
+            return False
+        return bool(np.any(entry.visits[np.asarray(avail, dtype=np.intp)] >= m))
+
     def exploration(self, state: Sequence[int], available: Sequence[int]) -> float:
         """Current exploration probability delta(x) for ``state`` with ``available``."""
         key = self.table.spec.check_state(state)

@@ -3,9 +3,9 @@
 The paper's "decentralized feedback control" baseline (after Zhang and Ioannou) and ALINEA
 alone: each section runs its own laws on its own readings and those of the section
 downstream; nothing is coordinated or learnt.  The pure laws (:func:`alinea_rate_veh_h`,
-:func:`queue_override_rate_veh_h`, :func:`red_time_s`, :func:`bottleneck_discharge_veh_h`,
-:func:`recovering`, :func:`desired_inflow_veh_h`, :func:`speed_for_flow_kmh`,
-:func:`next_speed_limit_kmh`), their parameters (:class:`FeedbackConfig`) and the runner
+:func:`queue_override_rate_veh_h`, :func:`red_time_s`, :func:`rate_for_red_veh_h`,
+:func:`bottleneck_discharge_veh_h`, :func:`recovering`, :func:`desired_inflow_veh_h`,
+:func:`speed_for_flow_kmh`, :func:`next_speed_limit_kmh`), their parameters (:class:`FeedbackConfig`) and the runner
 controllers :class:`FeedbackController` and :class:`AlineaController`.  No ROS and no
 simulator import.
 
@@ -198,10 +198,15 @@ def red_time_s(rate_veh_h: float, green_s: float = RM_GREEN_S, red_max_s: float 
     if not snap:
         return red
 
-    def rate_of(x: float) -> float:
-        return off_rate_veh_h if x <= 0 else _SECONDS_PER_HOUR / (green_s + x)
+    return min(sorted(red_set_s),
+               key=lambda x: abs(rate_for_red_veh_h(x, green_s, off_rate_veh_h) - rate_veh_h))
 
-    return min(sorted(red_set_s), key=lambda x: abs(rate_of(x) - rate_veh_h))
+
+def rate_for_red_veh_h(red_s: float, green_s: float = RM_GREEN_S,
+                       off_rate_veh_h: float = 1800.0) -> float:
+    """Metering rate of a red time, veh/h: ``3600 / (green + red)``; red 0 (meter off)
+    gives the ramp's saturation flow ``off_rate_veh_h``.  The inverse of :func:`red_time_s`."""
+    return off_rate_veh_h if red_s <= 0 else _SECONDS_PER_HOUR / (green_s + red_s)
 
 
 def snap_to_grid_kmh(speed_kmh: float, low_kmh: float = SPEED_LIMIT_MIN_KMH,
@@ -408,6 +413,18 @@ class FeedbackController(AlineaController):
         self._downstream = dict(zip(order, order[1:]))
         self._limits = {}
         self._recovering = {}
+
+    def follow(self, index: int, command: SectionCommand) -> None:
+        """Take ``command`` as what section ``index`` was given this cycle instead of the
+        law's own (bumpless transfer for a controller that uses the law as its fallback):
+        the next limit starts from its limit, and ALINEA's r(k-1) is the rate of its red."""
+        if command.speed_limit_kmh is not None:
+            self._limits[index] = float(command.speed_limit_kmh)
+        ramp = self._ramps.get(index)
+        if ramp is not None and command.ramp_red_s is not None:
+            ramp.rate_veh_h = rate_for_red_veh_h(float(command.ramp_red_s),
+                                                 self.config.meter_green_s,
+                                                 self.config.rate_max_veh_h)
 
     def in_recovery(self, index: int) -> bool:
         """Whether section ``index`` was in its recovery mode at the last cycle."""

@@ -16,9 +16,9 @@ from pathlib import Path
 
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 from ftc_ros.agent.config import AgentConfig, load_agent_config
-from ftc_ros.baselines.feedback import KM_PER_MILE, FeedbackConfig
+from ftc_ros.baselines.feedback import KM_PER_MILE, FeedbackConfig, FeedbackController
 
-__all__ = ['ConfigError', 'load_feedback_config']
+__all__ = ['ConfigError', 'load_fallback', 'load_feedback_config']
 
 
 def _read(top: Section) -> dict:
@@ -87,3 +87,17 @@ def load_feedback_config(path: str | Path | None = None, *,
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f'{path} (with {agent.path}): {exc}') from exc
+
+
+def load_fallback(agent: AgentConfig, path: str | Path | None = None
+                  ) -> FeedbackController | None:
+    """The law an agent falls back on where its table has no evidence (``agent.fallback``):
+    a :class:`FeedbackController` on ``config/feedback.yaml`` (or ``path``) with the agent's
+    own ``agent.yaml``, or None for ``fallback: none``.
+
+    Raises:
+        ConfigError: As :func:`load_feedback_config`.
+    """
+    if agent.fallback == 'none':
+        return None
+    return FeedbackController(load_feedback_config(path, agent_path=agent.path or None))

@@ -21,13 +21,16 @@ import numpy as np
 from ftc_contracts.control import Commands, ControlLayout
 from ftc_ros.agent.config import AgentConfig, load_agent_config
 from ftc_ros.agent.controller import (action_command, build_observation, due_reward,
-                                      snap_speed_limit_kmh)
+                                      snap_speed_limit_kmh, with_fallback)
 from ftc_ros.agent.mdp import ACTIONS, action_index, available_actions
 from ftc_ros.agent.qlearning import QAgent, Transition
 from ftc_ros.agent.qtable_io import load_qtable
+from ftc_ros.baselines.feedback_config import load_fallback
 
 #: The sub-agents, in the order their exploration generators are salted.
 SUB_AGENTS: tuple[str, ...] = ('vsl', 'rm', 'lc')
+#: The SectionCommand field each sub-agent decides (what a fallback law replaces).
+COMMAND_FIELD = {'vsl': 'speed_limit_kmh', 'rm': 'ramp_red_s', 'lc': 'lc_advice'}
 #: Shipped table folder (inside the package) and file name pattern.
 DATA_DIR = Path(__file__).resolve().parent.parent / 'data'
 FILE_PATTERN = 'qtable_uncoordinated_{}.npz'
@@ -74,6 +77,9 @@ class UncoordinatedController:
         config: Agent parameters (v_f, w_r, C_b of the reward).
         learning: Explore (each agent epsilon-greedy with its own generator) and record
             transitions; False: greedy.
+        fallback: As for :class:`ftc_ros.agent.controller.QLearningController`, per
+            sub-agent: the field a sub-agent decides comes from the law where that
+            sub-agent's table has no evidence for the state.
 
     Attributes:
         transitions: Per sub-agent, the transitions recorded since :meth:`reset`.
@@ -83,7 +89,7 @@ class UncoordinatedController:
     name = 'ql_uncoordinated'
 
     def __init__(self, agents: Mapping[str, QAgent], config: AgentConfig, *,
-                 learning: bool = False):
+                 learning: bool = False, fallback=None):
         if set(agents) != set(SUB_AGENTS):
             raise ValueError(f'need exactly the sub-agents {SUB_AGENTS}, got {sorted(agents)}')
         for kind, agent in agents.items():
@@ -93,6 +99,7 @@ class UncoordinatedController:
         self.agents = dict(agents)
         self.config = config
         self.learning = learning
+        self.fallback = fallback
         self.spec = agents['vsl'].table.spec
         self.transitions: dict[str, list[Transition]] = {k: [] for k in SUB_AGENTS}
         self.rewards: list[float] = []
@@ -105,6 +112,8 @@ class UncoordinatedController:
         """Start a run: the sections (on-ramps) and the warm-up; clears all memory."""
         self._onramp = {s.index: s.has_onramp for s in layout.sections}
         self._warmup_s = layout.warmup_s
+        if self.fallback is not None:
+            self.fallback.reset(layout)
         self._limits = {}
         self._previous = {}
         self.transitions = {k: [] for k in SUB_AGENTS}
@@ -118,6 +127,9 @@ class UncoordinatedController:
         """Commands for the next cycle; ``intersections`` and ``signals`` are not read."""
         if time_s + 1e-9 < self._warmup_s:
             return Commands()
+        law = None
+        if self.fallback is not None and not self.learning:
+            law = self.fallback.act(time_s, sections, intersections, signals).sections
         commands = {}
         for reading in sections:
             i = reading.index
@@ -137,6 +149,12 @@ class UncoordinatedController:
                           for k in SUB_AGENTS}
             joint = compose(chosen['vsl'], chosen['rm'], chosen['lc'])
             command = action_command(joint, limit, self._onramp[i])
+            if law is not None:
+                m = self.config.deploy_min_visits
+                unknown = [COMMAND_FIELD[k] for k in SUB_AGENTS
+                           if not self.agents[k].known(state, available[k], m)]
+                command = with_fallback(command, law.get(i), unknown)
+                self.fallback.follow(i, command)
             self._limits[i] = command.speed_limit_kmh
             self._previous[i] = (state, chosen, float(time_s))
             commands[i] = command
@@ -174,4 +192,4 @@ def load_uncoordinated(directory: Path | None = None,
                                     "--uncoordinated')")
         loaded = load_qtable(path, expected_spec=config.spec())
         agents[kind] = QAgent(loaded.table, np.random.default_rng(0))
-    return UncoordinatedController(agents, config)
+    return UncoordinatedController(agents, config, fallback=load_fallback(config))

@@ -30,6 +30,7 @@ from ..agent.config import AgentConfig, load_agent_config
 from ..agent.controller import QLearningController, section_reward
 from ..agent.qlearning import QAgent
 from ..agent.qtable_io import QTableError, load_qtable, save_qtable
+from ..baselines.feedback_config import load_fallback
 from ..registry import CONTROLLERS
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
@@ -86,7 +87,8 @@ def build_controller(c: AgentNodeConfig):
         table = load_qtable(path, expected_spec=config.spec()).table
         agent = QAgent(table, np.random.default_rng(c.exploration_seed))
         return QLearningController(agent, config, learning=c.learning or c.explore,
-                                   learn_online=c.learning), path
+                                   learn_online=c.learning,
+                                   fallback=load_fallback(config)), path
     if c.learning or c.explore:
         raise ValueError(f'controller {c.controller!r} does not learn; set learning and '
                          'explore false')
