@@ -406,11 +406,11 @@ def _fallback_config(tmp_path, extra=''):
     return load_agent_config(path)
 
 
-def _dense_readings(time_s):
+def _dense_readings(time_s, occupancy=30.0):
     """Section 1 (on-ramp, merge occupancy above ALINEA's set-point) upstream of a section 2
     that is queued, so the law lowers 1's limit and meters its ramp."""
     return [dataclasses.replace(reading(1, time_s=time_s, density=60.0),
-                                merge_occupancy_pct=30.0),
+                                merge_occupancy_pct=occupancy),
             reading(2, time_s=time_s, density=200.0, onramp=0.0, arrivals=0.0, queue=0.0)]
 
 
@@ -426,14 +426,20 @@ def test_fallback_gives_the_feedback_law_s_commands_where_the_table_has_no_evide
     ctl.reset(layout)
     twin.reset(layout)
     signals = (signal(1), signal(2))
-    for t in (30.0, 60.0, 90.0):
-        got = ctl.act(t, _dense_readings(t), (), signals)
-        want = twin.act(t, _dense_readings(t))
+    reds = []
+    # 3 % above the set-point: ALINEA's rate falls 210 veh/h a cycle, below the 1,800 and
+    # 1,029 veh/h of the snapped reds 0 and 0.5 s, so the law keeps its own rate between
+    for k in range(1, 9):
+        t = 30.0 * k
+        got = ctl.act(t, _dense_readings(t, 17.3), (), signals)
+        want = twin.act(t, _dense_readings(t, 17.3))
         assert got.sections == want.sections
         assert got.incident_lc_advice == want.incident_lc_advice
         assert got.upstream_speed_kmh is not None     # the agent's own sign stays on
-    # the law acted: section 1 came down 10 km/h a cycle and its ramp is metered
-    assert [got.sections[1].speed_limit_kmh, got.sections[1].ramp_red_s > 0] == [70.0, True]
+        reds.append(got.sections[1].ramp_red_s)
+    # the law acted: section 1 came down 10 km/h a cycle and its ramp came to be metered
+    assert got.sections[1].speed_limit_kmh == 60.0
+    assert reds[0] == 0.0 and reds[-1] > 0
 
 
 def test_fallback_keeps_the_table_s_choice_where_it_has_evidence_and_the_law_follows_it(

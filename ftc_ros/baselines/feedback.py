@@ -406,6 +406,7 @@ class FeedbackController(AlineaController):
         self._downstream: dict[int, int] = {}
         self._limits: dict[int, float] = {}
         self._recovering: dict[int, bool] = {}
+        self._issued: dict[int, SectionCommand] = {}
 
     def reset(self, layout: ControlLayout) -> None:
         super().reset(layout)
@@ -413,15 +414,21 @@ class FeedbackController(AlineaController):
         self._downstream = dict(zip(order, order[1:]))
         self._limits = {}
         self._recovering = {}
+        self._issued = {}
 
     def follow(self, index: int, command: SectionCommand) -> None:
-        """Take ``command`` as what section ``index`` was given this cycle instead of the
-        law's own (bumpless transfer for a controller that uses the law as its fallback):
-        the next limit starts from its limit, and ALINEA's r(k-1) is the rate of its red."""
-        if command.speed_limit_kmh is not None:
+        """Take ``command`` as what section ``index`` was given this cycle (bumpless
+        transfer for a controller that uses the law as its fallback).  Where it differs
+        from the law's own command of the last :meth:`act`, the next limit starts from its
+        limit, and ALINEA's r(k-1) is the rate of its red; where it is the law's, the law
+        keeps its own memory (its rate between the snapped reds included)."""
+        own = self._issued.get(index, SectionCommand())
+        if command.speed_limit_kmh is not None \
+                and command.speed_limit_kmh != own.speed_limit_kmh:
             self._limits[index] = float(command.speed_limit_kmh)
         ramp = self._ramps.get(index)
-        if ramp is not None and command.ramp_red_s is not None:
+        if ramp is not None and command.ramp_red_s is not None \
+                and command.ramp_red_s != own.ramp_red_s:
             ramp.rate_veh_h = rate_for_red_veh_h(float(command.ramp_red_s),
                                                  self.config.meter_green_s,
                                                  self.config.rate_max_veh_h)
@@ -483,4 +490,5 @@ class FeedbackController(AlineaController):
                 lc_advice=False if has_ramp else None)
         if not active:
             return Commands()
+        self._issued = commands
         return Commands(sections=commands, incident_lc_advice=incident_lc_advice(sections))
