@@ -97,6 +97,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--scenarios-file', type=Path, default=None,
                    help='a scenarios.yaml to use instead of the shipped one (e.g. another '
                         'driver model); its runs are cached under their own keys')
+    p.add_argument('--agent-config', type=Path, default=None,
+                   help='an agent.yaml for both agents instead of the shipped one (e.g. '
+                        'another fallback or upstream sign); cached under its own bytes')
     backends.add_arguments(p)
     args = p.parse_args(argv)
     command = 'evaluate ' + shlex.join(argv if argv is not None else sys.argv[1:])
@@ -121,14 +124,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # Read now (rho* of the density plots), so a long evaluation does not meet a config
         # edited while it ran with the code it started with.
-        agent_config = load_agent_config()
+        agent_config = load_agent_config(args.agent_config)
     except ConfigError as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2
     try:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
                           use_cache=not args.no_cache, progress=not args.no_progress,
-                          scenarios_file=args.scenarios_file, backend=backend)
+                          scenarios_file=args.scenarios_file, backend=backend,
+                          agent_config=args.agent_config)
     except (EvaluationError, backends.BackendError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2

@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 import concurrent.futures as cf
 import dataclasses
 from dataclasses import dataclass
+import functools
 import hashlib
 import json
 import multiprocessing
@@ -41,8 +42,8 @@ import traceback
 from ftc_contracts.config import ConfigError, config_path
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
-from ftc_ros.baselines.uncoordinated import table_paths
-from ftc_ros.registry import CONTROLLERS
+from ftc_ros.baselines.uncoordinated import load_uncoordinated, table_paths
+from ftc_ros.registry import CONTROLLERS, load_coordinated
 from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
@@ -97,18 +98,35 @@ def file_digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def controller_inputs(name: str) -> dict[str, str]:
-    """Files a controller reads, as {path: sha256}: its tables or its config."""
+def controller_inputs(name: str, agent_config: Path | None = None) -> dict[str, str]:
+    """Files a controller reads, as {file name: sha256}: its tables or its config.
+
+    ``agent_config`` stands for ``config/agent.yaml`` (the agents' runs are keyed on its
+    bytes under the name ``agent.yaml``, so they are the shipped file's runs when the bytes
+    are the same)."""
     paths: list[Path] = []
+    agent_path = Path(agent_config) if agent_config is not None else config_path('agent.yaml')
     if name == 'ql_coordinated':
-        paths = [load_agent_config().resolved_table_path(), config_path('agent.yaml')]
+        paths = [load_agent_config(agent_config).resolved_table_path()]
     elif name == 'ql_uncoordinated':
-        paths = list(table_paths().values()) + [config_path('agent.yaml')]
+        paths = list(table_paths().values())
     elif name in ('feedback', 'alinea'):
         paths = [config_path('feedback.yaml')]
-    if name.startswith('ql_') and load_agent_config().fallback != 'none':
+    if name.startswith('ql_') and load_agent_config(agent_config).fallback != 'none':
         paths.append(config_path('feedback.yaml'))  # the law it falls back on
-    return {p.name: file_digest(p) for p in paths if p.is_file()}
+    digests = {p.name: file_digest(p) for p in paths if p.is_file()}
+    if name.startswith('ql_') and agent_path.is_file():
+        digests['agent.yaml'] = file_digest(agent_path)
+    return dict(sorted(digests.items()))
+
+
+def agent_registry(agent_config: Path) -> dict[str, Callable]:
+    """:data:`ftc_ros.registry.CONTROLLERS` with both agents read from ``agent_config``
+    instead of ``config/agent.yaml`` (picklable factories, for the workers)."""
+    config = load_agent_config(agent_config)
+    return dict(CONTROLLERS, ql_coordinated=functools.partial(load_coordinated,
+                                                              str(agent_config)),
+                ql_uncoordinated=functools.partial(load_uncoordinated, None, config))
 
 
 def plan_for(spec: RunSpec, book):
@@ -282,7 +300,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
              registry: Mapping[str, Callable] | None = None,
              on_record: Callable[[dict], None] | None = None,
              scenarios_file: Path | None = None,
-             backend: Backend | None = None) -> EvaluationResult:
+             backend: Backend | None = None,
+             agent_config: Path | None = None) -> EvaluationResult:
     """Run ``specs`` (cache first), ``workers`` processes; never raises for a failed run.
 
     Args:
@@ -298,6 +317,10 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
             driver model, scenarios); it is part of every run's key.
         backend: Where the runs go (:class:`ftc_ros.backends.Backend`); None: local
             processes.
+        agent_config: An ``agent.yaml`` for both agents instead of the shipped one (a
+            variant: another fallback, another upstream sign); part of their runs' keys.
+            With ``registry`` left None, the agents are built from it
+            (:func:`agent_registry`).
 
     Raises:
         EvaluationError: Bad input, before any run (see :func:`check_inputs`).
@@ -306,8 +329,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     """
     if workers < 1:
         raise EvaluationError(f'--workers must be >= 1, got {workers}')
-    registry = CONTROLLERS if registry is None else registry
     try:
+        if registry is None:
+            registry = CONTROLLERS if agent_config is None else agent_registry(agent_config)
         book = load_scenarios(scenarios_file)
     except ConfigError as exc:
         raise EvaluationError(str(exc)) from exc
@@ -315,7 +339,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                  book, registry)
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     common = common_digests(scenarios_file)
-    inputs = {c: controller_inputs(c) for c in {s.controller for s in specs}}
+    inputs = {c: controller_inputs(c, agent_config) for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
     started = time.monotonic()
     done: dict[int, dict] = {}

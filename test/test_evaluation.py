@@ -68,6 +68,35 @@ def test_an_agent_that_falls_back_on_the_law_keys_its_runs_on_feedback_yaml(monk
     assert 'feedback.yaml' not in harness.controller_inputs('none')
 
 
+def test_an_agent_config_variant_keys_both_agents_on_its_bytes_under_agent_yaml(tmp_path):
+    from ftc_contracts.config import config_path
+    from ftc_eval import harness
+    shipped = config_path('agent.yaml').read_text(encoding='utf-8')
+    same, other = tmp_path / 'same.yaml', tmp_path / 'other.yaml'
+    same.write_text(shipped, encoding='utf-8')
+    other.write_text(shipped.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: feedback\n'),
+                     encoding='utf-8')
+    for name in ('ql_coordinated', 'ql_uncoordinated'):
+        plain = harness.controller_inputs(name)
+        assert harness.controller_inputs(name, same) == plain   # the shipped runs, reused
+        varied = harness.controller_inputs(name, other)
+        assert varied['agent.yaml'] != plain['agent.yaml'] and 'feedback.yaml' in varied
+    assert harness.controller_inputs('feedback', other) == harness.controller_inputs('feedback')
+    registry = harness.agent_registry(other)
+    assert registry['ql_coordinated']().fallback is not None
+    assert registry['ql_uncoordinated']().fallback is not None
+    assert registry['none'] is harness.CONTROLLERS['none']
+
+
+def test_a_broken_agent_config_variant_is_refused_before_any_run(tmp_path, capsys):
+    bad = tmp_path / 'agent.yaml'
+    bad.write_text('agent: [1, 2\n', encoding='utf-8')
+    assert main(['--agent-config', str(bad), '--scenario', 'moderate', '--controller', 'none',
+                 '--seeds', '1', '--out', str(tmp_path / 'out'), '--no-progress']) == 2
+    assert str(bad) in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()
+
+
 def test_bar_lines_by_hand():
     def rec(scenario, controller, seed, tts, tt):
         return dict(status='ok', scenario=scenario, controller=controller, seed=seed,
