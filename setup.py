@@ -46,6 +46,7 @@ setup(
             'import_demand = sim_ros.field_data.cli:main',
             'calibrate_signals = arterial_ros.calibration.cli:main',
             'train_agent = ftc_ros.training.cli:main',
+            'inspect_table = ftc_ros.training.cli:inspect_main',
             'sim = sim_ros.sim_node:main',
             'agent = ftc_ros.ros.agent_node:main',
             'signal_planner = arterial_ros.planner_node:main',

@@ -4,6 +4,7 @@
     train_agent --scenario corridor_training --resume PATH --episodes N
     train_agent --uncoordinated --episodes N --out FOLDER
     train_agent --episodes N --workers 64 --backend ray --address HEAD:6379   # on a Ray cluster
+    inspect_table [--table PATH]      # what a table holds, by density bin
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from sim_ros.scenario import load_scenarios
 from .. import backends
 from ..agent.config import load_agent_config
 from ..agent.qtable_io import QTableError, load_qtable
+from ..agent.table_report import format_summary, summarise
 from ..baselines.uncoordinated import DATA_DIR, table_paths
 from .coordinated import train
 from .loop import TrainingOptions
@@ -113,6 +115,29 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         print(f'train_agent --uncoordinated: {meta.get("episodes")} episodes, sub-agent '
               f'{kind}: {conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} '
               f'pairs converged, table {os.fspath(path)}')
+    return 0
+
+
+def inspect_main(argv: Sequence[str] | None = None) -> int:
+    """``inspect_table``: a Q-table's evidence and values by density bin (read only)."""
+    parser = argparse.ArgumentParser(
+        prog='inspect_table',
+        description="what a Q-table holds: its states and tried pairs, how often each pair "
+                    "was tried, and per density bin the mean Q, the pairs whose Q is 0 and "
+                    "the states whose greedy choice is hold")
+    parser.add_argument('--table', type=Path, default=None,
+                        help="the table file (default: the agent config's, the shipped one)")
+    parser.add_argument('--config', type=Path, default=None,
+                        help='agent.yaml whose table_path is the default (default shipped)')
+    args = parser.parse_args(argv)
+    try:
+        path = args.table or load_agent_config(args.config).resolved_table_path()
+        loaded = load_qtable(path)
+    except (ConfigError, QTableError, FileNotFoundError) as exc:
+        print(f'inspect_table: {exc}', file=sys.stderr)
+        return 2
+    print(f'table: {os.fspath(path)}')
+    print(format_summary(summarise(loaded.table)))
     return 0
 
 
