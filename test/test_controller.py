@@ -466,6 +466,14 @@ def test_fallback_keeps_the_table_s_choice_where_it_has_evidence_and_the_law_fol
         == 90.0                                       # one 10 km/h step from the 100 held
 
 
+def test_the_reward_clip_is_a_config_key(tmp_path):
+    config = _fallback_config(tmp_path, '  reward_clip_at_zero: false\n')
+    assert CONFIG.reward_clip_at_zero and not config.reward_clip_at_zero
+    queued = reading(density=230.0, inflow=6000.0, arrivals=650.0)
+    assert section_reward(queued, CONFIG) == 0.0
+    assert section_reward(queued, config) < -1.0
+
+
 def test_fallback_key_is_checked(tmp_path):
     text = open(load_agent_config().path, encoding='utf-8').read()
     path = tmp_path / 'agent.yaml'

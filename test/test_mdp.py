@@ -308,6 +308,20 @@ def test_reward_large_density_deviation_is_zero():
     assert reward(60.0, 100.0, 72.0, 1.6, 100.0, 50.0, 400.0) == pytest.approx(0.56)
 
 
+def test_reward_without_the_clip_ranks_queued_densities():
+    # rho 190 and 230 vs rho* 94: both past 2 rho*, so the paper's R is 0 for both;
+    # unclipped 0.6 - (190/94 - 1)^2 = -0.4459 and 0.6 - (230/94 - 1)^2 = -1.4934
+    for rho in (190.0, 230.0):
+        assert reward(rho, 100.0, 72.0, 1.6, 100.0, 94.0, 400.0) == 0.0
+    thin = reward(190.0, 100.0, 72.0, 1.6, 100.0, 94.0, 400.0, clip_at_zero=False)
+    thick = reward(230.0, 100.0, 72.0, 1.6, 100.0, 94.0, 400.0, clip_at_zero=False)
+    assert thin == pytest.approx(0.6 - (190 / 94 - 1) ** 2) and thin > thick
+    assert thick == pytest.approx(0.6 - (230 / 94 - 1) ** 2)
+    # where the paper's R is positive the two agree
+    assert reward(40.0, 100.0, 72.0, 1.6, 100.0, 50.0, 400.0, clip_at_zero=False) == \
+        pytest.approx(0.56)
+
+
 @pytest.mark.parametrize('index, bad', [
     (0, -1.0), (0, math.nan), (1, -1.0), (2, 0.0), (2, -3.0), (3, 0.0), (4, 0.0),
     (5, 0.0), (6, 0.0), (6, math.inf),

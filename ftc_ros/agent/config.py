@@ -47,6 +47,9 @@ class AgentConfig:
         deploy_min_visits: Deployment (greedy, not learning) acts on evidence: only actions
             tried at least this many times in the state compete, and a state with none
             holds (action 0).  0 (the default): plain greedy over every available action.
+        reward_clip_at_zero: The paper's R = max{0, ...} (True, the default); False leaves
+            the clip out, so the reward still ranks the actions in a queue (a variant;
+            docs/AGENT.md, "What the table holds in the queue").
         fallback: What deployment does in a section whose state has no action tried at
             least ``max(1, deploy_min_visits)`` times: 'none' (the default) takes the
             greedy choice above (hold where nothing was tried); 'feedback' takes the
@@ -74,6 +77,7 @@ class AgentConfig:
     state_bins: DiscretisationSpec = DiscretisationSpec()
     deploy_min_visits: int = 0
     fallback: str = 'none'
+    reward_clip_at_zero: bool = True
     path: str = ''
 
     def resolved_table_path(self) -> Path:
@@ -97,7 +101,7 @@ def _read(top: Section) -> dict:
     agent = top.section('agent')
     agent.reject_unknown({'gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'coordinated',
                           'bottleneck_capacity_veh_h', 'capacity_drop_factor',
-                          'deploy_min_visits', 'fallback'})
+                          'deploy_min_visits', 'fallback', 'reward_clip_at_zero'})
     gamma = agent.number('gamma', min=0)
     if gamma >= 1:
         raise agent.error(f'{gamma!r} must be below 1', 'gamma')
@@ -124,6 +128,7 @@ def _read(top: Section) -> dict:
         capacity_drop_factor=eps0,
         deploy_min_visits=agent.integer('deploy_min_visits', 0, min=0),
         fallback=agent.string('fallback', 'none', choices=FALLBACKS),
+        reward_clip_at_zero=agent.boolean('reward_clip_at_zero', True),
         tolerance=tolerance,
         window=conv.integer('window', min=1),
         scenario=train.string('scenario'),

@@ -73,7 +73,8 @@ def section_demand_veh_h(reading: SectionReading) -> float:
 
 
 def section_reward(reading: SectionReading, config: AgentConfig) -> float | None:
-    """Reward R in [0, 1] of the cycle the reading covers, or None when the demand d
+    """Reward R in [0, 1] of the cycle the reading covers (at most 1 without
+    ``config.reward_clip_at_zero``), or None when the demand d
     (:func:`section_demand_veh_h`) is 0.
 
     rho* uses C_b for the incident while the section reports a closed lane, else the
@@ -86,7 +87,8 @@ def section_reward(reading: SectionReading, config: AgentConfig) -> float | None
                                config.free_flow_speed_kmh)
     return reward(float(reading.density_veh_km), float(reading.onramp_queue_m),
                   mean_travel_time_s(reading), float(reading.length_m) / 1000.0,
-                  config.free_flow_speed_kmh, rho_star, config.reference_queue_m)
+                  config.free_flow_speed_kmh, rho_star, config.reference_queue_m,
+                  clip_at_zero=config.reward_clip_at_zero)
 
 
 def due_reward(previous, reading: SectionReading, warmup_s: float,

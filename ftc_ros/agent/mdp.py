@@ -457,8 +457,13 @@ def desired_density(demand_veh_h: float, bottleneck_capacity_veh_h: float,
 
 def reward(density_veh_km: float, onramp_queue_m: float, travel_time_s: float | None,
            section_length_km: float, free_flow_speed_kmh: float,
-           desired_density_veh_km: float, reference_queue_m: float) -> float:
+           desired_density_veh_km: float, reference_queue_m: float, *,
+           clip_at_zero: bool = True) -> float:
     """Reward of one cycle, eq. ``eq:QLreward``, in [0, 1].
+
+    With ``clip_at_zero`` False (a variant, not the paper's) the outer ``max{0, ...}`` is
+    left out: R <= 1 and negative beyond ``rho = 2 rho*``, so it still ranks the actions
+    in a queue, where the paper's R is 0 for every one.
 
     ``R = max{0, max{0, 1 - w_i / w_r} * min{1, L_i / (T_t v_f)} - (rho_i / rho* - 1)^2}``
     with ``L_i / (T_t v_f) = 3600 L_i[km] / (T_t[s] v_f[km/h])``, the free-flow travel
@@ -499,4 +504,5 @@ def reward(density_veh_km: float, onramp_queue_m: float, travel_time_s: float | 
         t_t = _positive('travel_time_s', travel_time_s)
         speed_term = min(1.0, _SECONDS_PER_HOUR * length / (t_t * v_f))
     queue_term = max(0.0, 1.0 - queue / w_r)
-    return max(0.0, queue_term * speed_term - (rho / rho_star - 1.0) ** 2)
+    value = queue_term * speed_term - (rho / rho_star - 1.0) ** 2
+    return max(0.0, value) if clip_at_zero else value
