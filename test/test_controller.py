@@ -318,6 +318,9 @@ def test_agent_config_errors_name_file_and_key(tmp_path):
     with pytest.raises(ConfigError, match=r'agent\.bottleneck_capacity_veh_h\.incident: '
                                           r'missing'):
         load_agent_config(bad)
+    bad.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: alinea\n'))
+    with pytest.raises(ConfigError, match=r"agent\.yaml: agent\.fallback: 'alinea' is not one"):
+        load_agent_config(bad)
 
 
 def test_state_bins_section_sets_the_spec_and_names_a_bad_key(tmp_path):
@@ -472,14 +475,6 @@ def test_the_reward_clip_is_a_config_key(tmp_path):
     queued = reading(density=230.0, inflow=6000.0, arrivals=650.0)
     assert section_reward(queued, CONFIG) == 0.0
     assert section_reward(queued, config) < -1.0
-
-
-def test_fallback_key_is_checked(tmp_path):
-    text = open(load_agent_config().path, encoding='utf-8').read()
-    path = tmp_path / 'agent.yaml'
-    path.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: alinea\n'))
-    with pytest.raises(ConfigError, match=r"agent\.yaml: agent\.fallback: 'alinea' is not one"):
-        load_agent_config(path)
 
 
 def test_the_registry_s_agent_falls_back_as_its_config_says(tmp_path):
