@@ -104,18 +104,18 @@ def controller_inputs(name: str, agent_config: Path | None = None) -> dict[str, 
     ``agent_config`` stands for ``config/agent.yaml`` (the agents' runs are keyed on its
     bytes under the name ``agent.yaml``, so they are the shipped file's runs when the bytes
     are the same)."""
-    paths: list[Path] = []
+    if name in ('feedback', 'alinea'):
+        return {'feedback.yaml': file_digest(config_path('feedback.yaml'))}
+    if not name.startswith('ql_'):
+        return {}
     agent_path = Path(agent_config) if agent_config is not None else config_path('agent.yaml')
-    if name == 'ql_coordinated':
-        paths = [load_agent_config(agent_config).resolved_table_path()]
-    elif name == 'ql_uncoordinated':
-        paths = list(table_paths().values())
-    elif name in ('feedback', 'alinea'):
-        paths = [config_path('feedback.yaml')]
-    if name.startswith('ql_') and load_agent_config(agent_config).fallback != 'none':
+    config = load_agent_config(agent_config)
+    paths = [config.resolved_table_path()] if name == 'ql_coordinated' \
+        else list(table_paths().values())
+    if config.fallback != 'none':
         paths.append(config_path('feedback.yaml'))  # the law it falls back on
     digests = {p.name: file_digest(p) for p in paths if p.is_file()}
-    if name.startswith('ql_') and agent_path.is_file():
+    if agent_path.is_file():
         digests['agent.yaml'] = file_digest(agent_path)
     return dict(sorted(digests.items()))
 

@@ -5,9 +5,9 @@ alone: each section runs its own laws on its own readings and those of the secti
 downstream; nothing is coordinated or learnt.  The pure laws (:func:`alinea_rate_veh_h`,
 :func:`queue_override_rate_veh_h`, :func:`red_time_s`, :func:`rate_for_red_veh_h`,
 :func:`bottleneck_discharge_veh_h`, :func:`recovering`, :func:`desired_inflow_veh_h`,
-:func:`speed_for_flow_kmh`, :func:`next_speed_limit_kmh`), their parameters (:class:`FeedbackConfig`) and the runner
-controllers :class:`FeedbackController` and :class:`AlineaController`.  No ROS and no
-simulator import.
+:func:`speed_for_flow_kmh`, :func:`next_speed_limit_kmh`), their parameters
+(:class:`FeedbackConfig`) and the runner controllers :class:`FeedbackController` and
+:class:`AlineaController`.  No ROS and no simulator import.
 
 Units: flow veh/h, density veh/km over all lanes of a section (veh/km/lane where named
 ``_lane``), occupancy %, queue m (veh where named ``_veh``), speed km/h, time s.  See
