@@ -100,6 +100,16 @@ scenarios:
     warmup_s: 600
     cooldown_max_s: 3600
     incident: {start_s: 600, end_s: 1800}
+  high_recurrent:
+    description: High demand at 1.6 x moderate, no incident. The paper's high demand (+40 %)
+      queues at its on-ramp merges now and then (its Table IV); ours at 1.4 does not, and a
+      merge first breaks down at 1.6 (docs/BENCHMARKS.md, "The high scenario has no
+      bottleneck to control"). Not in the default grid.
+    network: corridor
+    demand_factor: 1.6
+    duration_s: 2400
+    warmup_s: 600
+    cooldown_max_s: 3600
   training:
     description: Offline training episode on the single-section network; after the
       warm-up an incident happens with probability 0.2; demand level drawn per episode.
