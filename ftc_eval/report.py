@@ -58,8 +58,11 @@ PAPER = {
                       'ql_uncoordinated': (13.3, 3.2, 254.2, 48.7, 51.0),
                       'ql_coordinated': (12.4, 2.4, 245.3, 47.0, 47.5)},
 }
+#: ``high_recurrent`` is the paper's high scenario where our merges break down
+#: (config/scenarios.yaml), so it is set beside the paper's Table IV.
+PAPER['high_recurrent'] = PAPER['high']
 PAPER_TABLE = {'moderate': 'II', 'moderate_incident': 'III', 'high': 'IV',
-               'high_incident': 'V'}
+               'high_recurrent': 'IV', 'high_incident': 'V'}
 PAPER_NOTE = ('The paper\'s numbers (Yuan & Ioannou, Tables II-V) come from VISSIM on the '
               'real I-710 with field demand, averaged over 10 runs; ours come from SUMO 1.28 '
               'on a synthetic corridor of the same shape with synthetic demand '
@@ -251,7 +254,7 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
 
 #: The bar a controller must clear (docs/RESULTS.md): lower TTS and T_t than no control,
 #: paired by seed with a 95 % interval below 0, in these scenarios ...
-BAR_GAIN_SCENARIOS = ('moderate_incident', 'high', 'high_incident')
+BAR_GAIN_SCENARIOS = ('moderate_incident', 'high', 'high_recurrent', 'high_incident')
 #: ... no worse on average than these controllers there (paired mean difference <= 0) ...
 BAR_RIVALS = ('feedback', 'ql_uncoordinated')
 #: ... and within this many % of no control (paired mean change of TTS and T_t) here.

@@ -58,6 +58,6 @@ def test_incident_probability_zero_never_and_one_always(book):
 
 
 def test_corridor_scenarios_are_40_minutes_with_10_minute_warmup(book):
-    for name in ('moderate', 'moderate_incident', 'high', 'high_incident'):
+    for name in ('moderate', 'moderate_incident', 'high', 'high_recurrent', 'high_incident'):
         sc = book.get(name)
         assert (sc.network, sc.duration_s, sc.warmup_s) == ('corridor', 2400, 600)
