@@ -285,9 +285,11 @@ def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> li
                                    if r.get('controller') == controller))
     if not scenarios:
         return []
+    # The header names the gain scenarios that ran (all of them when none did).
+    gains = [s for s in BAR_GAIN_SCENARIOS if s in scenarios] or list(BAR_GAIN_SCENARIOS)
     lines = [f'The bar for {controller}, paired by seed (% change against the row\'s '
              'reference, mean ± 95 % half-width; pass: against none the interval lies below 0 '
-             f'in {", ".join(BAR_GAIN_SCENARIOS)} and the mean is within '
+             f'in {", ".join(gains)} and the mean is within '
              '± ' + ', '.join(f'{v:g} % in {k}' for k, v in BAR_NEUTRAL.items())
              + f'; against {" and ".join(BAR_RIVALS)} the mean is not above 0):', '',
              '| scenario | against | seeds | TTS (%) | T_t (%) | pass |',

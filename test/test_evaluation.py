@@ -124,7 +124,15 @@ def test_bar_lines_by_hand():
     assert [c.strip() for c in rows[('moderate', 'none')]] == ['3', '+2.0 ± 0.0', '+0.0 ± 0.0',
                                                               'no']
     assert ('moderate', 'feedback') not in rows
+    # the header names the gain scenarios that ran
+    assert 'the interval lies below 0 in high and the mean' in lines[0]
     assert report.bar_lines([rec('high', 'none', 1, 1.0, 1.0)]) == []
+    # high_recurrent is held to the bar as high is
+    runs = (('none', 10.0), ('ql_coordinated', 9.0))
+    recurrent = report.bar_lines([rec('high_recurrent', c, seed, v * seed, v * seed)
+                                  for seed in (1, 2) for c, v in runs])
+    assert 'below 0 in high_recurrent and' in recurrent[0]
+    assert recurrent[-1].split('|')[-2].strip() == 'yes'
     # a rival that did not run gets no row
     alone = report.bar_lines([rec('high', 'none', 1, 1.0, 1.0),
                               rec('high', 'ql_coordinated', 1, 0.9, 0.9)])
