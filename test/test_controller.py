@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from arterial_ros.planner import ApproachDemands, SignalPlan
+from ftc_contracts.control import SectionCommand
 from ftc_contracts.readings import IntersectionReading, SectionReading
 from ftc_contracts.signals import IntersectionSignalState
 from ftc_ros.agent.config import AgentConfig, ConfigError, load_agent_config
@@ -15,7 +16,7 @@ from ftc_ros.agent.controller import (QLearningController, build_observation, se
 from ftc_ros.agent.mdp import (DiscretisationSpec, SectionObservation, action_index,
                                available_actions, desired_density, reward)
 from ftc_ros.agent.qlearning import QAgent, QTable
-from ftc_ros.baselines.feedback import FeedbackController
+from ftc_ros.baselines.feedback import AlineaController, FeedbackController
 from ftc_ros.baselines.feedback_config import load_fallback, load_feedback_config
 from ftc_ros.registry import CONTROLLERS, load_coordinated
 
@@ -318,8 +319,8 @@ def test_agent_config_errors_name_file_and_key(tmp_path):
     with pytest.raises(ConfigError, match=r'agent\.bottleneck_capacity_veh_h\.incident: '
                                           r'missing'):
         load_agent_config(bad)
-    bad.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: alinea\n'))
-    with pytest.raises(ConfigError, match=r"agent\.yaml: agent\.fallback: 'alinea' is not one"):
+    bad.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: hold\n'))
+    with pytest.raises(ConfigError, match=r"agent\.yaml: agent\.fallback: 'hold' is not one"):
         load_agent_config(bad)
 
 
@@ -402,10 +403,10 @@ def test_n_p_varies_within_one_signal_plan_in_sumo(book, make_plan, single_secti
 
 # -- The feedback law as the fallback -----------------------------------------------------
 
-def _fallback_config(tmp_path, extra=''):
+def _fallback_config(tmp_path, extra='', law='feedback'):
     text = open(load_agent_config().path, encoding='utf-8').read()
     path = tmp_path / 'agent.yaml'
-    path.write_text(text.replace('  gamma: 0.8\n', f'  gamma: 0.8\n  fallback: feedback\n{extra}'))
+    path.write_text(text.replace('  gamma: 0.8\n', f'  gamma: 0.8\n  fallback: {law}\n{extra}'))
     return load_agent_config(path)
 
 
@@ -467,6 +468,46 @@ def test_fallback_keeps_the_table_s_choice_where_it_has_evidence_and_the_law_fol
     light = [dataclasses.replace(first[0], density_veh_km=20.0, time_s=60.0), first[1]]
     assert ctl.act(60.0, light, (), (signal(1), signal(2))).sections[1].speed_limit_kmh \
         == 90.0                                       # one 10 km/h step from the 100 held
+
+
+def test_the_alinea_fallback_takes_the_meters_alone_and_the_table_keeps_the_limits(tmp_path):
+    config = _fallback_config(tmp_path, law='alinea')
+    law = load_fallback(config)
+    assert type(law) is AlineaController
+    layout = control_layout((1, True, 5, 1), (2, False, 5, 2))
+    ctl = QLearningController(QAgent(QTable(DiscretisationSpec(), gamma=0.8),
+                                     np.random.default_rng(0)), config, fallback=law)
+    twin = AlineaController(load_feedback_config())
+    ctl.reset(layout)
+    twin.reset(layout)
+    reds = []
+    for k in range(1, 9):
+        t = 30.0 * k
+        got = ctl.act(t, _dense_readings(t, 17.3), (), (signal(1), signal(2))).sections
+        want = twin.act(t, _dense_readings(t, 17.3)).sections
+        assert got[1].ramp_red_s == want[1].ramp_red_s
+        # the empty table holds: the limits stay at 100 km/h and the advice off, where the
+        # feedback law would have brought section 1 down to 60 km/h (the test above)
+        assert (got[1].speed_limit_kmh, got[1].lc_advice) == (100.0, False)
+        assert got[2].speed_limit_kmh == 100.0 and got[2].ramp_red_s is None
+        reds.append(got[1].ramp_red_s)
+    assert reds[0] == 0.0 and reds[-1] > 0
+
+
+def test_alinea_follows_the_red_a_section_was_given():
+    law = AlineaController(load_feedback_config())
+    law.reset(control_layout((1, True, 5, 1), (2, False, 5, 2)))
+    law.act(30.0, _dense_readings(30.0, 40.0))
+    own = law.rate_veh_h(1)
+    assert own < law.config.rate_max_veh_h            # far above the set-point: it meters
+    law.follow(1, SectionCommand(ramp_red_s=0.0))     # the table turned the meter off
+    assert law.rate_veh_h(1) == law.config.rate_max_veh_h
+    law.act(60.0, _dense_readings(60.0, 40.0))
+    red = law._issued[1].ramp_red_s
+    rate = law.rate_veh_h(1)
+    law.follow(1, SectionCommand(ramp_red_s=red))     # its own red: its own rate is kept
+    assert law.rate_veh_h(1) == rate
+    law.follow(2, SectionCommand(ramp_red_s=2.0))     # no on-ramp: nothing to follow
 
 
 def test_the_reward_clip_is_a_config_key(tmp_path):

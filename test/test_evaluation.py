@@ -60,7 +60,7 @@ def test_an_agent_that_falls_back_on_the_law_keys_its_runs_on_feedback_yaml(monk
     assert 'agent.yaml' in plain and 'qtable.npz' in plain
     expected = 'feedback.yaml' in plain   # the shipped config may already fall back
     assert expected == (shipped.fallback == 'feedback')
-    for fallback, listed in (('none', False), ('feedback', True)):
+    for fallback, listed in (('none', False), ('feedback', True), ('alinea', True)):
         monkeypatch.setattr(harness, 'load_agent_config', lambda *a, f=fallback, **k:
                             dataclasses.replace(shipped, fallback=f))
         for name in ('ql_coordinated', 'ql_uncoordinated'):

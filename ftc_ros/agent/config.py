@@ -15,7 +15,7 @@ from ftc_ros.agent.mdp import (SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_STEP_KMH, Discre
 from ftc_ros.agent.upstream_vsl import ACTIVATIONS, UpstreamVslConfig
 
 #: Values of ``agent.fallback`` (:attr:`AgentConfig.fallback`).
-FALLBACKS = ('none', 'feedback')
+FALLBACKS = ('none', 'feedback', 'alinea')
 
 __all__ = ['AgentConfig', 'ConfigError', 'load_agent_config']
 
@@ -54,7 +54,9 @@ class AgentConfig:
             least ``max(1, deploy_min_visits)`` times: 'none' (the default) takes the
             greedy choice above (hold where nothing was tried); 'feedback' takes the
             decentralized feedback law's command for that section and cycle
-            (``config/feedback.yaml``; docs/AGENT.md, "Deployment on evidence").
+            (``config/feedback.yaml``; docs/AGENT.md, "Deployment on evidence");
+            'alinea' takes only the law's ramp red (ALINEA with its queue override), and
+            the section's limit and LC advice stay the table's choice.
         path: The file read ('' when built by hand).
     """
 

@@ -154,9 +154,10 @@ class QLearningController:
             records.
         learn_online: Also apply each transition to the table as it is recorded (requires
             ``learning``).
-        fallback: A runner controller (the feedback law, ``agent.fallback``) whose
-            section command is taken in deployment where the state has no action tried
-            at least ``max(1, config.deploy_min_visits)`` times.  It is stepped every
+        fallback: A runner controller (the feedback law or ALINEA, ``agent.fallback``)
+            whose section command, the fields it sets, is taken in deployment where the
+            state has no action tried at least ``max(1, config.deploy_min_visits)`` times.
+            It is stepped every
             cycle and told what each section was given (its ``follow``).  Not used while
             learning.
 

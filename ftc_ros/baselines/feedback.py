@@ -333,6 +333,7 @@ class AlineaController:
         self._onramp: dict[int, bool] = {}
         self._warmup_s = 0.0
         self._ramps: dict[int, _RampState] = {}
+        self._issued: dict[int, SectionCommand] = {}
 
     def reset(self, layout: ControlLayout) -> None:
         """Start a run: the sections (on-ramps, lanes) and the warm-up; forgets the rates."""
@@ -341,6 +342,20 @@ class AlineaController:
         self._warmup_s = layout.warmup_s
         self._ramps = {i: _RampState(self.config.rate_max_veh_h)
                        for i, on in self._onramp.items() if on}
+        self._issued = {}
+
+    def follow(self, index: int, command: SectionCommand) -> None:
+        """Take ``command`` as what section ``index`` was given this cycle (bumpless
+        transfer for a controller that uses the law as its fallback).  Where its red differs
+        from the law's own red of the last :meth:`act`, ALINEA's r(k-1) is the rate of that
+        red; where it is the law's, the law keeps its own rate (between the snapped reds)."""
+        own = self._issued.get(index, SectionCommand())
+        ramp = self._ramps.get(index)
+        if ramp is not None and command.ramp_red_s is not None \
+                and command.ramp_red_s != own.ramp_red_s:
+            ramp.rate_veh_h = rate_for_red_veh_h(float(command.ramp_red_s),
+                                                 self.config.meter_green_s,
+                                                 self.config.rate_max_veh_h)
 
     def rate_veh_h(self, index: int) -> float:
         """The rate last commanded at section ``index``'s on-ramp, veh/h."""
@@ -385,6 +400,7 @@ class AlineaController:
             red = self._meter(reading, active)
             if red is not None:
                 commands[reading.index] = SectionCommand(ramp_red_s=red)
+        self._issued = commands if active else {}
         return Commands(sections=commands) if active else Commands()
 
 
@@ -406,7 +422,6 @@ class FeedbackController(AlineaController):
         self._downstream: dict[int, int] = {}
         self._limits: dict[int, float] = {}
         self._recovering: dict[int, bool] = {}
-        self._issued: dict[int, SectionCommand] = {}
 
     def reset(self, layout: ControlLayout) -> None:
         super().reset(layout)
@@ -414,24 +429,15 @@ class FeedbackController(AlineaController):
         self._downstream = dict(zip(order, order[1:]))
         self._limits = {}
         self._recovering = {}
-        self._issued = {}
 
     def follow(self, index: int, command: SectionCommand) -> None:
-        """Take ``command`` as what section ``index`` was given this cycle (bumpless
-        transfer for a controller that uses the law as its fallback).  Where it differs
-        from the law's own command of the last :meth:`act`, the next limit starts from its
-        limit, and ALINEA's r(k-1) is the rate of its red; where it is the law's, the law
-        keeps its own memory (its rate between the snapped reds included)."""
+        """As :meth:`AlineaController.follow`, and where the limit differs from the law's
+        own limit of the last :meth:`act`, the next limit starts from it."""
         own = self._issued.get(index, SectionCommand())
         if command.speed_limit_kmh is not None \
                 and command.speed_limit_kmh != own.speed_limit_kmh:
             self._limits[index] = float(command.speed_limit_kmh)
-        ramp = self._ramps.get(index)
-        if ramp is not None and command.ramp_red_s is not None \
-                and command.ramp_red_s != own.ramp_red_s:
-            ramp.rate_veh_h = rate_for_red_veh_h(float(command.ramp_red_s),
-                                                 self.config.meter_green_s,
-                                                 self.config.rate_max_veh_h)
+        super().follow(index, command)
 
     def in_recovery(self, index: int) -> bool:
         """Whether section ``index`` was in its recovery mode at the last cycle."""

@@ -16,7 +16,8 @@ from pathlib import Path
 
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 from ftc_ros.agent.config import AgentConfig, load_agent_config
-from ftc_ros.baselines.feedback import KM_PER_MILE, FeedbackConfig, FeedbackController
+from ftc_ros.baselines.feedback import (KM_PER_MILE, AlineaController, FeedbackConfig,
+                                       FeedbackController)
 
 __all__ = ['ConfigError', 'load_fallback', 'load_feedback_config']
 
@@ -90,14 +91,16 @@ def load_feedback_config(path: str | Path | None = None, *,
 
 
 def load_fallback(agent: AgentConfig, path: str | Path | None = None
-                  ) -> FeedbackController | None:
-    """The law an agent falls back on where its table has no evidence (``agent.fallback``):
-    a :class:`FeedbackController` on ``config/feedback.yaml`` (or ``path``) with the agent's
-    own ``agent.yaml``, or None for ``fallback: none``.
+                  ) -> AlineaController | None:
+    """The law an agent falls back on where its table has no evidence (``agent.fallback``),
+    on ``config/feedback.yaml`` (or ``path``) with the agent's own ``agent.yaml``: a
+    :class:`FeedbackController` for ``feedback``, an :class:`AlineaController` (the meters
+    alone) for ``alinea``, None for ``none``.
 
     Raises:
         ConfigError: As :func:`load_feedback_config`.
     """
     if agent.fallback == 'none':
         return None
-    return FeedbackController(load_feedback_config(path, agent_path=agent.path or None))
+    law = FeedbackController if agent.fallback == 'feedback' else AlineaController
+    return law(load_feedback_config(path, agent_path=agent.path or None))
