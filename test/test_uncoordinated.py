@@ -10,7 +10,7 @@ from ftc_ros.agent.config import AgentConfig
 from ftc_ros.agent.mdp import ACTIONS, DiscretisationSpec, action_index
 from ftc_ros.agent.qlearning import QAgent, QTable
 from ftc_ros.agent.qtable_io import load_qtable
-from ftc_ros.baselines.feedback import FeedbackController
+from ftc_ros.baselines.feedback import AlineaController, FeedbackController
 from ftc_ros.baselines.feedback_config import load_feedback_config
 from ftc_ros.baselines.uncoordinated import (SUB_AGENTS, UncoordinatedController, compose,
                                              load_uncoordinated, sub_actions, table_paths)
@@ -88,6 +88,21 @@ def test_fallback_replaces_what_each_sub_agent_without_evidence_decides():
     # km/h (a 10 km/h step towards its queued section 2) and its merge advice off
     assert (out.ramp_red_s, out.speed_limit_kmh, out.lc_advice) == (6.0, 90.0, False)
     assert law.rate_veh_h(1) == 400.0                  # the law follows the 6 s red
+
+
+def test_the_alinea_fallback_replaces_only_the_rm_agent_s_red():
+    law = AlineaController(load_feedback_config())
+    c = UncoordinatedController(agents(), dataclasses.replace(CONFIG, fallback='alinea'),
+                                fallback=law)
+    c.reset(control_layout((1, True), (2, False)))
+    ahead = [dataclasses.replace(reading(1, density=60.0), merge_occupancy_pct=30.0),
+             reading(2, density=200.0)]
+    out = c.act(630.0, ahead).sections
+    # no sub-agent knows the state: ALINEA's red (30 % occupancy, above its 14.3 % set-point),
+    # and the VSL and LC agents' hold, where the feedback law would give 90 km/h
+    assert out[1].ramp_red_s > 0 and law.rate_veh_h(1) < law.config.rate_max_veh_h
+    assert (out[1].speed_limit_kmh, out[1].lc_advice) == (100.0, False)
+    assert out[2].speed_limit_kmh == 100.0 and out[2].ramp_red_s is None
 
 
 def test_rejects_arterial_tables_and_missing_agents():
