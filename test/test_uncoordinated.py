@@ -73,13 +73,20 @@ def test_state_lacks_arterial_variables_and_signals_are_ignored():
     assert out.sections[1].lc_advice is False
 
 
-def test_fallback_replaces_what_each_sub_agent_without_evidence_decides():
-    law = FeedbackController(load_feedback_config())
-    c = UncoordinatedController(agents(), dataclasses.replace(CONFIG, fallback='feedback'),
+def _falling_back(name, law):
+    """Agents falling back on ``law`` (``agent.fallback: name``), and readings of a section 1
+    (on-ramp, merge occupancy 30 %) upstream of a queued section 2."""
+    c = UncoordinatedController(agents(), dataclasses.replace(CONFIG, fallback=name),
                                 fallback=law)
     c.reset(control_layout((1, True), (2, False)))
     ahead = [dataclasses.replace(reading(1, density=60.0), merge_occupancy_pct=30.0),
              reading(2, density=200.0)]
+    return c, ahead
+
+
+def test_fallback_replaces_what_each_sub_agent_without_evidence_decides():
+    law = FeedbackController(load_feedback_config())
+    c, ahead = _falling_back('feedback', law)
     s = c.state(ahead[0])
     red6 = action_index(0, 6.0, False)
     c.agents['rm'].update(s, red6, 1.0, s, sub_actions('rm', True, 100.0))
@@ -92,11 +99,7 @@ def test_fallback_replaces_what_each_sub_agent_without_evidence_decides():
 
 def test_the_alinea_fallback_replaces_only_the_rm_agent_s_red():
     law = AlineaController(load_feedback_config())
-    c = UncoordinatedController(agents(), dataclasses.replace(CONFIG, fallback='alinea'),
-                                fallback=law)
-    c.reset(control_layout((1, True), (2, False)))
-    ahead = [dataclasses.replace(reading(1, density=60.0), merge_occupancy_pct=30.0),
-             reading(2, density=200.0)]
+    c, ahead = _falling_back('alinea', law)
     out = c.act(630.0, ahead).sections
     # no sub-agent knows the state: ALINEA's red (30 % occupancy, above its 14.3 % set-point),
     # and the VSL and LC agents' hold, where the feedback law would give 90 km/h
