@@ -157,9 +157,8 @@ class QLearningController:
         fallback: A runner controller (the feedback law or ALINEA, ``agent.fallback``)
             whose section command, the fields it sets, is taken in deployment where the
             state has no action tried at least ``max(1, config.deploy_min_visits)`` times.
-            It is stepped every
-            cycle and told what each section was given (its ``follow``).  Not used while
-            learning.
+            It is stepped every cycle and told what each section was given (its
+            ``follow``).  Not used while learning.
 
     Attributes:
         transitions: Transitions recorded since the last :meth:`reset`, in recording order
