@@ -16,6 +16,8 @@ from ftc_ros.agent.upstream_vsl import ACTIVATIONS, UpstreamVslConfig
 
 #: Values of ``agent.fallback`` (:attr:`AgentConfig.fallback`).
 FALLBACKS = ('none', 'feedback', 'alinea')
+#: Values of ``agent.fallback_scope`` (:attr:`AgentConfig.fallback_scope`).
+FALLBACK_SCOPES = ('always', 'incident')
 
 __all__ = ['AgentConfig', 'ConfigError', 'load_agent_config']
 
@@ -57,6 +59,10 @@ class AgentConfig:
             (``config/feedback.yaml``; docs/AGENT.md, "Deployment on evidence");
             'alinea' takes only the law's ramp red (ALINEA with its queue override), and
             the section's limit and LC advice stay the table's choice.
+        fallback_scope: When the fallback applies: 'always' (the default), or 'incident':
+            over an incident episode only (from the closure until its queue has cleared,
+            :func:`ftc_ros.agent.upstream_vsl.incident_persists`), and after it in each
+            section until the law itself releases it (top limit, meter off).
         path: The file read ('' when built by hand).
     """
 
@@ -79,6 +85,7 @@ class AgentConfig:
     state_bins: DiscretisationSpec = DiscretisationSpec()
     deploy_min_visits: int = 0
     fallback: str = 'none'
+    fallback_scope: str = 'always'
     reward_clip_at_zero: bool = True
     path: str = ''
 
@@ -103,7 +110,8 @@ def _read(top: Section) -> dict:
     agent = top.section('agent')
     agent.reject_unknown({'gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'coordinated',
                           'bottleneck_capacity_veh_h', 'capacity_drop_factor',
-                          'deploy_min_visits', 'fallback', 'reward_clip_at_zero'})
+                          'deploy_min_visits', 'fallback', 'fallback_scope',
+                          'reward_clip_at_zero'})
     gamma = agent.number('gamma', min=0)
     if gamma >= 1:
         raise agent.error(f'{gamma!r} must be below 1', 'gamma')
@@ -130,6 +138,7 @@ def _read(top: Section) -> dict:
         capacity_drop_factor=eps0,
         deploy_min_visits=agent.integer('deploy_min_visits', 0, min=0),
         fallback=agent.string('fallback', 'none', choices=FALLBACKS),
+        fallback_scope=agent.string('fallback_scope', 'always', choices=FALLBACK_SCOPES),
         reward_clip_at_zero=agent.boolean('reward_clip_at_zero', True),
         tolerance=tolerance,
         window=conv.integer('window', min=1),
@@ -153,7 +162,8 @@ def _upstream_vsl(up: Section) -> UpstreamVslConfig:
     """The ``upstream_vsl`` section: the most upstream sign (v0, L0)."""
     up.reject_unknown({'enabled', 'backward_wave_speed_kmh', 'jam_density_veh_km_lane',
                        'critical_density_veh_km_lane', 'l0_margin', 'l0_min_m',
-                       'speed_min_kmh', 'lane_drop_offset_m', 'activation'})
+                       'speed_min_kmh', 'lane_drop_offset_m', 'activation',
+                       'during_incident'})
     speed_min = up.number('speed_min_kmh', min=SPEED_LIMIT_STEP_KMH, max=SPEED_LIMIT_MAX_KMH)
     steps = speed_min / SPEED_LIMIT_STEP_KMH
     if abs(steps - round(steps)) > 1e-9:
@@ -166,7 +176,8 @@ def _upstream_vsl(up: Section) -> UpstreamVslConfig:
         critical_density_veh_km_lane=up.number('critical_density_veh_km_lane', min=1),
         l0_margin=up.number('l0_margin', min=1), l0_min_m=up.number('l0_min_m', min=0),
         speed_min_kmh=speed_min, lane_drop_offset_m=up.number('lane_drop_offset_m', min=0),
-        activation=up.string('activation', 'queue', choices=ACTIVATIONS))
+        activation=up.string('activation', 'queue', choices=ACTIVATIONS),
+        during_incident=up.boolean('during_incident', True))
 
 
 # state_bins key -> DiscretisationSpec field; each value is [first, last, step].

@@ -26,7 +26,7 @@ from ftc_ros.agent.mdp import (ACTIONS, SPEED_LIMIT_MAX_KMH, SPEED_LIMIT_MIN_KMH
                                SPEED_LIMIT_STEP_KMH, SectionObservation, apply_vsl,
                                available_actions, desired_density, dominant_phase_ahead, reward)
 from ftc_ros.agent.qlearning import QAgent, Transition
-from ftc_ros.agent.upstream_vsl import UpstreamVsl
+from ftc_ros.agent.upstream_vsl import UpstreamVsl, incident_persists
 
 from .config import load_agent_config
 from .qtable_io import load_qtable
@@ -142,6 +142,15 @@ def with_fallback(command: SectionCommand, law: SectionCommand | None,
     return dataclasses.replace(command, **changes) if changes else command
 
 
+def released(command: SectionCommand | None) -> bool:
+    """Whether a law's section command leaves the section uncontrolled: no limit below
+    the top one (100 km/h) and no ramp red."""
+    if command is None:
+        return True
+    limit, red = command.speed_limit_kmh, command.ramp_red_s
+    return (limit is None or limit >= SPEED_LIMIT_MAX_KMH) and not (red or 0.0) > 0.0
+
+
 class QLearningController:
     """Runner controller driven by a :class:`QAgent` (one table shared by all sections).
 
@@ -158,7 +167,10 @@ class QLearningController:
             whose section command, the fields it sets, is taken in deployment where the
             state has no action tried at least ``max(1, config.deploy_min_visits)`` times.
             It is stepped every cycle and told what each section was given (its
-            ``follow``).  Not used while learning.
+            ``follow``).  Not used while learning.  With ``config.fallback_scope``
+            'incident' it is taken only over an incident episode
+            (:func:`~ftc_ros.agent.upstream_vsl.incident_persists`) and, after it, in each
+            section until the law's own command there is released (:func:`released`).
 
     Attributes:
         transitions: Transitions recorded since the last :meth:`reset`, in recording order
@@ -186,6 +198,8 @@ class QLearningController:
         self._limits: dict[int, float] = {}
         self._previous: dict[int, tuple[tuple[int, ...], int, float]] = {}
         self._lanes: dict[int, int] = {}
+        self._incident = False
+        self._engaged: set[int] = set()
         up = config.upstream_vsl
         self.upstream = UpstreamVsl(
             up, free_flow_speed_kmh=config.free_flow_speed_kmh,
@@ -206,6 +220,8 @@ class QLearningController:
             self.fallback.reset(layout)
         self._limits = {}
         self._previous = {}
+        self._incident = False
+        self._engaged = set()
         self.transitions = []
         self.rewards = []
 
@@ -227,14 +243,20 @@ class QLearningController:
             return Commands()
         by_index: Mapping[int, IntersectionSignalState] = {s.index: s for s in signals}
         readings_by: Mapping[int, IntersectionReading] = {r.index: r for r in intersections}
+        for reading in sections:
+            if reading.index not in self._onramp:
+                raise ValueError(f'section {reading.index} is not in the layout given to '
+                                 'reset()')
+        self._incident = incident_persists(
+            self._incident, [r.density_veh_km for r in sections],
+            [self._lanes[r.index] for r in sections], [r.closed_lanes for r in sections],
+            self.config.upstream_vsl.critical_density_veh_km_lane)
         law = None
         if self.fallback is not None and not self.learning:
             law = self.fallback.act(time_s, sections, intersections, signals).sections
         commands = {}
         for reading in sections:
             i = reading.index
-            if i not in self._onramp:
-                raise ValueError(f'section {i} is not in the layout given to reset()')
             k = self._beside.get(i, i)
             signal = by_index.get(k)
             if signal is None and self.spec.include_arterial:
@@ -252,7 +274,8 @@ class QLearningController:
                 action = self.agent.greedy(state, available, self.config.deploy_min_visits)
             command = action_command(action, limit, self._onramp[i])
             if law is not None:
-                if not self.agent.known(state, available, self.config.deploy_min_visits):
+                if self._falls_back(i, law.get(i)) and not self.agent.known(
+                        state, available, self.config.deploy_min_visits):
                     command = with_fallback(command, law.get(i), FALLBACK_FIELDS)
                 self.fallback.follow(i, command)
             self._limits[i] = command.speed_limit_kmh
@@ -261,9 +284,25 @@ class QLearningController:
         incident = any(r.closed_lanes > 0 for r in sections)
         if self.upstream is None:
             return Commands(sections=commands, incident_lc_advice=incident)
-        v0, l0 = self.upstream.step(sections, [self._lanes[r.index] for r in sections])
+        v0, l0 = self.upstream.step(sections, [self._lanes[r.index] for r in sections],
+                                    incident_episode=self._incident)
         return Commands(sections=commands, incident_lc_advice=incident, upstream_speed_kmh=v0,
                         upstream_length_m=l0)
+
+    def _falls_back(self, i: int, law: SectionCommand | None) -> bool:
+        """Whether section ``i`` may take the fallback law's command ``law`` this cycle
+        (``config.fallback_scope``); updates the sections still engaged after an
+        incident episode."""
+        if self.config.fallback_scope == 'always':
+            return True
+        if self._incident:
+            self._engaged.add(i)
+            return True
+        if i not in self._engaged:
+            return False
+        if released(law):
+            self._engaged.discard(i)     # this cycle still takes the law's released command
+        return True
 
     def _record(self, i: int, reading: SectionReading, state, available) -> None:
         previous = self._previous.get(i)

@@ -3,7 +3,7 @@
 Yuan and Ioannou, subsection "Other Variables and Parameters", eqs. ``eq:v0_VSLcommand``
 and ``eq:l0_bound``.  Offers the pure equations (:func:`upstream_speed_limit_kmh`,
 :func:`l0_lower_bound_km`, :func:`bottleneck_case`, :func:`stretch_to_lane_drop`,
-:func:`snap_to_vsl_grid`) and :class:`UpstreamVsl`, which the coordinated controller runs
+:func:`snap_to_vsl_grid`, :func:`incident_persists`) and :class:`UpstreamVsl`, which the coordinated controller runs
 when ``upstream_vsl.enabled`` (the default).
 
 Units: w and v0 in km/h, rho_j in veh/km and C_b in veh/h over all lanes, L0 in km (m
@@ -212,6 +212,26 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     return BottleneckCase.NONE
 
 
+def incident_persists(was_on: bool, densities_veh_km: Sequence[float],
+                      lanes: Sequence[int], closed_lanes: Sequence[int],
+                      critical_density_veh_km_lane: float) -> bool:
+    """Whether an incident episode goes on this cycle: from the first cycle with a closed
+    lane, until the first cycle with no closed lane and no section at or above its
+    critical density (per lane x lanes), i.e. until the incident's queue has cleared.
+
+    Args:
+        was_on: Whether the episode was on at the last cycle.
+        densities_veh_km: The sections' densities, veh/km (all lanes).
+        lanes: Their mainline lanes, same order.
+        closed_lanes: Their closed lanes, same order.
+        critical_density_veh_km_lane: Density per lane at capacity, veh/km/lane.
+    """
+    if any(c > 0 for c in closed_lanes):
+        return True
+    return was_on and any(d >= critical_density_veh_km_lane * n
+                          for d, n in zip(densities_veh_km, lanes))
+
+
 def stretch_to_lane_drop(lengths_m: Sequence[float], densities_veh_km: Sequence[float],
                          lane_drop_offset_m: float) -> tuple[float, float]:
     """L_b and rho_bar of eq. ``eq:l0_bound``: the freeway from the start of section 1 to
@@ -253,6 +273,10 @@ class UpstreamVslConfig:
         activation: When a closed lane is a bottleneck (:data:`ACTIVATIONS`): 'queue'
             once it queues, 'spillback' once its queue leaves its section, 'closed_lane'
             from the closure on.
+        during_incident: Size the sign for the incident as well (True, the paper's).
+            False: over an incident episode (:func:`incident_persists`) the sign shows
+            v_f and leaves the incident to the sections' commands; merge bottlenecks
+            outside it are still the sign's.
     """
 
     enabled: bool = True
@@ -264,6 +288,7 @@ class UpstreamVslConfig:
     speed_min_kmh: float = SPEED_LIMIT_MIN_KMH
     lane_drop_offset_m: float = 550.0
     activation: str = 'queue'
+    during_incident: bool = True
 
 
 class UpstreamVsl:
@@ -279,7 +304,8 @@ class UpstreamVsl:
     the mean density over it (:func:`stretch_to_lane_drop`), and rho_0(t0) estimated as the
     inflow of section 1 over v_f (the upstream zone is not detected); it is then kept (it
     places the sign).  Before the incident (or without one), v0 covers the whole upstream
-    zone (``length_m`` None).
+    zone (``length_m`` None).  With ``during_incident`` False the sign asks for v_f over an
+    incident episode (the controller's, :func:`incident_persists`) and places no L0.
     """
 
     def __init__(self, config: UpstreamVslConfig, *, free_flow_speed_kmh: float,
@@ -298,19 +324,24 @@ class UpstreamVsl:
         self.case = BottleneckCase.NONE
         self._placed = False
 
-    def step(self, sections, lanes: Sequence[int]) -> tuple[float, float | None]:
+    def step(self, sections, lanes: Sequence[int], *,
+             incident_episode: bool = False) -> tuple[float, float | None]:
         """(v0 km/h, L0 m or None for the whole zone) for the next cycle.
 
         Args:
             sections: The cycle's readings (objects with ``density_veh_km``,
                 ``closed_lanes``, ``inflow_veh_h``, ``length_m``), in section order.
             lanes: The mainline lanes of each section, same order.
+            incident_episode: Whether an incident episode is on (:func:`incident_persists`);
+                it matters only with ``during_incident`` False.
         """
         c = self.config
         lanes = list(lanes)
         case = bottleneck_case([r.density_veh_km for r in sections], lanes,
                                [r.closed_lanes for r in sections],
                                c.critical_density_veh_km_lane, activation=c.activation)
+        if incident_episode and not c.during_incident:
+            case = BottleneckCase.NONE    # the incident is the sections' to handle
         c_b = self.c_incident if case is BottleneckCase.CAPACITY_DROP else self.c_merge
         rho_j = c.jam_density_veh_km_lane * max(lanes)
         try:
