@@ -494,6 +494,64 @@ def test_the_alinea_fallback_takes_the_meters_alone_and_the_table_keeps_the_limi
     assert reds[0] == 0.0 and reds[-1] > 0
 
 
+def test_with_fallback_scope_incident_the_law_acts_over_the_incident_until_it_releases(
+        tmp_path):
+    config = _fallback_config(tmp_path, '  fallback_scope: incident\n')
+    assert config.fallback_scope == 'incident' and CONFIG.fallback_scope == 'always'
+    layout = control_layout((1, True, 5, 1), (2, False, 5, 2))
+    ctl = QLearningController(QAgent(QTable(DiscretisationSpec(), gamma=0.8),
+                                     np.random.default_rng(0)), config,
+                              fallback=load_fallback(config))
+    twin = FeedbackController(load_feedback_config())   # told what ctl gave, as ctl's law
+    ctl.reset(layout)
+    twin.reset(layout)
+    signals = (signal(1), signal(2))
+
+    def step(t, readings):
+        got = ctl.act(t, readings, (), signals).sections
+        want = twin.act(t, readings).sections
+        for i, command in got.items():
+            twin.follow(i, command)
+        return got, want
+
+    def closed(readings, lanes=1):
+        return [readings[0], dataclasses.replace(readings[1], closed_lanes=lanes)]
+
+    # a queue with no lane closed: the empty table holds, the law is not taken
+    got, want = step(30.0, _dense_readings(30.0))
+    assert (got[1].speed_limit_kmh, got[1].ramp_red_s) == (100.0, 0.0)
+    assert want[1].speed_limit_kmh == 90.0
+    # the lane closes: the law's commands, and while its queue stays after it reopens
+    for t, readings in [(60.0, closed(_dense_readings(60.0))),
+                        (90.0, closed(_dense_readings(90.0))),
+                        (120.0, _dense_readings(120.0))]:
+        got, want = step(t, readings)
+        assert got == want
+    assert got[1].speed_limit_kmh == 70.0 and got[1].ramp_red_s > 0
+    # the queue clears: section 1 keeps the law until the law itself releases it (its
+    # limit back up 10 km/h a cycle, its meter off)
+    t, released_at = 120.0, None
+    while released_at is None:
+        t += 30.0
+        light = [dataclasses.replace(reading(1, time_s=t, density=20.0),
+                                     merge_occupancy_pct=5.0),
+                 reading(2, time_s=t, density=20.0, onramp=0.0, arrivals=0.0, queue=0.0)]
+        got, want = step(t, light)
+        assert got == want
+        if want[1].speed_limit_kmh == 100.0 and not want[1].ramp_red_s:
+            released_at = t
+    assert released_at == 210.0                       # 70 -> 100 km/h in 3 cycles
+    # released: a new queue with no lane closed is the table's again
+    got, want = step(t + 30.0, _dense_readings(t + 30.0))
+    assert (got[1].speed_limit_kmh, got[1].ramp_red_s) == (100.0, 0.0)
+    assert want[1].speed_limit_kmh == 90.0
+
+
+def test_an_unknown_fallback_scope_is_refused_with_its_key(tmp_path):
+    with pytest.raises(ConfigError, match='fallback_scope'):
+        _fallback_config(tmp_path, '  fallback_scope: sometimes\n')
+
+
 def test_alinea_follows_the_red_a_section_was_given():
     law = AlineaController(load_feedback_config())
     law.reset(control_layout((1, True, 5, 1), (2, False, 5, 2)))

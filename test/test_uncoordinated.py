@@ -73,11 +73,12 @@ def test_state_lacks_arterial_variables_and_signals_are_ignored():
     assert out.sections[1].lc_advice is False
 
 
-def _falling_back(name, law):
-    """Agents falling back on ``law`` (``agent.fallback: name``), and readings of a section 1
-    (on-ramp, merge occupancy 30 %) upstream of a queued section 2."""
-    c = UncoordinatedController(agents(), dataclasses.replace(CONFIG, fallback=name),
-                                fallback=law)
+def _falling_back(name, law, scope='always'):
+    """Agents falling back on ``law`` (``agent.fallback: name``, ``fallback_scope: scope``),
+    and readings of a section 1 (on-ramp, merge occupancy 30 %) upstream of a queued
+    section 2."""
+    config = dataclasses.replace(CONFIG, fallback=name, fallback_scope=scope)
+    c = UncoordinatedController(agents(), config, fallback=law)
     c.reset(control_layout((1, True), (2, False)))
     ahead = [dataclasses.replace(reading(1, density=60.0), merge_occupancy_pct=30.0),
              reading(2, density=200.0)]
@@ -106,6 +107,18 @@ def test_the_alinea_fallback_replaces_only_the_rm_agent_s_red():
     assert out[1].ramp_red_s > 0 and law.rate_veh_h(1) < law.config.rate_max_veh_h
     assert (out[1].speed_limit_kmh, out[1].lc_advice) == (100.0, False)
     assert out[2].speed_limit_kmh == 100.0 and out[2].ramp_red_s is None
+
+
+def test_with_fallback_scope_incident_the_sub_agents_fall_back_only_over_an_incident():
+    law = FeedbackController(load_feedback_config())
+    c, ahead = _falling_back('feedback', law, scope='incident')
+    out = c.act(630.0, ahead).sections[1]
+    # no lane closed: every sub-agent's hold, though none of them knows the state
+    assert (out.ramp_red_s, out.speed_limit_kmh) == (0.0, 100.0)
+    closed = [ahead[0], dataclasses.replace(ahead[1], closed_lanes=1)]
+    out = c.act(660.0, closed).sections[1]
+    # a lane closed: the law's limit (from the 100 km/h it followed) and its meter
+    assert out.speed_limit_kmh == 90.0 and out.ramp_red_s > 0
 
 
 def test_rejects_arterial_tables_and_missing_agents():

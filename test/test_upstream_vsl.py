@@ -323,3 +323,50 @@ def test_an_unknown_activation_is_refused_with_its_key(tmp_path):
     paper = tmp_path / 'paper.yaml'
     paper.write_text(text.replace('activation: queue', 'activation: closed_lane'))
     assert load_agent_config(paper).upstream_vsl.activation == 'closed_lane'
+
+
+# -- the incident episode, and a sign that leaves the incident to the sections -----------
+
+def test_an_incident_episode_lasts_from_the_closure_until_its_queue_has_cleared():
+    from ftc_ros.agent.upstream_vsl import incident_persists
+
+    def on(was, densities, closed):
+        return incident_persists(was, densities, [5] * len(densities), closed, 28.1)
+    # a queue at a merge with no lane closed is no incident (5 x 28.1 = 140.5 veh/km)
+    assert not on(False, [150.0, 60.0], [0, 0])
+    assert on(False, [60.0, 60.0], [0, 1])              # the closure starts it
+    assert on(True, [60.0, 141.0], [0, 0])              # reopened, its queue still there
+    assert on(True, [60.0, 140.5], [0, 0])              # at the critical density
+    assert not on(True, [60.0, 140.0], [0, 0])          # below it everywhere: over
+    # lanes count: 4 lanes are critical at 112.4 veh/km
+    assert incident_persists(True, [115.0], [4], [0], 28.1)
+
+
+def test_a_sign_kept_off_the_incident_shows_v_f_over_the_episode_and_acts_at_merges():
+    sign = _sign('closed_lane')
+    sign.config = dataclasses.replace(sign.config, during_incident=False)
+    queued = [_reading(150.0), _reading(150.0, closed=1)]
+    # over the episode the sign shows v_f and places no L0, even with the lane closed
+    assert sign.step(queued, [5, 5], incident_episode=True) == (100.0, None)
+    assert sign.case is BottleneckCase.NONE
+    # without the episode flag the same readings are the incident's case, with its L0
+    assert sign.step(queued, [5, 5])[1] is not None
+    # after it, a merge bottleneck brings the sign down as with the paper's sign
+    sign.reset()
+    merge = [_reading(50.0), _reading(150.0)]
+    assert [sign.step(merge, [5, 5])[0] for _ in range(2)] == [90.0, 80.0]
+
+
+def test_during_incident_is_read_from_the_upstream_vsl_section(tmp_path):
+    from ftc_contracts.config import ConfigError
+    text = open(load_agent_config().path, encoding='utf-8').read()
+    assert load_agent_config().upstream_vsl.during_incident is True    # the paper's sign
+    off = tmp_path / 'off.yaml'
+    off.write_text(text.replace('  activation: queue\n',
+                                '  activation: queue\n  during_incident: false\n'))
+    assert load_agent_config(off).upstream_vsl.during_incident is False
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(text.replace('  activation: queue\n',
+                                '  activation: queue\n  during_incident: sometimes\n'))
+    with pytest.raises(ConfigError, match='during_incident'):
+        load_agent_config(bad)

@@ -151,6 +151,65 @@ def released(command: SectionCommand | None) -> bool:
     return (limit is None or limit >= SPEED_LIMIT_MAX_KMH) and not (red or 0.0) > 0.0
 
 
+class FallbackScope:
+    """Where a deployed agent may take its fallback law's command (``agent.fallback_scope``).
+
+    'always': every section, every cycle.  'incident': over an incident episode
+    (:func:`~ftc_ros.agent.upstream_vsl.incident_persists`: from the closure until its
+    queue has cleared), and after it in each section until the law's own command there is
+    released (:func:`released`), so the agent takes over from a section the law has let
+    go of.  The episode is tracked for either scope; :attr:`incident` tells whether it is on.
+
+    Args:
+        scope: 'always' or 'incident'.
+        critical_density_veh_km_lane: The density per lane at which a section is queued,
+            veh/km/lane (``upstream_vsl.critical_density_veh_km_lane``).
+    """
+
+    def __init__(self, scope: str, critical_density_veh_km_lane: float):
+        self.scope = scope
+        self.critical_density_veh_km_lane = float(critical_density_veh_km_lane)
+        self._lanes: dict[int, int] = {}
+        self.reset_episode()
+
+    def reset(self, layout: ControlLayout) -> None:
+        """Start a run on ``layout``'s sections, with no episode on."""
+        self._lanes = {s.index: s.lanes for s in layout.sections}
+        self.reset_episode()
+
+    def reset_episode(self) -> None:
+        self.incident = False
+        self._engaged: set[int] = set()
+
+    def update(self, sections: Sequence[SectionReading]) -> bool:
+        """Track the episode over one cycle's readings; returns :attr:`incident`.
+
+        Raises:
+            ValueError: A section the layout given to :meth:`reset` does not know.
+        """
+        for r in sections:
+            if r.index not in self._lanes:
+                raise ValueError(f'section {r.index} is not in the layout given to reset()')
+        self.incident = incident_persists(
+            self.incident, [r.density_veh_km for r in sections],
+            [self._lanes[r.index] for r in sections], [r.closed_lanes for r in sections],
+            self.critical_density_veh_km_lane)
+        return self.incident
+
+    def allows(self, index: int, law: SectionCommand | None) -> bool:
+        """Whether section ``index`` may take the law's command ``law`` this cycle."""
+        if self.scope == 'always':
+            return True
+        if self.incident:
+            self._engaged.add(index)
+            return True
+        if index not in self._engaged:
+            return False
+        if released(law):
+            self._engaged.discard(index)  # this cycle still takes the released command
+        return True
+
+
 class QLearningController:
     """Runner controller driven by a :class:`QAgent` (one table shared by all sections).
 
@@ -198,8 +257,8 @@ class QLearningController:
         self._limits: dict[int, float] = {}
         self._previous: dict[int, tuple[tuple[int, ...], int, float]] = {}
         self._lanes: dict[int, int] = {}
-        self._incident = False
-        self._engaged: set[int] = set()
+        self._scope = FallbackScope(config.fallback_scope,
+                                    config.upstream_vsl.critical_density_veh_km_lane)
         up = config.upstream_vsl
         self.upstream = UpstreamVsl(
             up, free_flow_speed_kmh=config.free_flow_speed_kmh,
@@ -220,8 +279,7 @@ class QLearningController:
             self.fallback.reset(layout)
         self._limits = {}
         self._previous = {}
-        self._incident = False
-        self._engaged = set()
+        self._scope.reset(layout)
         self.transitions = []
         self.rewards = []
 
@@ -243,14 +301,7 @@ class QLearningController:
             return Commands()
         by_index: Mapping[int, IntersectionSignalState] = {s.index: s for s in signals}
         readings_by: Mapping[int, IntersectionReading] = {r.index: r for r in intersections}
-        for reading in sections:
-            if reading.index not in self._onramp:
-                raise ValueError(f'section {reading.index} is not in the layout given to '
-                                 'reset()')
-        self._incident = incident_persists(
-            self._incident, [r.density_veh_km for r in sections],
-            [self._lanes[r.index] for r in sections], [r.closed_lanes for r in sections],
-            self.config.upstream_vsl.critical_density_veh_km_lane)
+        incident_episode = self._scope.update(sections)
         law = None
         if self.fallback is not None and not self.learning:
             law = self.fallback.act(time_s, sections, intersections, signals).sections
@@ -274,7 +325,7 @@ class QLearningController:
                 action = self.agent.greedy(state, available, self.config.deploy_min_visits)
             command = action_command(action, limit, self._onramp[i])
             if law is not None:
-                if self._falls_back(i, law.get(i)) and not self.agent.known(
+                if self._scope.allows(i, law.get(i)) and not self.agent.known(
                         state, available, self.config.deploy_min_visits):
                     command = with_fallback(command, law.get(i), FALLBACK_FIELDS)
                 self.fallback.follow(i, command)
@@ -285,24 +336,9 @@ class QLearningController:
         if self.upstream is None:
             return Commands(sections=commands, incident_lc_advice=incident)
         v0, l0 = self.upstream.step(sections, [self._lanes[r.index] for r in sections],
-                                    incident_episode=self._incident)
+                                    incident_episode=incident_episode)
         return Commands(sections=commands, incident_lc_advice=incident, upstream_speed_kmh=v0,
                         upstream_length_m=l0)
-
-    def _falls_back(self, i: int, law: SectionCommand | None) -> bool:
-        """Whether section ``i`` may take the fallback law's command ``law`` this cycle
-        (``config.fallback_scope``); updates the sections still engaged after an
-        incident episode."""
-        if self.config.fallback_scope == 'always':
-            return True
-        if self._incident:
-            self._engaged.add(i)
-            return True
-        if i not in self._engaged:
-            return False
-        if released(law):
-            self._engaged.discard(i)     # this cycle still takes the law's released command
-        return True
 
     def _record(self, i: int, reading: SectionReading, state, available) -> None:
         previous = self._previous.get(i)

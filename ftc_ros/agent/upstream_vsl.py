@@ -3,8 +3,8 @@
 Yuan and Ioannou, subsection "Other Variables and Parameters", eqs. ``eq:v0_VSLcommand``
 and ``eq:l0_bound``.  Offers the pure equations (:func:`upstream_speed_limit_kmh`,
 :func:`l0_lower_bound_km`, :func:`bottleneck_case`, :func:`stretch_to_lane_drop`,
-:func:`snap_to_vsl_grid`, :func:`incident_persists`) and :class:`UpstreamVsl`, which the coordinated controller runs
-when ``upstream_vsl.enabled`` (the default).
+:func:`snap_to_vsl_grid`, :func:`incident_persists`) and :class:`UpstreamVsl`, which the
+coordinated controller runs when ``upstream_vsl.enabled`` (the default).
 
 Units: w and v0 in km/h, rho_j in veh/km and C_b in veh/h over all lanes, L0 in km (m
 where named ``_m``).  See docs/AGENT.md ("Upstream VSL sign").

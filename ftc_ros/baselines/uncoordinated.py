@@ -20,8 +20,8 @@ import numpy as np
 
 from ftc_contracts.control import Commands, ControlLayout
 from ftc_ros.agent.config import AgentConfig, load_agent_config
-from ftc_ros.agent.controller import (action_command, build_observation, due_reward,
-                                      snap_speed_limit_kmh, with_fallback)
+from ftc_ros.agent.controller import (FallbackScope, action_command, build_observation,
+                                      due_reward, snap_speed_limit_kmh, with_fallback)
 from ftc_ros.agent.mdp import ACTIONS, action_index, available_actions
 from ftc_ros.agent.qlearning import QAgent, Transition
 from ftc_ros.agent.qtable_io import load_qtable
@@ -107,6 +107,8 @@ class UncoordinatedController:
         self._warmup_s = 0.0
         self._limits: dict[int, float] = {}
         self._previous: dict[int, tuple[tuple[int, ...], dict[str, int], float]] = {}
+        self._scope = FallbackScope(config.fallback_scope,
+                                    config.upstream_vsl.critical_density_veh_km_lane)
 
     def reset(self, layout: ControlLayout) -> None:
         """Start a run: the sections (on-ramps) and the warm-up; clears all memory."""
@@ -116,6 +118,7 @@ class UncoordinatedController:
             self.fallback.reset(layout)
         self._limits = {}
         self._previous = {}
+        self._scope.reset(layout)
         self.transitions = {k: [] for k in SUB_AGENTS}
         self.rewards = []
 
@@ -127,14 +130,13 @@ class UncoordinatedController:
         """Commands for the next cycle; ``intersections`` and ``signals`` are not read."""
         if time_s + 1e-9 < self._warmup_s:
             return Commands()
+        self._scope.update(sections)
         law = None
         if self.fallback is not None and not self.learning:
             law = self.fallback.act(time_s, sections, intersections, signals).sections
         commands = {}
         for reading in sections:
             i = reading.index
-            if i not in self._onramp:
-                raise ValueError(f'section {i} is not in the layout given to reset()')
             state = self.state(reading)
             limit = self._limits.get(i)
             if limit is None:
@@ -153,6 +155,8 @@ class UncoordinatedController:
                 m = self.config.deploy_min_visits
                 unknown = [COMMAND_FIELD[k] for k in SUB_AGENTS
                            if not self.agents[k].known(state, available[k], m)]
+                if not self._scope.allows(i, law.get(i)):
+                    unknown = []
                 command = with_fallback(command, law.get(i), unknown)
                 self.fallback.follow(i, command)
             self._limits[i] = command.speed_limit_kmh
