@@ -547,6 +547,12 @@ def test_with_fallback_scope_incident_the_law_acts_over_the_incident_until_it_re
     assert want[1].speed_limit_kmh == 90.0
 
 
+def test_a_section_the_layout_does_not_know_is_refused():
+    ctl = controller()
+    with pytest.raises(ValueError, match='section 7 is not in the layout'):
+        ctl.act(630.0, [reading(7)], (), (signal(1),))
+
+
 def test_an_unknown_fallback_scope_is_refused_with_its_key(tmp_path):
     with pytest.raises(ConfigError, match='fallback_scope'):
         _fallback_config(tmp_path, '  fallback_scope: sometimes\n')

@@ -170,16 +170,14 @@ class FallbackScope:
         self.scope = scope
         self.critical_density_veh_km_lane = float(critical_density_veh_km_lane)
         self._lanes: dict[int, int] = {}
-        self.reset_episode()
+        self.incident = False
+        self._engaged: set[int] = set()
 
     def reset(self, layout: ControlLayout) -> None:
         """Start a run on ``layout``'s sections, with no episode on."""
         self._lanes = {s.index: s.lanes for s in layout.sections}
-        self.reset_episode()
-
-    def reset_episode(self) -> None:
         self.incident = False
-        self._engaged: set[int] = set()
+        self._engaged = set()
 
     def update(self, sections: Sequence[SectionReading]) -> bool:
         """Track the episode over one cycle's readings; returns :attr:`incident`.
