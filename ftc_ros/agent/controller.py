@@ -195,7 +195,9 @@ class FallbackScope:
         return self.incident
 
     def allows(self, index: int, law: SectionCommand | None) -> bool:
-        """Whether section ``index`` may take the law's command ``law`` this cycle."""
+        """Whether section ``index`` may take the law's command ``law`` this cycle; call it
+        once per section and cycle, after :meth:`update` (it engages the section over an
+        episode, and lets it go at the cycle whose ``law`` is released)."""
         if self.scope == 'always':
             return True
         if self.incident:
