@@ -180,6 +180,12 @@ def l0_lower_bound_km(*, free_flow_speed_kmh: float, mean_density_veh_km: float,
 ACTIVATIONS = ('queue', 'spillback', 'closed_lane')
 
 
+def _active(densities_veh_km: Sequence[float], lanes: Sequence[int],
+            critical_density_veh_km_lane: float) -> list[bool]:
+    """Per section: at or above its critical density (per lane x lanes)."""
+    return [d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)]
+
+
 def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
                     closed_lanes: Sequence[int],
                     critical_density_veh_km_lane: float, *,
@@ -198,7 +204,7 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     """
     if activation not in ACTIVATIONS:
         raise ValueError(f'activation must be one of {ACTIVATIONS}, got {activation!r}')
-    active = [d >= critical_density_veh_km_lane * n for d, n in zip(densities_veh_km, lanes)]
+    active = _active(densities_veh_km, lanes, critical_density_veh_km_lane)
     closed = [k for k, c in enumerate(closed_lanes) if c > 0]
     if closed:
         k = closed[0]
@@ -228,8 +234,7 @@ def incident_persists(was_on: bool, densities_veh_km: Sequence[float],
     """
     if any(c > 0 for c in closed_lanes):
         return True
-    return was_on and any(d >= critical_density_veh_km_lane * n
-                          for d, n in zip(densities_veh_km, lanes))
+    return was_on and any(_active(densities_veh_km, lanes, critical_density_veh_km_lane))
 
 
 def stretch_to_lane_drop(lengths_m: Sequence[float], densities_veh_km: Sequence[float],

@@ -154,9 +154,8 @@ class UncoordinatedController:
             if law is not None:
                 m = self.config.deploy_min_visits
                 unknown = [COMMAND_FIELD[k] for k in SUB_AGENTS
-                           if not self.agents[k].known(state, available[k], m)]
-                if not self._scope.allows(i, law.get(i)):
-                    unknown = []
+                           if not self.agents[k].known(state, available[k], m)] \
+                    if self._scope.allows(i, law.get(i)) else []
                 command = with_fallback(command, law.get(i), unknown)
                 self.fallback.follow(i, command)
             self._limits[i] = command.speed_limit_kmh
