@@ -5,6 +5,9 @@
 agent:
   # Discount factor gamma (ftc_ros.agent.qlearning: horizon 1 / (1 - gamma) = 5 cycles of 30 s).
   gamma: 0.8
+  deploy_min_visits: 3
+  fallback: feedback
+  fallback_scope: incident
   # Free-flow speed v_f of the reward and of rho* = min{d, 0.95 C_b} / v_f; the paper's 100.
   free_flow_speed_kmh: 100
   # Reference on-ramp queue w_r of the reward (R = 0 beyond it).  The on-ramp stores 400 m
@@ -67,6 +70,7 @@ upstream_vsl:
   # or not.  At moderate demand the informed incident does not queue, and 'closed_lane'
   # slows the upstream zone for nothing (docs/AGENT.md, "Upstream VSL sign").
   activation: queue
+  during_incident: false
   # L0 = margin x the paper's lower bound when the incident becomes the bottleneck (t0;
   # the incident time with activation closed_lane) ("slightly greater"), at
   # least l0_min_m; it covers the last L0 of the 4 km upstream zone (all of it if longer).
