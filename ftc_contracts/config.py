@@ -138,6 +138,28 @@ class Section:
                              f'expected some of {", ".join(sorted(allowed))}')
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a mapping with a key given twice (YAML forbids it;
+    PyYAML would keep the last value and hide the first).  A key may still override what a
+    merge key (``<<: *anchor``) brings in."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == 'tag:yaml.org,2002:merge':   # '<<:' may be overridden
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                hash(key)
+            except TypeError:   # refused by the base class, with its own message
+                continue
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'key {key!r} is given twice', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_yaml(path: str | Path) -> Section:
     """Parse a YAML file into a :class:`Section`, naming the file on any failure."""
     path = Path(path)
@@ -148,7 +170,7 @@ def load_yaml(path: str | Path) -> Section:
     except UnicodeDecodeError as exc:
         raise ConfigError(f'{path}: not UTF-8 text (byte {exc.start}: {exc.reason})') from exc
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path}: malformed YAML: {exc}') from exc
     if data is None:

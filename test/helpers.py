@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
+from ftc_contracts.config import config_path
 from ftc_contracts.control import ControlLayout, ControlledSection, NoControl
 
 
@@ -29,3 +31,42 @@ class Crashy(NoControl):
         if layout.seed == 3:
             os._exit(3)
         super().reset(layout)
+
+
+#: The paper's deployment of the agent: greedy on the table wherever it has a value, no
+#: fallback law, the upstream sign over the incident too (the code defaults; the shipped
+#: ``config/agent.yaml`` deploys on evidence and falls back on the law for the incident).
+PAPER_DEPLOYMENT = dict(agent=dict(deploy_min_visits=0, fallback='none',
+                                   fallback_scope='always'),
+                        upstream_vsl=dict(during_incident='true'))
+
+
+def agent_yaml(path, **sections) -> Path:
+    """Write the shipped ``config/agent.yaml`` to ``path`` with keys of its sections set, as
+    ``section=dict(key=value)`` (values written as YAML text): a key's line is replaced
+    where the section has it, and added under the section's header where not."""
+    lines = config_path('agent.yaml').read_text(encoding='utf-8').splitlines()
+    for section, keys in sections.items():
+        header = lines.index(f'{section}:')
+        end = next((j for j in range(header + 1, len(lines))
+                    if lines[j] and not lines[j].startswith((' ', '#'))), len(lines))
+        for key, value in keys.items():
+            line = f'  {key}: {value}'
+            at = next((j for j in range(header + 1, end)
+                       if lines[j].startswith(f'  {key}:')), None)
+            if at is None:
+                lines.insert(header + 1, line)
+                end += 1
+            else:
+                lines[at] = line
+    path = Path(path)
+    path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    return path
+
+
+def paper_agent_yaml(path, **sections) -> Path:
+    """:func:`agent_yaml` from :data:`PAPER_DEPLOYMENT`, then ``sections`` over it."""
+    merged = {k: dict(v) for k, v in PAPER_DEPLOYMENT.items()}
+    for section, keys in sections.items():
+        merged.setdefault(section, {}).update(keys)
+    return agent_yaml(path, **merged)

@@ -94,6 +94,17 @@ def test_malformed_yaml_names_the_file(tmp_path, name):
 
 
 @pytest.mark.parametrize('name', sorted(LOADERS))
+def test_a_key_given_twice_names_the_file_the_key_and_its_line(tmp_path, name):
+    path = tmp_path / name
+    text = config_path(name).read_text(encoding='utf-8')
+    first = next(line for line in text.splitlines() if line and line[0] not in ' #')
+    key = first.split(':')[0]
+    path.write_text(f'{text}{key}: 1\n', encoding='utf-8')   # a top-level key again
+    expect_error(LOADERS[name], str(path), 'malformed YAML', f"key '{key}' is given twice",
+                 f'line {len(text.splitlines()) + 1}')
+
+
+@pytest.mark.parametrize('name', sorted(LOADERS))
 @pytest.mark.parametrize('text', ['', '# only a comment\n'])
 def test_empty_file_names_the_file(tmp_path, name, text):
     path = tmp_path / name

@@ -2,7 +2,7 @@
 checks n_p) and ftc_ros.agent.config."""
 import dataclasses
 
-from helpers import control_layout
+from helpers import agent_yaml, control_layout, paper_agent_yaml
 import numpy as np
 import pytest
 
@@ -210,9 +210,7 @@ def test_deployment_on_evidence_holds_where_the_table_tried_an_action_too_rarely
     state = spec.discretise(build_observation(reading(), signal()))
     once = action_index(-10, 3.0, True)
     QAgent(table, np.random.default_rng(0)).update(state, once, 0.2, state, (0,))
-    text = open(load_agent_config().path, encoding='utf-8').read()
-    path = tmp_path / 'agent.yaml'
-    path.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  deploy_min_visits: 2\n'))
+    path = paper_agent_yaml(tmp_path / 'agent.yaml', agent=dict(deploy_min_visits=2))
     config = load_agent_config(path)
     assert config.deploy_min_visits == 2 and CONFIG.deploy_min_visits == 0
     for cfg, limit, red, advice in ((CONFIG, 90.0, 3.0, True), (config, 100.0, 0.0, False)):
@@ -221,7 +219,7 @@ def test_deployment_on_evidence_holds_where_the_table_tried_an_action_too_rarely
         section = ctl.act(30.0, [reading()], (), (signal(),)).sections[1]
         assert (section.speed_limit_kmh, section.ramp_red_s, section.lc_advice) == \
             (limit, red, advice)
-    path.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  deploy_min_visits: -1\n'))
+    agent_yaml(path, agent=dict(deploy_min_visits=-1))
     with pytest.raises(ConfigError, match=r'agent\.yaml: agent\.deploy_min_visits:'):
         load_agent_config(path)
 
@@ -303,7 +301,14 @@ def test_shipped_agent_config():
     assert 0 < cfg.capacity_drop_factor < 1
     assert cfg.bottleneck_capacity_veh_h(1) == cfg.capacity_incident_veh_h
     assert cfg.spec() == DiscretisationSpec()
-    assert dataclasses.replace(cfg, path='') == AgentConfig()
+    # the code's defaults are the paper's agent; the shipped file deploys on evidence and
+    # runs the feedback law over an incident episode, the sign for the merges only
+    paper = AgentConfig()
+    assert (paper.deploy_min_visits, paper.fallback, paper.fallback_scope,
+            paper.upstream_vsl.during_incident) == (0, 'none', 'always', True)
+    assert dataclasses.replace(cfg, path='') == dataclasses.replace(
+        paper, deploy_min_visits=3, fallback='feedback', fallback_scope='incident',
+        upstream_vsl=dataclasses.replace(paper.upstream_vsl, during_incident=False))
 
 
 def test_agent_config_errors_name_file_and_key(tmp_path):
@@ -319,7 +324,7 @@ def test_agent_config_errors_name_file_and_key(tmp_path):
     with pytest.raises(ConfigError, match=r'agent\.bottleneck_capacity_veh_h\.incident: '
                                           r'missing'):
         load_agent_config(bad)
-    bad.write_text(text.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: hold\n'))
+    agent_yaml(bad, agent=dict(fallback='hold'))
     with pytest.raises(ConfigError, match=r"agent\.yaml: agent\.fallback: 'hold' is not one"):
         load_agent_config(bad)
 
@@ -403,11 +408,10 @@ def test_n_p_varies_within_one_signal_plan_in_sumo(book, make_plan, single_secti
 
 # -- The feedback law as the fallback -----------------------------------------------------
 
-def _fallback_config(tmp_path, extra='', law='feedback'):
-    text = open(load_agent_config().path, encoding='utf-8').read()
-    path = tmp_path / 'agent.yaml'
-    path.write_text(text.replace('  gamma: 0.8\n', f'  gamma: 0.8\n  fallback: {law}\n{extra}'))
-    return load_agent_config(path)
+def _fallback_config(tmp_path, law='feedback', **agent_keys):
+    """The paper's deployment falling back on ``law`` always, with ``agent_keys`` set."""
+    return load_agent_config(paper_agent_yaml(tmp_path / 'agent.yaml',
+                                              agent=dict(fallback=law, **agent_keys)))
 
 
 def _dense_readings(time_s, occupancy=30.0):
@@ -496,7 +500,7 @@ def test_the_alinea_fallback_takes_the_meters_alone_and_the_table_keeps_the_limi
 
 def test_with_fallback_scope_incident_the_law_acts_over_the_incident_until_it_releases(
         tmp_path):
-    config = _fallback_config(tmp_path, '  fallback_scope: incident\n')
+    config = _fallback_config(tmp_path, fallback_scope='incident')
     assert config.fallback_scope == 'incident' and CONFIG.fallback_scope == 'always'
     layout = control_layout((1, True, 5, 1), (2, False, 5, 2))
     ctl = QLearningController(QAgent(QTable(DiscretisationSpec(), gamma=0.8),
@@ -555,7 +559,7 @@ def test_a_section_the_layout_does_not_know_is_refused():
 
 def test_an_unknown_fallback_scope_is_refused_with_its_key(tmp_path):
     with pytest.raises(ConfigError, match='fallback_scope'):
-        _fallback_config(tmp_path, '  fallback_scope: sometimes\n')
+        _fallback_config(tmp_path, fallback_scope='sometimes')
 
 
 def test_alinea_follows_the_red_a_section_was_given():
@@ -575,7 +579,7 @@ def test_alinea_follows_the_red_a_section_was_given():
 
 
 def test_the_reward_clip_is_a_config_key(tmp_path):
-    config = _fallback_config(tmp_path, '  reward_clip_at_zero: false\n')
+    config = _fallback_config(tmp_path, reward_clip_at_zero='false')
     assert CONFIG.reward_clip_at_zero and not config.reward_clip_at_zero
     queued = reading(density=230.0, inflow=6000.0, arrivals=650.0)
     assert section_reward(queued, CONFIG) == 0.0

@@ -9,7 +9,7 @@ import os
 import pytest
 
 from ftc_contracts.control import NoControl
-from helpers import Crashy
+from helpers import Crashy, paper_agent_yaml
 from ftc_eval import report
 from ftc_eval.cli import main, parse_seeds
 from ftc_eval.harness import EvaluationError, RunSpec, evaluate, grid
@@ -74,17 +74,18 @@ def test_an_agent_config_variant_keys_both_agents_on_its_bytes_under_agent_yaml(
     shipped = config_path('agent.yaml').read_text(encoding='utf-8')
     same, other = tmp_path / 'same.yaml', tmp_path / 'other.yaml'
     same.write_text(shipped, encoding='utf-8')
-    other.write_text(shipped.replace('  gamma: 0.8\n', '  gamma: 0.8\n  fallback: feedback\n'),
-                     encoding='utf-8')
+    paper_agent_yaml(other)          # the paper's deployment: no fallback law
     for name in ('ql_coordinated', 'ql_uncoordinated'):
         plain = harness.controller_inputs(name)
         assert harness.controller_inputs(name, same) == plain   # the shipped runs, reused
+        assert 'feedback.yaml' in plain                         # the shipped law
         varied = harness.controller_inputs(name, other)
-        assert varied['agent.yaml'] != plain['agent.yaml'] and 'feedback.yaml' in varied
+        assert varied['agent.yaml'] != plain['agent.yaml'] and 'feedback.yaml' not in varied
     assert harness.controller_inputs('feedback', other) == harness.controller_inputs('feedback')
     registry = harness.agent_registry(other)
-    assert registry['ql_coordinated']().fallback is not None
-    assert registry['ql_uncoordinated']().fallback is not None
+    assert registry['ql_coordinated']().fallback is None
+    assert registry['ql_uncoordinated']().fallback is None
+    assert harness.agent_registry(same)['ql_coordinated']().fallback is not None
     assert registry['none'] is harness.CONTROLLERS['none']
 
 

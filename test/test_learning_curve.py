@@ -1,10 +1,11 @@
 """The learning-curve command (ftc_eval.learning_curve) on a tiny budget, in real SUMO."""
 import json
 
+from helpers import paper_agent_yaml
 import pytest
 
 from ftc_contracts.config import ConfigError, config_path
-from ftc_ros.agent.config import load_state_bin_presets
+from ftc_ros.agent.config import load_agent_config, load_state_bin_presets
 from ftc_ros.agent.qtable_io import load_qtable
 from ftc_eval.learning_curve import claim_folder, curve_inputs, main, paired, preset_config
 
@@ -38,8 +39,15 @@ def _inputs(**kw):
 def test_a_curve_folder_is_refused_when_its_inputs_changed(tmp_path):
     claim_folder(tmp_path, _inputs())
     recorded = (tmp_path / 'inputs.json').read_text()
+    # the shipped agent falls back on the feedback law, so the law's config is an input
+    assert load_agent_config().fallback == 'feedback'
     assert json.loads(recorded)['files'].keys() == {
-        'agent.yaml', 'demand.yaml', 'networks.yaml', 'scenarios.yaml', 'state_bins.yaml'}
+        'agent.yaml', 'demand.yaml', 'feedback.yaml', 'networks.yaml', 'scenarios.yaml',
+        'state_bins.yaml'}
+    paper = curve_inputs(paper_agent_yaml(tmp_path / 'paper.yaml'), None, seed=1,
+                         pretrain_scenario='training', pretrain_episodes=20,
+                         train_scenario='corridor_training')
+    assert 'feedback.yaml' not in paper['files']
     claim_folder(tmp_path, _inputs())                      # same inputs: a resume
     with pytest.raises(ConfigError, match=r'inputs.json: .*changed: pretrain_episodes, seed'):
         claim_folder(tmp_path, _inputs(seed=2, pretrain_episodes=40))

@@ -2,6 +2,7 @@
 import dataclasses
 import math
 
+from helpers import agent_yaml
 import pytest
 
 from ftc_ros.agent.upstream_vsl import (BottleneckCase, bottleneck_throughput_veh_h,
@@ -359,14 +360,12 @@ def test_a_sign_kept_off_the_incident_shows_v_f_over_the_episode_and_acts_at_mer
 
 def test_during_incident_is_read_from_the_upstream_vsl_section(tmp_path):
     from ftc_contracts.config import ConfigError
-    text = open(load_agent_config().path, encoding='utf-8').read()
-    assert load_agent_config().upstream_vsl.during_incident is True    # the paper's sign
-    off = tmp_path / 'off.yaml'
-    off.write_text(text.replace('  activation: queue\n',
-                                '  activation: queue\n  during_incident: false\n'))
-    assert load_agent_config(off).upstream_vsl.during_incident is False
-    bad = tmp_path / 'bad.yaml'
-    bad.write_text(text.replace('  activation: queue\n',
-                                '  activation: queue\n  during_incident: sometimes\n'))
-    with pytest.raises(ConfigError, match='during_incident'):
+    # the shipped sign leaves the incident to the feedback law; the paper's sign (the
+    # code's default) acts over it too
+    assert load_agent_config().upstream_vsl.during_incident is False
+    assert UpstreamVslConfig().during_incident is True
+    on = agent_yaml(tmp_path / 'on.yaml', upstream_vsl=dict(during_incident='true'))
+    assert load_agent_config(on).upstream_vsl.during_incident is True
+    bad = agent_yaml(tmp_path / 'bad.yaml', upstream_vsl=dict(during_incident='sometimes'))
+    with pytest.raises(ConfigError, match=r'upstream_vsl\.during_incident'):
         load_agent_config(bad)
