@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from arterial_ros.planner import ApproachDemands, SignalPlan
+from ftc_contracts.config import config_path
 from ftc_contracts.control import SectionCommand
 from ftc_contracts.readings import IntersectionReading, SectionReading
 from ftc_contracts.signals import IntersectionSignalState
@@ -309,6 +310,14 @@ def test_shipped_agent_config():
     assert dataclasses.replace(cfg, path='') == dataclasses.replace(
         paper, deploy_min_visits=3, fallback='feedback', fallback_scope='incident',
         upstream_vsl=dataclasses.replace(paper.upstream_vsl, during_incident=False))
+    # config/agent_paper.yaml: the shipped file without its deployment keys
+    paper_file = load_agent_config(config_path('agent_paper.yaml'))
+    assert dataclasses.replace(paper_file, path='') == paper
+    shipped = config_path('agent.yaml').read_text(encoding='utf-8').splitlines()
+    deployment = ('  deploy_min_visits:', '  fallback:', '  fallback_scope:',
+                  '  during_incident:')
+    assert [line for line in shipped if not line.startswith(deployment)] == \
+        config_path('agent_paper.yaml').read_text(encoding='utf-8').splitlines()
 
 
 def test_agent_config_errors_name_file_and_key(tmp_path):
