@@ -9,6 +9,8 @@ Writes to --out: ``results.md`` (also printed), ``results.csv``, ``results.json`
 ``runs.json`` (every run's record), ``density_<scenario>.png``, ``improvements.png``.
 Finished runs are cached by config hash (``--cache-dir``, default
 ``~/.cache/ftc_ros/evaluation``): rerunning after an interruption only runs what is left.
+``--records docs/results`` also reads the records committed in the repository (read-only),
+so ``evaluate --seeds 1-10 --records docs/results`` reprints docs/RESULTS.md's tables.
 Exit status: 0 all runs ok, 1 some runs failed (reported with their seeds; the tables use
 the rest), 2 bad input (nothing was run).
 """
@@ -87,6 +89,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help='output folder (default ./evaluation)')
     p.add_argument('--cache-dir', type=Path, default=None,
                    help=f'run cache (default {default_cache_dir()})')
+    p.add_argument('--records', type=Path, action='append', default=[],
+                   help='a read-only folder of records, e.g. docs/results, read after the '
+                        'cache with its subfolders (repeat); its runs are not run again')
     p.add_argument('--no-cache', action='store_true', help='rerun even cached runs')
     p.add_argument('--duration-override', type=float, default=None,
                    help='simulated duration per run, s (short test runs)')
@@ -132,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
                           use_cache=not args.no_cache, progress=not args.no_progress,
                           scenarios_file=args.scenarios_file, backend=backend,
-                          agent_config=args.agent_config)
+                          agent_config=args.agent_config, records=args.records)
     except (EvaluationError, backends.BackendError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2

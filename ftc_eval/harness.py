@@ -254,6 +254,17 @@ def cache_read(cache_dir: Path, key: str) -> dict | None:
     return record if record.get('status') == 'ok' and record.get('key') == key else None
 
 
+def records_read(folders: Sequence[Path], key: str) -> dict | None:
+    """The record of ``key`` in read-only record folders (each folder and its subfolders,
+    one level down, e.g. ``docs/results`` and its ``<scenario>/`` folders), or None."""
+    for folder in folders:
+        for path in (Path(folder) / f'{key}.json', *Path(folder).glob(f'*/{key}.json')):
+            hit = cache_read(path.parent, key)
+            if hit is not None:
+                return hit
+    return None
+
+
 def cache_write(cache_dir: Path, record: dict) -> None:
     """Write a successful record atomically (temp file, fsync, rename)."""
     cache_dir.mkdir(parents=True, exist_ok=True)
@@ -301,7 +312,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
              on_record: Callable[[dict], None] | None = None,
              scenarios_file: Path | None = None,
              backend: Backend | None = None,
-             agent_config: Path | None = None) -> EvaluationResult:
+             agent_config: Path | None = None,
+             records: Sequence[Path] = ()) -> EvaluationResult:
     """Run ``specs`` (cache first), ``workers`` processes; never raises for a failed run.
 
     Args:
@@ -321,6 +333,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
             variant: another fallback, another upstream sign); part of their runs' keys.
             With ``registry`` left None, the agents are built from it
             (:func:`agent_registry`).
+        records: Read-only folders of records, read after ``cache_dir``
+            (:func:`records_read`); a run found there is not run again, and nothing is
+            written to them.
 
     Raises:
         EvaluationError: Bad input, before any run (see :func:`check_inputs`).
@@ -329,6 +344,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     """
     if workers < 1:
         raise EvaluationError(f'--workers must be >= 1, got {workers}')
+    for folder in records:
+        if not Path(folder).is_dir():
+            raise EvaluationError(f'--records {folder}: not a folder')
     try:
         if registry is None:
             registry = CONTROLLERS if agent_config is None else agent_registry(agent_config)
@@ -346,6 +364,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     if use_cache:
         for i, key in enumerate(keys):
             hit = cache_read(cache_dir, key)
+            if hit is None:
+                hit = records_read(records, key)
             if hit is not None:
                 done[i] = hit
     cached = len(done)

@@ -297,6 +297,23 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
                           warmup_s=0), cache_dir=cache)
     assert (again.ran, again.cached) == (0, 4)
     assert [r['metrics'] for r in again.records] == [r['metrics'] for r in runs]
+    # Read-only records (a folder of scenario folders, like docs/results): found there,
+    # not run, and nothing written to them; new runs go to the cache.
+    shelf = tmp_path / 'shelf'
+    (shelf / 'moderate').mkdir(parents=True)
+    for path in cache.glob('*.json'):
+        path.rename(shelf / 'moderate' / path.name)
+    empty = tmp_path / 'empty'
+    read = evaluate(grid(['moderate'], ['none', 'alinea'], [1, 2], duration_s=720,
+                         warmup_s=0), cache_dir=empty, records=[shelf])
+    assert (read.ran, read.cached) == (0, 4) and not empty.exists()
+    assert [r['metrics'] for r in read.records] == [r['metrics'] for r in runs]
+    assert main(['--scenario', 'moderate', '--controller', 'none', '--seeds', '1',
+                 '--out', str(tmp_path / 'out_bad'), '--no-progress',
+                 '--records', str(tmp_path / 'nowhere')]) == 2
+    assert '--records' in capsys.readouterr().err
+    for path in (shelf / 'moderate').glob('*.json'):
+        path.rename(cache / path.name)
     # Another scenarios.yaml (here drivers with a longer time gap): its own keys, a new
     # run, other results; the file is named in the results' metadata.
     import yaml
