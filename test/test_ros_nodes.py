@@ -262,7 +262,7 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     mcap.write_bytes(mcap.read_bytes()[:len(mcap.read_bytes()) // 3])
     with pytest.raises(BagError, match='broken'):
         read_bag(broken)
-    new = tmp_path / 'q.npz'
+    new = tmp_path / 'learnt' / 'q.npz'     # a folder that does not exist yet
     report = learn_from_bags([broken, bag], new)
     assert 'error' in report['bags'][0] and report['bags'][1]['used'] == 16
     assert report['bags'][1]['skipped'] == {'decided before the warm-up ended': 3}

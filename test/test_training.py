@@ -136,7 +136,7 @@ def test_cli_trains_and_resumes(book, single_section_net, tmp_path, capsys):
     cfg = tmp_path / 'agent.yaml'
     cfg.write_text(text.replace('scenario: training', 'scenario: smoke')
                    .replace('batch_episodes: 4', 'batch_episodes: 1'))
-    out = tmp_path / 'q.npz'
+    out = tmp_path / 'new' / 'q.npz'        # a folder that does not exist yet
     assert main(['--config', str(cfg), '--episodes', '1', '--workers', '1', '--seed', '4',
                  '--out', str(out), '--no-progress']) == 0
     first = load_qtable(out)

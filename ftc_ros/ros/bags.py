@@ -257,6 +257,7 @@ def learn_from_bags(paths: Sequence, out_path, table_path=None, config_path=None
     meta = dict(loaded.metadata)
     meta['learned_from_bags'] = list(meta.get('learned_from_bags', [])) + \
         [b['bag'] for b in report['bags'] if 'error' not in b]
+    dst.parent.mkdir(parents=True, exist_ok=True)
     save_qtable(dst, agent, metadata=meta)
     report['table_out'] = str(dst)
     return report

@@ -71,6 +71,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
         out = args.out or args.resume or config.resolved_table_path()
+        try:   # before any episode runs
+            Path(out).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f'--out {out}: its folder cannot be made ({exc})') from exc
         options = TrainingOptions(args.episodes or config.episodes, seed,
                                   args.workers or config.workers, out=out,
                                   progress=not args.no_progress,
