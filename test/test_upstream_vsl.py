@@ -369,3 +369,29 @@ def test_during_incident_is_read_from_the_upstream_vsl_section(tmp_path):
     bad = agent_yaml(tmp_path / 'bad.yaml', upstream_vsl=dict(during_incident='sometimes'))
     with pytest.raises(ConfigError, match=r'upstream_vsl\.during_incident'):
         load_agent_config(bad)
+
+
+def test_confirm_cycles_holds_the_sign_until_a_bottleneck_is_read_that_many_cycles(tmp_path):
+    from ftc_contracts.config import ConfigError
+    merge = [_reading(50.0), _reading(150.0)]     # 150 >= 5 x 28.1: a merge bottleneck
+    free = [_reading(50.0), _reading(100.0)]
+    paper = _sign('queue')
+    assert paper.config.confirm_cycles == 1
+    assert paper.step(merge, [5, 5])[0] == 90.0   # the paper's: on the first cycle
+    debounced = _sign('queue')
+    debounced.config = dataclasses.replace(debounced.config, confirm_cycles=2)
+    # one cycle at the critical density, then free: the sign never moves
+    assert [debounced.step(r, [5, 5])[0] for r in (merge, free, merge)] == [100.0] * 3
+    assert debounced.case is BottleneckCase.NONE
+    # read a second cycle in a row, it acts, one step a cycle as always
+    assert [debounced.step(merge, [5, 5])[0] for _ in range(2)] == [90.0, 80.0]
+    assert debounced.case is BottleneckCase.NO_CAPACITY_DROP
+    debounced.reset()                             # a new run starts the count again
+    assert debounced.step(merge, [5, 5])[0] == 100.0
+    # read from the upstream_vsl section; absent: 1; below 1 refused with its key
+    assert load_agent_config().upstream_vsl.confirm_cycles == 1
+    two = agent_yaml(tmp_path / 'two.yaml', upstream_vsl=dict(confirm_cycles=2))
+    assert load_agent_config(two).upstream_vsl.confirm_cycles == 2
+    bad = agent_yaml(tmp_path / 'bad.yaml', upstream_vsl=dict(confirm_cycles=0))
+    with pytest.raises(ConfigError, match=r'upstream_vsl\.confirm_cycles'):
+        load_agent_config(bad)

@@ -282,6 +282,9 @@ class UpstreamVslConfig:
             False: over an incident episode (:func:`incident_persists`) the sign shows
             v_f and leaves the incident to the sections' commands; merge bottlenecks
             outside it are still the sign's.
+        confirm_cycles: Cycles in a row a bottleneck must be read before the sign acts
+            on it (1, the paper's: on the first).  2 is a detector debounce: a section
+            that touches its critical density for one cycle does not slow the zone.
     """
 
     enabled: bool = True
@@ -294,6 +297,7 @@ class UpstreamVslConfig:
     lane_drop_offset_m: float = 550.0
     activation: str = 'queue'
     during_incident: bool = True
+    confirm_cycles: int = 1
 
 
 class UpstreamVsl:
@@ -311,6 +315,8 @@ class UpstreamVsl:
     places the sign).  Before the incident (or without one), v0 covers the whole upstream
     zone (``length_m`` None).  With ``during_incident`` False the sign asks for v_f over an
     incident episode (the controller's, :func:`incident_persists`) and places no L0.
+    A bottleneck counts once it has been read ``confirm_cycles`` cycles in a row (any
+    case but NONE); until then the cycle's case is NONE.
     """
 
     def __init__(self, config: UpstreamVslConfig, *, free_flow_speed_kmh: float,
@@ -328,6 +334,7 @@ class UpstreamVsl:
         self.length_m: float | None = None
         self.case = BottleneckCase.NONE
         self._placed = False
+        self._streak = 0                  # cycles in a row with a bottleneck read
 
     def step(self, sections, lanes: Sequence[int], *,
              incident_episode: bool = False) -> tuple[float, float | None]:
@@ -347,6 +354,9 @@ class UpstreamVsl:
                                c.critical_density_veh_km_lane, activation=c.activation)
         if incident_episode and not c.during_incident:
             case = BottleneckCase.NONE    # the incident is the sections' to handle
+        self._streak = self._streak + 1 if case is not BottleneckCase.NONE else 0
+        if self._streak < c.confirm_cycles:
+            case = BottleneckCase.NONE    # not read long enough yet
         c_b = self.c_incident if case is BottleneckCase.CAPACITY_DROP else self.c_merge
         rho_j = c.jam_density_veh_km_lane * max(lanes)
         try:
