@@ -189,7 +189,8 @@ def _active(densities_veh_km: Sequence[float], lanes: Sequence[int],
 def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
                     closed_lanes: Sequence[int],
                     critical_density_veh_km_lane: float, *,
-                    activation: str = 'queue') -> BottleneckCase:
+                    activation: str = 'queue',
+                    merge_density_veh_km_lane: float | None = None) -> BottleneckCase:
     """The corridor's bottleneck situation from one cycle of section readings.
 
     A section whose density reaches its critical density (per lane x lanes) is an active
@@ -199,8 +200,9 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     what it passes, and there is no inflow to hold back), with 'spillback' once a section
     upstream of its own is active (its own if it is the first section; until then the
     incident's own section is not a bottleneck either), with 'closed_lane' from the
-    closure on.  Otherwise an active section is a bottleneck without capacity drop;
-    otherwise there is none.
+    closure on.  Otherwise a section at or above ``merge_density_veh_km_lane`` (per lane x
+    lanes; None: the critical density) is a bottleneck without capacity drop; otherwise
+    there is none.
     """
     if activation not in ACTIVATIONS:
         raise ValueError(f'activation must be one of {ACTIVATIONS}, got {activation!r}')
@@ -211,8 +213,10 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
         if activation == 'closed_lane' or any(active[:k + 1]) and (
                 activation == 'queue' or k == 0 or any(active[:k])):
             return BottleneckCase.CAPACITY_DROP
-        if activation == 'spillback':
-            active[k] = False     # the incident's queue, still inside its own section
+    if merge_density_veh_km_lane is not None:
+        active = _active(densities_veh_km, lanes, merge_density_veh_km_lane)
+    if closed and activation == 'spillback':
+        active[closed[0]] = False  # the incident's queue, still inside its own section
     if any(active):
         return BottleneckCase.NO_CAPACITY_DROP
     return BottleneckCase.NONE
@@ -282,6 +286,10 @@ class UpstreamVslConfig:
             False: over an incident episode (:func:`incident_persists`) the sign shows
             v_f and leaves the incident to the sections' commands; merge bottlenecks
             outside it are still the sign's.
+        merge_density_veh_km_lane: The density per lane at which a section with no
+            closed lane counts as a merge bottleneck (C_b = the merge capacity), veh/km/lane;
+            None (the paper's): the critical density.  Below it, the sign acts before the
+            merge breaks down.
         confirm_cycles: Cycles in a row a bottleneck must be read before the sign acts
             on it (1, the paper's: on the first).  2 is a detector debounce: a section
             that touches its critical density for one cycle does not slow the zone.
@@ -297,6 +305,7 @@ class UpstreamVslConfig:
     lane_drop_offset_m: float = 550.0
     activation: str = 'queue'
     during_incident: bool = True
+    merge_density_veh_km_lane: float | None = None
     confirm_cycles: int = 1
 
 
@@ -351,7 +360,8 @@ class UpstreamVsl:
         lanes = list(lanes)
         case = bottleneck_case([r.density_veh_km for r in sections], lanes,
                                [r.closed_lanes for r in sections],
-                               c.critical_density_veh_km_lane, activation=c.activation)
+                               c.critical_density_veh_km_lane, activation=c.activation,
+                               merge_density_veh_km_lane=c.merge_density_veh_km_lane)
         if incident_episode and not c.during_incident:
             case = BottleneckCase.NONE    # the incident is the sections' to handle
         self._streak = self._streak + 1 if case is not BottleneckCase.NONE else 0
