@@ -395,3 +395,32 @@ def test_confirm_cycles_holds_the_sign_until_a_bottleneck_is_read_that_many_cycl
     bad = agent_yaml(tmp_path / 'bad.yaml', upstream_vsl=dict(confirm_cycles=0))
     with pytest.raises(ConfigError, match=r'upstream_vsl\.confirm_cycles'):
         load_agent_config(bad)
+
+
+def test_a_merge_density_below_critical_counts_a_merge_before_it_breaks_down(tmp_path):
+    from ftc_contracts.config import ConfigError
+    early = dict(merge_density_veh_km_lane=26.0)      # 26 x 5 = 130 veh/km
+    # 135 veh/km: below the critical 142, above the merge density
+    assert bottleneck_case([100.0, 135.0], [5, 5], [0, 0], 28.4) is BottleneckCase.NONE
+    assert bottleneck_case([100.0, 135.0], [5, 5], [0, 0], 28.4, **early) is \
+        BottleneckCase.NO_CAPACITY_DROP
+    assert bottleneck_case([100.0, 129.0], [5, 5], [0, 0], 28.4, **early) is \
+        BottleneckCase.NONE
+    # the incident's case keeps the critical density: a closed lane at 135 does not queue
+    assert bottleneck_case([10.0, 135.0], [5, 5], [0, 1], 28.4, **early) is \
+        BottleneckCase.NO_CAPACITY_DROP
+    assert bottleneck_case([10.0, 142.0], [5, 5], [0, 1], 28.4, **early) is \
+        BottleneckCase.CAPACITY_DROP
+    # spillback: the incident's own section is still no merge bottleneck
+    assert bottleneck_case([10.0, 135.0], [5, 5], [0, 1], 28.4, activation='spillback',
+                           **early) is BottleneckCase.NONE
+    sign = _sign('queue')
+    sign.config = dataclasses.replace(sign.config, **early)
+    assert sign.step([_reading(50.0), _reading(135.0)], [5, 5])[0] == 90.0
+    # read from the upstream_vsl section; absent: None (the critical density)
+    assert load_agent_config().upstream_vsl.merge_density_veh_km_lane is None
+    set_ = agent_yaml(tmp_path / 'm.yaml', upstream_vsl=dict(merge_density_veh_km_lane=26))
+    assert load_agent_config(set_).upstream_vsl.merge_density_veh_km_lane == 26.0
+    bad = agent_yaml(tmp_path / 'bad.yaml', upstream_vsl=dict(merge_density_veh_km_lane='x'))
+    with pytest.raises(ConfigError, match=r'upstream_vsl\.merge_density_veh_km_lane'):
+        load_agent_config(bad)
