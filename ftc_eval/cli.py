@@ -161,6 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bar = report.bar_lines(result.records)
     if bar:
         text += '\n' + '\n'.join(bar) + '\n'
+        text += '\n' + '\n'.join(report.entry_lines(result.records)) + '\n'
     failures = report.failures_markdown(result.failed)
     if failures:
         text += '\n' + failures

@@ -105,10 +105,26 @@ def pct_change(value: float, reference: float) -> float:
     return 100.0 * (value - reference) / reference
 
 
+#: T_e (min): the mainline trips' mean time from their scheduled entry to their exit, the
+#: mainline class's TTS over N_v. T_t starts where a vehicle leaves the insertion stretch
+#: for the upstream zone (``sim_ros.metrics``), so a queue that reaches back past the zone's
+#: start, and the wait to be inserted, fall outside it; T_e counts them. Derived from the
+#: record, and defined only for a complete cohort (no unfinished trip), where the mainline
+#: class and N_v are the same vehicles.
+ENTRY_KEY = 'mainline_trip_min'
+
+
 def metric_value(metrics: Mapping, key: str) -> float:
-    """A metric of a run record, the per-class delays included (NaN when absent)."""
+    """A metric of a run record, the per-class delays and :data:`ENTRY_KEY` included (NaN
+    when absent)."""
     if key in metrics:
         return metrics[key]
+    if key == ENTRY_KEY:
+        tts = metrics.get('tts_by_class_veh_h', {}).get('mainline', math.nan)
+        n = metrics.get('vehicles', 0)
+        if not n or metrics.get('unfinished', 0):
+            return math.nan
+        return 60.0 * tts / n
     for cls, _ in CLASS_LABELS:
         if key == f'delay_{cls}_veh_h':
             return metrics.get('delay_by_class_veh_h', {}).get(cls, math.nan)
@@ -276,6 +292,26 @@ def _paired(records: Sequence[dict], scenario: str, controller: str, other: str,
             [100 * (mine[s] - ref[s]) / ref[s] if ref[s] else math.nan for s in seeds])
 
 
+def _bar_rows(records: Sequence[dict], controller: str) -> list[tuple[str, str]]:
+    """(scenario, reference) of the bar's rows: per scenario that ``controller`` ran, none,
+    then in the gain scenarios each rival that ran."""
+    scenarios = list(dict.fromkeys(r['scenario'] for r in records
+                                   if r.get('controller') == controller))
+    ran = {(r['scenario'], r['controller']) for r in records if r.get('status') == 'ok'}
+    return [(scenario, other) for scenario in scenarios
+            for other in ['none'] + [c for c in BAR_RIVALS if scenario in BAR_GAIN_SCENARIOS
+                                     and (scenario, c) in ran]]
+
+
+def _mean_cell(values: Sequence[float], decimals: int = 1) -> tuple[str, float, float, int]:
+    """('mean ± half-width' of per-seed values, '-' when none; the mean, half-width, n)."""
+    m, ci, n = mean_ci(values)
+    if not n:
+        return '-', m, ci, n
+    return (f'{m:+.{decimals}f}' + ('' if math.isnan(ci) else f' ± {ci:.{decimals}f}'),
+            m, ci, n)
+
+
 def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> list[str]:
     """The bar of docs/RESULTS.md for ``controller``, as a Markdown table: per scenario and
     rival that ran, the paired mean change of TTS and T_t (% of the rival's, ± 95 %
@@ -294,31 +330,52 @@ def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> li
              + f'; against {" and ".join(BAR_RIVALS)} the mean is not above 0):', '',
              '| scenario | against | seeds | TTS (%) | T_t (%) | pass |',
              '|---|---|---:|---:|---:|---|']
-    ran = {(r['scenario'], r['controller']) for r in records if r.get('status') == 'ok'}
-    for scenario in scenarios:
-        others = ['none'] + [c for c in BAR_RIVALS if scenario in BAR_GAIN_SCENARIOS
-                             and (scenario, c) in ran]
-        for other in others:
-            cells, ok, n = [], True, 0
-            for key, _ in _BAR_METRICS:
-                _, pct = _paired(records, scenario, controller, other, key)
-                m, ci, n = mean_ci(pct)
-                cells.append((f'{m:+.1f}' + ('' if math.isnan(ci) else f' ± {ci:.1f}'))
-                             if n else '-')
-                if not n:
-                    ok = False
-                elif other != 'none':
-                    ok = ok and m <= 0
-                elif scenario in BAR_GAIN_SCENARIOS:
-                    ok = ok and math.isfinite(ci) and m + ci < 0
-                elif scenario in BAR_NEUTRAL:
-                    ok = ok and abs(m) <= BAR_NEUTRAL[scenario]
-            if other == 'none' and scenario not in BAR_GAIN_SCENARIOS \
-                    and scenario not in BAR_NEUTRAL:
-                verdict = '(no bar)'
-            else:
-                verdict = 'yes' if ok else 'no'
-            lines.append(f'| {scenario} | {other} | {n} | {cells[0]} | {cells[1]} | {verdict} |')
+    for scenario, other in _bar_rows(records, controller):
+        cells, ok, n = [], True, 0
+        for key, _ in _BAR_METRICS:
+            _, pct = _paired(records, scenario, controller, other, key)
+            cell, m, ci, n = _mean_cell(pct)
+            cells.append(cell)
+            if not n:
+                ok = False
+            elif other != 'none':
+                ok = ok and m <= 0
+            elif scenario in BAR_GAIN_SCENARIOS:
+                ok = ok and math.isfinite(ci) and m + ci < 0
+            elif scenario in BAR_NEUTRAL:
+                ok = ok and abs(m) <= BAR_NEUTRAL[scenario]
+        if other == 'none' and scenario not in BAR_GAIN_SCENARIOS \
+                and scenario not in BAR_NEUTRAL:
+            verdict = '(no bar)'
+        else:
+            verdict = 'yes' if ok else 'no'
+        lines.append(f'| {scenario} | {other} | {n} | {cells[0]} | {cells[1]} | {verdict} |')
+    return lines
+
+
+def entry_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> list[str]:
+    """The bar's rows again with T_e (:data:`ENTRY_KEY`) beside T_t, as a Markdown table:
+    the paired mean change of each (% of the reference's, ± 95 % half-width) and the paired
+    mean change of their difference, the time before the upstream zone (min). Empty when
+    the records hold no run of ``controller``."""
+    rows = _bar_rows(records, controller)
+    if not rows:
+        return []
+    lines = ['The mainline trips from their scheduled entry (T_e: the mainline class\'s TTS '
+             'over N_v, the complete cohort; T_t starts where a vehicle leaves the insertion '
+             'stretch for the upstream zone, so the wait to be inserted and a queue that '
+             f'reaches back past the zone fall outside it), {controller} paired by seed '
+             'against the row\'s reference (% change, mean ± 95 % half-width; before the '
+             'zone: the change of T_e - T_t, min):', '',
+             '| scenario | against | seeds | T_t (%) | T_e (%) | before the zone (min) |',
+             '|---|---|---:|---:|---:|---:|']
+    for scenario, other in rows:
+        abs_t, pct_t = _paired(records, scenario, controller, other, 'travel_time_min')
+        abs_e, pct_e = _paired(records, scenario, controller, other, ENTRY_KEY)
+        cell_e, _, _, n = _mean_cell(pct_e)
+        before = _mean_cell([e - t for e, t in zip(abs_e, abs_t)], decimals=2)[0]
+        lines.append(f'| {scenario} | {other} | {n} | {_mean_cell(pct_t)[0]} | {cell_e} | '
+                     f'{before} |')
     return lines
 
 

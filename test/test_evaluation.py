@@ -141,6 +141,30 @@ def test_bar_lines_by_hand():
         ['none']
 
 
+def test_entry_lines_count_the_time_before_the_upstream_zone():
+    def rec(controller, seed, tt, mainline_tts, unfinished=0):
+        return dict(status='ok', scenario='high', controller=controller, seed=seed,
+                    metrics=dict(tts_veh_h=100.0, travel_time_min=tt, vehicles=50,
+                                 unfinished=unfinished,
+                                 tts_by_class_veh_h=dict(mainline=mainline_tts, onramp=1.0)))
+    # none: T_e = 60 x 10 / 50 = 12 min (2 min before the zone); the agent's T_t is 10 %
+    # lower, but its T_e 12.6 min is 5 % higher: 1.6 min more before the zone
+    records = [r for seed in (1, 2) for r in (rec('none', seed, 10.0, 10.0),
+                                               rec('ql_coordinated', seed, 9.0, 10.5))]
+    assert report.metric_value(records[0]['metrics'], report.ENTRY_KEY) == pytest.approx(12.0)
+    lines = report.entry_lines(records)
+    assert lines[2].startswith('| scenario | against | seeds | T_t (%) | T_e (%)')
+    cells = [c.strip() for c in lines[-1].split('|')[1:-1]]
+    assert cells == ['high', 'none', '2', '-10.0 ± 0.0', '+5.0 ± 0.0', '+1.60 ± 0.00']
+    # an unfinished trip leaves the mainline class and N_v apart: no T_e for that run
+    records.append(rec('none', 3, 10.0, 10.0, unfinished=4))
+    records.append(rec('ql_coordinated', 3, 9.0, 10.5))
+    assert math.isnan(report.metric_value(records[-2]['metrics'], report.ENTRY_KEY))
+    cells = [c.strip() for c in report.entry_lines(records)[-1].split('|')[1:-1]]
+    assert cells[2] == '2' and cells[3].startswith('-10.0 ± ')
+    assert report.entry_lines([rec('none', 1, 10.0, 10.0)]) == []
+
+
 def test_mean_ci_hand_computed():
     m, ci, n = report.mean_ci([1.0, 2.0, 3.0])
     # s = 1, t(0.975, 2) = 4.303: 4.303 / sqrt(3)
