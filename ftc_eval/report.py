@@ -317,10 +317,10 @@ def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> li
     rival that ran, the paired mean change of TTS and T_t (% of the rival's, ± 95 %
     half-width) and whether it passes. Empty when the records hold no run of
     ``controller``."""
-    scenarios = list(dict.fromkeys(r['scenario'] for r in records
-                                   if r.get('controller') == controller))
-    if not scenarios:
+    rows = _bar_rows(records, controller)
+    if not rows:
         return []
+    scenarios = list(dict.fromkeys(scenario for scenario, _ in rows))
     # The header names the gain scenarios that ran (all of them when none did).
     gains = [s for s in BAR_GAIN_SCENARIOS if s in scenarios] or list(BAR_GAIN_SCENARIOS)
     lines = [f'The bar for {controller}, paired by seed (% change against the row\'s '
@@ -330,7 +330,7 @@ def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> li
              + f'; against {" and ".join(BAR_RIVALS)} the mean is not above 0):', '',
              '| scenario | against | seeds | TTS (%) | T_t (%) | pass |',
              '|---|---|---:|---:|---:|---|']
-    for scenario, other in _bar_rows(records, controller):
+    for scenario, other in rows:
         cells, ok, n = [], True, 0
         for key, _ in _BAR_METRICS:
             _, pct = _paired(records, scenario, controller, other, key)
