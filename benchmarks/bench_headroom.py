@@ -16,7 +16,11 @@ Runs, paired by seed, on the incident scenarios (every vehicle of the window cou
   snapped to the agents' set;
 * ``mainstream_vsl``: mainstream metering by VSL on the section upstream of the incident
   while it lasts: an integral law on the incident section's density,
-  v(k) = v(k-1) + K (rho_target - rho(k)), on the 10 km/h grid in [``--vsl-min``, 100].
+  v(k) = v(k-1) + K (rho_target - rho(k)), on the 10 km/h grid in [``--vsl-min``, 100];
+* ``merge_advice``: the merge LC advice (the right lane's through drivers told to leave it
+  800 m ahead of the merge, docs/CORRIDOR.md) at every on-ramp merge, the whole run;
+* ``merge_advice_dense``: the same at a merge while the occupancy just downstream of it is
+  at or above ``--alinea-setpoint`` % (default: ALINEA's, config/feedback.yaml).
 
 ``--demand-factor F`` runs the scenarios at demand level F instead of their own (e.g.
 ``--scenario high --demand-factor 1.6 --variant alinea_downstream``: where the recurrent
@@ -83,6 +87,25 @@ class MainstreamVsl:
         return Commands(sections={self.section: SectionCommand(speed_limit_kmh=self.v)})
 
 
+class MergeAdvice:
+    """The merge LC advice (the right lane's through drivers told to leave it 800 m ahead of
+    the merge) at every on-ramp merge: always on, or (``dense``) while the occupancy just
+    downstream of the merge is at or above ``setpoint_pct``."""
+
+    name = 'merge_advice'
+
+    def __init__(self, dense: bool, setpoint_pct: float):
+        self.dense, self.setpoint = dense, setpoint_pct
+
+    def reset(self, layout: ControlLayout) -> None:
+        self.ramps = [s.index for s in layout.sections if s.has_onramp]
+
+    def act(self, time_s, sections, intersections, signals) -> Commands:
+        by = {r.index: r for r in sections}
+        return Commands(sections={i: SectionCommand(lc_advice=(
+            not self.dense or by[i].merge_occupancy_pct >= self.setpoint)) for i in self.ramps})
+
+
 def make(variant: str, args):
     if variant == 'none':
         return NoControl()
@@ -96,6 +119,10 @@ def make(variant: str, args):
         return AlineaController(config)
     if variant == 'mainstream_vsl':
         return MainstreamVsl(args.vsl_target, args.vsl_gain, args.vsl_min)
+    if variant in ('merge_advice', 'merge_advice_dense'):
+        return MergeAdvice(variant == 'merge_advice_dense', args.alinea_setpoint
+                           if args.alinea_setpoint is not None
+                           else load_feedback_config().occupancy_setpoint_percent)
     raise ValueError(variant)
 
 
@@ -127,7 +154,8 @@ def incident_discharge_veh_h(result, from_s: float = 900.0, to_s: float = 1800.0
     return sum(r.outflow_veh_h - r.onramp_flow_veh_h for r in cycles) / len(cycles)
 
 
-VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl')
+VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl', 'merge_advice',
+            'merge_advice_dense')
 
 
 def main(argv=None) -> int:
