@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ftc_contracts.control import Commands, ControlLayout, NoControl, SectionCommand  # noqa
 from ftc_eval.report import mean_ci  # noqa: E402
-from ftc_ros.baselines.feedback import AlineaController  # noqa: E402
+from ftc_ros.baselines.feedback import AlineaController, FeedbackController  # noqa: E402
 from ftc_ros.baselines.feedback_config import load_feedback_config  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunSetup, run  # noqa: E402
@@ -106,6 +106,27 @@ class MergeAdvice:
             not self.dense or by[i].merge_occupancy_pct >= self.setpoint)) for i in self.ramps})
 
 
+class SignStep:
+    """A controller with one perturbation: the upstream sign at ``speed_kmh`` over its whole
+    zone for the first control cycle after the warm-up, back at 100 km/h at the next."""
+
+    def __init__(self, inner, speed_kmh: float = 90.0):
+        self.inner, self.speed = inner, speed_kmh
+        self.name = f'{inner.name}_sign_step'
+
+    def reset(self, layout: ControlLayout) -> None:
+        self.inner.reset(layout)
+        self.warmup_s, self.cycle = layout.warmup_s, 0
+
+    def act(self, time_s, sections, intersections, signals) -> Commands:
+        c = self.inner.act(time_s, sections, intersections, signals)
+        if time_s + 1e-9 < self.warmup_s or self.cycle >= 2:
+            return c
+        self.cycle += 1
+        return dataclasses.replace(c, upstream_speed_kmh=self.speed if self.cycle == 1
+                                   else 100.0, upstream_length_m=None)
+
+
 def make(variant: str, args):
     if variant == 'none':
         return NoControl()
@@ -119,6 +140,10 @@ def make(variant: str, args):
         return AlineaController(config)
     if variant == 'mainstream_vsl':
         return MainstreamVsl(args.vsl_target, args.vsl_gain, args.vsl_min)
+    if variant == 'feedback':
+        return FeedbackController(load_feedback_config())
+    if variant == 'feedback_sign_step':
+        return SignStep(FeedbackController(load_feedback_config()))
     if variant in ('merge_advice', 'merge_advice_dense'):
         return MergeAdvice(variant == 'merge_advice_dense', args.alinea_setpoint
                            if args.alinea_setpoint is not None
@@ -155,7 +180,7 @@ def incident_discharge_veh_h(result, from_s: float = 900.0, to_s: float = 1800.0
 
 
 VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl', 'merge_advice',
-            'merge_advice_dense')
+            'merge_advice_dense', 'feedback', 'feedback_sign_step')
 
 
 def main(argv=None) -> int:
@@ -173,11 +198,14 @@ def main(argv=None) -> int:
     p.add_argument('--vsl-min', type=float, default=30.0, help='km/h (default 30)')
     p.add_argument('--demand-factor', type=float, default=None,
                    help="demand level instead of each scenario's own (e.g. 1.6)")
+    p.add_argument('--baseline', choices=VARIANTS, default='none',
+                   help='the variant the others are paired against (default none)')
     args = p.parse_args(argv)
     scenarios = args.scenario or ['high_incident', 'moderate_incident']
     variants = args.variant or list(VARIANTS)
-    if 'none' not in variants:
-        variants = ['none'] + variants
+    ref = args.baseline
+    if ref not in variants:
+        variants = [ref] + variants
     jobs = [(s, seed, v, args) for s in scenarios for seed in args.seeds for v in variants]
     rows = []
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context('spawn')) \
@@ -196,15 +224,15 @@ def main(argv=None) -> int:
               f"{r['tt']:.2f} | {r['delay']:.1f} | {r['discharge']:.0f} | "
               f"{r['unfinished']} | {r['teleports']} | {r['end_min']:.1f} |")
     print()
-    print('Paired by seed, variant - none (mean ± 95 % half-width):')
+    print(f'Paired by seed, variant - {ref} (mean ± 95 % half-width):')
     print()
     print('| scenario | variant | seeds | dTTS (veh-h) | dTTS (%) | dT_t (min) | '
           'd discharge (veh/h) |')
     print('|---|---|---:|---:|---:|---:|---:|')
-    base = {(r['scenario'], r['seed']): r for r in rows if r['variant'] == 'none'}
+    base = {(r['scenario'], r['seed']): r for r in rows if r['variant'] == ref}
     for s in scenarios:
         for v in variants:
-            if v == 'none':
+            if v == ref:
                 continue
             mine = [r for r in rows if r['scenario'] == s and r['variant'] == v]
             d_tts = [r['tts'] - base[(s, r['seed'])]['tts'] for r in mine]
