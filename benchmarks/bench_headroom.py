@@ -20,11 +20,17 @@ Runs, paired by seed, on the incident scenarios (every vehicle of the window cou
 * ``merge_advice``: the merge LC advice (the right lane's through drivers told to leave it
   800 m ahead of the merge, docs/CORRIDOR.md) at every on-ramp merge, the whole run;
 * ``merge_advice_dense``: the same at a merge while the occupancy just downstream of it is
-  at or above ``--alinea-setpoint`` % (default: ALINEA's, config/feedback.yaml).
+  at or above ``--alinea-setpoint`` % (default: ALINEA's, config/feedback.yaml);
+* ``feedback``: the decentralized feedback law (the ``feedback`` baseline);
+* ``feedback_sign_step``: the law, with the upstream sign at 90 km/h over its whole zone for
+  the first control cycle after the warm-up (one perturbation of the law's run).
+
+``--baseline V`` pairs the variants against V instead of ``none`` (and runs V, not
+``none``).
 
 ``--demand-factor F`` runs the scenarios at demand level F instead of their own (e.g.
 ``--scenario high --demand-factor 1.6 --variant alinea_downstream``: where the recurrent
-bottleneck forms). It prints each variant's paired change against ``none`` in TTS (veh-h) and complete-cohort
+bottleneck forms). It prints each variant's paired change against the baseline in TTS (veh-h) and complete-cohort
 T_t (min), mean and 95 % half-width over the seeds. Results: docs/BENCHMARKS.md.
 """
 from __future__ import annotations
