@@ -185,8 +185,10 @@ def incident_discharge_veh_h(result, from_s: float = 900.0, to_s: float = 1800.0
     return sum(r.outflow_veh_h - r.onramp_flow_veh_h for r in cycles) / len(cycles)
 
 
-VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl', 'merge_advice',
-            'merge_advice_dense', 'feedback', 'feedback_sign_step')
+#: what runs without ``--variant`` (the headroom table of docs/BENCHMARKS.md)
+DEFAULT_VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl')
+VARIANTS = DEFAULT_VARIANTS + ('merge_advice', 'merge_advice_dense', 'feedback',
+                               'feedback_sign_step')
 
 
 def main(argv=None) -> int:
@@ -208,7 +210,7 @@ def main(argv=None) -> int:
                    help='the variant the others are paired against (default none)')
     args = p.parse_args(argv)
     scenarios = args.scenario or ['high_incident', 'moderate_incident']
-    variants = args.variant or list(VARIANTS)
+    variants = args.variant or list(DEFAULT_VARIANTS)
     ref = args.baseline
     if ref not in variants:
         variants = [ref] + variants
