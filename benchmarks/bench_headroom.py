@@ -23,7 +23,8 @@ Runs, paired by seed, on the incident scenarios (every vehicle of the window cou
   at or above ``--alinea-setpoint`` % (default: ALINEA's, config/feedback.yaml);
 * ``feedback``: the decentralized feedback law (the ``feedback`` baseline);
 * ``feedback_sign_step``: the law, with the upstream sign at 90 km/h over its whole zone for
-  the first control cycle after the warm-up (one perturbation of the law's run).
+  the first control cycle after the warm-up (one perturbation of the law's run);
+  ``none_sign_step``: the same step with no other control.
 
 ``--baseline V`` pairs the variants against V instead of ``none`` (and runs V, not
 ``none``).
@@ -150,6 +151,8 @@ def make(variant: str, args):
         return FeedbackController(load_feedback_config())
     if variant == 'feedback_sign_step':
         return SignStep(FeedbackController(load_feedback_config()))
+    if variant == 'none_sign_step':
+        return SignStep(NoControl())
     if variant in ('merge_advice', 'merge_advice_dense'):
         return MergeAdvice(variant == 'merge_advice_dense', args.alinea_setpoint
                            if args.alinea_setpoint is not None
@@ -188,7 +191,7 @@ def incident_discharge_veh_h(result, from_s: float = 900.0, to_s: float = 1800.0
 #: what runs without ``--variant`` (the headroom table of docs/BENCHMARKS.md)
 DEFAULT_VARIANTS = ('none', 'informed_merge', 'alinea_downstream', 'mainstream_vsl')
 VARIANTS = DEFAULT_VARIANTS + ('merge_advice', 'merge_advice_dense', 'feedback',
-                               'feedback_sign_step')
+                               'feedback_sign_step', 'none_sign_step')
 
 
 def main(argv=None) -> int:
