@@ -134,6 +134,12 @@ class SignStep:
                                    else 100.0, upstream_length_m=None)
 
 
+def _setpoint(args, config) -> float:
+    """ALINEA's o_set, %: ``--alinea-setpoint``, else config/feedback.yaml's."""
+    return (args.alinea_setpoint if args.alinea_setpoint is not None
+            else config.occupancy_setpoint_percent)
+
+
 def make(variant: str, args):
     if variant == 'none':
         return NoControl()
@@ -141,9 +147,8 @@ def make(variant: str, args):
         return InformedMerge()
     if variant == 'alinea_downstream':
         config = load_feedback_config()
-        config = dataclasses.replace(config, snap_red=False, occupancy_setpoint_percent=(
-            args.alinea_setpoint if args.alinea_setpoint is not None
-            else config.occupancy_setpoint_percent))
+        config = dataclasses.replace(config, snap_red=False,
+                                     occupancy_setpoint_percent=_setpoint(args, config))
         return AlineaController(config)
     if variant == 'mainstream_vsl':
         return MainstreamVsl(args.vsl_target, args.vsl_gain, args.vsl_min)
@@ -154,9 +159,8 @@ def make(variant: str, args):
     if variant == 'none_sign_step':
         return SignStep(NoControl())
     if variant in ('merge_advice', 'merge_advice_dense'):
-        return MergeAdvice(variant == 'merge_advice_dense', args.alinea_setpoint
-                           if args.alinea_setpoint is not None
-                           else load_feedback_config().occupancy_setpoint_percent)
+        return MergeAdvice(variant == 'merge_advice_dense',
+                           _setpoint(args, load_feedback_config()))
     raise ValueError(variant)
 
 
