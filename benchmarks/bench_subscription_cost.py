@@ -6,6 +6,7 @@ is the subscription's share of the seam's cost.
 
     .venv/bin/python benchmarks/bench_subscription_cost.py
 """
+import argparse
 import dataclasses
 import time
 
@@ -15,9 +16,14 @@ from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam.trips import TripRecorder
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--minutes', type=float, default=20.0, help='simulated minutes (default 20)')
+    args = p.parse_args(argv)
     book = load_scenarios()
-    plan = realise(dataclasses.replace(book.get('moderate_incident'), duration_s=1200), 1)
+    plan = realise(dataclasses.replace(book.get('moderate_incident'),
+                                       duration_s=args.minutes * 60.0), args.seed)
     t0 = time.perf_counter()
     run(RunSetup(plan, book), NoControl())
     with_subs = time.perf_counter() - t0
@@ -36,7 +42,8 @@ def main() -> None:
     run(RunSetup(plan, book), NoControl())
     without = time.perf_counter() - t0
     TripRecorder._track_trips = original
-    print(f'20 min moderate_incident: {with_subs:.1f} s with the CO2 subscriptions, '
+    print(f'{args.minutes:g} min moderate_incident, seed {args.seed}: {with_subs:.1f} s with '
+          f'the CO2 subscriptions, '
           f'{without:.1f} s without ({with_subs / without:.2f}x)')
 
 
