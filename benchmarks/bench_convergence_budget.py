@@ -108,7 +108,7 @@ def main(argv: Sequence[str] = None) -> int:
     p.add_argument('--seed', type=int, default=101, help='seed of those episodes')
     p.add_argument('--workers', type=int, default=2)
     p.add_argument('--trials', type=int, default=1000, help='Monte Carlo trials')
-    p.add_argument('--episodes-per-hour', type=float, default=622.0,
+    p.add_argument('--episodes-per-hour', type=float, default=458.0,
                    help='training rate on 2 workers (docs/BENCHMARKS.md, bench_training)')
     args = p.parse_args(argv)
     config = load_agent_config()
