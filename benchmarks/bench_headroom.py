@@ -23,8 +23,8 @@ Runs, paired by seed, on the incident scenarios (every vehicle of the window cou
   at or above ``--alinea-setpoint`` % (default: ALINEA's, config/feedback.yaml);
 * ``feedback``: the decentralized feedback law (the ``feedback`` baseline);
 * ``feedback_sign_step``: the law, with the upstream sign at 90 km/h over its whole zone for
-  the first control cycle after the warm-up (one perturbation of the law's run);
-  ``none_sign_step``: the same step with no other control.
+  the first control cycle after the warm-up (one perturbation of the law's run), or from
+  minute ``--sign-step-min``; ``none_sign_step``: the same step with no other control.
 
 ``--baseline V`` pairs the variants against V instead of ``none`` (and runs V, not
 ``none``).
@@ -115,19 +115,21 @@ class MergeAdvice:
 
 class SignStep:
     """A controller with one perturbation: the upstream sign at ``speed_kmh`` over its whole
-    zone for the first control cycle after the warm-up, back at 100 km/h at the next."""
+    zone for one control cycle, the first that starts at or after ``start_s`` (s; default
+    and earliest: the end of the warm-up), back at 100 km/h at the next."""
 
-    def __init__(self, inner, speed_kmh: float = 90.0):
-        self.inner, self.speed = inner, speed_kmh
+    def __init__(self, inner, speed_kmh: float = 90.0, start_s: float | None = None):
+        self.inner, self.speed, self.start_s = inner, speed_kmh, start_s
         self.name = f'{inner.name}_sign_step'
 
     def reset(self, layout: ControlLayout) -> None:
         self.inner.reset(layout)
-        self.warmup_s, self.cycle = layout.warmup_s, 0
+        self.from_s = max(layout.warmup_s, self.start_s or 0.0)
+        self.cycle = 0
 
     def act(self, time_s, sections, intersections, signals) -> Commands:
         c = self.inner.act(time_s, sections, intersections, signals)
-        if time_s + 1e-9 < self.warmup_s or self.cycle >= 2:
+        if time_s + 1e-9 < self.from_s or self.cycle >= 2:
             return c
         self.cycle += 1
         return dataclasses.replace(c, upstream_speed_kmh=self.speed if self.cycle == 1
@@ -154,10 +156,11 @@ def make(variant: str, args):
         return MainstreamVsl(args.vsl_target, args.vsl_gain, args.vsl_min)
     if variant == 'feedback':
         return FeedbackController(load_feedback_config())
+    step_s = None if args.sign_step_min is None else args.sign_step_min * 60.0
     if variant == 'feedback_sign_step':
-        return SignStep(FeedbackController(load_feedback_config()))
+        return SignStep(FeedbackController(load_feedback_config()), start_s=step_s)
     if variant == 'none_sign_step':
-        return SignStep(NoControl())
+        return SignStep(NoControl(), start_s=step_s)
     if variant in ('merge_advice', 'merge_advice_dense'):
         return MergeAdvice(variant == 'merge_advice_dense',
                            _setpoint(args, load_feedback_config()))
@@ -213,6 +216,9 @@ def main(argv=None) -> int:
     p.add_argument('--vsl-min', type=float, default=30.0, help='km/h (default 30)')
     p.add_argument('--demand-factor', type=float, default=None,
                    help="demand level instead of each scenario's own (e.g. 1.6)")
+    p.add_argument('--sign-step-min', type=float, default=None,
+                   help='the *_sign_step variants: the step at the first cycle from this '
+                        'minute (default and earliest: the end of the warm-up)')
     p.add_argument('--baseline', choices=VARIANTS, default='none',
                    help='the variant the others are paired against (default none)')
     args = p.parse_args(argv)
