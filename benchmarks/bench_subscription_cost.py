@@ -22,8 +22,11 @@ def main(argv=None) -> None:
     p.add_argument('--minutes', type=float, default=20.0, help='simulated minutes (default 20)')
     args = p.parse_args(argv)
     book = load_scenarios()
-    plan = realise(dataclasses.replace(book.get('moderate_incident'),
-                                       duration_s=args.minutes * 60.0), args.seed)
+    scenario = book.get('moderate_incident')
+    if args.minutes * 60.0 <= scenario.warmup_s:
+        p.error(f'--minutes must exceed the warm-up ({scenario.warmup_s / 60:g} min), '
+                f'got {args.minutes:g}')
+    plan = realise(dataclasses.replace(scenario, duration_s=args.minutes * 60.0), args.seed)
     t0 = time.perf_counter()
     run(RunSetup(plan, book), NoControl())
     with_subs = time.perf_counter() - t0
