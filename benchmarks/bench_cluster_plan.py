@@ -25,14 +25,15 @@ arguments; ``--ray-batch B`` measures both ways on a local Ray instance (``--ray
 the wall time of a batch of B tasks that only read the table, at the plan's table size.
 The plan gives both (``--save-every``: the table saved every so many batches).
 
-With ``--records`` (an evaluation's ``runs.json``, or the run cache's folder) it also prints the plan of the
-evaluation on 16, 64 and 256 cores: the runs are independent, so the wall time is the
-greedy schedule of the measured run times (longest first) over the cores, plus a network
-build per node.
+With ``--records`` (an evaluation's ``runs.json``, or a run cache's folder; repeat it for
+several) it also prints the plan of the evaluation on 16, 64 and 256 cores: the runs are
+independent, so the wall time is the greedy schedule of the measured run times (longest
+first) over the cores, plus a network build per node.  One record counts per scenario,
+controller and seed (a folder may hold variants of a run), within ``--seeds`` if given.
 
-    .venv/bin/python benchmarks/bench_cluster_plan.py [--states 933 7221 30000] \
+    .venv/bin/python benchmarks/bench_cluster_plan.py [--states 933 9076 30000] \
         [--network single_section --network corridor] [--records evaluation/runs.json] \
-        [--ray-batch 16 --ray-cpus 2] [--save-every 1]
+        [--seeds 1-10] [--ray-batch 16 --ray-cpus 2] [--save-every 1]
 """
 from __future__ import annotations
 
@@ -51,6 +52,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from ftc_eval.cli import parse_seeds  # noqa: E402
 from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.agent.mdp import N_ACTIONS  # noqa: E402
 from ftc_ros.agent.qlearning import QAgent, QTable, Transition  # noqa: E402
@@ -93,15 +95,28 @@ def schedule_s(durations: list[float], cores: int) -> float:
     return max(free)
 
 
-def evaluation_plan(records_path: Path, build_s: float) -> None:
-    """Print the evaluation's wall time on 16, 64 and 256 cores from its records."""
-    if records_path.is_dir():   # a run cache: one record per file
-        records = [json.loads(f.read_text()) for f in sorted(records_path.glob('*.json'))]
-    else:
-        records = json.loads(records_path.read_text())
-    runs = [r for r in records if r.get('status') == 'ok' and r.get('duration_s') is None]
-    walls = [float(r['wall_s']) for r in runs]
-    print(f'\n{len(runs)} runs of {records_path}: {sum(walls) / 3600:.2f} h of run time '
+def read_records(path: Path) -> list[dict]:
+    """The records of an evaluation's ``runs.json`` or of a run cache folder (a file each)."""
+    if path.is_dir():
+        return [json.loads(f.read_text()) for f in sorted(path.glob('*.json'))]
+    return json.loads(path.read_text())
+
+
+def evaluation_plan(records_paths: list[Path], build_s: float, seeds=None) -> None:
+    """Print the evaluation's wall time on 16, 64 and 256 cores from its records: the
+    full-length runs that finished, one per scenario, controller and seed (in ``seeds`` if
+    given)."""
+    runs = {}
+    for path in records_paths:
+        for r in read_records(path):
+            if r.get('status') != 'ok' or r.get('duration_s') is not None:
+                continue
+            if seeds is not None and r['seed'] not in seeds:
+                continue
+            runs.setdefault((r['scenario'], r['controller'], r['seed']), r)
+    walls = [float(r['wall_s']) for r in runs.values()]
+    where = ', '.join(str(p) for p in records_paths)
+    print(f'\n{len(walls)} runs of {where}: {sum(walls) / 3600:.2f} h of run time '
           f'(mean {np.mean(walls):.0f} s, longest {max(walls):.0f} s), as measured there')
     print('| cores | evaluation wall time (min) |\n|---:|---:|')
     for cores in (2, 16, 64, 256):
@@ -169,10 +184,10 @@ def ray_shipping(table, batch: int, cpus: int, repeat: int = 3) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--states', type=int, nargs='+', default=[933, 7221, 30000],
+    p.add_argument('--states', type=int, nargs='+', default=[933, 9076, 30000],
                    help='table sizes (states) to measure')
     p.add_argument('--updates', type=int, default=200_000, help='transitions to apply')
-    p.add_argument('--episode-cpu-s', type=float, default=3600 / 278,
+    p.add_argument('--episode-cpu-s', type=float, default=3600 / 280,
                    help='CPU s of one training episode (default: the single section, '
                         'docs/BENCHMARKS.md)')
     p.add_argument('--transitions', type=int, default=50,
@@ -180,10 +195,10 @@ def main(argv=None) -> int:
     p.add_argument('--network', action='append',
                    help='networks to build into an empty cache (default: single_section, '
                         'corridor)')
-    p.add_argument('--budget-episodes', type=int, default=367_404,
+    p.add_argument('--budget-episodes', type=int, default=357_231,
                    help="training episodes to plan for (default: the paper's convergence "
                         'rule at its bins, a lower bound, docs/AGENT.md)')
-    p.add_argument('--plan-states', type=int, default=7221,
+    p.add_argument('--plan-states', type=int, default=9076,
                    help="the table size of the training plan (the measured size nearest it; "
                         "default: the paper's bins after 200 episodes, docs/AGENT.md)")
     p.add_argument('--bandwidth-mb-s', type=float, default=1000.0,
@@ -195,9 +210,11 @@ def main(argv=None) -> int:
                    help='measure shipping the plan-sized table to B tasks on local Ray, '
                         'inside every task and once per batch (needs Ray)')
     p.add_argument('--ray-cpus', type=int, default=2, help='CPUs of that Ray instance')
-    p.add_argument('--records', type=Path,
-                   help="an evaluation's runs.json, or its run cache folder: print the "
-                        "evaluation's cluster plan (full-length runs only)")
+    p.add_argument('--records', type=Path, action='append',
+                   help="an evaluation's runs.json, or a run cache folder (repeatable): "
+                        "print the evaluation's cluster plan (full-length runs only)")
+    p.add_argument('--seeds', default=None,
+                   help="with --records: only these seeds' runs (e.g. 1-10)")
     args = p.parse_args(argv)
     config = load_agent_config()
     sizes = np.asarray([len(v) for v in config.spec().state_values()], dtype=np.int64)
@@ -250,7 +267,8 @@ def main(argv=None) -> int:
     if args.ray_batch is not None:
         ray_shipping(costs[plan_states]['table'], args.ray_batch, args.ray_cpus)
     if args.records is not None:
-        evaluation_plan(args.records, build_s)
+        evaluation_plan(args.records, build_s,
+                        None if args.seeds is None else set(parse_seeds(args.seeds)))
     return 0
 
 

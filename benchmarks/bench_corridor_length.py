@@ -6,8 +6,10 @@ Builds corridors of 6 (the shipped one), 12 and 24 sections from the shipped
 last intersection; the demand rows are copied the same way, so every section sees the
 shipped demand of the section it copies.  Each corridor runs the same scenario (default
 ``moderate``, no control, the traffic-responsive signal plans) for the same simulated
-time, one after the other in this process, and the script prints the wall time per
-simulated section-hour, and its ratio to the 6-section corridor's.
+demand, one after the other in this process, and the script prints the wall time per
+simulated section-hour, and its ratio to the 6-section corridor's.  A run goes on after its
+demand until the window's vehicles have left (the scenario's cool-down), so the simulated
+time, which the section-hours count, is the run's own end.
 
     .venv/bin/python benchmarks/bench_corridor_length.py                    # 6, 12, 24
     .venv/bin/python benchmarks/bench_corridor_length.py --sections 6 12 --duration 900
@@ -108,17 +110,18 @@ def main(argv=None) -> int:
             result = run(RunSetup(plan, book, net=net, demand=table), NoControl())
             wall = time.perf_counter() - t0
             km = sum(s.length_m for s in net.layout.sections) / 1000.0
-            per = wall / (n * args.duration / 3600.0)
-            rows.append((n, km, wall, per, result.peak_vehicles,
+            per = wall / (n * result.end_s / 3600.0)
+            rows.append((n, km, wall, result.end_s / 60.0, per, result.peak_vehicles,
                          result.metrics.travel_time_min))
             print(f'  {n} sections: {wall:.1f} s wall', flush=True)
-    base = rows[0][3]
-    print('\n| sections | section km | wall (s) | wall per simulated section-hour (s) | '
-          f'ratio to {rows[0][0]} | peak vehicles | T_t (min) |')
-    print('|---:|---:|---:|---:|---:|---:|---:|')
-    for n, km, wall, per, peak, tt in rows:
-        print(f'| {n} | {km:.1f} | {wall:.1f} | {per:.1f} | {per / base:.2f} | {peak} | '
-              f'{tt:.2f} |')
+    base = rows[0][4]
+    print('\n| sections | section km | wall (s) | simulated (min) | '
+          f'wall per simulated section-hour (s) | ratio to {rows[0][0]} | peak vehicles | '
+          'T_t (min) |')
+    print('|---:|---:|---:|---:|---:|---:|---:|---:|')
+    for n, km, wall, minutes, per, peak, tt in rows:
+        print(f'| {n} | {km:.1f} | {wall:.1f} | {minutes:.1f} | {per:.1f} | {per / base:.2f} | '
+              f'{peak} | {tt:.2f} |')
     return 0
 
 

@@ -10,6 +10,15 @@ with 2, and prints both wall times and the speed-up (target >= 1.8x on 2 free co
 
 The default grid is 2 scenarios x 2 controllers x 2 seeds = 8 runs of 20 simulated minutes.
 The two cores must be free for the figure to mean anything.
+
+It also splits the 2-worker wall time against an even split of the 1-worker pass's run time
+into three factors that multiply to it:
+
+- contention: the 2-worker pass's time inside the runs over the 1-worker pass's (two SUMO
+  runs slowing each other on the machine);
+- tail: the wall time the 2-worker pass's run times give when two processes take them in
+  grid order, over an even split of them (the uneven lengths at the end of the grid);
+- overhead: the measured wall time over that schedule (process spawns, imports, the pool).
 """
 from __future__ import annotations
 
@@ -23,7 +32,8 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from eval_grid import add_grid_arguments, grid_specs  # noqa: E402
+from eval_grid import (add_grid_arguments, grid_specs, list_schedule_s,  # noqa: E402
+                       runs_time_s)
 from ftc_eval.harness import evaluate  # noqa: E402
 
 
@@ -34,7 +44,7 @@ def main(argv=None) -> int:
     specs = grid_specs(args)
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, '
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
-    walls = {}
+    walls, runs_s, times = {}, {}, {}
     for workers in (1, 2):
         cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
         try:
@@ -43,9 +53,19 @@ def main(argv=None) -> int:
             walls[workers] = time.perf_counter() - t0
         finally:
             shutil.rmtree(cache, ignore_errors=True)
-        print(f'workers={workers}: {walls[workers]:.1f} s wall, {result.ran} runs, '
-              f'{len(result.failed)} failed')
+        runs_s[workers] = runs_time_s(result.records)
+        times[workers] = [r.get('wall_s') or 0.0 for r in result.records]
+        print(f'workers={workers}: {walls[workers]:.1f} s wall, {result.ran} runs '
+              f'({runs_s[workers]:.1f} s in the runs), {len(result.failed)} failed')
     print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x (target >= 1.8x)')
+    schedule = list_schedule_s(times[2], 2)
+    contention = runs_s[2] / runs_s[1]
+    tail = schedule / (runs_s[2] / 2)
+    overhead = walls[2] / schedule
+    print(f'2-worker wall over half the 1-worker run time: {walls[2] / (runs_s[1] / 2):.3f}x = '
+          f'contention {contention:.3f} x tail {tail:.3f} x overhead {overhead:.3f} '
+          f'(the runs in grid order on 2 processes: {schedule:.1f} s); '
+          f'1-worker wall over its run time: {walls[1] / runs_s[1]:.3f}x')
     return 0
 
 

@@ -9,9 +9,13 @@ coordinated Q-learning agent, greedy):
 
 It prints both wall times, their ratio (target <= 1.25) and whether the metrics are
 identical (they must be: lockstep is deterministic).  The ROS wall time includes starting
-the three processes.
+the three processes.  With ``--rounds N`` it runs the pair N times, the order alternating
+(in process first, then ROS first, ...), so that what the first run of the call pays (a cold
+file cache, the first imports) falls on each path in turn; the ratio is then that of the
+summed wall times.
 
-    .venv/bin/python benchmarks/bench_ros_lockstep.py [--scenario moderate] [--seed 1]
+    .venv/bin/python benchmarks/bench_ros_lockstep.py [--scenario moderate] [--seed 1] \
+        [--rounds 1]
 """
 from __future__ import annotations
 
@@ -24,34 +28,64 @@ from ftc_ros.ros.bringup import bring_up
 from sim_ros.runner import run_scenario
 
 
+def _same(ros: dict, m) -> bool:
+    """The ROS run's metrics equal the in-process run's."""
+    return (ros['travel_time_min'], ros['stops'], ros['co2_g_veh_km'], ros['trips'],
+            ros['onramp_queue_m'], ros['arterial_queue_m']) == \
+        (m.travel_time_min, m.stops, m.co2_g_per_veh_km, m.vehicles, m.onramp_queue_m,
+         m.arterial_queue_m)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='moderate')
     p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--rounds', type=int, default=1,
+                   help='pairs of runs, the order alternating (default 1: in process first)')
     args = p.parse_args()
+    if args.rounds < 1:
+        p.error('--rounds must be >= 1')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    t0 = time.perf_counter()
-    local = run_scenario(args.scenario, args.seed, load_coordinated())
-    wall_local = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    ros = bring_up(args.scenario, args.seed)
-    wall_ros = time.perf_counter() - t0
-    m = local.metrics
-    same = (ros['travel_time_min'], ros['stops'], ros['co2_g_veh_km'], ros['trips'],
-            ros['onramp_queue_m'], ros['arterial_queue_m']) == \
-        (m.travel_time_min, m.stops, m.co2_g_per_veh_km, m.vehicles, m.onramp_queue_m,
-         m.arterial_queue_m)
-    print(f'scenario {args.scenario}, seed {args.seed}, {local.plan.scenario.duration_s / 60:g}'
-          f' simulated min, controller ql_coordinated')
-    print('| path | wall (s) | T_t (min) | N_v | fail-safe cycles |')
-    print('|---|---:|---:|---:|---:|')
-    print(f'| in process | {wall_local:.1f} | {m.travel_time_min:.3f} | {m.vehicles} | - |')
-    print(f"| ROS lockstep (3 nodes) | {wall_ros:.1f} | {ros['travel_time_min']:.3f} | "
-          f"{ros['trips']:.0f} | {ros['failsafe_cycles']:.0f} |")
-    print(f'ratio ROS / in process: {wall_ros / wall_local:.3f} (target <= 1.25); '
-          f'metrics identical: {same}')
-    print(f"inside the simulator node: {ros['wall_simulating_s']:.1f} s simulating, "
-          f"{ros['wall_waiting_s']:.1f} s waiting for plans and commands")
+
+    def in_process():
+        t0 = time.perf_counter()
+        result = run_scenario(args.scenario, args.seed, load_coordinated())
+        return result, time.perf_counter() - t0
+
+    def through_ros():
+        t0 = time.perf_counter()
+        ros = bring_up(args.scenario, args.seed)
+        return ros, time.perf_counter() - t0
+
+    walls = {'local': [], 'ros': []}
+    same = True
+    print(f'scenario {args.scenario}, seed {args.seed}, controller ql_coordinated, '
+          f'{args.rounds} round(s)')
+    print('| round | first | path | wall (s) | T_t (min) | N_v | fail-safe cycles | '
+          'simulating / waiting in the simulator node (s) |')
+    print('|---:|---|---|---:|---:|---:|---:|---|')
+    for r in range(1, args.rounds + 1):
+        local_first = r % 2 == 1
+        if local_first:
+            local, wall_local = in_process()
+            ros, wall_ros = through_ros()
+        else:
+            ros, wall_ros = through_ros()
+            local, wall_local = in_process()
+        walls['local'].append(wall_local)
+        walls['ros'].append(wall_ros)
+        m = local.metrics
+        same = same and _same(ros, m)
+        first = 'in process' if local_first else 'ROS'
+        print(f'| {r} | {first} | in process | {wall_local:.1f} | {m.travel_time_min:.3f} | '
+              f'{m.vehicles} | - | - |')
+        print(f"| {r} | {first} | ROS lockstep (3 nodes) | {wall_ros:.1f} | "
+              f"{ros['travel_time_min']:.3f} | {ros['trips']:.0f} | "
+              f"{ros['failsafe_cycles']:.0f} | {ros['wall_simulating_s']:.1f} / "
+              f"{ros['wall_waiting_s']:.1f} |", flush=True)
+    ratio = sum(walls['ros']) / sum(walls['local'])
+    print(f'ratio ROS / in process: {ratio:.3f} (target <= 1.25; summed over '
+          f'{args.rounds} round(s)); metrics identical: {same}')
     return 0 if same else 1
 
 

@@ -1,5 +1,5 @@
 """The small evaluation grid the harness benchmarks share (bench_evaluation, bench_backends):
-its command-line options and the run specs they give.
+its command-line options, the run specs they give, and the run times of its records.
 
 Default: 2 scenarios (moderate, high) x 2 controllers (none, alinea) x 2 seeds = 8 runs of
 20 simulated minutes (10 of them warm-up).
@@ -7,6 +7,7 @@ Default: 2 scenarios (moderate, high) x 2 controllers (none, alinea) x 2 seeds =
 from __future__ import annotations
 
 import argparse
+import heapq
 from pathlib import Path
 import sys
 
@@ -29,3 +30,17 @@ def grid_specs(args: argparse.Namespace) -> list[RunSpec]:
     """The run specs of parsed grid options."""
     return grid(args.scenario or ['moderate', 'high'], args.controller or ['none', 'alinea'],
                 parse_seeds(args.seeds), duration_s=args.duration, warmup_s=args.warmup)
+
+
+def runs_time_s(records) -> float:
+    """Seconds spent inside the runs (the sum of the records' ``wall_s``)."""
+    return sum(r.get('wall_s') or 0.0 for r in records)
+
+
+def list_schedule_s(times_s, workers: int) -> float:
+    """Wall time (s) of ``workers`` processes that take the runs in the given order, each the
+    next one as it frees (as the harness's pool does), with nothing lost between runs."""
+    free_at = [0.0] * max(1, workers)
+    for t in times_s:
+        heapq.heappush(free_at, heapq.heappop(free_at) + t)
+    return max(free_at)
