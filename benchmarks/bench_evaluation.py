@@ -11,14 +11,8 @@ with 2, and prints both wall times and the speed-up (target >= 1.8x on 2 free co
 The default grid is 2 scenarios x 2 controllers x 2 seeds = 8 runs of 20 simulated minutes.
 The two cores must be free for the figure to mean anything.
 
-It also splits the 2-worker wall time against an even split of the 1-worker pass's run time
-into three factors that multiply to it:
-
-- contention: the 2-worker pass's time inside the runs over the 1-worker pass's (two SUMO
-  runs slowing each other on the machine);
-- tail: the wall time the 2-worker pass's run times give when two processes take them in
-  grid order, over an even split of them (the uneven lengths at the end of the grid);
-- overhead: the measured wall time over that schedule (process spawns, imports, the pool).
+It also splits the 2-worker wall time into contention, tail and overhead
+(``wall_split.py``).
 """
 from __future__ import annotations
 
@@ -32,8 +26,8 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from eval_grid import (add_grid_arguments, grid_specs, list_schedule_s,  # noqa: E402
-                       runs_time_s)
+from eval_grid import add_grid_arguments, grid_specs, runs_time_s  # noqa: E402
+from wall_split import split_line  # noqa: E402
 from ftc_eval.harness import evaluate  # noqa: E402
 
 
@@ -58,14 +52,7 @@ def main(argv=None) -> int:
         print(f'workers={workers}: {walls[workers]:.1f} s wall, {result.ran} runs '
               f'({runs_s[workers]:.1f} s in the runs), {len(result.failed)} failed')
     print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x (target >= 1.8x)')
-    schedule = list_schedule_s(times[2], 2)
-    contention = runs_s[2] / runs_s[1]
-    tail = schedule / (runs_s[2] / 2)
-    overhead = walls[2] / schedule
-    print(f'2-worker wall over half the 1-worker run time: {walls[2] / (runs_s[1] / 2):.3f}x = '
-          f'contention {contention:.3f} x tail {tail:.3f} x overhead {overhead:.3f} '
-          f'(the runs in grid order on 2 processes: {schedule:.1f} s); '
-          f'1-worker wall over its run time: {walls[1] / runs_s[1]:.3f}x')
+    print(split_line(walls[1], [times[1]], walls[2], [times[2]]))
     return 0
 
 

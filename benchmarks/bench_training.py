@@ -5,7 +5,8 @@ episodes of the training scenario, seed 1, batches of 4 episodes on a frozen tab
 twice in one call, first with 1 worker and then with 2, from an empty table. It prints both
 wall times, the speed-up, the episodes per hour, and checks that the two tables are equal
 (the learner applies the episodes in a fixed order, so the worker count must not change
-the result).
+the result).  It also splits the 2-worker wall time into contention, the batches' tails
+(a batch waits for its longest episode) and overhead (``wall_split.py``).
 
     .venv/bin/python benchmarks/bench_training.py [--episodes 8]
 """
@@ -18,6 +19,7 @@ import numpy as np
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.training.coordinated import train
 from ftc_ros.training.loop import TrainingOptions
+from wall_split import split_line
 
 
 def same_table(a, b) -> bool:
@@ -42,6 +44,8 @@ def main() -> int:
         print(f'| {w} | {r.wall_s:.1f} | {3600 * args.episodes / r.wall_s:.0f} |')
     print(f'speed-up of 2 workers over 1: {one.wall_s / two.wall_s:.2f}x; '
           f'identical tables: {same_table(one.table, two.table)}')
+    print(split_line(one.wall_s, [r.episode_wall_s for r in one.reports],
+                     two.wall_s, [r.episode_wall_s for r in two.reports]))
     return 0
 
 

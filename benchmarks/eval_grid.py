@@ -7,7 +7,6 @@ Default: 2 scenarios (moderate, high) x 2 controllers (none, alinea) x 2 seeds =
 from __future__ import annotations
 
 import argparse
-import heapq
 from pathlib import Path
 import sys
 
@@ -35,12 +34,3 @@ def grid_specs(args: argparse.Namespace) -> list[RunSpec]:
 def runs_time_s(records) -> float:
     """Seconds spent inside the runs (the sum of the records' ``wall_s``)."""
     return sum(r.get('wall_s') or 0.0 for r in records)
-
-
-def list_schedule_s(times_s, workers: int) -> float:
-    """Wall time (s) of ``workers`` processes that take the runs in the given order, each the
-    next one as it frees (as the harness's pool does), with nothing lost between runs."""
-    free_at = [0.0] * max(1, workers)
-    for t in times_s:
-        heapq.heappush(free_at, heapq.heappop(free_at) + t)
-    return max(free_at)

@@ -109,6 +109,9 @@ def test_short_training_learns_saves_and_loads(book, single_section_net, tmp_pat
     assert np.all(q >= 0) and np.all(q <= 1 / (1 - CONFIG.gamma) + 1e-9)
     report = result.reports[-1]
     assert report.transitions > 0 and 0 <= report.mean_reward <= 1
+    # one wall time per episode of the batch, as the workers measured them
+    assert len(report.episode_wall_s) == 2 and all(w > 0 for w in report.episode_wall_s)
+    assert sum(report.episode_wall_s) <= result.wall_s
     assert report.convergence['pairs_visited'] == int(np.count_nonzero(visits))
     loaded = load_qtable(out, expected_spec=DiscretisationSpec())
     assert_same_table(loaded.table, table)

@@ -101,12 +101,14 @@ class BatchReport:
         mean_reward: Mean reward of the batch's transitions (nan without any).
         transitions: Number of transitions applied in the batch.
         convergence: ``ConvergenceReport.as_dict()`` of the table.
+        episode_wall_s: Each episode's wall time in its worker, s, in episode order.
     """
 
     episodes_done: int
     mean_reward: float
     transitions: int
     convergence: dict
+    episode_wall_s: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,8 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
         mean_reward = float(np.mean([t.reward for t in batch])) if batch else float('nan')
         conv = table.convergence_report(config.window).as_dict()
         done = tasks[-1].episode + 1
-        reports.append(BatchReport(done, mean_reward, len(batch), conv))
+        reports.append(BatchReport(done, mean_reward, len(batch), conv,
+                                   tuple(float(r.wall_s) for r in results)))
         metadata = _metadata(config, seed, done, options.episodes, scenario, reports, conv,
                              time.monotonic() - started, prior or {})
         if options.saves_after(number, done == last):

@@ -1,0 +1,49 @@
+"""How a pass on 2 workers spends its wall time, against 1 worker (bench_evaluation,
+bench_training): three factors that multiply to the 2-worker wall time over an even split
+of the 1-worker pass's work.
+
+- contention: the 2-worker pass's time inside its tasks over the 1-worker pass's (two SUMO
+  processes slowing each other on the machine, or the machine's speed moving between the
+  passes);
+- tail: the wall time that the 2-worker tasks' own times give when the workers take them in
+  order, each the next as it frees (within each batch, for training), over an even split
+  of those times: what uneven task lengths cost;
+- overhead: the measured wall time over that schedule (process spawns, imports, the pool,
+  the learner between batches).
+"""
+from __future__ import annotations
+
+import heapq
+from typing import Sequence
+
+
+def list_schedule_s(times_s: Sequence[float], workers: int) -> float:
+    """Wall time (s) of ``workers`` processes that take the tasks in the given order, each
+    the next one as it frees (as the harness's pool does), with nothing lost between
+    tasks."""
+    free_at = [0.0] * max(1, workers)
+    for t in times_s:
+        heapq.heappush(free_at, heapq.heappop(free_at) + t)
+    return max(free_at)
+
+
+def split_line(wall_1_s: float, batches_1: Sequence[Sequence[float]], wall_2_s: float,
+               batches_2: Sequence[Sequence[float]]) -> str:
+    """The split of the 2-worker wall time, as one printed line.
+
+    Args:
+        wall_1_s, wall_2_s: The passes' wall times, s.
+        batches_1, batches_2: Each pass's task times (s), in batches that run one after
+            the other (one batch for an evaluation; a training batch waits for its longest
+            episode).
+    """
+    work_1 = sum(sum(b) for b in batches_1)
+    work_2 = sum(sum(b) for b in batches_2)
+    schedule = sum(list_schedule_s(b, 2) for b in batches_2)
+    contention = work_2 / work_1
+    tail = schedule / (work_2 / 2)
+    overhead = wall_2_s / schedule
+    return (f'2-worker wall over half the 1-worker task time: {wall_2_s / (work_1 / 2):.3f}x = '
+            f'contention {contention:.3f} x tail {tail:.3f} x overhead {overhead:.3f} '
+            f'(the 2-worker tasks scheduled on 2 processes: {schedule:.1f} s); 1-worker wall '
+            f'over its task time: {wall_1_s / work_1:.3f}x')
