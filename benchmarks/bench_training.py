@@ -6,9 +6,12 @@ twice in one call, first with 1 worker and then with 2, from an empty table. It 
 wall times, the speed-up, the episodes per hour, and checks that the two tables are equal
 (the learner applies the episodes in a fixed order, so the worker count must not change
 the result).  It also splits the 2-worker wall time into contention, the batches' tails
-(a batch waits for its longest episode) and overhead (``wall_split.py``).
+(a batch waits for its longest episode) and overhead (``wall_split.py``).  With ``--rounds
+N`` it trains N times on each worker count, the order alternating (1 then 2 workers, then 2
+then 1, ...), so that a drift of the machine's speed falls on both; the speed-up and the
+split are then those of the summed times.
 
-    .venv/bin/python benchmarks/bench_training.py [--episodes 8]
+    .venv/bin/python benchmarks/bench_training.py [--episodes 8] [--rounds 1]
 """
 from __future__ import annotations
 
@@ -32,20 +35,30 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--episodes', type=int, default=8)
     p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--rounds', type=int, default=1,
+                   help='trainings per worker count, the order alternating (default 1)')
     args = p.parse_args()
+    if args.rounds < 1:
+        p.error('--rounds must be >= 1')
     config = load_agent_config()
-    runs = {w: train(config, TrainingOptions(args.episodes, args.seed, w)) for w in (1, 2)}
-    one, two = runs[1], runs[2]
     print(f'{args.episodes} episodes of {config.scenario!r}, seed {args.seed}, batches of '
-          f'{config.batch_episodes}')
-    print('| workers | wall (s) | episodes per hour |')
-    print('|---:|---:|---:|')
-    for w, r in runs.items():
-        print(f'| {w} | {r.wall_s:.1f} | {3600 * args.episodes / r.wall_s:.0f} |')
-    print(f'speed-up of 2 workers over 1: {one.wall_s / two.wall_s:.2f}x; '
-          f'identical tables: {same_table(one.table, two.table)}')
-    print(split_line(one.wall_s, [r.episode_wall_s for r in one.reports],
-                     two.wall_s, [r.episode_wall_s for r in two.reports]))
+          f'{config.batch_episodes}, {args.rounds} round(s)')
+    print('| round | workers | wall (s) | episodes per hour |')
+    print('|---:|---:|---:|---:|')
+    runs: dict[int, list] = {1: [], 2: []}
+    for r in range(1, args.rounds + 1):
+        for w in ((1, 2) if r % 2 == 1 else (2, 1)):
+            result = train(config, TrainingOptions(args.episodes, args.seed, w))
+            runs[w].append(result)
+            print(f'| {r} | {w} | {result.wall_s:.1f} | '
+                  f'{3600 * args.episodes / result.wall_s:.0f} |', flush=True)
+    walls = {w: sum(x.wall_s for x in rs) for w, rs in runs.items()}
+    reference = runs[1][0].table
+    same = all(same_table(reference, x.table) for rs in runs.values() for x in rs)
+    print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x; '
+          f'identical tables: {same}')
+    print(split_line(walls[1], [b.episode_wall_s for x in runs[1] for b in x.reports],
+                     walls[2], [b.episode_wall_s for x in runs[2] for b in x.reports]))
     return 0
 
 
