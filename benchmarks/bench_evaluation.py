@@ -12,7 +12,9 @@ The default grid is 2 scenarios x 2 controllers x 2 seeds = 8 runs of 20 simulat
 The two cores must be free for the figure to mean anything.
 
 It also splits the 2-worker wall time into contention, tail and overhead
-(``wall_split.py``).
+(``wall_split.py``).  With ``--rounds N`` it runs the grid N times on each worker count, the
+order alternating (1 then 2 workers, then 2 then 1, ...), so that a drift of the machine's
+speed falls on both; the speed-up and the split are then those of the summed times.
 """
 from __future__ import annotations
 
@@ -34,25 +36,33 @@ from ftc_eval.harness import evaluate  # noqa: E402
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_grid_arguments(p)
+    p.add_argument('--rounds', type=int, default=1,
+                   help='passes per worker count, the order alternating (default 1)')
     args = p.parse_args(argv)
+    if args.rounds < 1:
+        p.error('--rounds must be >= 1')
     specs = grid_specs(args)
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, '
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
-    walls, runs_s, times = {}, {}, {}
-    for workers in (1, 2):
-        cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
-        try:
-            t0 = time.perf_counter()
-            result = evaluate(specs, workers=workers, cache_dir=cache, use_cache=False)
-            walls[workers] = time.perf_counter() - t0
-        finally:
-            shutil.rmtree(cache, ignore_errors=True)
-        runs_s[workers] = runs_time_s(result.records)
-        times[workers] = [r.get('wall_s') or 0.0 for r in result.records]
-        print(f'workers={workers}: {walls[workers]:.1f} s wall, {result.ran} runs '
-              f'({runs_s[workers]:.1f} s in the runs), {len(result.failed)} failed')
-    print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x (target >= 1.8x)')
-    print(split_line(walls[1], [times[1]], walls[2], [times[2]]))
+    walls = {1: 0.0, 2: 0.0}
+    times: dict[int, list] = {1: [], 2: []}
+    for r in range(1, args.rounds + 1):
+        for workers in ((1, 2) if r % 2 == 1 else (2, 1)):
+            cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
+            try:
+                t0 = time.perf_counter()
+                result = evaluate(specs, workers=workers, cache_dir=cache, use_cache=False)
+                wall = time.perf_counter() - t0
+            finally:
+                shutil.rmtree(cache, ignore_errors=True)
+            walls[workers] += wall
+            times[workers].append([x.get('wall_s') or 0.0 for x in result.records])
+            print(f'round {r}, workers={workers}: {wall:.1f} s wall, {result.ran} runs '
+                  f'({runs_time_s(result.records):.1f} s in the runs), '
+                  f'{len(result.failed)} failed', flush=True)
+    print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x (target >= 1.8x; '
+          f'summed over {args.rounds} round(s))')
+    print(split_line(walls[1], times[1], walls[2], times[2]))
     return 0
 
 
