@@ -29,7 +29,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from eval_grid import add_grid_arguments, grid_specs, runs_time_s  # noqa: E402
+from eval_grid import add_grid_arguments, grid_specs, run_times_s  # noqa: E402
 from ftc_eval.harness import evaluate  # noqa: E402
 from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.backends import BACKENDS, Backend  # noqa: E402
@@ -66,7 +66,7 @@ def main(argv=None) -> int:
         finally:
             shutil.rmtree(cache, ignore_errors=True)
         records[name] = _without_wall_time(result.records)
-        runs_s = runs_time_s(result.records)
+        runs_s = sum(run_times_s(result.records))
         print(f'evaluate, {name}: {walls[name]:.1f} s wall, {result.ran} runs '
               f'({runs_s:.1f} s in the runs), {len(result.failed)} failed')
     print(f'evaluate, Ray over local: {walls["ray"] / walls["local"]:.3f}x (target <= 1.05x); '

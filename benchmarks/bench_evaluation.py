@@ -28,38 +28,34 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from eval_grid import add_grid_arguments, grid_specs, runs_time_s  # noqa: E402
-from wall_split import split_line  # noqa: E402
+from eval_grid import add_grid_arguments, grid_specs, run_times_s  # noqa: E402
+from wall_split import add_rounds_argument, alternating, split_line  # noqa: E402
 from ftc_eval.harness import evaluate  # noqa: E402
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_grid_arguments(p)
-    p.add_argument('--rounds', type=int, default=1,
-                   help='passes per worker count, the order alternating (default 1)')
+    add_rounds_argument(p, 'passes per worker count')
     args = p.parse_args(argv)
-    if args.rounds < 1:
-        p.error('--rounds must be >= 1')
     specs = grid_specs(args)
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, '
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
     walls = {1: 0.0, 2: 0.0}
     times: dict[int, list] = {1: [], 2: []}
-    for r in range(1, args.rounds + 1):
-        for workers in ((1, 2) if r % 2 == 1 else (2, 1)):
-            cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
-            try:
-                t0 = time.perf_counter()
-                result = evaluate(specs, workers=workers, cache_dir=cache, use_cache=False)
-                wall = time.perf_counter() - t0
-            finally:
-                shutil.rmtree(cache, ignore_errors=True)
-            walls[workers] += wall
-            times[workers].append([x.get('wall_s') or 0.0 for x in result.records])
-            print(f'round {r}, workers={workers}: {wall:.1f} s wall, {result.ran} runs '
-                  f'({runs_time_s(result.records):.1f} s in the runs), '
-                  f'{len(result.failed)} failed', flush=True)
+    for r, workers in alternating(1, 2, args.rounds):
+        cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
+        try:
+            t0 = time.perf_counter()
+            result = evaluate(specs, workers=workers, cache_dir=cache, use_cache=False)
+            wall = time.perf_counter() - t0
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+        walls[workers] += wall
+        times[workers].append(run_times_s(result.records))
+        print(f'round {r}, workers={workers}: {wall:.1f} s wall, {result.ran} runs '
+              f'({sum(times[workers][-1]):.1f} s in the runs), '
+              f'{len(result.failed)} failed', flush=True)
     print(f'speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}x (target >= 1.8x; '
           f'summed over {args.rounds} round(s))')
     print(split_line(walls[1], times[1], walls[2], times[2]))

@@ -26,6 +26,7 @@ import time
 from ftc_ros.registry import load_coordinated
 from ftc_ros.ros.bringup import bring_up
 from sim_ros.runner import run_scenario
+from wall_split import add_rounds_argument, round_order
 
 
 def _same(ros: dict, m) -> bool:
@@ -40,11 +41,8 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='moderate')
     p.add_argument('--seed', type=int, default=1)
-    p.add_argument('--rounds', type=int, default=1,
-                   help='pairs of runs, the order alternating (default 1: in process first)')
+    add_rounds_argument(p, 'pairs of runs (in process first)')
     args = p.parse_args()
-    if args.rounds < 1:
-        p.error('--rounds must be >= 1')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
     def in_process():
@@ -65,18 +63,14 @@ def main() -> int:
           'simulating / waiting in the simulator node (s) |')
     print('|---:|---|---|---:|---:|---:|---:|---|')
     for r in range(1, args.rounds + 1):
-        local_first = r % 2 == 1
-        if local_first:
-            local, wall_local = in_process()
-            ros, wall_ros = through_ros()
-        else:
-            ros, wall_ros = through_ros()
-            local, wall_local = in_process()
+        order = round_order('local', 'ros', r)
+        got = {path: in_process() if path == 'local' else through_ros() for path in order}
+        (local, wall_local), (ros, wall_ros) = got['local'], got['ros']
+        first = 'in process' if order[0] == 'local' else 'ROS'
         walls['local'].append(wall_local)
         walls['ros'].append(wall_ros)
         m = local.metrics
         same = same and _same(ros, m)
-        first = 'in process' if local_first else 'ROS'
         print(f'| {r} | {first} | in process | {wall_local:.1f} | {m.travel_time_min:.3f} | '
               f'{m.vehicles} | - | - |')
         print(f"| {r} | {first} | ROS lockstep (3 nodes) | {wall_ros:.1f} | "

@@ -22,7 +22,7 @@ import numpy as np
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.training.coordinated import train
 from ftc_ros.training.loop import TrainingOptions
-from wall_split import split_line
+from wall_split import add_rounds_argument, alternating, split_line
 
 
 def same_table(a, b) -> bool:
@@ -35,23 +35,19 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--episodes', type=int, default=8)
     p.add_argument('--seed', type=int, default=1)
-    p.add_argument('--rounds', type=int, default=1,
-                   help='trainings per worker count, the order alternating (default 1)')
+    add_rounds_argument(p, 'trainings per worker count')
     args = p.parse_args()
-    if args.rounds < 1:
-        p.error('--rounds must be >= 1')
     config = load_agent_config()
     print(f'{args.episodes} episodes of {config.scenario!r}, seed {args.seed}, batches of '
           f'{config.batch_episodes}, {args.rounds} round(s)')
     print('| round | workers | wall (s) | episodes per hour |')
     print('|---:|---:|---:|---:|')
     runs: dict[int, list] = {1: [], 2: []}
-    for r in range(1, args.rounds + 1):
-        for w in ((1, 2) if r % 2 == 1 else (2, 1)):
-            result = train(config, TrainingOptions(args.episodes, args.seed, w))
-            runs[w].append(result)
-            print(f'| {r} | {w} | {result.wall_s:.1f} | '
-                  f'{3600 * args.episodes / result.wall_s:.0f} |', flush=True)
+    for r, w in alternating(1, 2, args.rounds):
+        result = train(config, TrainingOptions(args.episodes, args.seed, w))
+        runs[w].append(result)
+        print(f'| {r} | {w} | {result.wall_s:.1f} | '
+              f'{3600 * args.episodes / result.wall_s:.0f} |', flush=True)
     walls = {w: sum(x.wall_s for x in rs) for w, rs in runs.items()}
     reference = runs[1][0].table
     same = all(same_table(reference, x.table) for rs in runs.values() for x in rs)

@@ -31,6 +31,6 @@ def grid_specs(args: argparse.Namespace) -> list[RunSpec]:
                 parse_seeds(args.seeds), duration_s=args.duration, warmup_s=args.warmup)
 
 
-def runs_time_s(records) -> float:
-    """Seconds spent inside the runs (the sum of the records' ``wall_s``)."""
-    return sum(r.get('wall_s') or 0.0 for r in records)
+def run_times_s(records) -> list[float]:
+    """Each record's time inside its run (``wall_s``, 0 for a run that has none), s."""
+    return [r.get('wall_s') or 0.0 for r in records]

@@ -10,11 +10,42 @@ of the 1-worker pass's work.
   of those times: what uneven task lengths cost;
 - overhead: the measured wall time over that schedule (process spawns, imports, the pool,
   the learner between batches).
+
+The side-by-side benchmarks that take ``--rounds`` (bench_evaluation, bench_training,
+bench_ros_lockstep) run their two passes in the order :func:`round_order` gives, so that a
+drift of the machine's speed falls on both.
 """
 from __future__ import annotations
 
+import argparse
 import heapq
-from typing import Sequence
+from typing import Iterator, Sequence, TypeVar
+
+T = TypeVar('T')
+
+
+def add_rounds_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--rounds N`` (>= 1, default 1): ``what`` per pass kind, the order alternating."""
+    def rounds(text: str) -> int:
+        n = int(text)
+        if n < 1:
+            raise argparse.ArgumentTypeError(f'must be >= 1, got {n}')
+        return n
+    p.add_argument('--rounds', type=rounds, default=1,
+                   help=f'{what}, the order alternating (default 1)')
+
+
+def round_order(first: T, second: T, r: int) -> tuple[T, T]:
+    """The two passes of round ``r`` (from 1): first, second in odd rounds, else reversed."""
+    return (first, second) if r % 2 == 1 else (second, first)
+
+
+def alternating(first: T, second: T, rounds: int) -> Iterator[tuple[int, T]]:
+    """(round, pass) in the order first, second; second, first; ... for ``rounds`` rounds
+    (numbered from 1)."""
+    for r in range(1, rounds + 1):
+        for item in round_order(first, second, r):
+            yield r, item
 
 
 def list_schedule_s(times_s: Sequence[float], workers: int) -> float:
