@@ -1,14 +1,16 @@
 """Benchmark (not a test): the Ray backend's overhead against local worker processes.
 
 Runs the same evaluation grid through ``ftc_eval.harness.evaluate`` on both backends, side
-by side in one call, each time into a fresh, empty cache (so every run really runs): first
-on ``--workers`` local processes, then as Ray tasks on a local Ray instance of as many CPUs
-(started and shut down by the call, so its wall time includes Ray's start).  Prints both
-wall times, their ratio (target: Ray at most 1.05x the local wall time) and whether the
-records are the same.  With ``--episodes N`` it also trains N episodes on both backends and
+by side in one call, each time into a fresh, empty cache (so every run really runs): on
+``--workers`` local processes and as Ray tasks on a local Ray instance of as many CPUs
+(started and shut down by the pass, so its wall time includes Ray's start), local first.
+With ``--rounds N`` it makes N passes on each, the order alternating.  Prints every pass's
+wall time, the ratio of the summed times (target: Ray at most 1.05x the local wall time)
+and whether the records are the same.  With ``--episodes N`` it also trains N episodes on both backends and
 prints the training episodes per core-hour.
 
     .venv/bin/python benchmarks/bench_backends.py                     # 8 corridor runs
+    .venv/bin/python benchmarks/bench_backends.py --rounds 2          # twice each, alternating
     .venv/bin/python benchmarks/bench_backends.py --scenario smoke --controller none \
         --seeds 1-4 --duration 600 --warmup 120                      # 4 short runs
     .venv/bin/python benchmarks/bench_backends.py --episodes 4        # and training
@@ -35,6 +37,7 @@ from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.backends import BACKENDS, Backend  # noqa: E402
 from ftc_ros.training.coordinated import train  # noqa: E402
 from ftc_ros.training.loop import TrainingOptions  # noqa: E402
+from wall_split import add_rounds_argument, alternating  # noqa: E402
 
 
 def _without_wall_time(records) -> str:
@@ -51,26 +54,31 @@ def main(argv=None) -> int:
     p.add_argument('--episodes', type=int, default=0,
                    help='training episodes per backend (0: no training figure)')
     p.add_argument('--train-seed', type=int, default=1)
+    add_rounds_argument(p, 'evaluation passes per backend (local first)')
     args = p.parse_args(argv)
     specs = grid_specs(args)
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, {args.workers} workers, '
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
-    walls, records = {}, {}
-    for name in BACKENDS:
+    walls, records = {name: [] for name in BACKENDS}, {}
+    for r, name in alternating(BACKENDS, args.rounds):
         cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-backend-{name}-'))
         try:
             t0 = time.perf_counter()
             result = evaluate(specs, workers=args.workers, cache_dir=cache, use_cache=False,
                               backend=Backend(name))
-            walls[name] = time.perf_counter() - t0
+            walls[name].append(time.perf_counter() - t0)
         finally:
             shutil.rmtree(cache, ignore_errors=True)
-        records[name] = _without_wall_time(result.records)
+        records.setdefault(name, set()).add(_without_wall_time(result.records))
         runs_s = sum(run_times_s(result.records))
-        print(f'evaluate, {name}: {walls[name]:.1f} s wall, {result.ran} runs '
-              f'({runs_s:.1f} s in the runs), {len(result.failed)} failed')
-    print(f'evaluate, Ray over local: {walls["ray"] / walls["local"]:.3f}x (target <= 1.05x); '
-          f'records the same: {records["ray"] == records["local"]}')
+        print(f'round {r}, evaluate, {name}: {walls[name][-1]:.1f} s wall, {result.ran} runs '
+              f'({runs_s:.1f} s in the runs), {len(result.failed)} failed', flush=True)
+    ratio = sum(walls['ray']) / sum(walls['local'])
+    per_round = ', '.join(f'{ray / local:.3f}x' for ray, local in zip(walls['ray'],
+                                                                        walls['local']))
+    same = len(set().union(*records.values())) == 1
+    print(f'evaluate, Ray over local, {args.rounds} round(s): {ratio:.3f}x summed '
+          f'(target <= 1.05x; per round {per_round}); records the same: {same}')
     if args.episodes > 0:
         config = load_agent_config()
         tables = {}

@@ -43,7 +43,7 @@ def main(argv=None) -> int:
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
     walls = {1: 0.0, 2: 0.0}
     times: dict[int, list] = {1: [], 2: []}
-    for r, workers in alternating(1, 2, args.rounds):
+    for r, workers in alternating((1, 2), args.rounds):
         cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-eval-{workers}-'))
         try:
             t0 = time.perf_counter()

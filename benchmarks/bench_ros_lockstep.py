@@ -63,7 +63,7 @@ def main() -> int:
           'simulating / waiting in the simulator node (s) |')
     print('|---:|---|---|---:|---:|---:|---:|---|')
     for r in range(1, args.rounds + 1):
-        order = round_order('local', 'ros', r)
+        order = round_order(('local', 'ros'), r)
         got = {path: in_process() if path == 'local' else through_ros() for path in order}
         (local, wall_local), (ros, wall_ros) = got['local'], got['ros']
         first = 'in process' if order[0] == 'local' else 'ROS'

@@ -20,7 +20,10 @@ so the compared seam run switches it off too; a fourth run, the seam with the sh
 memory, gives what the memory costs on top (its traffic differs, so that ratio holds the
 memory's bookkeeping and SUMO stepping a different, more congested network).
 
-    .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1]
+With ``--rounds N`` each scenario's four runs are made N times, their order reversed every
+other round, and the ratios are those of the summed times.
+
+    .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1] [--rounds 2]
 """
 from __future__ import annotations
 
@@ -39,6 +42,9 @@ from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, prepare_run, run
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import INCIDENT_ROUTE, incident_blockers
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from wall_split import add_rounds_argument, alternating  # noqa: E402
 
 
 def incident_xml(net, book, plan) -> tuple[str, str]:
@@ -103,43 +109,57 @@ def comparison_books():
     return shipped, book
 
 
+PASSES = ('seam', 'plain', 'plain_metrics', 'seam_memory')
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scenarios', nargs='+',
                    default=['moderate', 'moderate_incident', 'high', 'high_incident'])
     p.add_argument('--seed', type=int, default=1)
+    add_rounds_argument(p, 'runs of each kind per scenario (the seam first)')
     args = p.parse_args(argv)
     shipped, book = comparison_books()
     memory = shipped.settings.vehicle.queue_memory is not None
+    passes = PASSES if memory else PASSES[:-1]
+    rows, lines = [], []
+    for name in args.scenarios:
+        sc = book.get(name)
+        plan = realise(sc, args.seed)
+        net = load_network(sc.network)
+        walls = {kind: [] for kind in passes}
+        result = None
+        for r, kind in alternating(passes, args.rounds):
+            # The seam's run goes on after the demand until the window's vehicles have
+            # left; the plain binary simulates the same span (the seam runs first in round
+            # 1, and its run is the same in every round).
+            t0 = time.perf_counter()
+            if kind == 'seam':
+                result = run(RunSetup(plan, book, net=net), NoControl())
+            elif kind == 'seam_memory':
+                mem_result = run(RunSetup(plan, shipped, net=net), NoControl())
+            else:
+                plain_run(plan, book, net, result.end_s, metrics_output=kind == 'plain_metrics')
+            walls[kind].append(time.perf_counter() - t0)
+            print(f'{name}, round {r}: {kind} {walls[kind][-1]:.1f} s', flush=True)
+        seam, plain, with_metrics = (sum(walls[k]) for k in PASSES[:3])
+        rows.append((f'{name} / none / seed {args.seed}', result.metrics))
+        remembering, with_memory = '-', '-'
+        if memory:
+            wall = sum(walls['seam_memory'])
+            remembering, with_memory = f'{wall:.1f}', f'{wall / seam:.2f}'
+            rows.append((f'{name} / none / seed {args.seed} / queue memory', mem_result.metrics))
+        lines.append(f'| {name} | {plain:.1f} | {with_metrics:.1f} | {seam:.1f} | '
+                     f'{seam / plain:.2f} | {seam / with_metrics:.2f} | '
+                     f'{result.end_s / 60:.1f} | {args.rounds * result.end_s / seam:.0f} | '
+                     f'{result.peak_vehicles} | {remembering} | {with_memory} |')
+    print(f'\nWall times summed over {args.rounds} round(s):\n')
     print('| scenario | plain sumo wall (s) | plain + tripinfo/emissions wall (s) | '
           'seam wall (s) | ratio to plain | ratio to plain + tripinfo | '
           'simulated (min) | sim-s per wall-s (seam) | peak vehicles | seam + queue memory wall (s) | '
           'memory ratio |')
     print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
-    rows = []
-    for name in args.scenarios:
-        sc = book.get(name)
-        plan = realise(sc, args.seed)
-        net = load_network(sc.network)
-        # The seam's run goes on after the demand until the window's vehicles have left;
-        # the plain binary simulates the same span.
-        t0 = time.perf_counter()
-        result = run(RunSetup(plan, book, net=net), NoControl())
-        seam = time.perf_counter() - t0
-        plain = plain_run(plan, book, net, result.end_s)
-        with_metrics = plain_run(plan, book, net, result.end_s, metrics_output=True)
-        rows.append((f'{name} / none / seed {args.seed}', result.metrics))
-        remembering, with_memory = '-', '-'
-        if memory:
-            t0 = time.perf_counter()
-            mem_result = run(RunSetup(plan, shipped, net=net), NoControl())
-            wall = time.perf_counter() - t0
-            remembering, with_memory = f'{wall:.1f}', f'{wall / seam:.2f}'
-            rows.append((f'{name} / none / seed {args.seed} / queue memory', mem_result.metrics))
-        print(f'| {name} | {plain:.1f} | {with_metrics:.1f} | {seam:.1f} | '
-              f'{seam / plain:.2f} | {seam / with_metrics:.2f} | {result.end_s / 60:.1f} | '
-              f'{result.end_s / seam:.0f} | {result.peak_vehicles} | {remembering} | '
-              f'{with_memory} |', flush=True)
+    print('\n'.join(lines))
     print('\nMetrics of the seam runs (no control):\n')
     print(format_table(rows))
     return 0

@@ -43,7 +43,7 @@ def main() -> int:
     print('| round | workers | wall (s) | episodes per hour |')
     print('|---:|---:|---:|---:|')
     runs: dict[int, list] = {1: [], 2: []}
-    for r, w in alternating(1, 2, args.rounds):
+    for r, w in alternating((1, 2), args.rounds):
         result = train(config, TrainingOptions(args.episodes, args.seed, w))
         runs[w].append(result)
         print(f'| {r} | {w} | {result.wall_s:.1f} | '

@@ -12,8 +12,8 @@ of the 1-worker pass's work.
   the learner between batches).
 
 The side-by-side benchmarks that take ``--rounds`` (bench_evaluation, bench_training,
-bench_ros_lockstep) run their two passes in the order :func:`round_order` gives, so that a
-drift of the machine's speed falls on both.
+bench_ros_lockstep, bench_backends, bench_seam, bench_subscription_cost) run their passes in
+the order :func:`round_order` gives, so that a drift of the machine's speed falls on all.
 """
 from __future__ import annotations
 
@@ -35,16 +35,17 @@ def add_rounds_argument(p: argparse.ArgumentParser, what: str) -> None:
                    help=f'{what}, the order alternating (default 1)')
 
 
-def round_order(first: T, second: T, r: int) -> tuple[T, T]:
-    """The two passes of round ``r`` (from 1): first, second in odd rounds, else reversed."""
-    return (first, second) if r % 2 == 1 else (second, first)
+def round_order(passes: Sequence[T], r: int) -> tuple[T, ...]:
+    """The passes of round ``r`` (from 1): in the given order in odd rounds, else reversed."""
+    return tuple(passes) if r % 2 == 1 else tuple(reversed(passes))
 
 
-def alternating(first: T, second: T, rounds: int) -> Iterator[tuple[int, T]]:
-    """(round, pass) in the order first, second; second, first; ... for ``rounds`` rounds
-    (numbered from 1)."""
+def alternating(passes: Sequence[T], rounds: int) -> Iterator[tuple[int, T]]:
+    """(round, pass) for ``rounds`` rounds (numbered from 1), the order of ``passes``
+    reversed every other round: a, b; b, a; ... so that a drift of the machine's speed
+    falls on every kind of pass."""
     for r in range(1, rounds + 1):
-        for item in round_order(first, second, r):
+        for item in round_order(passes, r):
             yield r, item
 
 
