@@ -6,14 +6,18 @@ by side in one call, each time into a fresh, empty cache (so every run really ru
 (started and shut down by the pass, so its wall time includes Ray's start), local first.
 With ``--rounds N`` it makes N passes on each, the order alternating.  Prints every pass's
 wall time, the ratio of the summed times (target: Ray at most 1.05x the local wall time)
-and whether the records are the same.  With ``--episodes N`` it also trains N episodes on both backends and
-prints the training episodes per core-hour.
+and whether the records are the same.  With ``--idle-s S`` it also measures the CPU that
+an idle local Ray instance takes (the machine's busy cores over S s, from /proc/stat,
+without and with Ray started).  With ``--episodes N`` it also trains N episodes on both
+backends and prints the training episodes per core-hour.
 
     .venv/bin/python benchmarks/bench_backends.py                     # 8 corridor runs
     .venv/bin/python benchmarks/bench_backends.py --rounds 2          # twice each, alternating
     .venv/bin/python benchmarks/bench_backends.py --scenario smoke --controller none \
         --seeds 1-4 --duration 600 --warmup 120                      # 4 short runs
     .venv/bin/python benchmarks/bench_backends.py --episodes 4        # and training
+    .venv/bin/python benchmarks/bench_backends.py --scenario smoke --controller none \
+        --seeds 1 --duration 120 --warmup 60 --idle-s 60             # an idle Ray's CPU
 
 The default grid is 2 scenarios x 2 controllers x 2 seeds = 8 runs of 20 simulated minutes.
 The cores must be free for the figures to mean anything.
@@ -47,6 +51,31 @@ def _without_wall_time(records) -> str:
                       sort_keys=True)
 
 
+def _busy_cores(seconds: float) -> float:
+    """The machine's busy CPU over the next ``seconds`` (wall s), in cores, from /proc/stat
+    (Linux): what every process but the idle loop took while this one sleeps."""
+    def jiffies() -> tuple[int, int]:
+        with open('/proc/stat') as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+        idle = fields[3] + fields[4]          # idle, iowait
+        return sum(fields[:8]) - idle, sum(fields[:8])
+    busy0, total0 = jiffies()
+    time.sleep(seconds)
+    busy1, total1 = jiffies()
+    return (busy1 - busy0) / (total1 - total0) * (os.cpu_count() or 1)
+
+
+def idle_ray_load(workers: int, seconds: float) -> tuple[float, float]:
+    """(busy cores with nothing running, with a local Ray instance of ``workers`` CPUs
+    started and idle), each over ``seconds``: what Ray's own processes take from the runs."""
+    from ftc_ros.backends import ray_tasks
+    before = _busy_cores(seconds)
+    with ray_tasks(Backend('ray'), workers):
+        time.sleep(5.0)                       # let the start settle
+        with_ray = _busy_cores(seconds)
+    return before, with_ray
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_grid_arguments(p)
@@ -55,6 +84,9 @@ def main(argv=None) -> int:
                    help='training episodes per backend (0: no training figure)')
     p.add_argument('--train-seed', type=int, default=1)
     add_rounds_argument(p, 'evaluation passes per backend (local first)')
+    p.add_argument('--idle-s', type=float, default=0.0,
+                   help='also measure, over this many wall s each, the busy CPU with nothing '
+                        'running and with an idle local Ray instance (0: not measured)')
     args = p.parse_args(argv)
     specs = grid_specs(args)
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, {args.workers} workers, '
@@ -79,6 +111,12 @@ def main(argv=None) -> int:
     same = len(set().union(*records.values())) == 1
     print(f'evaluate, Ray over local, {args.rounds} round(s): {ratio:.3f}x summed '
           f'(target <= 1.05x; per round {per_round}); records the same: {same}')
+    if args.idle_s > 0:
+        before, with_ray = idle_ray_load(args.workers, args.idle_s)
+        print(f'busy CPU over {args.idle_s:g} s: {before:.3f} cores with nothing running, '
+              f'{with_ray:.3f} with a local Ray instance of {args.workers} CPUs idle '
+              f'(Ray: {with_ray - before:+.3f} cores, {100 * (with_ray - before) / args.workers:+.1f} % '
+              f'of {args.workers})')
     if args.episodes > 0:
         config = load_agent_config()
         tables = {}
