@@ -113,9 +113,10 @@ def main(argv=None) -> int:
           f'(target <= 1.05x; per round {per_round}); records the same: {same}')
     if args.idle_s > 0:
         before, with_ray = idle_ray_load(args.workers, args.idle_s)
+        ray_cores = with_ray - before
         print(f'busy CPU over {args.idle_s:g} s: {before:.3f} cores with nothing running, '
               f'{with_ray:.3f} with a local Ray instance of {args.workers} CPUs idle '
-              f'(Ray: {with_ray - before:+.3f} cores, {100 * (with_ray - before) / args.workers:+.1f} % '
+              f'(Ray: {ray_cores:+.3f} cores, {100 * ray_cores / args.workers:+.1f} % '
               f'of {args.workers})')
     if args.episodes > 0:
         config = load_agent_config()

@@ -23,7 +23,8 @@ memory's bookkeeping and SUMO stepping a different, more congested network).
 With ``--rounds N`` each scenario's four runs are made N times, their order reversed every
 other round, and the ratios are those of the summed times.
 
-    .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1] [--rounds 2]
+    .venv/bin/python benchmarks/bench_seam.py [--scenarios moderate high ...] [--seed 1] \
+        [--rounds 2]
 """
 from __future__ import annotations
 

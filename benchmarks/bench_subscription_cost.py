@@ -1,14 +1,14 @@
 """Benchmark: what the per-vehicle CO2 subscription costs the seam.
 
-Runs 20 minutes of ``moderate_incident`` (seed 1, no control) through the seam three ways:
+Runs ``--minutes`` (default 20) of ``moderate_incident`` (seed 1, no control) through the seam three ways:
 as shipped (each mainline trip subscribed to its CO2 and speed), subscribed to the speed
 only (the same Python per step, no CO2 computed by SUMO), and with ``vehicle.subscribe``
 patched out (so neither E nor the queue-style stops are computed).  The differences split
 the subscriptions' share of the seam's cost into SUMO's CO2 and the rest.  With
 ``--rounds N`` it runs each way N times, the order reversed every other round, and the
-figures are those of the summed times.
+figures are those of the summed times (an even N cancels a steady drift of the machine).
 
-    .venv/bin/python benchmarks/bench_subscription_cost.py [--rounds 3]
+    .venv/bin/python benchmarks/bench_subscription_cost.py [--minutes 30] [--rounds 4]
 """
 import argparse
 import contextlib
@@ -92,6 +92,7 @@ def main(argv=None) -> None:
           f'({total["co2_speed"] / total["none"]:.2f}x; SUMO\'s CO2 '
           f'{total["co2_speed"] - total["speed"]:.1f} s, the rest of the subscriptions '
           f'{total["speed"] - total["none"]:.1f} s)')
+
 
 if __name__ == '__main__':
     main()
