@@ -1,0 +1,84 @@
+"""The benchmark scripts stay runnable, and their shared ordering and split are right.
+
+The benchmarks are not tests (their figures are in docs/BENCHMARKS.md); this checks that
+each script still starts and answers ``--help`` without running anything, and the pure
+helpers of ``benchmarks/wall_split.py``.
+"""
+import argparse
+import os
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / 'benchmarks'
+sys.path.insert(0, str(BENCHMARKS))
+
+from wall_split import (  # noqa: E402
+    add_rounds_argument, alternating, list_schedule_s, round_order, split_line)
+
+
+def _scripts() -> list[str]:
+    return sorted(p.name for p in BENCHMARKS.glob('*.py')
+                  if "if __name__ == '__main__':" in p.read_text())
+
+
+@pytest.mark.parametrize('script', _scripts())
+def test_every_benchmark_answers_help_without_running(script, tmp_path):
+    # in an empty folder: the usage at once, exit 0, nothing written
+    out = subprocess.run([sys.executable, str(BENCHMARKS / script), '--help'], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, ROS_DOMAIN_ID='202'))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.lower().startswith('usage')
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_side_by_side_benchmarks_take_rounds():
+    for script in ('bench_evaluation.py', 'bench_training.py', 'bench_ros_lockstep.py',
+                   'bench_backends.py', 'bench_seam.py', 'bench_subscription_cost.py'):
+        assert 'add_rounds_argument(' in (BENCHMARKS / script).read_text(), script
+
+
+def test_alternating_reverses_the_order_every_other_round():
+    assert round_order(('a', 'b', 'c'), 1) == ('a', 'b', 'c')
+    assert round_order(('a', 'b', 'c'), 2) == ('c', 'b', 'a')
+    order = list(alternating(('a', 'b', 'c'), 4))
+    assert [r for r, _ in order] == [1] * 3 + [2] * 3 + [3] * 3 + [4] * 3
+    assert ''.join(k for _, k in order) == 'abccbaabccba'
+    # over an even number of rounds each kind's mean position is the same, so a steady
+    # drift of the machine's speed adds the same to every kind's summed time
+    positions = {k: [i for i, (_, kk) in enumerate(order) if kk == k] for k in 'abc'}
+    means = {k: sum(v) / len(v) for k, v in positions.items()}
+    assert means['a'] == means['b'] == means['c'] == 5.5
+    # an odd number does not balance it: the first kind sits earlier than the last
+    odd = [k for _, k in alternating(('a', 'b', 'c'), 3)]
+    mean = {k: sum(i for i, kk in enumerate(odd) if kk == k) / 3 for k in 'abc'}
+    assert mean['a'] < mean['b'] < mean['c']
+
+
+def test_rounds_argument_is_at_least_one():
+    p = argparse.ArgumentParser()
+    add_rounds_argument(p, 'passes')
+    assert p.parse_args([]).rounds == 1
+    assert p.parse_args(['--rounds', '3']).rounds == 3
+    with pytest.raises(SystemExit):
+        p.parse_args(['--rounds', '0'])
+
+
+def test_list_schedule_and_split():
+    # 2 workers take 4, 3, 2, 1 s in order: one runs 4 then 1, the other 3 then 2
+    assert list_schedule_s([4, 3, 2, 1], 2) == 5
+    assert list_schedule_s([4, 3, 2, 1], 1) == 10
+    assert list_schedule_s([1, 1, 6], 2) == 7      # the long task last is the tail
+    # 1 worker: 10 s of tasks in 10.5 s; 2 workers: the same tasks 10 % slower (11 s),
+    # scheduled in 6 s (even split 5.5), in 6.3 s wall
+    line = split_line(10.5, [[4, 3, 2, 1]], 6.3, [[4.4, 3.3, 2.2, 1.1]])
+    numbers = [float(x) for x in re.findall(r'(\d+\.\d+)x?', line)]
+    total, contention, tail, overhead = numbers[:4]
+    assert contention == pytest.approx(1.1)
+    assert tail == pytest.approx(5.5 / 5.5, abs=1e-3)   # 4.4+1.1 and 3.3+2.2: no tail
+    assert overhead == pytest.approx(6.3 / 5.5, abs=1e-3)
+    assert total == pytest.approx(contention * tail * overhead, abs=2e-3)
