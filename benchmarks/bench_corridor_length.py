@@ -6,12 +6,14 @@ Builds corridors of 6 (the shipped one), 12 and 24 sections from the shipped
 last intersection; the demand rows are copied the same way, so every section sees the
 shipped demand of the section it copies.  Each corridor runs the same scenario (default
 ``moderate``, no control, the traffic-responsive signal plans) for the same simulated
-demand, one after the other in this process, and the script prints the wall time per
-simulated section-hour, and its ratio to the 6-section corridor's.  A run goes on after its
+demand, one after the other in this process (with ``--rounds N`` N times each, the order
+reversed every other round), and the script prints the wall time per simulated
+section-hour, and its ratio to the 6-section corridor's.  A run goes on after its
 demand until the window's vehicles have left (the scenario's cool-down), so the simulated
 time, which the section-hours count, is the run's own end.
 
     .venv/bin/python benchmarks/bench_corridor_length.py                    # 6, 12, 24
+    .venv/bin/python benchmarks/bench_corridor_length.py --rounds 2         # twice each
     .venv/bin/python benchmarks/bench_corridor_length.py --sections 6 12 --duration 900
 
 The network build (netconvert, cached) is not timed; the time is the run's, from starting
@@ -37,6 +39,9 @@ from sim_ros.demand import load_demand_table  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from wall_split import add_rounds_argument, alternating  # noqa: E402
 
 #: The shipped corridor's sections that repeat (1-5, each with an on-ramp); its section 6
 #: (no on-ramp) and intersection 7 close every corridor.
@@ -89,6 +94,7 @@ def main(argv=None) -> int:
     p.add_argument('--seed', type=int, default=1)
     p.add_argument('--duration', type=float, default=1800.0, help='simulated s per run')
     p.add_argument('--warmup', type=float, default=300.0, help='warm-up s per run')
+    add_rounds_argument(p, 'runs per corridor (in the order of --sections first)')
     args = p.parse_args(argv)
     if any(n < 2 for n in args.sections):
         p.error('--sections: a corridor needs at least 2 sections')
@@ -100,21 +106,28 @@ def main(argv=None) -> int:
           f'({args.warmup:.0f} s warm-up), no control', flush=True)
     rows = []
     with tempfile.TemporaryDirectory(prefix='bench-corridor-') as tmp:
+        corridors = {}
         for n in args.sections:
             folder = Path(tmp) / str(n)
             folder.mkdir()
             networks, demand_file, name = corridor_files(n, folder)
-            net = load_network(name, path=networks)
-            table = load_demand_table(demand_file)
+            corridors[n] = load_network(name, path=networks), load_demand_table(demand_file)
+        walls = {n: [] for n in args.sections}
+        results = {}
+        for r, n in alternating(args.sections, args.rounds):
+            net, table = corridors[n]
             t0 = time.perf_counter()
-            result = run(RunSetup(plan, book, net=net, demand=table), NoControl())
-            wall = time.perf_counter() - t0
+            results[n] = run(RunSetup(plan, book, net=net, demand=table), NoControl())
+            walls[n].append(time.perf_counter() - t0)
+            print(f'  round {r}, {n} sections: {walls[n][-1]:.1f} s wall', flush=True)
+        for n in args.sections:
+            net, result, wall = corridors[n][0], results[n], sum(walls[n])
             km = sum(s.length_m for s in net.layout.sections) / 1000.0
-            per = wall / (n * result.end_s / 3600.0)
+            per = wall / (args.rounds * n * result.end_s / 3600.0)
             rows.append((n, km, wall, result.end_s / 60.0, per, result.peak_vehicles,
                          result.metrics.travel_time_min))
-            print(f'  {n} sections: {wall:.1f} s wall', flush=True)
     base = rows[0][4]
+    print(f'\nWall times summed over {args.rounds} round(s):')
     print('\n| sections | section km | wall (s) | simulated (min) | '
           f'wall per simulated section-hour (s) | ratio to {rows[0][0]} | peak vehicles | '
           'T_t (min) |')

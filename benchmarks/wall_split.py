@@ -12,10 +12,10 @@ of the 1-worker pass's work.
   the learner between batches).
 
 The side-by-side benchmarks that take ``--rounds`` (bench_evaluation, bench_training,
-bench_ros_lockstep, bench_backends, bench_seam, bench_subscription_cost) run their passes in
-the order :func:`round_order` gives, so that a drift of the machine's speed falls on all:
-over an even number of rounds every kind of pass sits at the same mean position, and a
-steady drift cancels in the summed times.
+bench_ros_lockstep, bench_backends, bench_seam, bench_subscription_cost,
+bench_corridor_length) run their passes in the order :func:`round_order` gives, so that a
+drift of the machine's speed falls on all: over an even number of rounds every kind of
+pass sits at the same mean position, and a steady drift cancels in the summed times.
 """
 from __future__ import annotations
 

@@ -38,7 +38,8 @@ def test_every_benchmark_answers_help_without_running(script, tmp_path):
 
 def test_the_side_by_side_benchmarks_take_rounds():
     for script in ('bench_evaluation.py', 'bench_training.py', 'bench_ros_lockstep.py',
-                   'bench_backends.py', 'bench_seam.py', 'bench_subscription_cost.py'):
+                   'bench_backends.py', 'bench_seam.py', 'bench_subscription_cost.py',
+                   'bench_corridor_length.py'):
         assert 'add_rounds_argument(' in (BENCHMARKS / script).read_text(), script
 
 
