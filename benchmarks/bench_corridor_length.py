@@ -39,8 +39,6 @@ from sim_ros.demand import load_demand_table  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from wall_split import add_rounds_argument, alternating  # noqa: E402
 
 #: The shipped corridor's sections that repeat (1-5, each with an on-ramp); its section 6

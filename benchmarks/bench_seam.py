@@ -43,9 +43,7 @@ from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, prepare_run, run
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import INCIDENT_ROUTE, incident_blockers
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from wall_split import add_rounds_argument, alternating  # noqa: E402
+from wall_split import add_rounds_argument, alternating  # this folder, the script's
 
 
 def incident_xml(net, book, plan) -> tuple[str, str]:

@@ -13,17 +13,13 @@ figures are those of the summed times (an even N cancels a steady drift of the m
 import argparse
 import contextlib
 import dataclasses
-from pathlib import Path
-import sys
 import time
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from ftc_contracts.control import NoControl  # noqa: E402
-from sim_ros.runner import RunSetup, run  # noqa: E402
-from sim_ros.scenario import load_scenarios, realise  # noqa: E402
-from sim_ros.sumo_seam.trips import TripRecorder  # noqa: E402
-from wall_split import add_rounds_argument, alternating  # noqa: E402
+from ftc_contracts.control import NoControl
+from sim_ros.runner import RunSetup, run
+from sim_ros.scenario import load_scenarios, realise
+from sim_ros.sumo_seam.trips import TripRecorder
+from wall_split import add_rounds_argument, alternating
 
 
 #: The passes: what the trips subscribe to per mainline vehicle.
