@@ -96,6 +96,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if any(n < 2 for n in args.sections):
         p.error('--sections: a corridor needs at least 2 sections')
+    if len(set(args.sections)) != len(args.sections):
+        p.error(f'--sections: each corridor once, got {args.sections} (use --rounds to repeat)')
     book = load_scenarios()
     scenario = dataclasses.replace(book.get(args.scenario), duration_s=args.duration,
                                    warmup_s=args.warmup)
