@@ -41,7 +41,7 @@ from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.backends import BACKENDS, Backend  # noqa: E402
 from ftc_ros.training.coordinated import train  # noqa: E402
 from ftc_ros.training.loop import TrainingOptions  # noqa: E402
-from wall_split import add_rounds_argument, alternating  # noqa: E402
+from wall_split import add_rounds_argument, alternating, ratio_interval  # noqa: E402
 
 
 def _without_wall_time(records) -> str:
@@ -92,6 +92,7 @@ def main(argv=None) -> int:
     print(f'{len(specs)} runs, {args.duration:.0f} simulated s each, {args.workers} workers, '
           f'{os.cpu_count()} CPUs; load average before: {os.getloadavg()}')
     walls, records = {name: [] for name in BACKENDS}, {}
+    in_runs = {name: [] for name in BACKENDS}
     for r, name in alternating(BACKENDS, args.rounds):
         cache = Path(tempfile.mkdtemp(prefix=f'ftc-bench-backend-{name}-'))
         try:
@@ -103,6 +104,7 @@ def main(argv=None) -> int:
             shutil.rmtree(cache, ignore_errors=True)
         records.setdefault(name, set()).add(_without_wall_time(result.records))
         runs_s = sum(run_times_s(result.records))
+        in_runs[name].append(runs_s)
         print(f'round {r}, evaluate, {name}: {walls[name][-1]:.1f} s wall, {result.ran} runs '
               f'({runs_s:.1f} s in the runs), {len(result.failed)} failed', flush=True)
     ratio = sum(walls['ray']) / sum(walls['local'])
@@ -111,6 +113,8 @@ def main(argv=None) -> int:
     same = len(set().union(*records.values())) == 1
     print(f'evaluate, Ray over local, {args.rounds} round(s): {ratio:.3f}x summed '
           f'(target <= 1.05x; per round {per_round}); records the same: {same}')
+    print(f'per round, Ray over local: wall {ratio_interval(walls["ray"], walls["local"])}; '
+          f'time in the runs {ratio_interval(in_runs["ray"], in_runs["local"])}')
     if args.idle_s > 0:
         before, with_ray = idle_ray_load(args.workers, args.idle_s)
         ray_cores = with_ray - before

@@ -21,7 +21,10 @@ from __future__ import annotations
 
 import argparse
 import heapq
+import math
 from typing import Iterator, Sequence, TypeVar
+
+from ftc_eval.report import mean_ci
 
 T = TypeVar('T')
 
@@ -49,6 +52,19 @@ def alternating(passes: Sequence[T], rounds: int) -> Iterator[tuple[int, T]]:
     for r in range(1, rounds + 1):
         for item in round_order(passes, r):
             yield r, item
+
+
+def ratio_interval(numerators: Sequence[float], denominators: Sequence[float]) -> str:
+    """The per-round ratios numerator / denominator (one pair per round) as
+    "mean ± 95 % half-width (n rounds)": how far the machine's drift leaves the ratio open.
+    With one round there is no interval, only the ratio."""
+    if len(numerators) != len(denominators) or not numerators:
+        raise ValueError(f'need one denominator per numerator, got {len(numerators)} and '
+                         f'{len(denominators)}')
+    mean, half, n = mean_ci([a / b for a, b in zip(numerators, denominators)])
+    if not math.isfinite(half):
+        return f'{mean:.3f}x (1 round, no interval)'
+    return f'{mean:.3f}x ± {half:.3f} ({n} rounds, 95 % t interval of the per-round ratios)'
 
 
 def list_schedule_s(times_s: Sequence[float], workers: int) -> float:
