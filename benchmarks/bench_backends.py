@@ -5,8 +5,9 @@ by side in one call, each time into a fresh, empty cache (so every run really ru
 ``--workers`` local processes and as Ray tasks on a local Ray instance of as many CPUs
 (started and shut down by the pass, so its wall time includes Ray's start), local first.
 With ``--rounds N`` it makes N passes on each, the order alternating.  Prints every pass's
-wall time, the ratio of the summed times (target: Ray at most 1.05x the local wall time)
-and whether the records are the same.  With ``--idle-s S`` it also measures the CPU that
+wall time, the ratio of the summed times (target: Ray at most 1.05x the local wall time),
+the per-round ratios of the wall time and of the time in the runs as 95 % t intervals, and
+whether the records are the same.  With ``--idle-s S`` it also measures the CPU that
 an idle local Ray instance takes (the machine's busy cores over S s, from /proc/stat,
 without and with Ray started).  With ``--episodes N`` it also trains N episodes on both
 backends and prints the training episodes per core-hour.

@@ -17,7 +17,8 @@ BENCHMARKS = Path(__file__).resolve().parent.parent / 'benchmarks'
 sys.path.insert(0, str(BENCHMARKS))
 
 from wall_split import (  # noqa: E402
-    add_rounds_argument, alternating, list_schedule_s, round_order, split_line)
+    add_rounds_argument, alternating, list_schedule_s, ratio_interval, round_order,
+    split_line)
 
 
 def _scripts() -> list[str]:
@@ -83,3 +84,14 @@ def test_list_schedule_and_split():
     assert tail == pytest.approx(5.5 / 5.5, abs=1e-3)   # 4.4+1.1 and 3.3+2.2: no tail
     assert overhead == pytest.approx(6.3 / 5.5, abs=1e-3)
     assert total == pytest.approx(contention * tail * overhead, abs=2e-3)
+
+
+def test_ratio_interval_of_per_round_ratios():
+    # ratios 1.1, 0.9, 1.0: mean 1.0, s = 0.1, half-width t(0.975, 2) 0.1 / sqrt(3) = 0.248
+    line = ratio_interval([110.0, 90.0, 50.0], [100.0, 100.0, 50.0])
+    assert line.startswith('1.000x ± 0.248 (3 rounds')
+    assert ratio_interval([12.0], [10.0]) == '1.200x (1 round, no interval)'
+    with pytest.raises(ValueError, match='one denominator per numerator'):
+        ratio_interval([1.0, 2.0], [1.0])
+    with pytest.raises(ValueError):
+        ratio_interval([], [])
