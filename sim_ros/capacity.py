@@ -25,6 +25,8 @@ import tempfile
 from typing import NamedTuple
 
 from .network import load_network
+from .network.build import build_network
+from .network.spec import LANE_DROPS, load_network_spec
 from .scenario import QueueMemory, VehicleModel, load_scenarios
 from .sumo_seam import Simulation
 
@@ -93,7 +95,7 @@ FILL_MIN = 5
 def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: float,
                     max_veh_h: float, onramp_veh_h: float, incident: bool,
                     ramp_veh_h_per_min: float, depart_pos: str = 'base',
-                    lc_advice: bool = False):
+                    lc_advice: bool = False, net=None):
     """Run a ramp bed on the single-section network; yield (simulation, section reading)
     after every control cycle.
 
@@ -101,10 +103,11 @@ def ramp_bed_cycles(settings, seed: int, duration_s: float, *, start_veh_h: floa
     to ``max_veh_h`` (veh/h), with ``onramp_veh_h`` on the on-ramp; ``incident`` blocks the
     incident lane from the start (``lc_advice``: with the incident's LC advice on, the
     drivers told of the closure from d_LC ahead); mainline vehicles enter their first edge at
-    ``depart_pos`` (SUMO ``departPos``, one of DEPART_POSITIONS).  The run's files are
-    removed at the end.
+    ``depart_pos`` (SUMO ``departPos``, one of DEPART_POSITIONS).  ``net``: a built variant
+    of the single section (default: the shipped one).  The run's files are removed at the
+    end.
     """
-    net = load_network('single_section')
+    net = load_network('single_section') if net is None else net
     run_dir = Path(tempfile.mkdtemp(prefix='ftc-bed-'))
     try:
         routes = run_dir / 'ramp.rou.xml'
@@ -143,6 +146,9 @@ class BedOptions:
             queue (:class:`sim_ros.scenario.QueueMemory`).
         lc_advice: The incident bed with the incident's LC advice on (as every freeway
             controller gives it).
+        lane_drop: The incident bed on a network whose incident lane ends at the site, at
+            a junction of this SUMO type (``sim_ros.network.spec.LANE_DROPS``), in place of
+            the blockage (so no rubbernecking and no LC advice).
     """
 
     duration_s: float = 3600.0
@@ -157,6 +163,7 @@ class BedOptions:
     vehicle: dict[str, object] | None = None
     queue_memory: tuple[float, ...] | None = None
     lc_advice: bool = False
+    lane_drop: str | None = None
 
 
 def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResult:
@@ -184,11 +191,19 @@ def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResul
     onramp = onramp if o.onramp_veh_h is None else o.onramp_veh_h
     top = top if o.max_veh_h is None else o.max_veh_h
     pos = pos if o.depart_pos is None else o.depart_pos
+    net = None
+    if o.lane_drop is not None:
+        if bed != 'incident':
+            raise ValueError(f'a lane drop replaces the incident, not the {bed!r} bed')
+        spec = load_network_spec('single_section')
+        net = build_network(dataclasses.replace(spec, incident=dataclasses.replace(
+            spec.incident, lane_drop=o.lane_drop)))
+        incident = False
     flows, speeds = [], []
     for sim, sec in ramp_bed_cycles(settings, seed, o.duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
                                     ramp_veh_h_per_min=o.ramp_veh_h_per_min, depart_pos=pos,
-                                    lc_advice=o.lc_advice):
+                                    lc_advice=o.lc_advice, net=net):
         flows.append(sec.outflow_veh_h)
         speeds.append(sim.mean_speed_kmh(upstream))
         lanes = sim.layout.sections[0].lanes
@@ -292,7 +307,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--lc-advice', action='store_true',
                    help="incident bed: the incident's LC advice on (drivers told of the "
                         "closure from d_LC = 800 m ahead), as every freeway controller gives it")
+    p.add_argument('--lane-drop', choices=LANE_DROPS,
+                   help='incident bed: the incident lane ends at the site in the network, at '
+                        'a junction of this SUMO type, in place of the blockage (no '
+                        'rubbernecking, no LC advice)')
     args = p.parse_args(argv)
+    if args.lane_drop and (args.bed != ['incident'] or args.blockage or args.lc_advice
+                           or args.rubbernecking_kmh is not None):
+        p.error('--lane-drop takes --bed incident only, without --blockage, --lc-advice or '
+                '--rubbernecking-kmh (the lane ends; nothing blocks it)')
     vehicle = vehicle_overrides(args.vehicle, p)
     # both memory options replace the driver model's vehicle.queue_memory
     if args.no_queue_memory:
@@ -308,7 +331,8 @@ def main(argv: list[str] | None = None) -> int:
     options = BedOptions(duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
                          blockage=args.blockage, lookahead_m=args.lookahead_m,
                          onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
-                         depart_pos=args.depart_pos, vehicle=vehicle, lc_advice=args.lc_advice)
+                         depart_pos=args.depart_pos, vehicle=vehicle, lc_advice=args.lc_advice,
+                         lane_drop=args.lane_drop)
     results = [measure(b, s, options) for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

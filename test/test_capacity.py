@@ -27,6 +27,27 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
     assert '--memory-jam-kmh > 0' in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('extra', [['--bed', 'merge'], ['--blockage', 'closed_lane'],
+                                   ['--lc-advice'], ['--rubbernecking-kmh', '60']])
+def test_a_lane_drop_refuses_what_only_a_blockage_has(extra, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(['--bed', 'incident', '--lane-drop', 'zipper', *extra])
+    assert exc.value.code == 2
+    assert '--lane-drop takes --bed incident only' in capsys.readouterr().err
+
+
+@pytest.mark.requires_sumo
+def test_the_lane_drop_bed_runs_on_its_own_network_with_four_lanes_at_the_site():
+    # 8 minutes of the ramp (5,000 veh/h rising to 5,700): the four lanes at the site pass
+    # the demand minute by minute, with no blockage, no LC advice and no queue
+    result = measure('incident', 1, BedOptions(duration_s=480.0, lane_drop='zipper'))
+    assert len(result.flows_veh_h) == 8
+    assert min(result.flows_veh_h[3:]) > 4000
+    assert result.breakdown_min is None
+    with pytest.raises(ValueError, match='replaces the incident'):
+        measure('merge', 1, BedOptions(duration_s=60.0, lane_drop='zipper'))
+
+
 @pytest.mark.requires_sumo
 def test_the_merge_bed_lets_its_mainline_in_along_the_entry_edge(single_section_net):
     # The merge bed's demand must reach the merge; the incident bed's enters at the start.

@@ -191,6 +191,8 @@ CASES = [
      'networks.single_section.incident.lane', 'above the maximum 4'),
     ('networks.yaml', 'networks.single_section.incident.offset_after_diverge_m', 640,
      'networks.single_section.incident.offset_after_diverge_m', 'end 20 m before'),
+    ('networks.yaml', 'networks.single_section.incident.lane_drop', 'merge',
+     'networks.single_section.incident.lane_drop', "'merge' is not one of priority, zipper"),
     pytest.param(
         'networks.yaml', 'networks.single_section.section_lengths_m', [1000],
         'networks.single_section.section_lengths_m', 'shorter than its interchange'),

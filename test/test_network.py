@@ -3,6 +3,8 @@
 Builds run netconvert (tenths of a second each); nothing here runs a simulation.
 """
 import dataclasses
+import hashlib
+import json
 import os
 import sys
 
@@ -309,3 +311,34 @@ def test_missing_netconvert_names_the_binary(tmp_path, monkeypatch):
     with pytest.raises(NetworkBuildError, match="'netconvert' not found"):
         build_network(load_network_spec('isolated_intersection'), cache=tmp_path)
     assert not (tmp_path / 'networks').exists()
+
+
+def test_a_lane_drop_changes_the_digest_and_its_absence_does_not():
+    spec = load_network_spec('single_section')
+    assert spec.incident.lane_drop is None
+    without = dataclasses.asdict(spec)
+    del without['incident']['lane_drop']      # the spec as it was before the key existed
+    assert spec.digest() == hashlib.sha256(
+        json.dumps(without, sort_keys=True).encode()).hexdigest()[:16]
+    zipper = dataclasses.replace(spec, incident=dataclasses.replace(spec.incident,
+                                                                    lane_drop='zipper'))
+    assert zipper.digest() != spec.digest()
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.parametrize('kind', ['zipper', 'priority'])
+def test_a_lane_drop_ends_the_incident_lane_at_a_node_of_its_type(tmp_path, kind):
+    spec = load_network_spec('single_section')
+    built = build_network(dataclasses.replace(spec, incident=dataclasses.replace(
+        spec.incident, lane_drop=kind)), cache=tmp_path)
+    net = read(built)
+    inc, before, after = (net.getEdge(e) for e in ('s1_inc', 's1_mid_a', 's1_mid_b'))
+    assert (before.getLaneNumber(), inc.getLaneNumber(), after.getLaneNumber()) == (5, 4, 5)
+    assert before.getToNode().getType() == kind
+    # lane 0 ends and joins lane 1's continuation; lanes 1-4 go straight on
+    to_lane = {c.getFromLane().getIndex(): c.getToLane().getIndex()
+               for c in before.getOutgoing()[inc]}
+    assert sorted(to_lane.items()) == [(0, 0), (1, 0), (2, 1), (3, 2), (4, 3)]
+    # and the lane starts again after the site: nothing enters s1_mid_b's lane 0
+    entering = sorted(c.getToLane().getIndex() for c in inc.getOutgoing()[after])
+    assert entering == [1, 2, 3, 4]

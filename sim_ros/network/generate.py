@@ -360,16 +360,33 @@ def _between_ramps(x: _Xml, fw: FreewaySpec, slay: SectionLayout, offramp: bool,
     first = True
     for eid, length in pieces:
         yy -= length
-        to = g_node if eid == pieces[-1][0] else x.node(f'P{eid}', fw_x, yy)
-        e = _mainline(x, fw, eid, frm, to, n, length)
-        for lane in range(n):
-            x.con(last, e, lane + (off if first else 0), lane)
+        dropped = bool(inc and inc.lane_drop) and eid == f's{i}_inc'
+        kind = inc.lane_drop if (inc and inc.lane_drop and eid == f's{i}_mid_a') else 'priority'
+        to = g_node if eid == pieces[-1][0] else x.node(f'P{eid}', fw_x, yy, kind)
+        e = _mainline(x, fw, eid, frm, to, n - 1 if dropped else n, length)
+        if dropped:
+            _connect_lane_drop(x, last, e, n, inc.lane)
+        elif inc and inc.lane_drop and last == f's{i}_inc':
+            for lane in range(n - 1):     # the dropped lane starts again after the site
+                x.con(last, e, lane, lane if lane < inc.lane else lane + 1)
+        else:
+            for lane in range(n):
+                x.con(last, e, lane + (off if first else 0), lane)
         first = False
         slay.edges.append(e)
         frm, last = to, e
     if inc:
         slay.incident_edge = f's{i}_inc'
     return g_node, last
+
+
+def _connect_lane_drop(x: _Xml, frm: str, to: str, n: int, ended: int) -> None:
+    """Connect ``n`` lanes to ``n - 1``: lane ``ended`` ends and joins the lane beside it
+    (to its left, or to its right when it is the leftmost); the others go straight on."""
+    partner = ended + 1 if ended + 1 < n else ended - 1
+    for lane in range(n):
+        src = partner if lane == ended else lane
+        x.con(frm, to, lane, src if src < ended else src - 1)
 
 
 def _merge(x: _Xml, fw: FreewaySpec, slay: SectionLayout, onramp: bool, fw_x: float,

@@ -58,12 +58,20 @@ class SectionSpec:
     offramp: bool
 
 
+#: The SUMO junction types at which an incident site's lane can end (``incident.lane_drop``).
+LANE_DROPS = ('priority', 'zipper')
+
+
 @dataclass(frozen=True)
 class IncidentSite:
     section: int          # 1-based
     lane: int             # 0 = rightmost
     offset_after_diverge_m: float
     length_m: float
+    #: None: the lane runs through the site, and the simulation closes it at the incident;
+    #: a SUMO junction type ('priority' or 'zipper'): the lane ends at the site in the
+    #: network itself (the site's edge has one lane fewer), at a node of that type.
+    lane_drop: str | None = None
 
 
 @dataclass(frozen=True)
@@ -88,7 +96,10 @@ class NetworkSpec:
         return self.spacing_m[i - 1] * self.freeway.length_factor
 
     def digest(self) -> str:
-        text = json.dumps(asdict(self), sort_keys=True)
+        fields = asdict(self)
+        if fields['incident'] is not None and fields['incident']['lane_drop'] is None:
+            del fields['incident']['lane_drop']     # the digests of networks before the key
+        text = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -168,7 +179,8 @@ def load_network_spec(name: str, path: str | Path | None = None) -> NetworkSpec:
             section=x.integer('section', min=1, max=max(1, len(sections))),
             lane=x.integer('lane', min=0, max=(freeway.lanes - 1) if freeway else 0),
             offset_after_diverge_m=x.number('offset_after_diverge_m', min=10),
-            length_m=x.number('length_m', min=10, max=500))
+            length_m=x.number('length_m', min=10, max=500),
+            lane_drop=x.string('lane_drop', choices=LANE_DROPS) if 'lane_drop' in x else None)
         if freeway and (incident.offset_after_diverge_m + incident.length_m
                         > freeway.diverge_to_merge_m - 20):
             raise x.error('the incident stretch must end 20 m before the on-ramp merge',

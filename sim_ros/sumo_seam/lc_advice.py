@@ -118,10 +118,11 @@ class LcAdvice:
         j = idx - 1
         while j >= 0 and total < LC_ZONE_M:
             e = main[j]
-            lane_id = f'{e}_{lane + self._lanes[e] - self._n}'
-            length = ls.lane.getLength(lane_id)
-            lanes.append(lane_id)
-            starts.append(max(0.0, length - (LC_ZONE_M - total)))
+            k = lane + self._lanes[e] - self._n
+            length = ls.lane.getLength(f'{e}_{max(k, 0)}')
+            if k >= 0:      # (k < 0: the lane has ended on this edge, a lane drop)
+                lanes.append(f'{e}_{k}')
+                starts.append(max(0.0, length - (LC_ZONE_M - total)))
             total += length
             j -= 1
         return LcZone(edge, tuple(lanes), tuple(starts),
