@@ -58,10 +58,6 @@ networks:
       - {onramp: false, offramp: true}
     # The incident location: a short stretch of one lane, between the off-ramp diverge and
     # the on-ramp merge of the section. Lane 0 is the rightmost (shoulder-side) lane.
-    # Optional lane_drop: priority | zipper ends that lane at the site in the network
-    # itself, at a junction of that SUMO type (measure_capacity --lane-drop uses it on
-    # the single section; docs/CAPACITY.md). Absent, the lane runs through, and the
-    # simulation blocks it during the incident.
     incident: {section: 4, lane: 0, offset_after_diverge_m: 350, length_m: 60}
 
   single_section:
