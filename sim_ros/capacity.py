@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 from .network import load_network
 from .network.build import build_network
-from .network.spec import LANE_DROPS, load_network_spec
+from .network.spec import LANE_DROPS, ONRAMP_MERGES, load_network_spec
 from .scenario import QueueMemory, VehicleModel, load_scenarios
 from .sumo_seam import Simulation
 
@@ -149,6 +149,8 @@ class BedOptions:
         lane_drop: The incident bed on a network whose incident lane ends at the site, at
             a junction of this SUMO type (``sim_ros.network.spec.LANE_DROPS``), in place of
             the blockage (so no rubbernecking and no LC advice).
+        onramp_merge: How the single section's acceleration lane ends
+            (``sim_ros.network.spec.ONRAMP_MERGES``); None: as shipped (forced).
     """
 
     duration_s: float = 3600.0
@@ -164,6 +166,22 @@ class BedOptions:
     queue_memory: tuple[float, ...] | None = None
     lc_advice: bool = False
     lane_drop: str | None = None
+    onramp_merge: str | None = None
+
+
+def _bed_network(lane_drop: str | None, onramp_merge: str | None):
+    """The single section built with ``lane_drop`` and ``onramp_merge``; None when both are
+    unset (the shipped network)."""
+    if lane_drop is None and onramp_merge is None:
+        return None
+    spec = load_network_spec('single_section')
+    if lane_drop is not None:
+        spec = dataclasses.replace(spec, incident=dataclasses.replace(
+            spec.incident, lane_drop=lane_drop))
+    if onramp_merge is not None:
+        spec = dataclasses.replace(spec, freeway=dataclasses.replace(
+            spec.freeway, onramp_merge=onramp_merge))
+    return build_network(spec)
 
 
 def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResult:
@@ -191,14 +209,11 @@ def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResul
     onramp = onramp if o.onramp_veh_h is None else o.onramp_veh_h
     top = top if o.max_veh_h is None else o.max_veh_h
     pos = pos if o.depart_pos is None else o.depart_pos
-    net = None
     if o.lane_drop is not None:
         if bed != 'incident':
             raise ValueError(f'a lane drop replaces the incident, not the {bed!r} bed')
-        spec = load_network_spec('single_section')
-        net = build_network(dataclasses.replace(spec, incident=dataclasses.replace(
-            spec.incident, lane_drop=o.lane_drop)))
         incident = False
+    net = _bed_network(o.lane_drop, o.onramp_merge)
     flows, speeds = [], []
     for sim, sec in ramp_bed_cycles(settings, seed, o.duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
@@ -311,6 +326,9 @@ def main(argv: list[str] | None = None) -> int:
                    help='incident bed: the incident lane ends at the site in the network, at '
                         'a junction of this SUMO type, in place of the blockage (no '
                         'rubbernecking, no LC advice)')
+    p.add_argument('--onramp-merge', choices=ONRAMP_MERGES,
+                   help='how the acceleration lane ends (default: forced, as shipped; '
+                        'zipper: it joins the right lane at a SUMO zipper node)')
     args = p.parse_args(argv)
     if args.lane_drop and (args.bed != ['incident'] or args.blockage or args.lc_advice
                            or args.rubbernecking_kmh is not None):
@@ -332,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
                          blockage=args.blockage, lookahead_m=args.lookahead_m,
                          onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
                          depart_pos=args.depart_pos, vehicle=vehicle, lc_advice=args.lc_advice,
-                         lane_drop=args.lane_drop)
+                         lane_drop=args.lane_drop, onramp_merge=args.onramp_merge)
     results = [measure(b, s, options) for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

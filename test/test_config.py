@@ -193,6 +193,8 @@ CASES = [
      'networks.single_section.incident.offset_after_diverge_m', 'end 20 m before'),
     ('networks.yaml', 'networks.single_section.incident.lane_drop', 'merge',
      'networks.single_section.incident.lane_drop', "'merge' is not one of priority, zipper"),
+    ('networks.yaml', 'networks.single_section.freeway.onramp_merge', 'zip',
+     'networks.single_section.freeway.onramp_merge', "'zip' is not one of forced, zipper"),
     pytest.param(
         'networks.yaml', 'networks.single_section.section_lengths_m', [1000],
         'networks.single_section.section_lengths_m', 'shorter than its interchange'),

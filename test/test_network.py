@@ -313,16 +313,37 @@ def test_missing_netconvert_names_the_binary(tmp_path, monkeypatch):
     assert not (tmp_path / 'networks').exists()
 
 
-def test_a_lane_drop_changes_the_digest_and_its_absence_does_not():
+def test_the_optional_junction_keys_change_the_digest_and_their_absence_does_not():
     spec = load_network_spec('single_section')
-    assert spec.incident.lane_drop is None
+    assert spec.incident.lane_drop is None and spec.freeway.onramp_merge is None
     without = dataclasses.asdict(spec)
-    del without['incident']['lane_drop']      # the spec as it was before the key existed
+    del without['incident']['lane_drop']      # the spec as it was before the keys existed
+    del without['freeway']['onramp_merge']
     assert spec.digest() == hashlib.sha256(
         json.dumps(without, sort_keys=True).encode()).hexdigest()[:16]
-    zipper = dataclasses.replace(spec, incident=dataclasses.replace(spec.incident,
-                                                                    lane_drop='zipper'))
-    assert zipper.digest() != spec.digest()
+    lane_drop = dataclasses.replace(spec, incident=dataclasses.replace(spec.incident,
+                                                                       lane_drop='zipper'))
+    merge = dataclasses.replace(spec, freeway=dataclasses.replace(spec.freeway,
+                                                                  onramp_merge='zipper'))
+    assert len({spec.digest(), lane_drop.digest(), merge.digest()}) == 3
+
+
+@pytest.mark.requires_sumo
+def test_a_zipper_merge_joins_the_acceleration_lane_to_the_right_lane(tmp_path):
+    spec = load_network_spec('single_section')
+    built = build_network(dataclasses.replace(spec, freeway=dataclasses.replace(
+        spec.freeway, onramp_merge='zipper')), cache=tmp_path)
+    net = read(built)
+    acc, down = net.getEdge('s1_acc'), net.getEdge('s1_down')
+    assert acc.getToNode().getType() == 'zipper'
+    to_lane = sorted((c.getFromLane().getIndex(), c.getToLane().getIndex())
+                     for c in acc.getOutgoing()[down])
+    assert to_lane == [(0, 0), (1, 0), (2, 1), (3, 2), (4, 3), (5, 4)]
+    # as shipped, the acceleration lane has no continuation (a forced merge)
+    shipped = read(build_network(spec, cache=tmp_path))
+    assert shipped.getEdge('s1_acc').getToNode().getType() == 'priority'
+    assert 0 not in {c.getFromLane().getIndex() for c in
+                     shipped.getEdge('s1_acc').getOutgoing()[shipped.getEdge('s1_down')]}
 
 
 @pytest.mark.requires_sumo

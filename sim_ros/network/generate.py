@@ -397,14 +397,17 @@ def _merge(x: _Xml, fw: FreewaySpec, slay: SectionLayout, onramp: bool, fw_x: fl
     With an on-ramp: the storage ``on{i}`` (``fw.onramp_storage_m`` m) from ramp terminal
     ``R{i}`` to the meter signal ``M{i}``, ``meter{i}`` (``fw.onramp_meter_to_merge_m`` m),
     both 1 lane at ``fw.ramp_speed_kmh`` km/h, then the acceleration lane ``s{i}_acc``
-    (``fw.acceleration_lane_m`` m) that ends in a forced merge. Then ``s{i}_down`` to the end
+    (``fw.acceleration_lane_m`` m) that ends in a forced merge (or, with
+    ``fw.onramp_merge`` ``zipper``, joins the right lane at a zipper node). Then ``s{i}_down`` to the end
     of the section (the rest of its ``slay.length_m`` m). Returns the end node and the last
     edge.
     """
     i = slay.index
     n = fw.lanes
     L = slay.length_m
-    a_node = x.node(f'Acc{i}', fw_x, y_mrg - fw.acceleration_lane_m)
+    zipper = onramp and fw.onramp_merge == 'zipper'
+    a_node = x.node(f'Acc{i}', fw_x, y_mrg - fw.acceleration_lane_m,
+                    'zipper' if zipper else 'priority')
     if onramp:
         m_node = x.node(f'M{i}', fw_x - 60.0, y_mrg + 40.0, 'traffic_light')
         slay.onramp = x.edge(f'on{i}', f'R{i}', m_node, 1, fw.ramp_speed_kmh,
@@ -426,6 +429,8 @@ def _merge(x: _Xml, fw: FreewaySpec, slay: SectionLayout, onramp: bool, fw_x: fl
         down = _mainline(x, fw, f's{i}_down', a_node, s_node, n, down_len)
         for lane in range(n):  # the acceleration lane (0) ends: a forced merge
             x.con(acc, down, lane + 1, lane)
+        if zipper:             # or it joins the right lane in turn
+            x.con(acc, down, 0, 0)
     else:
         down_len = L - fw.deceleration_lane_m - fw.diverge_to_merge_m
         s_node = x.node(f'S{i}', fw_x, y_end)

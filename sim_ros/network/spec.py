@@ -33,6 +33,8 @@ class FreewaySpec:
     ramp_speed_kmh: float
     #: off-ramp terminal design, one of :data:`OFFRAMP_TERMINALS`
     offramp_terminal: str = 'yield'
+    #: how the acceleration lane ends, one of :data:`ONRAMP_MERGES`; None: ``forced``
+    onramp_merge: str | None = None
 
 
 #: ``yield``: a 1-lane off-ramp that yields at the ramp terminal to the cross street both
@@ -40,6 +42,11 @@ class FreewaySpec:
 #: own added lane of the westbound cross street (the third lane of ``j{k}_W_link``), its
 #: left lane the left turn east (yields). docs/CORRIDOR.md.
 OFFRAMP_TERMINALS = ('yield', 'free_right')
+
+#: ``forced``: the acceleration lane ends with no continuation, so its drivers must change
+#: lanes before its end (a ``priority`` node). ``zipper``: it continues into the right lane
+#: at a SUMO ``zipper`` node, where its drivers merge in turn with that lane's.
+ONRAMP_MERGES = ('forced', 'zipper')
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,11 @@ class IncidentSite:
     lane_drop: str | None = None
 
 
+#: (part, key) of the optional keys added after the first networks: left out of the
+#: digest when unset, so that a network without them keeps its digest (and cache folder).
+_OPTIONAL_KEYS = (('incident', 'lane_drop'), ('freeway', 'onramp_merge'))
+
+
 @dataclass(frozen=True)
 class NetworkSpec:
     name: str
@@ -97,8 +109,9 @@ class NetworkSpec:
 
     def digest(self) -> str:
         fields = asdict(self)
-        if fields['incident'] is not None and fields['incident']['lane_drop'] is None:
-            del fields['incident']['lane_drop']     # the digests of networks before the key
+        for part, key in _OPTIONAL_KEYS:     # unset, they leave the digests as they were
+            if fields[part] is not None and fields[part][key] is None:
+                del fields[part][key]
         text = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -128,6 +141,8 @@ def _read_freeway(s: Section) -> FreewaySpec:
         onramp_meter_to_merge_m=s.number('onramp_meter_to_merge_m', min=20),
         ramp_speed_kmh=s.number('ramp_speed_kmh', min=10, max=120),
         offramp_terminal=s.string('offramp_terminal', 'yield', choices=OFFRAMP_TERMINALS),
+        onramp_merge=s.string('onramp_merge', choices=ONRAMP_MERGES) if 'onramp_merge' in s
+        else None,
     )
 
 
