@@ -356,18 +356,19 @@ def _between_ramps(x: _Xml, fw: FreewaySpec, slay: SectionLayout, offramp: bool,
                   (f's{i}_mid_b', rest)]
     else:
         pieces = [(f's{i}_mid', fw.diverge_to_merge_m)]
+    drop = inc.lane_drop if inc else None     # the junction type where the lane ends
     frm, yy = d_node, y_div
     first = True
     for eid, length in pieces:
         yy -= length
-        dropped = bool(inc and inc.lane_drop) and eid == f's{i}_inc'
-        kind = inc.lane_drop if (inc and inc.lane_drop and eid == f's{i}_mid_a') else 'priority'
+        kind = drop if (drop and eid == f's{i}_mid_a') else 'priority'
         to = g_node if eid == pieces[-1][0] else x.node(f'P{eid}', fw_x, yy, kind)
-        e = _mainline(x, fw, eid, frm, to, n - 1 if dropped else n, length)
-        if dropped:
+        narrow = drop is not None and eid == f's{i}_inc'
+        e = _mainline(x, fw, eid, frm, to, n - 1 if narrow else n, length)
+        if narrow:
             _connect_lane_drop(x, last, e, n, inc.lane)
-        elif inc and inc.lane_drop and last == f's{i}_inc':
-            for lane in range(n - 1):     # the dropped lane starts again after the site
+        elif drop and last == f's{i}_inc':    # the lane starts again after the site
+            for lane in range(n - 1):
                 x.con(last, e, lane, lane if lane < inc.lane else lane + 1)
         else:
             for lane in range(n):
@@ -398,9 +399,9 @@ def _merge(x: _Xml, fw: FreewaySpec, slay: SectionLayout, onramp: bool, fw_x: fl
     ``R{i}`` to the meter signal ``M{i}``, ``meter{i}`` (``fw.onramp_meter_to_merge_m`` m),
     both 1 lane at ``fw.ramp_speed_kmh`` km/h, then the acceleration lane ``s{i}_acc``
     (``fw.acceleration_lane_m`` m) that ends in a forced merge (or, with
-    ``fw.onramp_merge`` ``zipper``, joins the right lane at a zipper node). Then ``s{i}_down`` to the end
-    of the section (the rest of its ``slay.length_m`` m). Returns the end node and the last
-    edge.
+    ``fw.onramp_merge`` ``zipper``, joins the right lane at a zipper node). Then
+    ``s{i}_down`` to the end of the section (the rest of its ``slay.length_m`` m). Returns
+    the end node and the last edge.
     """
     i = slay.index
     n = fw.lanes
