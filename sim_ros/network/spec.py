@@ -36,6 +36,10 @@ class FreewaySpec:
     #: how the acceleration lane ends, one of :data:`ONRAMP_MERGES`; None: ``forced``
     onramp_merge: str | None = None
 
+    def __post_init__(self):
+        if self.onramp_merge == 'forced':   # the shipped design: one spec, one digest
+            object.__setattr__(self, 'onramp_merge', None)
+
 
 #: ``yield``: a 1-lane off-ramp that yields at the ramp terminal to the cross street both
 #: ways. ``free_right``: a 2-lane off-ramp whose right lane turns free (no yield) into its
