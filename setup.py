@@ -45,6 +45,7 @@ setup(
             'measure_fd = sim_ros.fundamental_diagram:main',
             'import_demand = sim_ros.field_data.cli:main',
             'calibrate_signals = arterial_ros.calibration.cli:main',
+            'measure_discharge = arterial_ros.calibration.discharge:main',
             'train_agent = ftc_ros.training.cli:main',
             'inspect_table = ftc_ros.training.cli:inspect_main',
             'sim = sim_ros.sim_node:main',

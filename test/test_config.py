@@ -183,6 +183,8 @@ CASES = [
     ('scenarios.yaml', 'scenarios.smoke.demand_factor', [], 'scenarios.smoke.demand_factor',
      'at least one value'),
     ('scenarios.yaml', 'vehicle.sigma', float('nan'), 'vehicle.sigma', 'finite'),
+    ('scenarios.yaml', 'vehicle.startup_delay_s', -1, 'vehicle.startup_delay_s',
+     'below the minimum 0'),
     ('networks.yaml', 'networks.single_section.freeway.onramp_storage_m', 250,
      'networks.single_section.freeway.onramp_storage_m', 'below the minimum 300'),
     ('networks.yaml', 'networks.single_section.arterial.approach_lanes', 3,

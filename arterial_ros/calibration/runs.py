@@ -109,7 +109,7 @@ def worker_context() -> WorkerContext:
     return _worker_cache
 
 
-def _write_vehicles(path: Path, routes, departures, vtype_xml: str) -> dict[str, float]:
+def write_vehicles(path: Path, routes, departures, vtype_xml: str) -> dict[str, float]:
     """Write one ``<vehicle>`` per departure; return vehicle id -> scheduled time [s].
 
     Same attributes as :func:`sim_ros.demand.write_routes` (insertion on the best lane at
@@ -144,7 +144,7 @@ def simulate(spec: RunSpec) -> RunResult:
     run_dir = Path(tempfile.mkdtemp(prefix='calib-run-'))
     try:
         routes_file = run_dir / 'vehicles.rou.xml'
-        scheduled = _write_vehicles(routes_file, routes, departures,
+        scheduled = write_vehicles(routes_file, routes, departures,
                                     settings.vehicle.vtype_xml())
         cohort = {v: t for v, t in scheduled.items()
                   if spec.warmup_s <= t < spec.duration_s}

@@ -83,6 +83,33 @@ def lane_counts(net_file: Path) -> dict[str, int]:
             if e.get('function') != 'internal'}
 
 
+#: How far before an approach lane's stop line its instant loop lies (``stop_line_log``), m.
+STOP_LINE_LOOP_M = 0.5
+
+
+def read_stop_line_crossings(path: Path) -> dict[tuple[int, str, int], list[float]]:
+    """The stop-line crossings an instant-loop file of ``write_additional`` holds:
+    (intersection, approach D, lane) -> the times, s, at which vehicles' rear bumpers left
+    the loop (the HCM's crossing: the rear axle over the stop line), in order. Raises ``ValueError`` naming the file if it is not such a file."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ValueError(f'{path}: not a stop-line log ({exc})') from exc
+    out: dict[tuple[int, str, int], list[float]] = {}
+    for ev in root.iter('instantOut'):
+        if ev.get('state') != 'leave':
+            continue
+        det = ev.get('id', '')
+        head, _, lane = det.partition('_')
+        if not (head.startswith('sl') and len(head) >= 4 and lane.isdigit()):
+            raise ValueError(f'{path}: detector {det!r} is not a stop-line loop sl<k><D>_<lane>')
+        key = (int(head[2:-1]), head[-1], int(lane))
+        out.setdefault(key, []).append(float(ev.get('time')))
+    for times in out.values():
+        times.sort()
+    return out
+
+
 #: Where ALINEA's detectors lie: this far into the edge after the acceleration lane, m.
 MERGE_DETECTOR_M = 40.0
 
@@ -96,8 +123,14 @@ def after_merge(sec) -> str | None:
 
 
 def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[str, int],
-                     run_dir: Path) -> list[Path]:
-    """Detectors and the default signal programs, as SUMO additional files in ``run_dir``."""
+                     run_dir: Path, stop_line_log: Path | None = None) -> list[Path]:
+    """Detectors and the default signal programs, as SUMO additional files in ``run_dir``.
+
+    With ``stop_line_log``, every intersection approach lane also gets an instant loop
+    ``sl{k}{D}_{lane}`` :data:`STOP_LINE_LOOP_M` before its stop line, which writes each
+    vehicle's passage (SUMO's interpolated times, s) to that file
+    (:func:`read_stop_line_crossings`).
+    """
     lay, s = layout, settings
     period = s.control_period_s
     lines = ['<additional>']
@@ -150,6 +183,11 @@ def write_additional(layout: Layout, settings: SimulationSettings, lanes: dict[s
                 lines.append(f'  <laneAreaDetector id="a{inter.index}{d}_{ln}" '
                              f'lanes="{link}_{feeder} {app}_{ln}" pos="0" endPos="-0.1" '
                              f'period="{period}" file="NUL"/>')
+            if stop_line_log is not None:
+                for ln in range(lanes[app]):
+                    lines.append(f'  <instantInductionLoop id="sl{inter.index}{d}_{ln}" '
+                                 f'lane="{app}_{ln}" pos="-{STOP_LINE_LOOP_M}" '
+                                 f'file="{stop_line_log}"/>')
     plan = s.default_signal_plan
     for inter in lay.intersections:
         lines.append(f'  <tlLogic id="{inter.tls}" type="static" programID="plan" '

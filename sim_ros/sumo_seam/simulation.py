@@ -78,7 +78,8 @@ class Simulation:
     def __init__(self, net: BuiltNetwork, settings: SimulationSettings, routes_file: Path,
                  *, seed: int, warmup_s: float = 0.0, demand_end_s: float = math.inf,
                  run_dir: Path | None = None, tripinfo_file: Path | None = None,
-                 track: str = 'mainline', log_file: Path | None = None):
+                 track: str = 'mainline', log_file: Path | None = None,
+                 stop_line_log: Path | None = None):
         self.net = net
         self.layout = net.layout
         self.settings = settings
@@ -119,7 +120,11 @@ class Simulation:
         self._ledger = Ledger(lay, (self.warmup_s, float(demand_end_s)))
         self._edge_speeds = EdgeSpeeds(lay)
         self._signals = SignalSwitch('plan')
-        self.additional_files = write_additional(lay, settings, self._lanes, self.run_dir)
+        #: where the approach lanes' instant loops write every stop-line crossing (None:
+        #: no such loops); read it with :func:`.programs.read_stop_line_crossings`
+        self.stop_line_log = stop_line_log
+        self.additional_files = write_additional(lay, settings, self._lanes, self.run_dir,
+                                                 stop_line_log)
 
     # -- set-up ---------------------------------------------------------------------------
     def command(self, binary: str = 'sumo') -> list[str]:
