@@ -51,9 +51,10 @@ class VehicleModel:
     lc_strategic_lookahead_m: float = 3000.0
     #: queue memory of the drivers, None = off (``vehicle.queue_memory`` in the YAML)
     queue_memory: QueueMemory | None = None
-    #: SUMO's ``startupDelay``: how long a stopped driver waits before driving off, s
-    #: (0, SUMO's default, is left out of the vType; docs/SIGNALS.md, "Queue discharge")
-    startup_delay_s: float = 0.0
+    #: SUMO's ``startupDelay``: how long a stopped driver waits before driving off, s;
+    #: None (unset): SUMO's default 0, left out of the vType and of the run keys
+    #: (docs/SIGNALS.md, "Queue discharge")
+    startup_delay_s: float | None = None
 
     def vtype_xml(self, vtype_id: str = 'car') -> str:
         """The SUMO ``<vType>`` element for this model."""
@@ -66,7 +67,8 @@ class VehicleModel:
                 f'lcStrategic="{self.lc_strategic}" lcCooperative="{self.lc_cooperative}" '
                 f'lcSpeedGain="{self.lc_speed_gain}" lcKeepRight="{self.lc_keep_right}" '
                 f'lcStrategicLookahead="{self.lc_strategic_lookahead_m}"'
-                + (f' startupDelay="{self.startup_delay_s}"' if self.startup_delay_s else '')
+                + (f' startupDelay="{self.startup_delay_s}"'
+                   if self.startup_delay_s is not None else '')
                 + '/>')
 
 
@@ -157,7 +159,8 @@ def _read_vehicle(s: Section) -> VehicleModel:
         lc_speed_gain=s.number('lc_speed_gain', min=0),
         lc_keep_right=s.number('lc_keep_right', min=0),
         lc_strategic_lookahead_m=s.number('lc_strategic_lookahead_m', 3000.0, min=50),
-        startup_delay_s=s.number('startup_delay_s', 0.0, min=0, max=10),
+        startup_delay_s=s.number('startup_delay_s', min=0, max=10)
+        if 'startup_delay_s' in s else None,
         queue_memory=_read_queue_memory(s.section('queue_memory'))
         if 'queue_memory' in s else None)
 

@@ -80,7 +80,7 @@ def test_stop_line_log_is_read_by_rear_bumper_and_bad_files_are_named(tmp_path):
 def test_startup_delay_enters_the_vtype_only_when_set():
     import dataclasses
     vehicle = load_scenarios().settings.vehicle
-    assert vehicle.startup_delay_s == 0.0
+    assert vehicle.startup_delay_s is None
     assert 'startupDelay' not in vehicle.vtype_xml()
     assert 'startupDelay="1.0"' in dataclasses.replace(vehicle, startup_delay_s=1.0).vtype_xml()
 

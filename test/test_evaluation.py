@@ -374,3 +374,23 @@ def test_crashing_runs_are_reported_with_seed_and_do_not_stop_the_rest(tmp_path,
     assert 'boom in seed 2' in errors[2]
     assert 'worker process died' in errors[3]
     assert len(list(tmp_path.glob('*.json'))) == 1      # failed runs are not cached
+
+
+@pytest.mark.parametrize('scenario,controller', [('moderate', 'none'),
+                                                 ('high_incident', 'ql_coordinated'),
+                                                 ('high', 'feedback')])
+def test_the_committed_records_are_the_keys_of_the_shipped_config(scenario, controller):
+    # docs/results holds the records every table of docs/RESULTS.md is reprinted from
+    # (`evaluate --records docs/results`): a change to the settings' dataclasses, the
+    # config files or the controllers' inputs that moves the run keys would make that
+    # command run everything again.
+    from pathlib import Path
+
+    from ftc_eval.harness import common_digests, controller_inputs, records_read, run_key
+    from sim_ros.scenario import load_scenarios
+    records = Path(__file__).resolve().parent.parent / 'docs' / 'results'
+    key = run_key(RunSpec(scenario, controller, 1), load_scenarios(),
+                  controller_inputs(controller, None), common_digests())
+    hit = records_read([records], key)
+    assert hit is not None, f'no record {key} for {scenario}/{controller}/seed 1'
+    assert hit['status'] == 'ok'
