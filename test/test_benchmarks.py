@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / 'benchmarks'
@@ -95,3 +96,46 @@ def test_ratio_interval_of_per_round_ratios():
         ratio_interval([1.0, 2.0], [1.0])
     with pytest.raises(ValueError):
         ratio_interval([], [])
+
+
+def test_the_branch_agent_explores_as_training_until_its_branch_then_holds():
+
+    from bench_action_effect import BranchAgent, discounted
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.agent.qlearning import QAgent, QTable
+    config = load_agent_config()
+    spec = config.spec()
+    state = tuple(0 for _ in spec.state_fields)
+    available = tuple(range(48))
+    plain = QAgent(QTable(spec, config.gamma, config.tolerance), np.random.default_rng(7))
+    forced = BranchAgent(QTable(spec, config.gamma, config.tolerance),
+                         np.random.default_rng(7), at=3, action=14)
+    before = [plain.act(state, available) for _ in range(3)]
+    assert [forced.act(state, available) for _ in range(3)] == before
+    assert forced.act(state, available) == 14
+    assert [forced.act(state, available) for _ in range(4)] == [0, 0, 0, 0]
+    assert not forced.unavailable
+    # an action the section does not have at the branch (a +10 km/h step at 100 km/h)
+    # holds, and says so
+    lone = BranchAgent(QTable(spec, config.gamma, config.tolerance),
+                       np.random.default_rng(7), at=0, action=32)
+    assert lone.act(state, (0, 16)) == 0 and lone.unavailable
+    # gamma-discounted sums over the horizon; NaN past the run's end or with no reward
+    assert discounted([1.0, 0.5, 0.25], 1, 2, 0.8) == 0.5 + 0.8 * 0.25
+    assert np.isnan(discounted([1.0, 0.5], 1, 2, 0.8))
+    assert np.isnan(discounted([1.0, None, 0.5], 0, 2, 0.8))
+
+
+@pytest.mark.requires_sumo
+def test_the_branches_of_a_point_see_the_same_traffic_until_the_branch():
+    # common random numbers: the same seed gives the same states and rewards before the
+    # branch whatever is done at it (a 7-minute cut of a training episode, branch at 6)
+    from bench_action_effect import branch
+    hold = branch((2, 360.0, 2, 0, 30.0, None))
+    red = branch((2, 360.0, 2, 14, 30.0, None))
+    assert len(hold['states']) == len(red['states']) >= 3
+    assert red['states'][:3] == hold['states'][:3]
+    for variant in ('paper', 'unclipped'):
+        assert red['rewards'][variant][:2] == hold['rewards'][variant][:2]
+        assert all(r is not None and np.isfinite(r) for r in hold['rewards'][variant])
+    assert hold['rewards']['paper'] == [max(0.0, r) for r in hold['rewards']['unclipped']]
