@@ -34,7 +34,11 @@ against hold at 95 % would take:
 * from paired visits (the same traffic for both actions), (1.96 sd(D_1) / |mean D_1|)^2.
 
 Both are indicative: they treat the points as visits of one state, and the effect of an
-action differs between states. Results: docs/BENCHMARKS.md.
+action differs between states.
+
+What the action does to the traffic itself, whatever the reward says: the change of the
+network's vehicle-hours over the next K cycles, action - hold, from the vehicles under way
+or waiting to enter at the end of each cycle (times 30 s). Results: docs/BENCHMARKS.md.
 """
 from __future__ import annotations
 
@@ -110,12 +114,15 @@ def branch(task: tuple[int, float, int, int, float, str | None]) -> dict:
                         exploration_rng(seed), at, action)
     controller = QLearningController(agent, config, learning=True, learn_online=False)
     readings: list = []   # the section's reading of every cycle from the warm-up's end
+    in_system: list[int] = []   # vehicles under way or waiting to enter, at those cycles
 
     def on_cycle(sim, sections, intersections) -> None:
         if sim.time_s + 1e-9 >= scenario.warmup_s:
             readings.append(sections[0])
+            in_system.append(sum(1 for v in sim.passages if math.isnan(v.arrive_s))
+                             + sim.pending_vehicles())
 
-    run(RunSetup(plan, book, net=load_network(scenario.network), measure=False), controller,
+    run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
         RunHooks(on_cycle=on_cycle))
     # decision j is taken on readings[j]; its reward is that of readings[j + 1]
     paper = [section_reward(r, config) for r in readings[1:]]
@@ -124,7 +131,7 @@ def branch(task: tuple[int, float, int, int, float, str | None]) -> dict:
     return dict(seed=seed, at=at, action=action, unavailable=agent.unavailable,
                 demand_factor=plan.demand_factor, incident=plan.incident is not None,
                 states=[tuple(t.state) for t in controller.transitions],
-                density=float(readings[at].density_veh_km),
+                density=float(readings[at].density_veh_km), in_system=in_system,
                 rewards={'paper': paper,
                          'unclipped': [section_reward(r, unclipped) for r in readings[1:]]})
 
@@ -167,9 +174,7 @@ def report(points: dict, actions: Sequence[int], horizons: Sequence[int], gamma:
           'visits, paired |')
     print('|---|---:|' + '---:|---:|' * len(horizons) + '---:|---:|---:|')
     for a in actions[1:]:
-        act = ACTIONS[a]
-        label = (f'{a}: VSL {act.vsl_change_kmh:+d}, red {act.red_s:g} s, '
-                 f'LC {"on" if act.lc_on else "off"}')
+        label = _label(a)
         cells = []
         for k in horizons:
             m, h, _ = mean_ci(diffs[a][k])
@@ -181,6 +186,32 @@ def report(points: dict, actions: Sequence[int], horizons: Sequence[int], gamma:
         paired = (1.96 * _sd(d1) / abs(m1)) ** 2 if m1 else math.inf
         print(f'| {label} | {len(d1)} | {" | ".join(cells)} | {zero} | {indep:,.0f} | '
               f'{paired:,.0f} |')
+
+
+def report_network(points: dict, actions: Sequence[int], horizons: Sequence[int],
+                   title: str = 'all branch points') -> None:
+    """Print the change of the network's vehicle-hours over the next K cycles, per action."""
+    print(f'\nthe network\'s vehicle-hours over the next K cycles, action - hold (veh-h), '
+          f'{title}:')
+    print('\n| action | points | ' + ' | '.join(f'K = {k}: mean ± 95 %' for k in horizons)
+          + ' |')
+    print('|---|---:|' + '---:|' * len(horizons))
+    for a in actions[1:]:
+        cells, n = [], 0
+        for k in horizons:
+            d = [CYCLE_S / 3600.0 * sum(by[a]['in_system'][at + 1:at + 1 + k])
+                 - CYCLE_S / 3600.0 * sum(by[0]['in_system'][at + 1:at + 1 + k])
+                 for (_, at), by in points.items()
+                 if not by[a]['unavailable'] and len(by[0]['in_system']) > at + k]
+            m, h, n = mean_ci(d)
+            cells.append(f'{m:+.2f} ± {h:.2f}')
+        print(f'| {_label(a)} | {n} | ' + ' | '.join(cells) + ' |')
+
+
+def _label(a: int) -> str:
+    act = ACTIONS[a]
+    return (f'{a}: VSL {act.vsl_change_kmh:+d}, red {act.red_s:g} s, '
+            f'LC {"on" if act.lc_on else "off"}')
 
 
 def main(argv: Sequence[str] = None) -> int:
@@ -245,6 +276,9 @@ def main(argv: Sequence[str] = None) -> int:
         for title, group in groups:
             if group:
                 report(group, actions, args.horizons, config.gamma, variant, title)
+    for title, group in groups:
+        if group:
+            report_network(group, actions, args.horizons, title)
     return 0
 
 

@@ -139,3 +139,5 @@ def test_the_branches_of_a_point_see_the_same_traffic_until_the_branch():
         assert red['rewards'][variant][:2] == hold['rewards'][variant][:2]
         assert all(r is not None and np.isfinite(r) for r in hold['rewards'][variant])
     assert hold['rewards']['paper'] == [max(0.0, r) for r in hold['rewards']['unclipped']]
+    # the vehicles in the system, cycle by cycle, agree up to the branch too
+    assert red['in_system'][:3] == hold['in_system'][:3] and min(hold['in_system']) > 0
