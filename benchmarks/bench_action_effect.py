@@ -55,6 +55,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from ftc_contracts.control import CONTROL_CYCLE_S as CYCLE_S  # noqa: E402
 from ftc_eval.report import mean_ci  # noqa: E402
 from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.agent.controller import QLearningController, section_reward  # noqa: E402
@@ -65,7 +66,6 @@ from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunHooks, RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
 
-CYCLE_S = 30.0
 #: hold; VSL -10 km/h; VSL +10 km/h; ramp red 3 s and 6 s (720 and 400 veh/h); LC advice
 #: at the merge
 DEFAULT_ACTIONS = (0, 16, 32, 10, 14, 1)
