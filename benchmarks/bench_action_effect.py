@@ -15,7 +15,8 @@ signal, with common random numbers:
 * from it, one run per compared action (``--actions``, action indices of
   ``ftc_ros.agent.mdp.ACTIONS``; hold, 0, is always one of them): the same seed, so the
   same traffic and the same exploration up to the cycle, then that action at the cycle and
-  hold after it (the limit kept, meter off, no advice);
+  hold after it (the limit kept, meter off, no advice), or with ``--sustain`` its meter
+  and advice kept on;
 * the script checks that every branch of a point saw the same states and rewards up to
   the cycle (it stops if they did not: the runs would not be paired);
 * D_K(a) = sum over the next K cycles of gamma^j (R_j(a) - R_j(hold)), for each horizon
@@ -59,7 +60,7 @@ from ftc_contracts.control import CONTROL_CYCLE_S as CYCLE_S  # noqa: E402
 from ftc_eval.report import mean_ci  # noqa: E402
 from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.agent.controller import QLearningController, section_reward  # noqa: E402
-from ftc_ros.agent.mdp import ACTIONS  # noqa: E402
+from ftc_ros.agent.mdp import ACTIONS, action_index  # noqa: E402
 from ftc_ros.agent.qlearning import QAgent, QTable  # noqa: E402
 from ftc_ros.training.seeds import exploration_rng  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
@@ -79,11 +80,14 @@ class BranchAgent(QAgent):
 
     Before the branch it draws exactly as :class:`QAgent` does, so every branch of one
     seed explores the same way up to it. ``unavailable`` is set when ``action`` was not
-    available at the branch (a +10 km/h step at 100 km/h)."""
+    available at the branch (a +10 km/h step at 100 km/h). With ``sustain`` the action's
+    meter and advice stay on after the branch (its limit is held, not stepped again)."""
 
-    def __init__(self, table: QTable, rng, at: int, action: int):
+    def __init__(self, table: QTable, rng, at: int, action: int, sustain: bool = False):
         super().__init__(table, rng)
         self.at, self.action, self.calls, self.unavailable = at, action, 0, False
+        act = ACTIONS[action]
+        self.after = action_index(0, act.red_s, act.lc_on) if sustain else 0
 
     def act(self, state, available) -> int:
         j, self.calls = self.calls, self.calls + 1
@@ -94,14 +98,14 @@ class BranchAgent(QAgent):
                 self.unavailable = True
                 return 0
             return self.action
-        return 0
+        return self.after if self.after in available else 0
 
 
-def branch(task: tuple[int, float, int, int, float, str | None]) -> dict:
-    """One branch: (seed, branch time s, decision index, action, horizon s, agent config)
-    -> the states of its transitions and their rewards, in order, with the paper's reward
-    and without its clip at 0 (the same runs: the clip changes no action)."""
-    seed, at_s, at, action, horizon_s, config_path = task
+def branch(task: tuple[int, float, int, int, float, str | None, bool]) -> dict:
+    """One branch: (seed, branch time s, decision index, action, horizon s, agent config,
+    sustain) -> the states of its transitions and their rewards, in order, with the
+    paper's reward and without its clip at 0 (the same runs: the clip changes no action)."""
+    seed, at_s, at, action, horizon_s, config_path, sustain = task
     config = load_agent_config(config_path)
     unclipped = dataclasses.replace(config, reward_clip_at_zero=False)
     book = load_scenarios()
@@ -111,7 +115,7 @@ def branch(task: tuple[int, float, int, int, float, str | None]) -> dict:
     plan = dataclasses.replace(plan, scenario=dataclasses.replace(
         plan.scenario, duration_s=min(plan.scenario.duration_s, at_s + horizon_s + CYCLE_S)))
     agent = BranchAgent(QTable(config.spec(), config.gamma, config.tolerance),
-                        exploration_rng(seed), at, action)
+                        exploration_rng(seed), at, action, sustain)
     controller = QLearningController(agent, config, learning=True, learn_online=False)
     readings: list = []   # the section's reading of every cycle from the warm-up's end
     in_system: list[int] = []   # vehicles under way or waiting to enter, at those cycles
@@ -227,6 +231,9 @@ def main(argv: Sequence[str] = None) -> int:
                    help='cycles K of the discounted reward difference D_K')
     p.add_argument('--config', default=None,
                    help='agent config (default config/agent.yaml)')
+    p.add_argument('--sustain', action='store_true',
+                   help="after the branch keep the action's meter and advice on (its limit "
+                   'held), instead of hold')
     p.add_argument('--by-incident', action='store_true',
                    help='also a table for the points with and without the incident')
     p.add_argument('--workers', type=int, default=2)
@@ -240,8 +247,8 @@ def main(argv: Sequence[str] = None) -> int:
     for seed in args.seeds:
         for minute in args.minutes:
             at = int(round((60.0 * minute - scenario.warmup_s) / CYCLE_S))
-            tasks += [(seed, 60.0 * minute, at, a, max(args.horizons) * CYCLE_S, args.config)
-                      for a in actions]
+            tasks += [(seed, 60.0 * minute, at, a, max(args.horizons) * CYCLE_S, args.config,
+                       args.sustain) for a in actions]
     ctx = multiprocessing.get_context('fork')
     with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
         results = list(pool.map(branch, tasks))
@@ -255,9 +262,11 @@ def main(argv: Sequence[str] = None) -> int:
                     or r['rewards']['paper'][:at] != hold['rewards']['paper'][:at]:
                 raise SystemExit(f'seed {seed}, decision {at}: action {a} did not see the '
                                  'same traffic before the branch; the runs are not paired')
+    after = "the action's meter and advice kept on" if args.sustain else 'hold'
     print(f'{len(points)} branch points ({len(args.seeds)} seeds x minutes '
           f'{", ".join(f"{m:g}" for m in args.minutes)}), {len(results)} runs, every '
-          f'branch of a point the same up to it; gamma = {config.gamma}')
+          f'branch of a point the same up to it; gamma = {config.gamma}; after the branch: '
+          f'{after}')
     print('\n| seed | decision | demand | incident | density at the branch (veh/km) | '
           'R after hold | R after hold, unclipped |')
     print('|---:|---:|---:|---|---:|---:|---:|')

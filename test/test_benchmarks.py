@@ -120,6 +120,10 @@ def test_the_branch_agent_explores_as_training_until_its_branch_then_holds():
     lone = BranchAgent(QTable(spec, config.gamma, config.tolerance),
                        np.random.default_rng(7), at=0, action=32)
     assert lone.act(state, (0, 16)) == 0 and lone.unavailable
+    # sustained: the meter and the advice stay on, the limit is not stepped again
+    kept = BranchAgent(QTable(spec, config.gamma, config.tolerance),
+                       np.random.default_rng(7), at=0, action=16 + 14 + 1, sustain=True)
+    assert [kept.act(state, available) for _ in range(3)] == [31, 15, 15]
     # gamma-discounted sums over the horizon; NaN past the run's end or with no reward
     assert discounted([1.0, 0.5, 0.25], 1, 2, 0.8) == 0.5 + 0.8 * 0.25
     assert np.isnan(discounted([1.0, 0.5], 1, 2, 0.8))
@@ -131,8 +135,8 @@ def test_the_branches_of_a_point_see_the_same_traffic_until_the_branch():
     # common random numbers: the same seed gives the same states and rewards before the
     # branch whatever is done at it (a 7-minute cut of a training episode, branch at 6)
     from bench_action_effect import branch
-    hold = branch((2, 360.0, 2, 0, 30.0, None))
-    red = branch((2, 360.0, 2, 14, 30.0, None))
+    hold = branch((2, 360.0, 2, 0, 30.0, None, False))
+    red = branch((2, 360.0, 2, 14, 30.0, None, False))
     assert len(hold['states']) == len(red['states']) >= 3
     assert red['states'][:3] == hold['states'][:3]
     for variant in ('paper', 'unclipped'):
