@@ -203,8 +203,8 @@ def report_network(points: dict, actions: Sequence[int], horizons: Sequence[int]
     for a in actions[1:]:
         cells, n = [], 0
         for k in horizons:
-            d = [CYCLE_S / 3600.0 * sum(by[a]['in_system'][at + 1:at + 1 + k])
-                 - CYCLE_S / 3600.0 * sum(by[0]['in_system'][at + 1:at + 1 + k])
+            d = [CYCLE_S / 3600.0 * (sum(by[a]['in_system'][at + 1:at + 1 + k])
+                                     - sum(by[0]['in_system'][at + 1:at + 1 + k]))
                  for (_, at), by in points.items()
                  if not by[a]['unavailable'] and len(by[0]['in_system']) > at + k]
             m, h, n = mean_ci(d)

@@ -5,6 +5,7 @@ import io
 import json
 import math
 import os
+from pathlib import Path
 
 import pytest
 
@@ -12,7 +13,9 @@ from ftc_contracts.control import NoControl
 from helpers import Crashy, paper_agent_yaml
 from ftc_eval import report
 from ftc_eval.cli import main, parse_seeds
-from ftc_eval.harness import EvaluationError, RunSpec, evaluate, grid
+from ftc_eval.harness import (EvaluationError, RunSpec, common_digests, controller_inputs,
+                              evaluate, grid, records_read, run_key)
+from sim_ros.scenario import load_scenarios
 
 # -- pure -----------------------------------------------------------------------------------
 
@@ -384,10 +387,6 @@ def test_the_committed_records_are_the_keys_of_the_shipped_config(scenario, cont
     # (`evaluate --records docs/results`): a change to the settings' dataclasses, the
     # config files or the controllers' inputs that moves the run keys would make that
     # command run everything again.
-    from pathlib import Path
-
-    from ftc_eval.harness import common_digests, controller_inputs, records_read, run_key
-    from sim_ros.scenario import load_scenarios
     records = Path(__file__).resolve().parent.parent / 'docs' / 'results'
     key = run_key(RunSpec(scenario, controller, 1), load_scenarios(),
                   controller_inputs(controller, None), common_digests())
