@@ -145,3 +145,71 @@ def test_the_branches_of_a_point_see_the_same_traffic_until_the_branch():
     assert hold['rewards']['paper'] == [max(0.0, r) for r in hold['rewards']['unclipped']]
     # the vehicles in the system, cycle by cycle, agree up to the branch too
     assert red['in_system'][:3] == hold['in_system'][:3] and min(hold['in_system']) > 0
+
+
+def test_the_released_limit_sets_one_section_for_its_cycles_only():
+    from bench_upstream_limit import ReleasedLimit
+    from ftc_contracts.control import Commands, SectionCommand
+
+    class Law:
+        name = 'law'
+
+        def reset(self, layout):
+            self.layout = layout
+
+        def act(self, time_s, sections, intersections=(), signals=()):
+            return Commands(sections={1: SectionCommand(80.0, 3.0, True),
+                                      2: SectionCommand(60.0, None, None)},
+                            upstream_speed_kmh=90.0)
+
+    wrapped = ReleasedLimit(Law(), sections=(2,), limit_kmh=100.0, start_s=900.0,
+                            end_s=960.0)
+    assert wrapped.name == 'law'
+    assert wrapped.act(870.0, []).sections[2].speed_limit_kmh == 60.0
+    for t in (900.0, 930.0):
+        c = wrapped.act(t, [])
+        assert c.sections[2] == SectionCommand(100.0, None, None)
+        assert c.sections[1] == SectionCommand(80.0, 3.0, True)
+        assert c.upstream_speed_kmh == 90.0
+    assert wrapped.act(960.0, []).sections[2].speed_limit_kmh == 60.0
+    # the base run sets nothing; a section the controller did not command is an error
+    assert ReleasedLimit(Law(), (), 100.0, 0.0, 1e9).act(900.0, []).sections[2]\
+        .speed_limit_kmh == 60.0
+    with pytest.raises(ValueError, match='no section 5'):
+        ReleasedLimit(Law(), (1, 5), 100.0, 0.0, 1e9).act(900.0, [])
+
+
+def test_the_upstream_limit_differences_by_scope():
+    from bench_upstream_limit import point_differences, scoped
+
+    def cycle(rewards, n):
+        return dict(paper=rewards, unclipped={i: r - 1.0 for i, r in rewards.items()},
+                    in_system=n)
+
+    order = [1, 2, 3]
+    base = dict(cycles=[cycle({1: 0.1, 2: 0.2, 3: 0.3}, 100),
+                        cycle({1: 0.5, 2: 0.0, 3: 0.4}, 120),
+                        cycle({1: 0.5, 2: 0.1, 3: 0.4}, 110)])
+    rel = dict(cycles=[cycle({1: 0.1, 2: 0.2, 3: 0.3}, 100),
+                       cycle({1: 0.5, 2: 0.2, 3: 0.1}, 130),
+                       cycle({1: 0.4, 2: 0.2, 3: 0.1}, 100)])
+    c = base['cycles'][1]
+    assert scoped(c, 'paper', (2,), 'own', order) == 0.0
+    assert scoped(c, 'paper', (2,), 'downstream', order) == 0.4
+    assert scoped(c, 'paper', (2,), 'upstream', order) == 0.5
+    assert scoped(c, 'paper', (3,), 'downstream', order) == 0.0   # none after the last
+    assert scoped(dict(paper={1: None, 2: 0.1, 3: 0.2}), 'paper', (2,), 'upstream', order) \
+        is None
+    # a set of sections: its own is their sum, around it what lies outside all of them
+    assert scoped(c, 'paper', (1, 2), 'own', order) == 0.5
+    assert scoped(c, 'paper', (1, 2), 'downstream', order) == 0.4
+    assert scoped(c, 'paper', (1, 2), 'upstream', order) == 0.0
+    d = point_differences(base, rel, 0, (2,), order, [1, 2], gamma=0.5)
+    assert d['paper', 'own'][1] == pytest.approx(-0.2)
+    assert d['paper', 'own'][2] == pytest.approx(-0.2 + 0.5 * -0.1)
+    assert d['paper', 'downstream'][2] == pytest.approx(0.3 + 0.5 * 0.3)
+    assert d['unclipped', 'upstream'][2] == pytest.approx(0.0 + 0.5 * 0.1)
+    # veh-h over K cycles of 30 s: (120 - 130) and (120 + 110 - 130 - 100) vehicles
+    assert d['network'][1] == pytest.approx(-10 * 30 / 3600)
+    assert d['network'][2] == pytest.approx(0.0)
+    assert np.isnan(point_differences(base, rel, 0, (2,), order, [3], 0.5)['network'][3])
