@@ -148,7 +148,7 @@ def test_the_branches_of_a_point_see_the_same_traffic_until_the_branch():
 
 
 def test_the_released_limit_sets_one_section_for_its_cycles_only():
-    from bench_upstream_limit import ReleasedLimit
+    from bench_release import Released
     from ftc_contracts.control import Commands, SectionCommand
 
     class Law:
@@ -162,8 +162,8 @@ def test_the_released_limit_sets_one_section_for_its_cycles_only():
                                       2: SectionCommand(60.0, None, None)},
                             upstream_speed_kmh=90.0)
 
-    wrapped = ReleasedLimit(Law(), sections=(2,), limit_kmh=100.0, start_s=900.0,
-                            end_s=960.0)
+    wrapped = Released(Law(), sections=(2,), field='speed_limit_kmh', value=100.0,
+                       start_s=900.0, end_s=960.0)
     assert wrapped.name == 'law'
     assert wrapped.act(870.0, []).sections[2].speed_limit_kmh == 60.0
     for t in (900.0, 930.0):
@@ -172,15 +172,30 @@ def test_the_released_limit_sets_one_section_for_its_cycles_only():
         assert c.sections[1] == SectionCommand(80.0, 3.0, True)
         assert c.upstream_speed_kmh == 90.0
     assert wrapped.act(960.0, []).sections[2].speed_limit_kmh == 60.0
-    # the base run sets nothing; a section the controller did not command is an error
-    assert ReleasedLimit(Law(), (), 100.0, 0.0, 1e9).act(900.0, []).sections[2]\
-        .speed_limit_kmh == 60.0
+    # a meter released: its red set to 0 s, the limit and the advice kept
+    meter = Released(Law(), (1,), 'ramp_red_s', 0.0, 0.0, 1e9).act(900.0, [])
+    assert meter.sections[1] == SectionCommand(80.0, 0.0, True)
+    # the base run sets nothing; a section the controller did not command is an error, and
+    # so is a field that is not a command
+    base = Released(Law(), (), 'speed_limit_kmh', 100.0, 0.0, 1e9).act(900.0, [])
+    assert base.sections[2].speed_limit_kmh == 60.0
     with pytest.raises(ValueError, match='no section 5'):
-        ReleasedLimit(Law(), (1, 5), 100.0, 0.0, 1e9).act(900.0, [])
+        Released(Law(), (1, 5), 'speed_limit_kmh', 100.0, 0.0, 1e9).act(900.0, [])
+    with pytest.raises(ValueError, match="'lc_advice'"):
+        Released(Law(), (1,), 'lc_advice', 1.0, 0.0, 1e9)
+
+
+def test_the_base_holds_a_section_where_its_limit_is_low_or_its_meter_red():
+    from bench_release import controlled
+    cycle = dict(limit={1: 100.0, 2: 60.0, 3: 80.0, 4: None},
+                 red={1: 2.0, 2: None, 3: 0.0, 4: None})
+    assert controlled(cycle, 'limit', 100.0) == [2, 3]
+    assert controlled(cycle, 'limit', 80.0) == [2]
+    assert controlled(cycle, 'meter', 100.0) == [1]
 
 
 def test_the_upstream_limit_differences_by_scope():
-    from bench_upstream_limit import point_differences, scoped
+    from bench_release import point_differences, scoped
 
     def cycle(rewards, n):
         return dict(paper=rewards, unclipped={i: r - 1.0 for i, r in rewards.items()},

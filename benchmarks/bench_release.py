@@ -1,36 +1,38 @@
-"""Benchmark: what a lowered limit upstream of the incident earns its own section, the
-sections downstream and the network, on the corridor (not a test).
+"""Benchmark: what the limits and meters a controller holds over the incident earn the
+section, the sections downstream and the network, on the corridor (not a test).
 
-    .venv/bin/python benchmarks/bench_upstream_limit.py [--scenario high_incident]
-        [--seeds 1 2 ...] [--minutes 15 20] [--cycles 10] [--horizons 1 4 10 20]
-        [--controller ql_coordinated] [--together] [--workers 2]
+    .venv/bin/python benchmarks/bench_release.py [--scenario high_incident]
+        [--seeds 1 2 ...] [--minutes 15 20] [--release limit|meter] [--cycles 10]
+        [--horizons 1 4 10 20] [--controller ql_coordinated] [--together] [--workers 2]
 
 The feedback law, and the shipped agent that takes its command over an incident, lower the
-limits of the sections upstream of the incident's queue. Q-learning can learn such a limit
-only if the reward of the section that sets it ranks it above the top limit. The agent's
-reward (``section_reward``) is the section's own, so a limit whose gain shows downstream, or
-in the network, is charged to its section alone. This script measures, with common random
-numbers, which reward sees the gain:
+limits of the sections upstream of the incident's queue and meter their on-ramps.
+Q-learning can learn such a command only if the reward of the section that gives it ranks
+it above the release (the top limit, no red). The agent's reward (``section_reward``) is the
+section's own, so a command whose gain shows downstream, or in the network, is charged to
+its section alone. This script measures, with common random numbers, which reward sees the
+gain, and whether there is one:
 
 * a run of ``--controller`` on the ``--scenario`` plan of each seed gives the base (its
   limits, meters and advice as deployed);
 * a branch point is a seed and a control cycle, minute ``--minutes``; each section whose
-  base limit there is below ``--release-kmh`` (100: the top of the VSL grid) gives one
-  branch, the same run with that section's limit set to ``--release-kmh`` for ``--cycles``
-  cycles from the point, every other command the controller's;
-  with ``--together``, one branch per point that sets all of them at once (the law's
-  limits as a whole), its own reward the sum of theirs;
+  base command there is held (``--release limit``: a limit below ``--release-kmh``, 100
+  km/h, the top of the VSL grid; ``--release meter``: a ramp red above 0 s) gives one
+  branch, the same run with that command released (the limit at ``--release-kmh``, the
+  red at 0 s) for ``--cycles`` cycles from the point, every other command the
+  controller's; with ``--together``, one branch per point that releases all of them at
+  once (the law's limits or meters as a whole), its own reward the sum of theirs;
 * the branch and the base share the traffic up to the point (the script checks the
   readings and stops if they differ);
 * D_K = sum over the next K cycles of gamma^j (R_j(base) - R_j(release)), for the
   section's own reward, the sum of the rewards of the sections downstream of it, and of
   those upstream; for the paper's reward and for the one without its clip at 0 (the same
-  runs). D_K > 0: the reward ranks the lowered limit above the top one.
+  runs). D_K > 0: the reward ranks the held command above its release.
 * the network's vehicle-hours over the next K cycles, base - release, from the vehicles
-  under way or waiting to enter at the end of each cycle (times 30 s): < 0, the lowered
-  limit saves time.
+  under way or waiting to enter at the end of each cycle (times 30 s): < 0, the held
+  command saves time.
 
-Results: docs/BENCHMARKS.md, "A limit upstream of the incident, on the corridor".
+Results: docs/BENCHMARKS.md, "What the law's commands over the incident earn".
 """
 from __future__ import annotations
 
@@ -46,7 +48,8 @@ from typing import Sequence
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_action_effect import discounted  # noqa: E402
-from ftc_contracts.control import CONTROL_CYCLE_S as CYCLE_S, Commands  # noqa: E402
+from ftc_contracts.control import (CONTROL_CYCLE_S as CYCLE_S, Commands,  # noqa: E402
+                                   SectionCommand)
 from ftc_eval.report import mean_ci  # noqa: E402
 from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.agent.controller import section_reward  # noqa: E402
@@ -60,20 +63,28 @@ from sim_ros.scenario import load_scenarios, realise  # noqa: E402
 SCOPES = ('own', 'downstream', 'upstream')
 
 
-class ReleasedLimit:
-    """A runner controller: ``inner``'s commands, with the speed limit of each section of
-    ``sections`` set to ``limit_kmh`` at the cycles answered in [start_s, end_s) (s).
+#: what a branch releases: the SectionCommand field it sets
+FIELDS = {'limit': 'speed_limit_kmh', 'meter': 'ramp_red_s'}
+
+
+class Released:
+    """A runner controller: ``inner``'s commands, with the command ``field`` of each section
+    of ``sections`` set to ``value`` at the cycles answered in [start_s, end_s) (s).
 
     Args:
         inner: The controller whose commands are kept otherwise.
-        sections: Section indices whose limits are set; empty sets none (the base run).
-        limit_kmh: The limit there, km/h.
+        sections: Section indices whose commands are set; empty sets none (the base run).
+        field: 'speed_limit_kmh' (``value`` in km/h) or 'ramp_red_s' (s).
+        value: The command there.
         start_s, end_s: The times of the readings whose answers carry it, s.
     """
 
-    def __init__(self, inner, sections: Sequence[int], limit_kmh: float, start_s: float,
-                 end_s: float):
-        self.inner, self.sections, self.limit_kmh = inner, tuple(sections), float(limit_kmh)
+    def __init__(self, inner, sections: Sequence[int], field: str, value: float,
+                 start_s: float, end_s: float):
+        if field not in FIELDS.values():
+            raise ValueError(f'field {field!r} is none of {sorted(FIELDS.values())}')
+        self.inner, self.sections = inner, tuple(sections)
+        self.field, self.value = field, float(value)
         self.start_s, self.end_s = float(start_s), float(end_s)
         self.name = inner.name
 
@@ -88,15 +99,16 @@ class ReleasedLimit:
         for i in self.sections:
             if i not in by:
                 raise ValueError(f'the controller commanded no section {i} at {time_s:.0f} s')
-            by[i] = dataclasses.replace(by[i], speed_limit_kmh=self.limit_kmh)
+            by[i] = dataclasses.replace(by[i], **{self.field: self.value})
         return dataclasses.replace(commands, sections=by)
 
 
 def branch(task: tuple) -> dict:
-    """One run: (scenario, seed, controller, agent config, sections (empty: the base), release km/h,
-    start s, end s, stop s) -> per cycle from the warm-up's end, each section's reading
-    (density, limit) and rewards, and the vehicles in the system."""
-    scenario_name, seed, controller_name, config_path, sections, release_kmh, start_s, \
+    """One run: (scenario, seed, controller, agent config, sections (empty: the base),
+    field, value, start s, end s, stop s) -> per cycle from the warm-up's end, each
+    section's reading (density), commands (limit, red) and rewards, and the vehicles in the
+    system."""
+    scenario_name, seed, controller_name, config_path, sections, field, value, start_s, \
         end_s, stop_s = task
     config = load_agent_config(config_path)
     unclipped = dataclasses.replace(config, reward_clip_at_zero=False)
@@ -105,10 +117,10 @@ def branch(task: tuple) -> dict:
     plan = realise(scenario, seed)
     plan = dataclasses.replace(plan, scenario=dataclasses.replace(
         plan.scenario, duration_s=min(plan.scenario.duration_s, stop_s), cooldown_max_s=0))
-    controller = ReleasedLimit(CONTROLLERS[controller_name](), sections, release_kmh,
-                               start_s, end_s)
+    controller = Released(CONTROLLERS[controller_name](), sections, field, value, start_s,
+                          end_s)
     cycles: list[dict] = []
-    limits: dict[float, dict[int, float]] = {}
+    issued: dict[float, dict[int, SectionCommand]] = {}
 
     def on_cycle(sim, sections, intersections) -> None:
         if sim.time_s + 1e-9 >= scenario.warmup_s:
@@ -121,12 +133,14 @@ def branch(task: tuple) -> dict:
                 + sim.pending_vehicles()))
 
     def on_commands(time_s, sections, commands) -> None:
-        limits[float(time_s)] = {i: c.speed_limit_kmh for i, c in commands.sections.items()}
+        issued[float(time_s)] = dict(commands.sections)
 
     run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
         RunHooks(on_cycle=on_cycle, on_commands=on_commands))
     for c in cycles:
-        c['limit'] = limits.get(c['time_s'], {})
+        by = issued.get(c['time_s'], {})
+        c['limit'] = {i: x.speed_limit_kmh for i, x in by.items()}
+        c['red'] = {i: x.ramp_red_s for i, x in by.items()}
     return dict(seed=seed, sections=tuple(sections), start_s=start_s, cycles=cycles,
                 incident=plan.incident is not None)
 
@@ -170,6 +184,15 @@ def _cells(values: Sequence[float], digits: int) -> str:
     return f'{m:+.{digits}f} ± {h:.{digits}f}'
 
 
+def controlled(cycle: dict, release: str, release_kmh: float) -> list[int]:
+    """The sections whose command ``release`` ('limit', 'meter') the base holds at one
+    cycle: a limit below ``release_kmh``, or a ramp red above 0 s."""
+    if release == 'limit':
+        return [i for i, v in sorted(cycle['limit'].items())
+                if v is not None and v < release_kmh - 1e-9]
+    return [i for i, v in sorted(cycle['red'].items()) if v is not None and v > 0.0]
+
+
 def main(argv: Sequence[str] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='high_incident', help='a scenario of the corridor')
@@ -177,15 +200,18 @@ def main(argv: Sequence[str] = None) -> int:
     p.add_argument('--minutes', type=float, nargs='+', default=[15.0, 20.0],
                    help='branch cycles, minutes from the start')
     p.add_argument('--cycles', type=int, default=10,
-                   help='cycles for which the branch keeps the released limit')
+                   help='cycles for which the branch keeps its released command')
     p.add_argument('--horizons', type=int, nargs='+', default=[1, 4, 10, 20],
                    help='cycles K of the differences')
+    p.add_argument('--release', choices=sorted(FIELDS), default='limit',
+                   help="what a branch releases: a limit (set to --release-kmh) or a meter "
+                   '(its red set to 0 s)')
     p.add_argument('--release-kmh', type=float, default=SPEED_LIMIT_MAX_KMH,
-                   help='the limit a branch sets, km/h')
+                   help='the limit a released limit is set to, km/h')
     p.add_argument('--controller', default='ql_coordinated', choices=sorted(CONTROLLERS))
     p.add_argument('--config', default=None, help='agent config (default config/agent.yaml)')
     p.add_argument('--together', action='store_true',
-                   help='one branch per point that sets every lowered limit at once, '
+                   help='one branch per point that releases every section at once, '
                    'instead of one branch per section')
     p.add_argument('--workers', type=int, default=2)
     args = p.parse_args(argv)
@@ -193,59 +219,63 @@ def main(argv: Sequence[str] = None) -> int:
     book = load_scenarios()
     scenario = book.get(args.scenario)
     load_network(scenario.network)   # build once, before the workers
+    field = FIELDS[args.release]
+    value = args.release_kmh if args.release == 'limit' else 0.0
     stop_s = 60.0 * max(args.minutes) + (max(args.horizons) + 1) * CYCLE_S
     ctx = multiprocessing.get_context('fork')
     with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
         bases = {r['seed']: r for r in pool.map(branch, [
-            (args.scenario, s, args.controller, args.config, (), args.release_kmh, 0.0,
-             0.0, stop_s) for s in args.seeds])}
+            (args.scenario, s, args.controller, args.config, (), field, value, 0.0, 0.0,
+             stop_s) for s in args.seeds])}
         tasks = []
         for seed, base in bases.items():
             for minute in args.minutes:
                 at = int(round((60.0 * minute - scenario.warmup_s) / CYCLE_S))
-                limits = base['cycles'][at]['limit']
-                lowered = [i for i in sorted(limits)
-                           if limits[i] is not None and limits[i] < args.release_kmh - 1e-9]
+                held = controlled(base['cycles'][at], args.release, args.release_kmh)
                 start = base['cycles'][at]['time_s']
-                for group in ([tuple(lowered)] if args.together and lowered
-                              else [(i,) for i in lowered]):
+                for group in ([tuple(held)] if args.together and held
+                              else [(i,) for i in held]):
                     tasks.append((args.scenario, seed, args.controller, args.config, group,
-                                  args.release_kmh, start, start + args.cycles * CYCLE_S,
+                                  field, value, start, start + args.cycles * CYCLE_S,
                                   start + (max(args.horizons) + 1) * CYCLE_S))
         releases = list(pool.map(branch, tasks))
     order = sorted(bases[args.seeds[0]]['cycles'][0]['density'])
     rows = []
     for rel in releases:
         base = bases[rel['seed']]
-        at = next(j for j, c in enumerate(base['cycles']) if abs(c['time_s'] - rel['start_s']) < 1e-6)
+        at = next(j for j, c in enumerate(base['cycles'])
+                  if abs(c['time_s'] - rel['start_s']) < 1e-6)
         same = all(b['density'] == r['density'] for b, r in zip(base['cycles'][:at + 1],
                                                                 rel['cycles'][:at + 1]))
         if not same:
             raise SystemExit(f'seed {rel["seed"]}, {rel["start_s"]:.0f} s: the branch did not '
                              'see the base\'s traffic before the point; the runs are not paired')
-        group = rel['sections']
+        group, c = rel['sections'], base['cycles'][at]
         rows.append(dict(seed=rel['seed'], at=at, sections=group,
-                         limits=[base['cycles'][at]['limit'][i] for i in group],
-                         densities=[base['cycles'][at]['density'][i] for i in group],
+                         limits=[c['limit'][i] for i in group],
+                         reds=[c['red'][i] for i in group],
+                         densities=[c['density'][i] for i in group],
                          d=point_differences(base, rel, at, group, order, args.horizons,
                                              config.gamma)))
-    what = ('all the sections whose limits were' if args.together
-            else 'a section whose limit was')
+    held = (f'a limit below {args.release_kmh:g} km/h, set to it' if args.release == 'limit'
+            else 'a ramp red above 0 s, set to 0 s')
+    what = 'all the sections at once' if args.together else 'one section each'
     print(f'{args.scenario}, {args.controller}: {len(bases)} base runs, {len(rows)} branches '
-          f'({what} below {args.release_kmh:g} km/h, set to it for {args.cycles} cycles), '
-          f'every branch the same as its base up to its point; gamma = {config.gamma}; '
-          f'sections upstream to downstream: {order}')
-    print('\n| seed | minute | sections | limits (km/h) | densities (veh/km) |')
-    print('|---:|---:|---|---|---|')
+          f'({what} where the base held {held}, for {args.cycles} cycles), every branch the '
+          f'same as its base up to its point; gamma = {config.gamma}; sections upstream to '
+          f'downstream: {order}')
+    print('\n| seed | minute | sections | limits (km/h) | reds (s) | densities (veh/km) |')
+    print('|---:|---:|---|---|---|---|')
     for r in rows:
         minute = (bases[r['seed']]['cycles'][r['at']]['time_s']) / 60.0
         print(f'| {r["seed"]} | {minute:g} | {", ".join(map(str, r["sections"]))} | '
               f'{", ".join(f"{v:g}" for v in r["limits"])} | '
+              f'{", ".join("-" if v is None else f"{v:g}" for v in r["reds"])} | '
               f'{", ".join(f"{v:.0f}" for v in r["densities"])} |')
     head = ' | '.join(f'K = {k}' for k in args.horizons)
     for variant in ('paper', 'unclipped'):
-        print(f'\n{variant} reward, D_K = base - released (> 0: the reward ranks the lowered '
-              f'limit above {args.release_kmh:g} km/h), mean ± 95 % over the branches:')
+        print(f'\n{variant} reward, D_K = base - released (> 0: the reward ranks the base\'s '
+              f'{args.release} above its release), mean ± 95 % over the branches:')
         print(f'\n| rewards of | branches | {head} | D_1 = 0 |')
         print('|---|---:|' + '---:|' * len(args.horizons) + '---:|')
         for scope in SCOPES:
@@ -253,8 +283,8 @@ def main(argv: Sequence[str] = None) -> int:
             zero = sum(1 for r in rows if r['d'][variant, scope][args.horizons[0]] == 0.0)
             print(f'| {scope} | {len(rows)} | ' + ' | '.join(_cells(v, 4) for v in ks)
                   + f' | {zero} |')
-    print('\nthe network\'s vehicle-hours over the next K cycles, base - released (< 0: the '
-          'lowered limit saves time):')
+    print(f'\nthe network\'s vehicle-hours over the next K cycles, base - released (< 0: the '
+          f'base\'s {args.release} saves time):')
     print(f'\n| branches | {head} |')
     print('|---:|' + '---:|' * len(args.horizons))
     print(f'| {len(rows)} | ' + ' | '.join(
