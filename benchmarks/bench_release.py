@@ -149,12 +149,13 @@ def scoped(cycle: dict, variant: str, sections: Sequence[int], scope: str,
            order: Sequence[int]):
     """The reward of ``scope`` ('own', 'downstream', 'upstream') of ``sections`` in one
     cycle: the sum over them, or over the sections after the last / before the first of
-    them in ``order`` (upstream to downstream); None where a section had no reward."""
+    them in ``order`` (upstream to downstream); None where there is no such section (no
+    section upstream of the first) or one had no reward."""
     first, last = min(order.index(i) for i in sections), max(order.index(i) for i in sections)
     members = {'own': list(sections), 'downstream': list(order[last + 1:]),
                'upstream': list(order[:first])}[scope]
     values = [cycle[variant][i] for i in members]
-    if any(v is None for v in values):
+    if not values or any(v is None for v in values):
         return None
     return float(sum(values))
 
@@ -173,9 +174,9 @@ def point_differences(base: dict, rel: dict, at: int, sections: Sequence[int],
                                    - discounted(r, at + 1, k, gamma) for k in horizons}
     nb = [c['in_system'] for c in base['cycles']]
     nr = [c['in_system'] for c in rel['cycles']]
-    out['network'] = {k: (CYCLE_S / 3600.0 * (sum(nb[at + 1:at + 1 + k]) - sum(nr[at + 1:at + 1 + k]))
-                          if len(nb) > at + k and len(nr) > at + k else math.nan)
-                      for k in horizons}
+    out['network'] = {
+        k: (CYCLE_S / 3600.0 * (sum(nb[at + 1:at + 1 + k]) - sum(nr[at + 1:at + 1 + k]))
+            if len(nb) > at + k and len(nr) > at + k else math.nan) for k in horizons}
     return out
 
 
@@ -280,8 +281,9 @@ def main(argv: Sequence[str] = None) -> int:
         print('|---|---:|' + '---:|' * len(args.horizons) + '---:|')
         for scope in SCOPES:
             ks = [[r['d'][variant, scope][k] for r in rows] for k in args.horizons]
-            zero = sum(1 for r in rows if r['d'][variant, scope][args.horizons[0]] == 0.0)
-            print(f'| {scope} | {len(rows)} | ' + ' | '.join(_cells(v, 4) for v in ks)
+            first = [d for d in ks[0] if math.isfinite(d)]
+            zero = sum(1 for d in first if d == 0.0)
+            print(f'| {scope} | {len(first)} | ' + ' | '.join(_cells(v, 4) for v in ks)
                   + f' | {zero} |')
     print(f'\nthe network\'s vehicle-hours over the next K cycles, base - released (< 0: the '
           f'base\'s {args.release} saves time):')

@@ -212,13 +212,13 @@ def test_the_upstream_limit_differences_by_scope():
     assert scoped(c, 'paper', (2,), 'own', order) == 0.0
     assert scoped(c, 'paper', (2,), 'downstream', order) == 0.4
     assert scoped(c, 'paper', (2,), 'upstream', order) == 0.5
-    assert scoped(c, 'paper', (3,), 'downstream', order) == 0.0   # none after the last
+    assert scoped(c, 'paper', (3,), 'downstream', order) is None   # none after the last
     assert scoped(dict(paper={1: None, 2: 0.1, 3: 0.2}), 'paper', (2,), 'upstream', order) \
         is None
     # a set of sections: its own is their sum, around it what lies outside all of them
     assert scoped(c, 'paper', (1, 2), 'own', order) == 0.5
     assert scoped(c, 'paper', (1, 2), 'downstream', order) == 0.4
-    assert scoped(c, 'paper', (1, 2), 'upstream', order) == 0.0
+    assert scoped(c, 'paper', (1, 2), 'upstream', order) is None
     d = point_differences(base, rel, 0, (2,), order, [1, 2], gamma=0.5)
     assert d['paper', 'own'][1] == pytest.approx(-0.2)
     assert d['paper', 'own'][2] == pytest.approx(-0.2 + 0.5 * -0.1)
@@ -228,3 +228,4 @@ def test_the_upstream_limit_differences_by_scope():
     assert d['network'][1] == pytest.approx(-10 * 30 / 3600)
     assert d['network'][2] == pytest.approx(0.0)
     assert np.isnan(point_differences(base, rel, 0, (2,), order, [3], 0.5)['network'][3])
+    assert np.isnan(point_differences(base, rel, 0, (1,), order, [1], 0.5)['paper', 'upstream'][1])
