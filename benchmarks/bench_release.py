@@ -59,9 +59,8 @@ from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunHooks, RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
 
-#: the parts of the network a section's limit may credit, in the order they are printed
+#: the parts of the network whose rewards a released command may move, as printed
 SCOPES = ('own', 'downstream', 'upstream')
-
 
 #: what a branch releases: the SectionCommand field it sets
 FIELDS = {'limit': 'speed_limit_kmh', 'meter': 'ramp_red_s'}
@@ -141,8 +140,7 @@ def branch(task: tuple) -> dict:
         by = issued.get(c['time_s'], {})
         c['limit'] = {i: x.speed_limit_kmh for i, x in by.items()}
         c['red'] = {i: x.ramp_red_s for i, x in by.items()}
-    return dict(seed=seed, sections=tuple(sections), start_s=start_s, cycles=cycles,
-                incident=plan.incident is not None)
+    return dict(seed=seed, sections=tuple(sections), start_s=start_s, cycles=cycles)
 
 
 def scoped(cycle: dict, variant: str, sections: Sequence[int], scope: str,
@@ -161,8 +159,7 @@ def scoped(cycle: dict, variant: str, sections: Sequence[int], scope: str,
 
 
 def point_differences(base: dict, rel: dict, at: int, sections: Sequence[int],
-                      order: Sequence[int],
-                      horizons: Sequence[int], gamma: float) -> dict:
+                      order: Sequence[int], horizons: Sequence[int], gamma: float) -> dict:
     """D_K (base - release) of each reward variant and scope, and the network's veh-h."""
     out = {}
     for variant in ('paper', 'unclipped'):
@@ -181,7 +178,7 @@ def point_differences(base: dict, rel: dict, at: int, sections: Sequence[int],
 
 
 def _cells(values: Sequence[float], digits: int) -> str:
-    m, h, n = mean_ci([v for v in values if math.isfinite(v)])
+    m, h, _ = mean_ci([v for v in values if math.isfinite(v)])
     return f'{m:+.{digits}f} ± {h:.{digits}f}'
 
 
