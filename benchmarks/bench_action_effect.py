@@ -148,6 +148,16 @@ def discounted(rewards: Sequence[float], start: int, k: int, gamma: float) -> fl
     return float(sum(gamma ** j * rewards[start + j] for j in range(k)))
 
 
+def vehicle_hours_change(counts: Sequence[int], reference: Sequence[int], start: int,
+                         k: int) -> float:
+    """The network's vehicle-hours over cycles start .. start + k - 1 of ``counts`` less
+    those of ``reference`` (vehicles in the system at the end of each 30 s cycle), veh-h;
+    NaN if either run ended before."""
+    if start + k > min(len(counts), len(reference)):
+        return math.nan
+    return CYCLE_S / 3600.0 * (sum(counts[start:start + k]) - sum(reference[start:start + k]))
+
+
 def _sd(values: Sequence[float]) -> float:
     xs = [v for v in values if math.isfinite(v)]
     return float(np.std(xs, ddof=1)) if len(xs) > 1 else math.nan
@@ -203,8 +213,7 @@ def report_network(points: dict, actions: Sequence[int], horizons: Sequence[int]
     for a in actions[1:]:
         cells, n = [], 0
         for k in horizons:
-            d = [CYCLE_S / 3600.0 * (sum(by[a]['in_system'][at + 1:at + 1 + k])
-                                     - sum(by[0]['in_system'][at + 1:at + 1 + k]))
+            d = [vehicle_hours_change(by[a]['in_system'], by[0]['in_system'], at + 1, k)
                  for (_, at), by in points.items()
                  if not by[a]['unavailable'] and len(by[0]['in_system']) > at + k]
             m, h, n = mean_ci(d)

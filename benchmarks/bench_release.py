@@ -47,7 +47,7 @@ from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench_action_effect import discounted  # noqa: E402
+from bench_action_effect import discounted, vehicle_hours_change  # noqa: E402
 from ftc_contracts.control import (CONTROL_CYCLE_S as CYCLE_S, Commands,  # noqa: E402
                                    SectionCommand)
 from ftc_eval.report import mean_ci  # noqa: E402
@@ -171,9 +171,7 @@ def point_differences(base: dict, rel: dict, at: int, sections: Sequence[int],
                                    - discounted(r, at + 1, k, gamma) for k in horizons}
     nb = [c['in_system'] for c in base['cycles']]
     nr = [c['in_system'] for c in rel['cycles']]
-    out['network'] = {
-        k: (CYCLE_S / 3600.0 * (sum(nb[at + 1:at + 1 + k]) - sum(nr[at + 1:at + 1 + k]))
-            if len(nb) > at + k and len(nr) > at + k else math.nan) for k in horizons}
+    out['network'] = {k: vehicle_hours_change(nb, nr, at + 1, k) for k in horizons}
     return out
 
 
