@@ -1,5 +1,7 @@
-"""Benchmark: what the limits and meters a controller holds over the incident earn the
-section, the sections downstream and the network, on the corridor (not a test).
+"""Benchmark: what the limits and meters a controller holds over the incident earn.
+
+Their gain for the section that holds them, the sections downstream and the network, on
+the corridor (not a test).
 
     .venv/bin/python benchmarks/bench_release.py [--scenario high_incident]
         [--seeds 1 2 ...] [--minutes 15 20] [--release limit|meter] [--cycles 10]

@@ -1,5 +1,6 @@
-"""Bring up the system for one scenario: simulator, signal planner and agent (and optionally
-the recorder) as separate processes talking over DDS, shut down together.
+"""Bring up the system for one scenario: simulator, signal planner, agent (and recorder).
+
+They run as separate processes talking over DDS, and are shut down together.
 
     bringup --scenario moderate --seed 1 [--record runs/moderate_s1] [--learning]
 
