@@ -1,4 +1,4 @@
-"""Bring up the system for one scenario: simulator, signal planner, agent (and recorder).
+"""Bring up the system for one scenario: simulator, signal planner, agent, optional recorder.
 
 They run as separate processes talking over DDS, and are shut down together.
 
