@@ -24,7 +24,8 @@ gain, and whether there is one:
   red at 0 s) for ``--cycles`` cycles from the point, every other command the
   controller's; with ``--together``, one branch per point that releases all of them at
   once (the law's limits or meters as a whole), its own reward the sum of theirs;
-* the branch and the base share the traffic up to the point (the script checks the
+* a branch is forked off its base run at the point (``sim_ros.branching``), so the two
+  share the traffic up to it exactly, with no replay of the run (the script checks the
   readings and stops if they differ);
 * D_K = sum over the next K cycles of gamma^j (R_j(base) - R_j(release)), for the
   section's own reward, the sum of the rewards of the sections downstream of it, and of
@@ -45,7 +46,7 @@ import math
 import multiprocessing
 from pathlib import Path
 import sys
-from typing import Sequence
+from typing import Callable, Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -57,6 +58,7 @@ from ftc_ros.agent.config import load_agent_config  # noqa: E402
 from ftc_ros.agent.controller import section_reward  # noqa: E402
 from ftc_ros.agent.mdp import SPEED_LIMIT_MAX_KMH  # noqa: E402
 from ftc_ros.registry import CONTROLLERS  # noqa: E402
+from sim_ros.branching import Branches  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunHooks, RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
@@ -78,15 +80,20 @@ class Released:
         field: 'speed_limit_kmh' (``value`` in km/h) or 'ramp_red_s' (s).
         value: The command there.
         start_s, end_s: The times of the readings whose answers carry it, s.
+        pick: If given, ``sections`` is chosen at the first cycle of the window:
+            ``pick(commands)`` of ``inner``'s commands there (section index ->
+            SectionCommand); empty: nothing is set.
     """
 
     def __init__(self, inner, sections: Sequence[int], field: str, value: float,
-                 start_s: float, end_s: float):
+                 start_s: float, end_s: float,
+                 pick: Callable[[dict[int, SectionCommand]], Sequence[int]] | None = None):
         if field not in FIELDS.values():
             raise ValueError(f'field {field!r} is none of {sorted(FIELDS.values())}')
         self.inner, self.sections = inner, tuple(sections)
         self.field, self.value = field, float(value)
         self.start_s, self.end_s = float(start_s), float(end_s)
+        self.pick = pick
         self.name = inner.name
 
     def reset(self, layout) -> None:
@@ -94,9 +101,11 @@ class Released:
 
     def act(self, time_s: float, sections, intersections=(), signals=()) -> Commands:
         commands = self.inner.act(time_s, sections, intersections, signals)
-        if not self.sections or not self.start_s - 1e-9 <= time_s < self.end_s - 1e-9:
+        if not self.start_s - 1e-9 <= time_s < self.end_s - 1e-9:
             return commands
         by = dict(commands.sections)
+        if self.pick is not None:
+            self.sections, self.pick = tuple(self.pick(by)), None
         for i in self.sections:
             if i not in by:
                 raise ValueError(f'the controller commanded no section {i} at {time_s:.0f} s')
@@ -104,24 +113,47 @@ class Released:
         return dataclasses.replace(commands, sections=by)
 
 
-def branch(task: tuple) -> dict:
-    """One run: (scenario, seed, controller, agent config, sections (empty: the base),
-    field, value, start s, end s, stop s) -> per cycle from the warm-up's end, each
-    section's reading (density), commands (limit, red) and rewards, and the vehicles in the
-    system."""
-    scenario_name, seed, controller_name, config_path, sections, field, value, start_s, \
-        end_s, stop_s = task
+def seed_runs(task: tuple) -> tuple[dict, list[dict]]:
+    """The base run of one seed and its branches: (scenario, seed, controller, agent config,
+    branch times s, release, release km/h, together, cycles, horizons) -> the base and the
+    releases. Each is, per cycle from the warm-up's end, each section's reading (density),
+    commands (limit, red) and rewards, and the vehicles in the system.
+
+    A branch is forked off the base at its cycle (:mod:`sim_ros.branching`), so it continues
+    the base's traffic exactly; it releases one held section (``together``: all of them)
+    for ``cycles`` cycles and ends ``max(horizons) + 1`` cycles after its point."""
+    scenario_name, seed, controller_name, config_path, times_s, release, release_kmh, \
+        together, n_cycles, horizons = task
     config = load_agent_config(config_path)
     unclipped = dataclasses.replace(config, reward_clip_at_zero=False)
     book = load_scenarios()
     scenario = book.get(scenario_name)
+    length_s = (max(horizons) + 1) * CYCLE_S
     plan = realise(scenario, seed)
     plan = dataclasses.replace(plan, scenario=dataclasses.replace(
-        plan.scenario, duration_s=min(plan.scenario.duration_s, stop_s), cooldown_max_s=0))
-    controller = Released(CONTROLLERS[controller_name](), sections, field, value, start_s,
-                          end_s)
+        plan.scenario, duration_s=min(plan.scenario.duration_s, max(times_s) + length_s),
+        cooldown_max_s=0))
+    field = FIELDS[release]
+    value = release_kmh if release == 'limit' else 0.0
+    controller = Released(CONTROLLERS[controller_name](), (), field, value, 0.0, 0.0)
     cycles: list[dict] = []
     issued: dict[float, dict[int, SectionCommand]] = {}
+    branch: dict = {}   # in a branch: its point and end, s
+
+    def result() -> dict:
+        for c in cycles:
+            by = issued.get(c['time_s'], {})
+            c['limit'] = {i: x.speed_limit_kmh for i, x in by.items()}
+            c['red'] = {i: x.ramp_red_s for i, x in by.items()}
+        return dict(seed=seed, sections=controller.sections,
+                    start_s=branch.get('start_s', 0.0), cycles=cycles)
+
+    def picker(k: int):
+        def pick(by: dict[int, SectionCommand]) -> tuple[int, ...]:
+            held = _held({i: c.speed_limit_kmh for i, c in by.items()},
+                         {i: c.ramp_red_s for i, c in by.items()}, release, release_kmh)
+            return tuple(held) if together else tuple(held[k:k + 1])
+        return pick
 
     def on_cycle(sim, sections, intersections) -> None:
         if sim.time_s + 1e-9 >= scenario.warmup_s:
@@ -132,17 +164,27 @@ def branch(task: tuple) -> dict:
                 unclipped={r.index: section_reward(r, unclipped) for r in sections},
                 in_system=sum(1 for v in sim.passages if math.isnan(v.arrive_s))
                 + sim.pending_vehicles()))
+        t = float(sim.time_s)
+        if branches.in_branch or not any(abs(t - x) < 1e-6 for x in times_s):
+            return
+        for k in range(1 if together else len(sections)):
+            if branches.split():
+                controller.start_s, controller.end_s = t, t + n_cycles * CYCLE_S
+                controller.pick = picker(k)
+                branch.update(start_s=t, stop_s=t + length_s)
+                return
 
     def on_commands(time_s, sections, commands) -> None:
         issued[float(time_s)] = dict(commands.sections)
+        if branches.in_branch and not controller.sections:
+            branches.finish(None)   # nothing held to release: no branch
+        if branches.in_branch and time_s + 1e-9 >= branch['stop_s']:
+            branches.finish(result())
 
-    run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
-        RunHooks(on_cycle=on_cycle, on_commands=on_commands))
-    for c in cycles:
-        by = issued.get(c['time_s'], {})
-        c['limit'] = {i: x.speed_limit_kmh for i, x in by.items()}
-        c['red'] = {i: x.ramp_red_s for i, x in by.items()}
-    return dict(seed=seed, sections=tuple(sections), start_s=start_s, cycles=cycles)
+    with Branches() as branches:
+        run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
+            RunHooks(on_cycle=on_cycle, on_commands=on_commands))
+    return result(), [r for r in branches.results if r is not None]
 
 
 def scoped(cycle: dict, variant: str, sections: Sequence[int], scope: str,
@@ -185,10 +227,14 @@ def _cells(values: Sequence[float], digits: int) -> str:
 def controlled(cycle: dict, release: str, release_kmh: float) -> list[int]:
     """The sections whose command ``release`` ('limit', 'meter') the base holds at one
     cycle: a limit below ``release_kmh``, or a ramp red above 0 s."""
+    return _held(cycle['limit'], cycle['red'], release, release_kmh)
+
+
+def _held(limits: dict, reds: dict, release: str, release_kmh: float) -> list[int]:
+    """:func:`controlled` of the limits (km/h) and reds (s) by section (None: none)."""
     if release == 'limit':
-        return [i for i, v in sorted(cycle['limit'].items())
-                if v is not None and v < release_kmh - 1e-9]
-    return [i for i, v in sorted(cycle['red'].items()) if v is not None and v > 0.0]
+        return [i for i, v in sorted(limits.items()) if v is not None and v < release_kmh - 1e-9]
+    return [i for i, v in sorted(reds.items()) if v is not None and v > 0.0]
 
 
 def main(argv: Sequence[str] = None) -> int:
@@ -217,26 +263,19 @@ def main(argv: Sequence[str] = None) -> int:
     book = load_scenarios()
     scenario = book.get(args.scenario)
     load_network(scenario.network)   # build once, before the workers
-    field = FIELDS[args.release]
-    value = args.release_kmh if args.release == 'limit' else 0.0
-    stop_s = 60.0 * max(args.minutes) + (max(args.horizons) + 1) * CYCLE_S
+    times_s = [60.0 * m for m in args.minutes]
+    for m, t in zip(args.minutes, times_s):
+        j = (t - scenario.warmup_s) / CYCLE_S
+        if j < 0 or abs(j - round(j)) > 1e-9:
+            p.error(f'--minutes {m:g}: not a control cycle after the warm-up (every '
+                    f'{CYCLE_S:g} s from {scenario.warmup_s / 60.0:g} min)')
     ctx = multiprocessing.get_context('fork')
     with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
-        bases = {r['seed']: r for r in pool.map(branch, [
-            (args.scenario, s, args.controller, args.config, (), field, value, 0.0, 0.0,
-             stop_s) for s in args.seeds])}
-        tasks = []
-        for seed, base in bases.items():
-            for minute in args.minutes:
-                at = int(round((60.0 * minute - scenario.warmup_s) / CYCLE_S))
-                held = controlled(base['cycles'][at], args.release, args.release_kmh)
-                start = base['cycles'][at]['time_s']
-                for group in ([tuple(held)] if args.together and held
-                              else [(i,) for i in held]):
-                    tasks.append((args.scenario, seed, args.controller, args.config, group,
-                                  field, value, start, start + args.cycles * CYCLE_S,
-                                  start + (max(args.horizons) + 1) * CYCLE_S))
-        releases = list(pool.map(branch, tasks))
+        runs = list(pool.map(seed_runs, [
+            (args.scenario, s, args.controller, args.config, times_s, args.release,
+             args.release_kmh, args.together, args.cycles, args.horizons) for s in args.seeds]))
+    bases = {base['seed']: base for base, _ in runs}
+    releases = [rel for _, rels in runs for rel in rels]
     order = sorted(bases[args.seeds[0]]['cycles'][0]['density'])
     rows = []
     for rel in releases:

@@ -183,6 +183,17 @@ def test_the_released_limit_sets_one_section_for_its_cycles_only():
         Released(Law(), (1, 5), 'speed_limit_kmh', 100.0, 0.0, 1e9).act(900.0, [])
     with pytest.raises(ValueError, match="'lc_advice'"):
         Released(Law(), (1,), 'lc_advice', 1.0, 0.0, 1e9)
+    # a branch forked off the base picks its sections from the commands at its first cycle
+    seen = []
+    picked = Released(Law(), (), 'speed_limit_kmh', 100.0, 900.0, 960.0,
+                      pick=lambda by: seen.append(sorted(by)) or [2])
+    assert picked.act(870.0, []).sections[2].speed_limit_kmh == 60.0 and not seen
+    assert picked.act(900.0, []).sections[2].speed_limit_kmh == 100.0
+    assert picked.act(930.0, []).sections[2].speed_limit_kmh == 100.0
+    assert seen == [[1, 2]] and picked.sections == (2,)
+    nothing = Released(Law(), (), 'speed_limit_kmh', 100.0, 900.0, 960.0, pick=lambda by: [])
+    assert nothing.act(900.0, []).sections[2].speed_limit_kmh == 60.0
+    assert nothing.sections == ()
 
 
 def test_the_base_holds_a_section_where_its_limit_is_low_or_its_meter_red():
@@ -229,3 +240,24 @@ def test_the_upstream_limit_differences_by_scope():
     assert d['network'][2] == pytest.approx(0.0)
     assert np.isnan(point_differences(base, rel, 0, (2,), order, [3], 0.5)['network'][3])
     assert np.isnan(point_differences(base, rel, 0, (1,), order, [1], 0.5)['paper', 'upstream'][1])
+
+
+@pytest.mark.requires_sumo
+def test_a_release_branch_is_forked_off_its_base_and_releases_the_held_limit():
+    # the feedback law on the smoke run holds its section at 100 km/h, below the 120 km/h
+    # release: the branch forked at 240 s raises it for 2 cycles and ends 3 cycles later
+    from bench_release import seed_runs
+    base, rels = seed_runs(('smoke', 3, 'feedback', None, [240.0], 'limit', 120.0, False, 2,
+                            [1, 2]))
+    (rel,) = rels
+    assert rel['sections'] == (1,) and rel['start_s'] == 240.0 and base['sections'] == ()
+    times = [c['time_s'] for c in rel['cycles']]
+    assert times == [c['time_s'] for c in base['cycles']] and times[-1] == 330.0
+    at = times.index(240.0)
+    for b, r in zip(base['cycles'][:at + 1], rel['cycles'][:at + 1]):
+        assert (b['density'], b['in_system'], b['paper']) == (r['density'], r['in_system'],
+                                                             r['paper'])
+    assert [c['limit'][1] for c in base['cycles'][at:]] == [100.0] * 4
+    assert [c['limit'][1] for c in rel['cycles'][at:]] == [120.0, 120.0, 100.0, 100.0]
+    assert any(b['density'] != r['density'] for b, r in zip(base['cycles'][at + 1:],
+                                                             rel['cycles'][at + 1:]))
