@@ -12,13 +12,13 @@ signal, with common random numbers:
 * a branch point is a training episode (``training`` scenario, the plan of ``--seeds``,
   the agent exploring on an empty table as training does) and a control cycle, minute
   ``--minutes`` after the start;
-* from it, one run per compared action (``--actions``, action indices of
-  ``ftc_ros.agent.mdp.ACTIONS``; hold, 0, is always one of them): the same seed, so the
-  same traffic and the same exploration up to the cycle, then that action at the cycle and
-  hold after it (the limit kept, meter off, no advice), or with ``--sustain`` its meter
-  and advice kept on;
+* from it, one branch per compared action (``--actions``, action indices of
+  ``ftc_ros.agent.mdp.ACTIONS``; hold, 0, is always one of them), forked off the episode
+  at the cycle (``sim_ros.branching``), so with the same traffic and the same exploration
+  up to it; that action at the cycle and hold after it (the limit kept, meter off, no
+  advice), or with ``--sustain`` its meter and advice kept on;
 * the script checks that every branch of a point saw the same states and rewards up to
-  the cycle (it stops if they did not: the runs would not be paired);
+  the cycle (it stops if they did not: the branches would not be paired);
 * D_K(a) = sum over the next K cycles of gamma^j (R_j(a) - R_j(hold)), for each horizon
   of ``--horizons`` (K = 1: the reward of the transition itself).
 
@@ -63,6 +63,7 @@ from ftc_ros.agent.controller import QLearningController, section_reward  # noqa
 from ftc_ros.agent.mdp import ACTIONS, action_index  # noqa: E402
 from ftc_ros.agent.qlearning import QAgent, QTable  # noqa: E402
 from ftc_ros.training.seeds import exploration_rng  # noqa: E402
+from sim_ros.branching import Branches  # noqa: E402
 from sim_ros.network import load_network  # noqa: E402
 from sim_ros.runner import RunHooks, RunSetup, run  # noqa: E402
 from sim_ros.scenario import load_scenarios, realise  # noqa: E402
@@ -85,9 +86,14 @@ class BranchAgent(QAgent):
 
     def __init__(self, table: QTable, rng, at: int, action: int, sustain: bool = False):
         super().__init__(table, rng)
-        self.at, self.action, self.calls, self.unavailable = at, action, 0, False
+        self.calls, self.unavailable, self.sustain = 0, False, sustain
+        self.branch_at(at, action)
+
+    def branch_at(self, at: int, action: int) -> None:
+        """Take ``action`` at decision ``at`` (0-based), and hold (or sustain) after it."""
+        self.at, self.action = at, action
         act = ACTIONS[action]
-        self.after = action_index(0, act.red_s, act.lc_on) if sustain else 0
+        self.after = action_index(0, act.red_s, act.lc_on) if self.sustain else 0
 
     def act(self, state, available) -> int:
         j, self.calls = self.calls, self.calls + 1
@@ -101,43 +107,75 @@ class BranchAgent(QAgent):
         return self.after if self.after in available else 0
 
 
-def branch(task: tuple[int, float, int, int, float, str | None, bool]) -> dict:
-    """One branch: (seed, branch time s, decision index, action, horizon s, agent config,
-    sustain) -> the states of its transitions and their rewards, in order, with the
-    paper's reward and without its clip at 0 (the same runs: the clip changes no action)."""
-    seed, at_s, at, action, horizon_s, config_path, sustain = task
+def seed_branches(task: tuple) -> list[dict]:
+    """The branches of one seed: (seed, branch times s, actions, horizon s, agent config,
+    sustain) -> for each time and action, in that order, the states of the branch's
+    transitions and their rewards, with the paper's reward and without its clip at 0 (the
+    same runs: the clip changes no action).
+
+    One training episode of the seed runs, exploring as training does; at each branch
+    time one branch per action is forked off it (:mod:`sim_ros.branching`), so every
+    branch of a point continues the same traffic exactly. A branch takes its action there,
+    holds (or sustains) after it, and ends a cycle after ``horizon`` s (the readings that
+    give the reward of the last decision in it)."""
+    seed, times_s, actions, horizon_s, config_path, sustain = task
     config = load_agent_config(config_path)
     unclipped = dataclasses.replace(config, reward_clip_at_zero=False)
     book = load_scenarios()
     scenario = book.get(config.scenario)
     plan = realise(scenario, seed)
-    # stop the run a little after the horizon: the branches of a point share the length
     plan = dataclasses.replace(plan, scenario=dataclasses.replace(
-        plan.scenario, duration_s=min(plan.scenario.duration_s, at_s + horizon_s + CYCLE_S)))
+        plan.scenario,
+        duration_s=min(plan.scenario.duration_s, max(times_s) + horizon_s + CYCLE_S)))
     agent = BranchAgent(QTable(config.spec(), config.gamma, config.tolerance),
-                        exploration_rng(seed), at, action, sustain)
+                        exploration_rng(seed), at=sys.maxsize, action=0, sustain=sustain)
     controller = QLearningController(agent, config, learning=True, learn_online=False)
     readings: list = []   # the section's reading of every cycle from the warm-up's end
     in_system: list[int] = []   # vehicles under way or waiting to enter, at those cycles
+    stop: dict = {}   # in a branch: where it ends, s
+
+    def result() -> dict:
+        at = agent.at
+        # decision j is taken on readings[j]; its reward is that of readings[j + 1]
+        paper = [section_reward(r, config) for r in readings[1:]]
+        if [x for x in paper if x is not None] != [float(t.reward)
+                                                   for t in controller.transitions]:
+            raise RuntimeError(f'seed {seed}: the rewards from the readings are not the '
+                               'agent\'s')
+        return dict(seed=seed, at=at, action=agent.action, unavailable=agent.unavailable,
+                    demand_factor=plan.demand_factor, incident=plan.incident is not None,
+                    states=[tuple(t.state) for t in controller.transitions],
+                    density=float(readings[at].density_veh_km), in_system=list(in_system),
+                    rewards={'paper': paper,
+                             'unclipped': [section_reward(r, unclipped)
+                                           for r in readings[1:]]})
 
     def on_cycle(sim, sections, intersections) -> None:
-        if sim.time_s + 1e-9 >= scenario.warmup_s:
+        t = float(sim.time_s)
+        if t + 1e-9 >= scenario.warmup_s:
             readings.append(sections[0])
             in_system.append(sum(1 for v in sim.passages if math.isnan(v.arrive_s))
                              + sim.pending_vehicles())
+        if branches.in_branch or not any(abs(t - x) < 1e-6 for x in times_s):
+            return
+        at = len(readings) - 1   # the decision on this cycle's readings
+        if agent.calls != at:
+            raise RuntimeError(f'seed {seed}: {agent.calls} decisions before the one on '
+                               f'readings {at}')
+        for a in actions:
+            if branches.split():
+                agent.branch_at(at, a)
+                stop['s'] = t + horizon_s + CYCLE_S
+                return
 
-    run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
-        RunHooks(on_cycle=on_cycle))
-    # decision j is taken on readings[j]; its reward is that of readings[j + 1]
-    paper = [section_reward(r, config) for r in readings[1:]]
-    if [x for x in paper if x is not None] != [float(t.reward) for t in controller.transitions]:
-        raise RuntimeError(f'seed {seed}: the rewards from the readings are not the agent\'s')
-    return dict(seed=seed, at=at, action=action, unavailable=agent.unavailable,
-                demand_factor=plan.demand_factor, incident=plan.incident is not None,
-                states=[tuple(t.state) for t in controller.transitions],
-                density=float(readings[at].density_veh_km), in_system=in_system,
-                rewards={'paper': paper,
-                         'unclipped': [section_reward(r, unclipped) for r in readings[1:]]})
+    def on_commands(time_s, sections, commands) -> None:
+        if branches.in_branch and time_s + 1e-9 >= stop['s']:
+            branches.finish(result())
+
+    with Branches() as branches:
+        run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
+            RunHooks(on_cycle=on_cycle, on_commands=on_commands))
+    return branches.results
 
 
 def discounted(rewards: Sequence[float], start: int, k: int, gamma: float) -> float:
@@ -252,15 +290,17 @@ def main(argv: Sequence[str] = None) -> int:
     scenario = book.get(config.scenario)
     load_network(scenario.network)   # build once, before the workers
     actions = [0] + [a for a in args.actions if a != 0]
-    tasks = []
-    for seed in args.seeds:
-        for minute in args.minutes:
-            at = int(round((60.0 * minute - scenario.warmup_s) / CYCLE_S))
-            tasks += [(seed, 60.0 * minute, at, a, max(args.horizons) * CYCLE_S, args.config,
-                       args.sustain) for a in actions]
+    times_s = [60.0 * m for m in args.minutes]
+    for m, t in zip(args.minutes, times_s):
+        j = (t - scenario.warmup_s) / CYCLE_S
+        if j < 0 or abs(j - round(j)) > 1e-9:
+            p.error(f'--minutes {m:g}: not a control cycle after the warm-up (every '
+                    f'{CYCLE_S:g} s from {scenario.warmup_s / 60.0:g} min)')
     ctx = multiprocessing.get_context('fork')
     with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
-        results = list(pool.map(branch, tasks))
+        results = [r for rs in pool.map(seed_branches, [
+            (seed, times_s, actions, max(args.horizons) * CYCLE_S, args.config, args.sustain)
+            for seed in args.seeds]) for r in rs]
     points: dict[tuple[int, int], dict[int, dict]] = {}
     for r in results:
         points.setdefault((r['seed'], r['at']), {})[r['action']] = r
@@ -273,7 +313,7 @@ def main(argv: Sequence[str] = None) -> int:
                                  'same traffic before the branch; the runs are not paired')
     after = "the action's meter and advice kept on" if args.sustain else 'hold'
     print(f'{len(points)} branch points ({len(args.seeds)} seeds x minutes '
-          f'{", ".join(f"{m:g}" for m in args.minutes)}), {len(results)} runs, every '
+          f'{", ".join(f"{m:g}" for m in args.minutes)}), {len(results)} branches, every '
           f'branch of a point the same up to it; gamma = {config.gamma}; after the branch: '
           f'{after}')
     print('\n| seed | decision | demand | incident | density at the branch (veh/km) | '

@@ -133,10 +133,10 @@ def test_the_branch_agent_explores_as_training_until_its_branch_then_holds():
 @pytest.mark.requires_sumo
 def test_the_branches_of_a_point_see_the_same_traffic_until_the_branch():
     # common random numbers: the same seed gives the same states and rewards before the
-    # branch whatever is done at it (a 7-minute cut of a training episode, branch at 6)
-    from bench_action_effect import branch
-    hold = branch((2, 360.0, 2, 0, 30.0, None, False))
-    red = branch((2, 360.0, 2, 14, 30.0, None, False))
+    # branch whatever is done at it (branches forked at minute 6 of one training episode)
+    from bench_action_effect import seed_branches
+    hold, red = seed_branches((2, [360.0], [0, 14], 30.0, None, False))
+    assert (hold['at'], hold['action'], red['at'], red['action']) == (2, 0, 2, 14)
     assert len(hold['states']) == len(red['states']) >= 3
     assert red['states'][:3] == hold['states'][:3]
     for variant in ('paper', 'unclipped'):
