@@ -265,6 +265,18 @@ def _label(a: int) -> str:
             f'LC {"on" if act.lc_on else "off"}')
 
 
+def branch_times(parser: argparse.ArgumentParser, minutes: Sequence[float],
+                 warmup_s: float) -> list[float]:
+    """The branch times of ``--minutes``, s; a parser error for one that is not a control
+    cycle after the warm-up."""
+    for m in minutes:
+        j = (60.0 * m - warmup_s) / CYCLE_S
+        if j < 0 or abs(j - round(j)) > 1e-9:
+            parser.error(f'--minutes {m:g}: not a control cycle after the warm-up (every '
+                         f'{CYCLE_S:g} s from {warmup_s / 60.0:g} min)')
+    return [60.0 * m for m in minutes]
+
+
 def main(argv: Sequence[str] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--seeds', type=int, nargs='+', default=list(DEFAULT_SEEDS),
@@ -290,12 +302,7 @@ def main(argv: Sequence[str] = None) -> int:
     scenario = book.get(config.scenario)
     load_network(scenario.network)   # build once, before the workers
     actions = [0] + [a for a in args.actions if a != 0]
-    times_s = [60.0 * m for m in args.minutes]
-    for m, t in zip(args.minutes, times_s):
-        j = (t - scenario.warmup_s) / CYCLE_S
-        if j < 0 or abs(j - round(j)) > 1e-9:
-            p.error(f'--minutes {m:g}: not a control cycle after the warm-up (every '
-                    f'{CYCLE_S:g} s from {scenario.warmup_s / 60.0:g} min)')
+    times_s = branch_times(p, args.minutes, scenario.warmup_s)
     ctx = multiprocessing.get_context('fork')
     with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
         results = [r for rs in pool.map(seed_branches, [

@@ -50,7 +50,8 @@ from typing import Callable, Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench_action_effect import discounted, vehicle_hours_change  # noqa: E402
+from bench_action_effect import (branch_times, discounted,  # noqa: E402
+                                 vehicle_hours_change)
 from ftc_contracts.control import (CONTROL_CYCLE_S as CYCLE_S, Commands,  # noqa: E402
                                    SectionCommand)
 from ftc_eval.report import mean_ci  # noqa: E402
@@ -263,12 +264,7 @@ def main(argv: Sequence[str] = None) -> int:
     book = load_scenarios()
     scenario = book.get(args.scenario)
     load_network(scenario.network)   # build once, before the workers
-    times_s = [60.0 * m for m in args.minutes]
-    for m, t in zip(args.minutes, times_s):
-        j = (t - scenario.warmup_s) / CYCLE_S
-        if j < 0 or abs(j - round(j)) > 1e-9:
-            p.error(f'--minutes {m:g}: not a control cycle after the warm-up (every '
-                    f'{CYCLE_S:g} s from {scenario.warmup_s / 60.0:g} min)')
+    times_s = branch_times(p, args.minutes, scenario.warmup_s)
     ctx = multiprocessing.get_context('fork')
     with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
         runs = list(pool.map(seed_runs, [

@@ -261,3 +261,14 @@ def test_a_release_branch_is_forked_off_its_base_and_releases_the_held_limit():
     assert [c['limit'][1] for c in rel['cycles'][at:]] == [120.0, 120.0, 100.0, 100.0]
     assert any(b['density'] != r['density'] for b, r in zip(base['cycles'][at + 1:],
                                                              rel['cycles'][at + 1:]))
+
+
+def test_a_branch_time_must_be_a_control_cycle_after_the_warm_up(capsys):
+    import argparse
+    from bench_action_effect import branch_times
+    parser = argparse.ArgumentParser(prog='bench')
+    assert branch_times(parser, [10, 15.5], 300.0) == [600.0, 930.0]
+    for bad in (15.2, 4):
+        with pytest.raises(SystemExit):
+            branch_times(parser, [10, bad], 300.0)
+        assert f'--minutes {bad:g}: not a control cycle' in capsys.readouterr().err
