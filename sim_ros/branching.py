@@ -5,8 +5,8 @@ it: the vehicles, their random number streams, the insertion queue, the seam's a
 controller's Python state. A branch made at a control cycle therefore sees exactly the
 traffic the run would have seen, until it does something else (common random numbers
 without replaying the run up to the point). SUMO's own ``saveState``/``loadState`` does not
-give that here: it drops the vehicles waiting to enter and the rest of the ``<flow>``
-demand, and two loads of one state part at the next step.
+give that here: a load drops the vehicles waiting to enter, and two loads of one state part
+at the next step.
 
 Use it around a run whose hooks split it::
 
