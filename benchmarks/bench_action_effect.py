@@ -154,8 +154,7 @@ def seed_branches(task: tuple) -> list[dict]:
         t = float(sim.time_s)
         if t + 1e-9 >= scenario.warmup_s:
             readings.append(sections[0])
-            in_system.append(sum(1 for v in sim.passages if math.isnan(v.arrive_s))
-                             + sim.pending_vehicles())
+            in_system.append(vehicles_in_system(sim))
         if branches.in_branch or not any(abs(t - x) < 1e-6 for x in times_s):
             return
         at = len(readings) - 1   # the decision on this cycle's readings
@@ -176,6 +175,11 @@ def seed_branches(task: tuple) -> list[dict]:
         run(RunSetup(plan, book, net=load_network(scenario.network)), controller,
             RunHooks(on_cycle=on_cycle, on_commands=on_commands))
     return branches.results
+
+
+def vehicles_in_system(sim) -> int:
+    """The vehicles under way (every passage not yet arrived) or waiting to enter."""
+    return sum(1 for v in sim.passages if math.isnan(v.arrive_s)) + sim.pending_vehicles()
 
 
 def discounted(rewards: Sequence[float], start: int, k: int, gamma: float) -> float:

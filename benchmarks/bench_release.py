@@ -51,7 +51,7 @@ from typing import Callable, Sequence
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_action_effect import (branch_times, discounted,  # noqa: E402
-                                 vehicle_hours_change)
+                                 vehicle_hours_change, vehicles_in_system)
 from ftc_contracts.control import (CONTROL_CYCLE_S as CYCLE_S, Commands,  # noqa: E402
                                    SectionCommand)
 from ftc_eval.report import mean_ci  # noqa: E402
@@ -163,8 +163,7 @@ def seed_runs(task: tuple) -> tuple[dict, list[dict]]:
                 density={r.index: float(r.density_veh_km) for r in sections},
                 paper={r.index: section_reward(r, config) for r in sections},
                 unclipped={r.index: section_reward(r, unclipped) for r in sections},
-                in_system=sum(1 for v in sim.passages if math.isnan(v.arrive_s))
-                + sim.pending_vehicles()))
+                in_system=vehicles_in_system(sim)))
         t = float(sim.time_s)
         if branches.in_branch or not any(abs(t - x) < 1e-6 for x in times_s):
             return
