@@ -186,14 +186,24 @@ def test_the_released_limit_sets_one_section_for_its_cycles_only():
     # a branch forked off the base picks its sections from the commands at its first cycle
     seen = []
     picked = Released(Law(), (), 'speed_limit_kmh', 100.0, 900.0, 960.0,
-                      pick=lambda by: seen.append(sorted(by)) or [2])
+                      pick=lambda c: seen.append(sorted(c.sections)) or [2])
     assert picked.act(870.0, []).sections[2].speed_limit_kmh == 60.0 and not seen
     assert picked.act(900.0, []).sections[2].speed_limit_kmh == 100.0
     assert picked.act(930.0, []).sections[2].speed_limit_kmh == 100.0
     assert seen == [[1, 2]] and picked.sections == (2,)
-    nothing = Released(Law(), (), 'speed_limit_kmh', 100.0, 900.0, 960.0, pick=lambda by: [])
+    nothing = Released(Law(), (), 'speed_limit_kmh', 100.0, 900.0, 960.0, pick=lambda c: [])
     assert nothing.act(900.0, []).sections[2].speed_limit_kmh == 60.0
     assert nothing.sections == ()
+    # the upstream sign released: v0 set, the sections' commands kept
+    sign = Released(Law(), (), 'upstream_speed_kmh', 100.0, 900.0, 960.0,
+                    pick=lambda c: [1] if c.upstream_speed_kmh < 100.0 else [])
+    assert sign.act(870.0, []).upstream_speed_kmh == 90.0
+    released = sign.act(900.0, [])
+    assert released.upstream_speed_kmh == 100.0 and sign.sections == (1,)
+    assert released.sections == Law().act(900.0, []).sections
+    assert sign.act(960.0, []).upstream_speed_kmh == 90.0
+    assert Released(Law(), (), 'upstream_speed_kmh', 100.0, 0.0, 1e9).act(
+        900.0, []).upstream_speed_kmh == 90.0
 
 
 def test_the_base_holds_a_section_where_its_limit_is_low_or_its_meter_red():
@@ -203,6 +213,11 @@ def test_the_base_holds_a_section_where_its_limit_is_low_or_its_meter_red():
     assert controlled(cycle, 'limit', 100.0) == [2, 3]
     assert controlled(cycle, 'limit', 80.0) == [2]
     assert controlled(cycle, 'meter', 100.0) == [1]
+    # the sign: held below the release, and then its own reward is the first section's
+    assert controlled(cycle, 'sign', 100.0) == []
+    assert controlled(dict(cycle, sign=90.0), 'sign', 100.0) == [1]
+    assert controlled(dict(cycle, sign=100.0), 'sign', 100.0) == []
+    assert controlled(dict(cycle, sign=None), 'sign', 100.0) == []
 
 
 def test_the_upstream_limit_differences_by_scope():
@@ -246,9 +261,9 @@ def test_the_upstream_limit_differences_by_scope():
 def test_a_release_branch_is_forked_off_its_base_and_releases_the_held_limit():
     # the feedback law on the smoke run holds its section at 100 km/h, below the 120 km/h
     # release: the branch forked at 240 s raises it for 2 cycles and ends 3 cycles later
-    from bench_release import seed_runs
-    base, rels = seed_runs(('smoke', 3, 'feedback', None, [240.0], 'limit', 120.0, False, 2,
-                            [1, 2]))
+    from bench_release import Task, seed_runs
+    base, rels = seed_runs(Task('smoke', 3, 'feedback', None, (240.0,), 'limit', 120.0,
+                                cycles=2, horizons=(1, 2)))
     (rel,) = rels
     assert rel['sections'] == (1,) and rel['start_s'] == 240.0 and base['sections'] == ()
     times = [c['time_s'] for c in rel['cycles']]
@@ -261,6 +276,77 @@ def test_a_release_branch_is_forked_off_its_base_and_releases_the_held_limit():
     assert [c['limit'][1] for c in rel['cycles'][at:]] == [120.0, 120.0, 100.0, 100.0]
     assert any(b['density'] != r['density'] for b, r in zip(base['cycles'][at + 1:],
                                                              rel['cycles'][at + 1:]))
+
+
+@pytest.mark.requires_sumo
+def test_a_sign_release_branch_raises_the_upstream_sign_and_only_where_it_is_held(
+        monkeypatch):
+    # a controller that holds the upstream sign at 40 km/h from 240 s on the smoke run: a
+    # branch at 210 s finds nothing held and is dropped; the one at 240 s raises the sign
+    # to 100 km/h for 2 cycles, every section's command kept
+    import bench_release
+    from ftc_contracts.control import Commands, SectionCommand
+
+    class Sign:
+        name = 'sign'
+
+        def reset(self, layout):
+            pass
+
+        def act(self, time_s, sections, intersections=(), signals=()):
+            return Commands(sections={r.index: SectionCommand(100.0, 0.0, False)
+                                      for r in sections},
+                            upstream_speed_kmh=40.0 if time_s >= 240.0 else 100.0)
+
+    monkeypatch.setitem(bench_release.CONTROLLERS, 'sign', Sign)
+    base, rels = bench_release.seed_runs(bench_release.Task(
+        'smoke', 3, 'sign', None, (210.0, 240.0), 'sign', cycles=2, horizons=(1, 4)))
+    (rel,) = rels
+    assert rel['start_s'] == 240.0 and rel['sections'] == (1,)
+    at = [c['time_s'] for c in base['cycles']].index(240.0)
+    assert [c['sign'] for c in base['cycles'][at:]] == [40.0] * 6
+    assert [c['sign'] for c in rel['cycles'][at:]] == [100.0, 100.0] + [40.0] * 4
+    assert all(b['limit'] == r['limit'] and b['red'] == r['red']
+               for b, r in zip(base['cycles'], rel['cycles']))
+    assert base['cycles'][:at] == rel['cycles'][:at]   # readings and commands alike
+    assert base['cycles'][at]['density'] == rel['cycles'][at]['density']
+    assert any(b['density'] != r['density'] for b, r in zip(base['cycles'][at + 1:],
+                                                             rel['cycles'][at + 1:]))
+
+
+@pytest.mark.requires_sumo
+def test_onset_branches_run_to_the_end_and_give_the_whole_run_s_change(monkeypatch):
+    # the sign held at 40 km/h from 240 s: with onsets only 240 s is a branch point (at
+    # 270 s the base held it the cycle before); to the run's end (600 s, the smoke run has
+    # no cooldown), not the horizon's, the base and the branch give their TTS and T_t, and
+    # the release changes them
+    import bench_release
+    from ftc_contracts.control import Commands, SectionCommand
+
+    class Sign:
+        name = 'sign'
+
+        def reset(self, layout):
+            pass
+
+        def act(self, time_s, sections, intersections=(), signals=()):
+            return Commands(sections={r.index: SectionCommand(100.0, 0.0, False)
+                                      for r in sections},
+                            upstream_speed_kmh=40.0 if time_s >= 240.0 else 100.0)
+
+    monkeypatch.setitem(bench_release.CONTROLLERS, 'sign', Sign)
+    base, rels = bench_release.seed_runs(bench_release.Task(
+        'smoke', 3, 'sign', None, (240.0, 270.0), 'sign', cycles=4, horizons=(1,),
+        onsets=True, to_end=True))
+    (rel,) = rels
+    assert rel['start_s'] == 240.0
+    assert base['cycles'][-1]['time_s'] == rel['cycles'][-1]['time_s'] == 600.0
+    change = bench_release._run_change(base, rel)
+    assert np.isfinite(change['tts_veh_h']) and change['tts_veh_h'] != 0.0
+    assert change['travel_time_min'] == base['travel_time_min'] - rel['travel_time_min']
+    assert change['unfinished'] == rel['unfinished'] >= 0
+    # runs cut at the horizon give no whole-run change
+    assert np.isnan(bench_release._run_change({}, rel)['tts_veh_h'])
 
 
 def test_a_branch_time_must_be_a_control_cycle_after_the_warm_up(capsys):
