@@ -432,12 +432,19 @@ def main(argv: Sequence[str] = None) -> int:
             b['unfinished'] for b in bases.values())
         print(f"\nthe whole run, base - released (< 0: the base's {args.release} saves time; "
               f'{left} vehicles of the window unfinished in the base runs and the branches):')
-        print('\n| branches | TTS (veh-h) | T_t (min) | lower TTS with the base\'s command |')
-        print('|---:|---:|---:|---:|')
-        tts = [r['run']['tts_veh_h'] for r in rows]
-        print(f'| {len(rows)} | {_cells(tts, 1)} | '
-              f'{_cells([r["run"]["travel_time_min"] for r in rows], 2)} | '
-              f'{sum(1 for v in tts if v < 0)} of {len(tts)} |')
+        print('\n| branches | n | TTS (veh-h) | T_t (min) | lower TTS with the base\'s command |')
+        print('|---|---:|---:|---:|---:|')
+        first = {}
+        for r in rows:   # rows are in time order within a seed
+            first.setdefault(r['seed'], id(r))
+        for name, group in (('all', rows),
+                            ("each seed's first", [r for r in rows if id(r) in first.values()]),
+                            ('the later ones', [r for r in rows
+                                                if id(r) not in first.values()])):
+            tts = [r['run']['tts_veh_h'] for r in group]
+            print(f'| {name} | {len(group)} | {_cells(tts, 1)} | '
+                  f'{_cells([r["run"]["travel_time_min"] for r in group], 2)} | '
+                  f'{sum(1 for v in tts if v < 0)} of {len(tts)} |')
     return 0
 
 
