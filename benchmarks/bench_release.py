@@ -113,6 +113,7 @@ class Released:
         self.name = inner.name
 
     def reset(self, layout) -> None:
+        self.lanes = {c.index: c.lanes for c in layout.sections}   # mainline lanes
         self.inner.reset(layout)
 
     def act(self, time_s: float, sections, intersections=(), signals=()) -> Commands:
@@ -183,6 +184,7 @@ def seed_runs(task: Task) -> tuple[dict, list[dict]]:
         task.times_s)
     config = load_agent_config(task.config)
     unclipped = dataclasses.replace(config, reward_clip_at_zero=False)
+    critical_veh_km_lane = config.upstream_vsl.critical_density_veh_km_lane
     book = load_scenarios()
     scenario = book.get(task.scenario)
     length_s = math.inf if task.to_end else (max(horizons) + 1) * CYCLE_S
@@ -230,7 +232,9 @@ def seed_runs(task: Task) -> tuple[dict, list[dict]]:
                 density={r.index: float(r.density_veh_km) for r in sections},
                 paper={r.index: section_reward(r, config) for r in sections},
                 unclipped={r.index: section_reward(r, unclipped) for r in sections},
-                in_system=vehicles_in_system(sim)))
+                in_system=vehicles_in_system(sim),
+                critical=[r.index for r in sections if r.density_veh_km + 1e-9
+                          >= critical_veh_km_lane * controller.lanes[r.index]]))
         t = float(sim.time_s)
         if branches.in_branch or not any(abs(t - x) < 1e-6 for x in times_s):
             return
@@ -378,7 +382,7 @@ def main(argv: Sequence[str] = None) -> int:
                          limits=[c['limit'][i] for i in group],
                          reds=[c['red'][i] for i in group], sign=c['sign'],
                          densities=[c['density'][i] for i in group],
-                         run=_run_change(base, rel),
+                         critical=c['critical'], run=_run_change(base, rel),
                          d=point_differences(base, rel, at, group, order, args.horizons,
                                              config.gamma)))
     held = {'limit': f'a limit below {args.release_kmh:g} km/h, set to it',
@@ -395,10 +399,10 @@ def main(argv: Sequence[str] = None) -> int:
           f'downstream: {order}')
     sign = args.release == 'sign'
     print('\n| seed | minute | sections | limits (km/h) | reds (s) | densities (veh/km) |'
-          + (' sign (km/h) |' if sign else '')
+          + (' sign (km/h) | at the critical density |' if sign else '')
           + (' TTS base - released (veh-h) | T_t base - released (min) |' if args.to_end
              else ''))
-    print('|---:|---:|---|---|---|---|' + ('---:|' if sign else '')
+    print('|---:|---:|---|---|---|---|' + ('---:|---|' if sign else '')
           + ('---:|---:|' if args.to_end else ''))
     for r in rows:
         minute = (bases[r['seed']]['cycles'][r['at']]['time_s']) / 60.0
@@ -406,7 +410,8 @@ def main(argv: Sequence[str] = None) -> int:
               f'{", ".join(f"{v:g}" for v in r["limits"])} | '
               f'{", ".join("-" if v is None else f"{v:g}" for v in r["reds"])} | '
               f'{", ".join(f"{v:.0f}" for v in r["densities"])} |'
-              + (f' {r["sign"]:g} |' if sign else '')
+              + (f' {r["sign"]:g} | {", ".join(map(str, r["critical"])) or "-"} |'
+                 if sign else '')
               + (f' {r["run"]["tts_veh_h"]:+.1f} | {r["run"]["travel_time_min"]:+.2f} |'
                  if args.to_end else ''))
     head = ' | '.join(f'K = {k}' for k in args.horizons)
@@ -437,10 +442,15 @@ def main(argv: Sequence[str] = None) -> int:
         first = {}
         for r in rows:   # rows are in time order within a seed
             first.setdefault(r['seed'], id(r))
-        for name, group in (('all', rows),
-                            ("each seed's first", [r for r in rows if id(r) in first.values()]),
-                            ('the later ones', [r for r in rows
-                                                if id(r) not in first.values()])):
+        groups = [('all', rows),
+                  ("each seed's first", [r for r in rows if id(r) in first.values()]),
+                  ('the later ones', [r for r in rows if id(r) not in first.values()])]
+        if sign:   # where the sign's bottleneck lay: its own section, or downstream only
+            groups += [(f'section {order[0]} at the critical density',
+                        [r for r in rows if order[0] in r['critical']]),
+                       ('only sections downstream of it',
+                        [r for r in rows if r['critical'] and order[0] not in r['critical']])]
+        for name, group in groups:
             tts = [r['run']['tts_veh_h'] for r in group]
             print(f'| {name} | {len(group)} | {_cells(tts, 1)} | '
                   f'{_cells([r["run"]["travel_time_min"] for r in group], 2)} | '

@@ -341,6 +341,10 @@ def test_onset_branches_run_to_the_end_and_give_the_whole_run_s_change(monkeypat
     (rel,) = rels
     assert rel['start_s'] == 240.0
     assert base['cycles'][-1]['time_s'] == rel['cycles'][-1]['time_s'] == 600.0
+    # the sections at their critical density (28.1 veh/km/lane), cycle by cycle
+    critical = [c['critical'] for c in base['cycles']]
+    assert all(c == ([1] if d[1] >= 28.1 * 5 else []) for c, d in zip(
+        critical, (c['density'] for c in base['cycles'])))
     change = bench_release._run_change(base, rel)
     assert np.isfinite(change['tts_veh_h']) and change['tts_veh_h'] != 0.0
     assert change['travel_time_min'] == base['travel_time_min'] - rel['travel_time_min']
