@@ -397,6 +397,41 @@ def test_confirm_cycles_holds_the_sign_until_a_bottleneck_is_read_that_many_cycl
         load_agent_config(bad)
 
 
+def test_merge_reach_limits_the_merges_the_sign_acts_on_to_the_first_sections(tmp_path):
+    from ftc_contracts.config import ConfigError
+    # section 3 at 150 veh/km (>= 5 x 28.1): a merge bottleneck, for the paper's sign
+    d, lanes, free = [50.0, 50.0, 150.0], [5, 5, 5], [0, 0, 0]
+    assert bottleneck_case(d, lanes, free, 28.1) is BottleneckCase.NO_CAPACITY_DROP
+    assert bottleneck_case(d, lanes, free, 28.1, merge_reach_sections=3) \
+        is BottleneckCase.NO_CAPACITY_DROP
+    # beyond the reach of a sign that counts the first one or two sections' merges
+    for reach in (1, 2):
+        assert bottleneck_case(d, lanes, free, 28.1, merge_reach_sections=reach) \
+            is BottleneckCase.NONE
+    assert bottleneck_case([150.0, 50.0, 50.0], lanes, free, 28.1,
+                           merge_reach_sections=1) is BottleneckCase.NO_CAPACITY_DROP
+    # the incident counts wherever it is: a closed lane in section 3 that queues
+    assert bottleneck_case(d, lanes, [0, 0, 1], 28.1, merge_reach_sections=1) \
+        is BottleneckCase.CAPACITY_DROP
+    # the sign: the merge of section 2 moves it only with a reach of 2 or more
+    near = [_reading(50.0), _reading(150.0)]
+    one = _sign('queue')
+    one.config = dataclasses.replace(one.config, merge_reach_sections=1)
+    assert one.step(near, [5, 5])[0] == 100.0 and one.case is BottleneckCase.NONE
+    two = _sign('queue')
+    two.config = dataclasses.replace(two.config, merge_reach_sections=2)
+    assert two.step(near, [5, 5])[0] == 90.0
+    # read from the upstream_vsl section; absent: None (every section); below 1 refused
+    assert load_agent_config().upstream_vsl.merge_reach_sections is None
+    assert UpstreamVslConfig().merge_reach_sections is None
+    path = agent_yaml(tmp_path / 'one.yaml', upstream_vsl=dict(merge_reach_sections=1))
+    assert load_agent_config(path).upstream_vsl.merge_reach_sections == 1
+    for bad in (0, 1.5, 'first'):
+        path = agent_yaml(tmp_path / 'bad.yaml', upstream_vsl=dict(merge_reach_sections=bad))
+        with pytest.raises(ConfigError, match=r'upstream_vsl\.merge_reach_sections'):
+            load_agent_config(path)
+
+
 def test_a_merge_density_below_critical_counts_a_merge_before_it_breaks_down(tmp_path):
     from ftc_contracts.config import ConfigError
     early = dict(merge_density_veh_km_lane=26.0)      # 26 x 5 = 130 veh/km

@@ -163,7 +163,8 @@ def _upstream_vsl(up: Section) -> UpstreamVslConfig:
     up.reject_unknown({'enabled', 'backward_wave_speed_kmh', 'jam_density_veh_km_lane',
                        'critical_density_veh_km_lane', 'l0_margin', 'l0_min_m',
                        'speed_min_kmh', 'lane_drop_offset_m', 'activation',
-                       'during_incident', 'merge_density_veh_km_lane', 'confirm_cycles'})
+                       'during_incident', 'merge_density_veh_km_lane', 'confirm_cycles',
+                       'merge_reach_sections'})
     speed_min = up.number('speed_min_kmh', min=SPEED_LIMIT_STEP_KMH, max=SPEED_LIMIT_MAX_KMH)
     steps = speed_min / SPEED_LIMIT_STEP_KMH
     if abs(steps - round(steps)) > 1e-9:
@@ -180,7 +181,9 @@ def _upstream_vsl(up: Section) -> UpstreamVslConfig:
         during_incident=up.boolean('during_incident', True),
         merge_density_veh_km_lane=(up.number('merge_density_veh_km_lane', min=1)
                                    if 'merge_density_veh_km_lane' in up else None),
-        confirm_cycles=up.integer('confirm_cycles', 1, min=1))
+        confirm_cycles=up.integer('confirm_cycles', 1, min=1),
+        merge_reach_sections=(up.integer('merge_reach_sections', min=1)
+                              if 'merge_reach_sections' in up else None))
 
 
 # state_bins key -> DiscretisationSpec field; each value is [first, last, step].

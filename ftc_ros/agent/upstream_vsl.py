@@ -190,7 +190,8 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
                     closed_lanes: Sequence[int],
                     critical_density_veh_km_lane: float, *,
                     activation: str = 'queue',
-                    merge_density_veh_km_lane: float | None = None) -> BottleneckCase:
+                    merge_density_veh_km_lane: float | None = None,
+                    merge_reach_sections: int | None = None) -> BottleneckCase:
     """The corridor's bottleneck situation from one cycle of section readings.
 
     A section whose density reaches its critical density (per lane x lanes) is an active
@@ -201,8 +202,8 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
     upstream of its own is active (its own if it is the first section; until then the
     incident's own section is not a bottleneck either), with 'closed_lane' from the
     closure on.  Otherwise a section at or above ``merge_density_veh_km_lane`` (per lane x
-    lanes; None: the critical density) is a bottleneck without capacity drop; otherwise
-    there is none.
+    lanes; None: the critical density) is a bottleneck without capacity drop, among the
+    first ``merge_reach_sections`` sections only (None: any); otherwise there is none.
     """
     if activation not in ACTIVATIONS:
         raise ValueError(f'activation must be one of {ACTIVATIONS}, got {activation!r}')
@@ -217,6 +218,8 @@ def bottleneck_case(densities_veh_km: Sequence[float], lanes: Sequence[int],
         active = _active(densities_veh_km, lanes, merge_density_veh_km_lane)
     if closed and activation == 'spillback':
         active[closed[0]] = False  # the incident's queue, still inside its own section
+    if merge_reach_sections is not None:
+        active = active[:merge_reach_sections]   # merges beyond the sign's reach
     if any(active):
         return BottleneckCase.NO_CAPACITY_DROP
     return BottleneckCase.NONE
@@ -293,6 +296,9 @@ class UpstreamVslConfig:
         confirm_cycles: Cycles in a row a bottleneck must be read before the sign acts
             on it (1, the paper's: on the first).  2 is a detector debounce: a section
             that touches its critical density for one cycle does not slow the zone.
+        merge_reach_sections: The sections, counted from the first (the one the sign's
+            zone feeds), whose merges the sign acts on; None (the paper's): every
+            section.  The incident counts wherever it is.
     """
 
     enabled: bool = True
@@ -307,6 +313,7 @@ class UpstreamVslConfig:
     during_incident: bool = True
     merge_density_veh_km_lane: float | None = None
     confirm_cycles: int = 1
+    merge_reach_sections: int | None = None
 
 
 class UpstreamVsl:
@@ -361,7 +368,8 @@ class UpstreamVsl:
         case = bottleneck_case([r.density_veh_km for r in sections], lanes,
                                [r.closed_lanes for r in sections],
                                c.critical_density_veh_km_lane, activation=c.activation,
-                               merge_density_veh_km_lane=c.merge_density_veh_km_lane)
+                               merge_density_veh_km_lane=c.merge_density_veh_km_lane,
+                               merge_reach_sections=c.merge_reach_sections)
         if incident_episode and not c.during_incident:
             case = BottleneckCase.NONE    # the incident is the sections' to handle
         self._streak = self._streak + 1 if case is not BottleneckCase.NONE else 0
