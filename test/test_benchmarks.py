@@ -278,6 +278,22 @@ def test_a_release_branch_is_forked_off_its_base_and_releases_the_held_limit():
                                                              rel['cycles'][at + 1:]))
 
 
+class _SignFrom240:
+    """A runner controller for the smoke run: every section at 100 km/h with no red, the
+    upstream sign at 40 km/h from 240 s (100 km/h before)."""
+
+    name = 'sign'
+
+    def reset(self, layout):
+        pass
+
+    def act(self, time_s, sections, intersections=(), signals=()):
+        from ftc_contracts.control import Commands, SectionCommand
+        return Commands(sections={r.index: SectionCommand(100.0, 0.0, False)
+                                  for r in sections},
+                        upstream_speed_kmh=40.0 if time_s >= 240.0 else 100.0)
+
+
 @pytest.mark.requires_sumo
 def test_a_sign_release_branch_raises_the_upstream_sign_and_only_where_it_is_held(
         monkeypatch):
@@ -285,20 +301,7 @@ def test_a_sign_release_branch_raises_the_upstream_sign_and_only_where_it_is_hel
     # branch at 210 s finds nothing held and is dropped; the one at 240 s raises the sign
     # to 100 km/h for 2 cycles, every section's command kept
     import bench_release
-    from ftc_contracts.control import Commands, SectionCommand
-
-    class Sign:
-        name = 'sign'
-
-        def reset(self, layout):
-            pass
-
-        def act(self, time_s, sections, intersections=(), signals=()):
-            return Commands(sections={r.index: SectionCommand(100.0, 0.0, False)
-                                      for r in sections},
-                            upstream_speed_kmh=40.0 if time_s >= 240.0 else 100.0)
-
-    monkeypatch.setitem(bench_release.CONTROLLERS, 'sign', Sign)
+    monkeypatch.setitem(bench_release.CONTROLLERS, 'sign', _SignFrom240)
     base, rels = bench_release.seed_runs(bench_release.Task(
         'smoke', 3, 'sign', None, (210.0, 240.0), 'sign', cycles=2, horizons=(1, 4)))
     (rel,) = rels
@@ -321,20 +324,7 @@ def test_onset_branches_run_to_the_end_and_give_the_whole_run_s_change(monkeypat
     # no cooldown), not the horizon's, the base and the branch give their TTS and T_t, and
     # the release changes them
     import bench_release
-    from ftc_contracts.control import Commands, SectionCommand
-
-    class Sign:
-        name = 'sign'
-
-        def reset(self, layout):
-            pass
-
-        def act(self, time_s, sections, intersections=(), signals=()):
-            return Commands(sections={r.index: SectionCommand(100.0, 0.0, False)
-                                      for r in sections},
-                            upstream_speed_kmh=40.0 if time_s >= 240.0 else 100.0)
-
-    monkeypatch.setitem(bench_release.CONTROLLERS, 'sign', Sign)
+    monkeypatch.setitem(bench_release.CONTROLLERS, 'sign', _SignFrom240)
     base, rels = bench_release.seed_runs(bench_release.Task(
         'smoke', 3, 'sign', None, (240.0, 270.0), 'sign', cycles=4, horizons=(1,),
         onsets=True, to_end=True))
