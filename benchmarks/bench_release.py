@@ -120,13 +120,13 @@ class Released:
         commands = self.inner.act(time_s, sections, intersections, signals)
         if not self.start_s - 1e-9 <= time_s < self.end_s - 1e-9:
             return commands
-        by = dict(commands.sections)
         if self.pick is not None:
             self.sections, self.pick = tuple(self.pick(commands)), None
         if self.field == SIGN:
             if not self.sections:
                 return commands
             return dataclasses.replace(commands, upstream_speed_kmh=self.value)
+        by = dict(commands.sections)
         for i in self.sections:
             if i not in by:
                 raise ValueError(f'the controller commanded no section {i} at {time_s:.0f} s')
@@ -439,12 +439,11 @@ def main(argv: Sequence[str] = None) -> int:
               f'{left} vehicles of the window unfinished in the base runs and the branches):')
         print('\n| branches | n | TTS (veh-h) | T_t (min) | lower TTS with the base\'s command |')
         print('|---|---:|---:|---:|---:|')
-        first = {}
-        for r in rows:   # rows are in time order within a seed
-            first.setdefault(r['seed'], id(r))
+        # rows are in time order within a seed: a seed's first row is its first branch
+        first = [r['seed'] != q['seed'] for q, r in zip([{'seed': None}] + rows, rows)]
         groups = [('all', rows),
-                  ("each seed's first", [r for r in rows if id(r) in first.values()]),
-                  ('the later ones', [r for r in rows if id(r) not in first.values()])]
+                  ("each seed's first", [r for r, f in zip(rows, first) if f]),
+                  ('the later ones', [r for r, f in zip(rows, first) if not f])]
         if sign:   # where the sign's bottleneck lay: its own section, or downstream only
             groups += [(f'section {order[0]} at the critical density',
                         [r for r in rows if order[0] in r['critical']]),
