@@ -318,6 +318,43 @@ def test_nodes_start_with_sigint_at_its_default_under_a_parent_that_ignores_it()
     assert reset == '<built-in function default_int_handler> False'
 
 
+@pytest.mark.parametrize('args, says', [
+    (['-p', 'controler:=nope'], "unknown parameter(s) 'controler' for node 'ftc_agent'"),
+    (['-p', 'learning:=maybe'], "parameter 'learning': "),
+    (['--params-file', 'no/such/params.yaml'], 'error: the ROS arguments: '),
+])
+def test_a_node_refuses_bad_parameters_with_one_line_naming_them(args, says):
+    # a typo, a value of the wrong type, a params file rcl cannot read: exit status 2 and
+    # one error line, before anything starts
+    import subprocess
+    import sys
+    done = subprocess.run([sys.executable, '-m', 'ftc_ros.ros.agent_node', '--ros-args', *args],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert says in done.stdout and 'Traceback' not in done.stdout + done.stderr
+
+
+def test_the_online_loop_refuses_a_count_below_1_before_making_any_folder(tmp_path, capsys):
+    from ftc_ros.ros.online_learning import main
+    for flag in ('--workers', '--max-iterations'):
+        with pytest.raises(SystemExit) as exit_:
+            main(['--out', str(tmp_path / 'loop'), '--scenario', SCENARIO, flag, '0'])
+        assert exit_.value.code == 2
+        assert f'{flag} must be >= 1, got 0' in capsys.readouterr().err
+    assert not (tmp_path / 'loop').exists()
+
+
+def test_a_bring_up_of_an_unknown_scenario_makes_no_folder(tmp_path, monkeypatch):
+    import tempfile
+
+    from ftc_contracts.config import ConfigError
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))
+    with pytest.raises(ConfigError, match="unknown scenario 'nope'"):
+        bring_up('nope', 1, BringupOptions())
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_online_loop_convergence_rule():
     from ftc_ros.ros.online_learning import converged
     h = [dict(travel_time_min=t, onramp_queue_m=q, arterial_queue_m=50.0)

@@ -16,13 +16,35 @@ from ftc_contracts.ros.interfaces import InterfaceError
 Parameter = tuple[str, object, str]
 
 
+class ParameterError(ValueError):
+    """A node's parameters, as given on the command line or in a params file, are wrong: an
+    unknown name or a value of the wrong type. The message names the parameter."""
+
+
 def declare(node, parameters: Iterable[Parameter]) -> dict:
-    """Declare typed parameters with descriptions on ``node``; their values by name."""
+    """Declare typed parameters with descriptions on ``node``; their values by name.
+
+    Raises:
+        ParameterError: An override (``-p NAME:=VALUE`` or a params file) has the wrong type
+            for its parameter, or names a parameter the node does not declare.
+    """
     from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import ParameterException
     values = {}
     for name, default, description in parameters:
-        node.declare_parameter(name, default, ParameterDescriptor(description=description))
+        try:
+            node.declare_parameter(name, default, ParameterDescriptor(description=description))
+        except ParameterException as exc:
+            raise ParameterError(f'parameter {name!r}: {exc}') from None
         values[name] = node.get_parameter(name).value
+    # rclpy keeps the node's overrides without declaring them; one the node never declares
+    # would be ignored in silence. QoS overrides are rclpy's own, read per publisher.
+    unknown = sorted(n for n in getattr(node, '_parameter_overrides', {})
+                     if not node.has_parameter(n) and not n.startswith('qos_overrides.'))
+    if unknown:
+        raise ParameterError(
+            f'unknown parameter(s) {", ".join(map(repr, unknown))} for node '
+            f'{node.get_name()!r}; expected some of: {", ".join(sorted(values))}')
     return values
 
 
@@ -65,7 +87,8 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         spin: ``spin(node, stop)`` spins until it is done or ``stop`` (a
             ``threading.Event``) is set; default :func:`spin_until_stopped`.
         errors: Exceptions that mean bad configuration: printed as one ``error:`` line,
-            exit status 2.
+            exit status 2, as are :class:`ParameterError` and ROS arguments that rcl
+            refuses (a params file it cannot read or parse).
     """
     if help_text is not None and wants_help(args):
         print(help_text)
@@ -76,8 +99,13 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
+    from rclpy._rclpy_pybind11 import RCLError
     stop = threading.Event()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        print(f'error: the ROS arguments: {exc}', flush=True)
+        return 2
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
@@ -85,7 +113,7 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         node = factory()
         (spin or spin_until_stopped)(node, stop)
         return 0
-    except errors as exc:
+    except (ParameterError, *errors) as exc:
         print(f'error: {exc}', flush=True)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
