@@ -29,7 +29,6 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 import concurrent.futures as cf
 import dataclasses
 from dataclasses import dataclass
-import functools
 import hashlib
 import json
 import multiprocessing
@@ -42,8 +41,8 @@ import traceback
 from ftc_contracts.config import ConfigError, config_path
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
-from ftc_ros.baselines.uncoordinated import load_uncoordinated, table_paths
-from ftc_ros.registry import CONTROLLERS, load_coordinated
+from ftc_ros.baselines.uncoordinated import table_paths
+from ftc_ros.registry import CONTROLLERS, with_agent_config
 from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
@@ -118,15 +117,6 @@ def controller_inputs(name: str, agent_config: Path | None = None) -> dict[str, 
     if agent_path.is_file():
         digests['agent.yaml'] = file_digest(agent_path)
     return dict(sorted(digests.items()))
-
-
-def agent_registry(agent_config: Path) -> dict[str, Callable]:
-    """:data:`ftc_ros.registry.CONTROLLERS` with both agents read from ``agent_config``
-    instead of ``config/agent.yaml`` (picklable factories, for the workers)."""
-    config = load_agent_config(agent_config)
-    return dict(CONTROLLERS, ql_coordinated=functools.partial(load_coordinated,
-                                                              str(agent_config)),
-                ql_uncoordinated=functools.partial(load_uncoordinated, None, config))
 
 
 def plan_for(spec: RunSpec, book):
@@ -332,7 +322,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
         agent_config: An ``agent.yaml`` for both agents instead of the shipped one (a
             variant: another fallback, another upstream sign); part of their runs' keys.
             With ``registry`` left None, the agents are built from it
-            (:func:`agent_registry`).
+            (:func:`ftc_ros.registry.with_agent_config`).
         records: Read-only folders of records, read after ``cache_dir``
             (:func:`records_read`); a run found there is not run again, and nothing is
             written to them.
@@ -349,7 +339,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
             raise EvaluationError(f'--records {folder}: not a folder')
     try:
         if registry is None:
-            registry = CONTROLLERS if agent_config is None else agent_registry(agent_config)
+            registry = CONTROLLERS if agent_config is None else with_agent_config(agent_config)
         book = load_scenarios(scenarios_file)
     except ConfigError as exc:
         raise EvaluationError(str(exc)) from exc

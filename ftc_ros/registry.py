@@ -7,6 +7,7 @@ docs/AGENT.md). A new controller is registered here.
 from __future__ import annotations
 
 from collections.abc import Callable
+import functools
 
 from ftc_contracts.control import Controller, NoControl
 
@@ -45,3 +46,19 @@ def _alinea() -> Controller:
 CONTROLLERS: dict[str, Callable[[], Controller]] = {
     'none': NoControl, 'feedback': _feedback, 'ql_uncoordinated': load_uncoordinated,
     'ql_coordinated': _ql_coordinated, 'alinea': _alinea}
+
+
+def with_agent_config(agent_config) -> dict[str, Callable[[], Controller]]:
+    """:data:`CONTROLLERS` with both agents read from ``agent_config`` (a path) instead of
+    ``config/agent.yaml`` (picklable factories, for worker processes).
+
+    Raises:
+        ConfigError: A malformed agent config.
+    """
+    config = load_agent_config(agent_config)
+    return dict(CONTROLLERS, ql_coordinated=functools.partial(load_coordinated,
+                                                              str(agent_config)),
+                ql_uncoordinated=functools.partial(load_uncoordinated, None, config))
+
+#: The controllers that an agent config (``--agent-config``) applies to.
+AGENTS = ('ql_coordinated', 'ql_uncoordinated')

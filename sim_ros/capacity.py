@@ -351,6 +351,11 @@ def main(argv: list[str] | None = None) -> int:
                          onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
                          depart_pos=args.depart_pos, vehicle=vehicle, lc_advice=args.lc_advice,
                          lane_drop=args.lane_drop, onramp_merge=args.onramp_merge)
+    if args.json:
+        try:   # before the runs, so that none is lost to a missing folder
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            p.error(f'--json {args.json}: its folder cannot be made ({exc})')
     results = [measure(b, s, options) for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

@@ -12,7 +12,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_ros.registry import CONTROLLERS, load_coordinated
+from ftc_ros.registry import AGENTS, CONTROLLERS, with_agent_config
 
 from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
@@ -48,8 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--scenarios-file', type=Path, help='alternative scenarios.yaml')
     p.add_argument('--json', type=Path, help='also write the metrics to this JSON file')
     p.add_argument('--agent-config', type=Path,
-                   help="ql_coordinated: an agent.yaml other than the shipped one (e.g. another "
-                        "upstream_vsl speed range)")
+                   help="ql_coordinated or ql_uncoordinated: an agent.yaml other than the "
+                        "shipped one (e.g. another upstream_vsl speed range)")
     p.add_argument('--time-space', type=Path, metavar='DIR',
                    help='write the time-space diagram of each run (PNG) into DIR')
     p.add_argument('--cycle-log', type=Path, metavar='DIR',
@@ -67,15 +67,21 @@ def main(argv: list[str] | None = None) -> int:
         if args.controller not in CONTROLLERS:
             raise ConfigError(f'--controller: unknown controller {args.controller!r}; '
                               f'known: {", ".join(CONTROLLERS)}')
+        if args.agent_config is not None and args.controller not in AGENTS:
+            raise ConfigError(f'--agent-config applies to the agents ({", ".join(AGENTS)}), '
+                              f'not to --controller {args.controller}')
         try:
-            if args.agent_config is not None:
-                if args.controller != 'ql_coordinated':
-                    raise ConfigError('--agent-config applies to --controller ql_coordinated')
-                controller = load_coordinated(args.agent_config)
-            else:
-                controller = CONTROLLERS[args.controller]()
+            controllers = (CONTROLLERS if args.agent_config is None
+                           else with_agent_config(args.agent_config))
+            controller = controllers[args.controller]()
         except (ValueError, FileNotFoundError) as exc:  # a missing or mismatched Q-table
             raise ConfigError(f'--controller {args.controller}: {exc}') from exc
+        for folder in ([args.json.parent] if args.json else []) + [
+                d for d in (args.time_space, args.cycle_log, args.sumo_log) if d is not None]:
+            try:   # before any run, so that no run's output is lost to a missing folder
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise ConfigError(f'{folder}: the output folder cannot be made ({exc})') from exc
         net = load_network(scenario.network)
         rows, out = [], []
         for seed in args.seed or [1]:
@@ -84,7 +90,6 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             log = None
             if args.sumo_log is not None:
-                args.sumo_log.mkdir(parents=True, exist_ok=True)
                 log = args.sumo_log / f'sumo_{scenario.name}_{args.controller}_s{seed}.log'
             cycles = CycleLog() if args.cycle_log is not None else None
             result = run(RunSetup(plan, book, net=net, sumo_log_file=log), controller,

@@ -38,6 +38,27 @@ def test_broken_scenarios_file(tmp_path, capsys):
     assert f'{path}: scenarios.smoke: unknown key' in err and 'duraton_s' in err
 
 
+def test_an_agent_config_is_refused_for_a_controller_that_is_no_agent(capsys):
+    assert main(['--scenario', 'smoke', '--agent-config', str(config_path('agent.yaml'))]) == 2
+    assert capsys.readouterr().err == ('error: --agent-config applies to the agents '
+                                       '(ql_coordinated, ql_uncoordinated), not to '
+                                       '--controller none\n')
+
+
+@pytest.mark.parametrize('controller', ['none', 'ql_uncoordinated'])
+def test_an_output_folder_that_cannot_be_made_is_refused_before_any_run(tmp_path, capsys,
+                                                                         controller):
+    # a file where the folder should be; with the uncoordinated agent, its --agent-config
+    # is taken (the refusal is the folder's)
+    (tmp_path / 'file').write_text('')
+    extra = ['--agent-config', str(config_path('agent.yaml'))] if controller != 'none' else []
+    assert main(['--scenario', 'smoke', '--controller', controller, *extra,
+                 '--json', str(tmp_path / 'file' / 'x.json')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f'error: {tmp_path / "file"}: the output folder cannot be made')
+    assert '# smoke, seed' not in err       # no run was made, so none is lost
+
+
 @pytest.mark.requires_sumo
 def test_smoke_run_prints_the_table_and_writes_json(tmp_path, capsys):
     out_file = tmp_path / 'metrics.json'
@@ -70,7 +91,6 @@ def test_smoke_run_prints_the_table_and_writes_json(tmp_path, capsys):
     assert record['stops'] < 0.1 and 100 < record['co2_g_per_veh_km'] < 300
 
 
-@pytest.mark.requires_sumo
 @pytest.mark.requires_sumo
 def test_cycle_log_has_a_row_per_cycle_with_the_readings_and_commands(tmp_path, capsys):
     assert main(['--scenario', 'smoke', '--controller', 'ql_coordinated',

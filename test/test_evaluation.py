@@ -30,6 +30,8 @@ def test_parse_seeds():
         parse_seeds('-5')
     with pytest.raises(ValueError, match="'1-x' is not a seed range"):
         parse_seeds('1-x')
+    with pytest.raises(ValueError, match="'abc' is not a seed \\(an integer\\) or a range"):
+        parse_seeds('1,abc')
 
 
 def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
@@ -85,10 +87,10 @@ def test_an_agent_config_variant_keys_both_agents_on_its_bytes_under_agent_yaml(
         varied = harness.controller_inputs(name, other)
         assert varied['agent.yaml'] != plain['agent.yaml'] and 'feedback.yaml' not in varied
     assert harness.controller_inputs('feedback', other) == harness.controller_inputs('feedback')
-    registry = harness.agent_registry(other)
+    registry = harness.with_agent_config(other)
     assert registry['ql_coordinated']().fallback is None
     assert registry['ql_uncoordinated']().fallback is None
-    assert harness.agent_registry(same)['ql_coordinated']().fallback is not None
+    assert harness.with_agent_config(same)['ql_coordinated']().fallback is not None
     assert registry['none'] is harness.CONTROLLERS['none']
 
 
