@@ -54,7 +54,11 @@ def parse_seeds(text: str) -> list[int]:
                 raise ValueError(f'empty seed range {part!r}')
             seeds.extend(range(lo, hi + 1))
         else:
-            seeds.append(int(part))
+            try:
+                seeds.append(int(part))
+            except ValueError:
+                raise ValueError(f'{part!r} is not a seed (an integer) or a range like '
+                                 '1-10') from None
     if not seeds:
         raise ValueError(f'no seeds in {text!r}')
     if any(s < 0 for s in seeds):

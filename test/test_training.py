@@ -133,6 +133,13 @@ def test_same_seed_same_table_on_one_or_two_workers(book, single_section_net):
     assert [r.mean_reward for r in one.reports] == [r.mean_reward for r in two.reports]
 
 
+@pytest.mark.parametrize('flag', ['--episodes', '--workers'])
+def test_cli_refuses_a_count_of_0_rather_than_taking_the_default(tmp_path, capsys, flag):
+    assert main([flag, '0', '--out', str(tmp_path / 't.npz'), '--no-progress']) == 2
+    assert 'episodes and workers must be >= 1' in capsys.readouterr().err
+    assert not (tmp_path / 't.npz').exists()
+
+
 @pytest.mark.requires_sumo
 def test_cli_trains_and_resumes(book, single_section_net, tmp_path, capsys):
     text = open(load_agent_config().path, encoding='utf-8').read()

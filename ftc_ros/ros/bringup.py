@@ -182,6 +182,7 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
 
 def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     record, scenarios_file = o.record, o.scenarios_file
+    planner = uses_planner(scenario, scenarios_file)  # an unknown scenario: before any folder
     own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -200,7 +201,7 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     recorders = 1 if record else 0
     agent.append(('wait_for_subscribers', 1 + recorders))  # the simulator, the recorder
     plan = ([('signal_planner', common + [('wait_for_subscribers', 2 + recorders)])]
-            if uses_planner(scenario, scenarios_file) else [])  # + the agent
+            if planner else [])  # + the agent
     order = ([('recorder', [('bag_path', str(record)), ('storage', o.storage)])]
              if record else []) + plan + [('agent', agent)]
     sim = common + [('result_file', str(result_file)),

@@ -127,6 +127,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                    + 1, help='ROS domain of the first parallel run (default: ours + 1)')
     backends.add_arguments(p)
     args = p.parse_args(argv)
+    for flag, value in (('--workers', args.workers), ('--max-iterations', args.max_iterations)):
+        if value < 1:   # before any folder is made
+            p.error(f'{flag} must be >= 1, got {value}')
+    if not args.tolerance > 0:
+        p.error(f'--tolerance must be > 0, got {args.tolerance}')
     scenarios = args.scenario or list(PAPER_SCENARIOS)
     try:
         backend = backends.from_arguments(args)

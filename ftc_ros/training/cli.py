@@ -75,8 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             Path(out).parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ValueError(f'--out {out}: its folder cannot be made ({exc})') from exc
-        options = TrainingOptions(args.episodes or config.episodes, seed,
-                                  args.workers or config.workers, out=out,
+        options = TrainingOptions(_given(args.episodes, config.episodes), seed,
+                                  _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress,
                                   scenario=_scenario(args.scenario), backend=backend,
                                   save_every=args.save_every)
@@ -90,6 +90,12 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} pairs converged, '
           f'table {os.fspath(out)}')
     return 0
+
+
+def _given(value: int | None, default: int) -> int:
+    """A command-line count, the config's where it is not given (0 stays 0, and
+    ``TrainingOptions`` refuses it)."""
+    return default if value is None else value
 
 
 def _scenario(name: str | None):
@@ -106,8 +112,8 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         out = args.out or DATA_DIR
         out.mkdir(parents=True, exist_ok=True)
         seed = config.seed if args.seed is None else int(args.seed)
-        options = TrainingOptions(args.episodes or config.episodes, seed,
-                                  args.workers or config.workers, out=out,
+        options = TrainingOptions(_given(args.episodes, config.episodes), seed,
+                                  _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress, backend=backend,
                                   save_every=args.save_every)
         tables, meta = train_uncoordinated(config, options)
