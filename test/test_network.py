@@ -253,6 +253,35 @@ def test_second_build_reuses_the_folder(tmp_path):
 
 
 @pytest.mark.requires_sumo
+def test_a_build_waits_for_one_in_progress_and_takes_its_network(tmp_path):
+    # two processes that need the same network on a cold cache: the second waits on the
+    # lock file while the first builds, then finds the network built and builds nothing
+    import fcntl
+    import threading
+
+    from sim_ros.network import build as build_module
+    spec = load_network_spec('isolated_intersection')
+    name = build_network(spec, cache=tmp_path / 'probe').folder.name  # its cache folder
+    root = tmp_path / 'cache' / 'networks'
+    root.mkdir(parents=True)
+    (tmp_path / 'cache' / 'locks').mkdir()
+    got = {}
+    with open(tmp_path / 'cache' / 'locks' / f'network-{name}.lock', 'a') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)        # the first process, building
+        waiter = threading.Thread(target=lambda: got.update(
+            built=build_network(spec, cache=tmp_path / 'cache')))
+        waiter.start()
+        waiter.join(timeout=1.0)
+        assert waiter.is_alive()                # it waits on the lock
+        first = build_module._build(spec, find_binary('netconvert'), root, root / name)
+        mtime = first.net_file.stat().st_mtime_ns
+    waiter.join(timeout=60)
+    assert got['built'].folder == first.folder
+    assert got['built'].net_file.stat().st_mtime_ns == mtime   # not built again
+    assert [p.name for p in root.iterdir()] == [name]
+
+
+@pytest.mark.requires_sumo
 def test_a_changed_spec_gets_its_own_folder(tmp_path):
     spec = load_network_spec('isolated_intersection')
     other = dataclasses.replace(spec, arterial=dataclasses.replace(spec.arterial,

@@ -9,6 +9,7 @@ plain XML and the .net.xml in m/s). See docs/CORRIDOR.md ("Networks").
 from __future__ import annotations
 
 from dataclasses import dataclass
+import fcntl
 import hashlib
 import os
 from pathlib import Path
@@ -80,16 +81,36 @@ _GENERATOR_VERSION = 'gen-2'
 
 def build_network(spec: NetworkSpec, *, cache: Path | None = None,
                   force: bool = False) -> BuiltNetwork:
-    """Build (or reuse from the cache) the SUMO network for ``spec``."""
+    """Build (or reuse from the cache) the SUMO network for ``spec``.
+
+    A cached network is a folder named by the digest of its inputs, moved into place whole
+    once built. Processes that need the same network at once (the workers of an
+    evaluation on a cold cache) take turns on a lock file in the cache's ``locks`` folder:
+    the first builds it, the others find it built.
+    """
     binary = find_binary('netconvert')
     key = hashlib.sha256((spec.digest() + _netconvert_version(binary) + _GENERATOR_VERSION)
                          .encode()).hexdigest()[:16]
     root = (cache or cache_dir()) / 'networks'
     folder = root / f'{spec.name}-{key}'
-    if folder.exists() and not force and (folder / 'layout.json').exists():
-        layout = Layout.from_json((folder / 'layout.json').read_text())
-        return BuiltNetwork(spec, folder, layout)
+    if not force and (folder / 'layout.json').exists():
+        return _cached(spec, folder)
     root.mkdir(parents=True, exist_ok=True)
+    locks = root.parent / 'locks'   # kept: a lock file removed under a waiter is no lock
+    locks.mkdir(exist_ok=True)
+    with open(locks / f'network-{folder.name}.lock', 'a') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)   # released when the file closes
+        if not force and (folder / 'layout.json').exists():
+            return _cached(spec, folder)   # built by another process meanwhile
+        return _build(spec, binary, root, folder)
+
+
+def _cached(spec: NetworkSpec, folder: Path) -> BuiltNetwork:
+    return BuiltNetwork(spec, folder, Layout.from_json((folder / 'layout.json').read_text()))
+
+
+def _build(spec: NetworkSpec, binary: str, root: Path, folder: Path) -> BuiltNetwork:
+    """Generate the network in a temporary folder of ``root`` and move it to ``folder``."""
     tmp = Path(tempfile.mkdtemp(prefix=f'.{spec.name}-', dir=root))
     try:
         xml, layout = _generate(spec, 'net.net.xml')
