@@ -107,6 +107,7 @@ class SimNode(Node):
         self.upstream_kmh = self.freeway_kmh
         self.incident_lc = False
         self.failsafe_cycles = self.rejected = self.rate_limited = self.stale = 0
+        self.rejected_plans = 0   # signal plans refused (malformed, or not for this network)
         #: wall time spent waiting for plans and commands, and simulating, s
         self.wait_s = self.simulate_s = 0.0
         self.last_error = ''
@@ -186,13 +187,13 @@ class SimNode(Node):
         arr = DiagnosticArray()
         self._sim_stamp(arr.header.stamp)   # sim time, as every topic of the run
         st = DiagnosticStatus(name='ftc_sim', hardware_id='sumo')
-        st.level = DiagnosticStatus.WARN if (self.failsafe_cycles or self.rejected) \
-            else DiagnosticStatus.OK
+        st.level = DiagnosticStatus.WARN if (self.failsafe_cycles or self.rejected
+                                             or self.rejected_plans) else DiagnosticStatus.OK
         st.message = self.last_error or 'running'
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('time_s', self.episode.time_s), ('failsafe_cycles', self.failsafe_cycles),
             ('rejected_commands', self.rejected), ('rate_limited', self.rate_limited),
-            ('stale_commands', self.stale))]
+            ('stale_commands', self.stale), ('rejected_plans', self.rejected_plans))]
         arr.status = [st]
         self._pubs[itf.DIAGNOSTICS.name].publish(arr)
 
@@ -247,6 +248,7 @@ class SimNode(Node):
             t, planned_at, states = codec.signal_states_from_rows(rows)
         except itf.InterfaceError as exc:
             self.last_error = str(exc)
+            self.rejected_plans += 1
             self.get_logger().error(f'rejected signal plan: {exc}')
             return
         if self.config.mode == 'lockstep' and abs(t - self.episode.time_s) > 1e-6:
@@ -262,13 +264,18 @@ class SimNode(Node):
         if planned_at == self._planned_at:
             return
         sim = self.episode.sim
-        try:
+        try:   # every intersection's plan checked before any is applied
             for st in states:
-                sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
-        except (ValueError, IndexError) as exc:
+                sim.check_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
+        except ValueError as exc:
             self.last_error = f'{itf.SIGNAL_PLAN.name}: {exc}'
-            self.get_logger().error(f'signal plan not applied: {self.last_error}')
+            self.rejected_plans += 1
+            self.get_logger().error(f'signal plan not applied: {self.last_error}; the '
+                                    'plans in force stay')
+            self._planned_at = planned_at   # refused once, not again every cycle
             return
+        for st in states:
+            sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
         self._planned_at = planned_at
 
     def _apply_checked(self, checked: codec.CheckedCommands) -> None:

@@ -178,6 +178,26 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
         or 'layout' in sim.last_error
 
 
+def test_a_plan_for_an_intersection_the_network_lacks_is_refused_whole(context):
+    # a plan message whose second row names intersection 99: none of it applies (not even
+    # intersection 1's row), it is counted, and the plans in force stay
+    planner, sim = planner_node(context), sim_node(context)
+    rows = [dict(r, planned_at_s=5.0) for r in planner._last_rows]
+    assert [r['intersection'] for r in rows] == [1.0]       # the single section's one
+    greens = [rows[0][f'green_{j}_s'] for j in range(1, 6)]
+    other = [g + 1.0 for g in greens[:4]] + [greens[4] - 4.0]   # the same cycle
+    rows[0].update({f'green_{j}_s': g for j, g in enumerate(other, 1)})
+    rows.append(dict(rows[0], intersection=99.0))
+    before = sim.episode.sim.signal_program(1)
+    sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(rows))
+    sim._apply_plan()
+    sim.episode.sim.advance()
+    assert sim.rejected_plans == 1 and 'the network has intersections 1..1' in sim.last_error
+    assert sim.episode.sim.signal_program(1) == before
+    for n in (planner, sim):
+        n.destroy_node()
+
+
 def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
     sim = sim_node(context, command_timeout_s=0.05, startup_timeout_s=2.0)
     nodes = [planner_node(context), sim]

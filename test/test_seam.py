@@ -292,6 +292,9 @@ def test_set_signal_plan_runs_the_5_phase_program(make_sim, isolated_net, book):
             sim.set_signal_plan(1, 100, [20, 20, 20, 24])
         with pytest.raises(ValueError, match='invalid'):
             sim.set_signal_plan(1, 100, [20, 20, 20, 30, -6])
+        for k in (0, 2, 1.5):   # the isolated network has intersection 1 only
+            with pytest.raises(ValueError, match=r'the network has intersections 1\.\.1'):
+                sim.set_signal_plan(k, 100, greens)
         assert sim.signal_program(1) == program
 
 

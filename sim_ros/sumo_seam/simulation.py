@@ -354,14 +354,25 @@ class Simulation:
         Before the first step it starts at once; later it starts when the running plan
         begins its next cycle, so no green is cut short of its yellow (:mod:`.signal_switch`).
         """
+        self.check_signal_plan(intersection, cycle_s, greens_s)
         inter = self.layout.intersections[intersection - 1]
+        self._signals.request(self._sumo, inter.tls, self._plan_phases(inter, greens_s))
+
+    def check_signal_plan(self, intersection: int, cycle_s: float,
+                          greens_s: list[float]) -> None:
+        """Raise ValueError where :meth:`set_signal_plan` would refuse the plan: an
+        intersection that is not one of the network's 1..n, greens that are not 5 finite
+        values >= 0 (s), or greens that do not sum to the cycle less the lost time (s)."""
+        n = len(self.layout.intersections)
+        if intersection != int(intersection) or not 1 <= intersection <= n:
+            raise ValueError(f'intersection {intersection!r}: the network has '
+                             f'intersections 1..{n}')
         s = self.settings
         if len(greens_s) != 5 or any(not math.isfinite(g) or g < 0 for g in greens_s):
             raise ValueError(f'intersection {intersection}: greens {greens_s!r} are invalid')
         if abs(sum(greens_s) + s.lost_time_s - cycle_s) > 1e-6:
             raise ValueError(f'intersection {intersection}: greens sum to {sum(greens_s)} s, '
                              f'expected cycle {cycle_s} - lost time {s.lost_time_s} s')
-        self._signals.request(self._sumo, inter.tls, self._plan_phases(inter, greens_s))
 
     def _plan_phases(self, inter, greens_s) -> list[tuple[float, str, int]]:
         s = self.settings
