@@ -35,7 +35,11 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--agent-config', type=Path, help='agent.yaml (default: the shipped one)')
     p.add_argument('--json', type=Path, help='also write the report here')
     args = p.parse_args(argv)
-    try:
+    try:   # the outputs' places first, so that no bag is read for nothing
+        if args.out.is_dir():
+            raise ConfigError(f'--out {args.out}: is a folder, not a table file')
+        for flag, path in (('--out', args.out), ('--json', args.json)):
+            _folder_for(flag, path)
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)
     except (QTableError, FileNotFoundError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -53,6 +57,20 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     if report['used'] == 0:
         return 2
     return 1 if any('error' in b for b in report['bags']) else 0
+
+
+def _folder_for(flag: str, path: Path | None) -> None:
+    """Make the folder that ``path`` (an output file, or None) goes into.
+
+    Raises:
+        ConfigError: It cannot be made; the message names the option and the path.
+    """
+    if path is None:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f'{flag} {path}: its folder cannot be made ({exc})') from exc
 
 
 def queue_check(run: BagRun) -> tuple[float, float]:
@@ -116,9 +134,10 @@ def plot_run(run: BagRun, out: Path) -> list[Path]:
     plans = [c for c in run.cycles if c.signals]
     if plans:
         fig, ax = plt.subplots(figsize=(8, 4))
-        for k in range(len(plans[0].signals)):
-            ax.step([c.time_s / 60 for c in plans], [c.signals[k].plan.cycle_s for c in plans],
-                    where='post', label=f'intersection {plans[0].signals[k].index}')
+        for k in sorted({st.index for c in plans for st in c.signals}):
+            points = [(c.time_s / 60, st.plan.cycle_s) for c in plans for st in c.signals
+                      if st.index == k]
+            ax.step(*zip(*points), where='post', label=f'intersection {k}')
         ax.set_xlabel('simulation time (min)')
         ax.set_ylabel('cycle length (s)')
         ax.set_title('Signal plans in force')
@@ -164,10 +183,15 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--out', type=Path, help='folder for the PNG plots (default: '
                                             '<bag>_plots)')
     args = p.parse_args(argv)
+    out = args.out or args.bag.with_name(args.bag.name + '_plots')
     try:
         run = read_bag(args.bag)
+        out.mkdir(parents=True, exist_ok=True)
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f'error: --out {out}: the folder cannot be made ({exc})', file=sys.stderr)
         return 2
     sc = run.scenario
     states = sum(1 for c in run.cycles if c.sections)
@@ -192,7 +216,6 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
               f"{m['onramp_queue_m']:.1f} | {m['arterial_queue_m']:.1f} | {m['trips']:.0f} | "
               f"{m['failsafe_cycles']:.0f} | {m['rejected_commands']:.0f} |")
     print(f'recomputed from the recorded state: w_o {w_o:.1f} m, w_a {w_a:.1f} m')
-    out = args.out or args.bag.with_name(args.bag.name + '_plots')
     for path in plot_run(run, out):
         print(f'wrote {path}')
     return 0

@@ -70,7 +70,8 @@ def _open_messages(path: Path):
     except BagError:
         raise
     except Exception as exc:  # rosbags raises many types for a damaged bag
-        raise BagError(f'{path}: cannot read the bag ({type(exc).__name__}: {exc})') from exc
+        what = ' '.join(str(exc).split())   # one line (a YAML error spans several)
+        raise BagError(f'{path}: cannot read the bag ({type(exc).__name__}: {what})') from exc
 
 
 def read_bag(path) -> BagRun:
@@ -128,6 +129,14 @@ def read_bag(path) -> BagRun:
                        f'{dict(topics) or "none"})')
     if sections is None:
         raise BagError(f'{path}: no {itf.LAYOUT.name} message')
+    want = [s.index for s in sections]
+    for c in cycles.values():   # a state of other sections than the layout's is not this run's
+        if c.sections and [r.index for r in c.sections] != want:
+            bad[f'{itf.SECTION_STATE.name} (not the layout\'s sections {want})'] += 1
+            c.sections, c.actuators = [], {}
+    if not any(c.sections for c in cycles.values()):
+        raise BagError(f'{path}: no {itf.SECTION_STATE.name} message of the layout\'s '
+                       f'sections {want}')
     ordered = [cycles[t] for t in sorted(cycles)]
     filled = fill_missing_plans(ordered)
     return BagRun(path, sections, scenario, ordered, metrics, bad, dict(topics), filled,

@@ -1,0 +1,105 @@
+"""The bag tools on bags written here with rosbags: damaged bags, mismatched records, and
+outputs that cannot be written. No simulation: the bags hold a few hand-made cycles."""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('rosbags')
+pytest.importorskip('rclpy')
+
+from ftc_contracts.ros import interfaces as itf  # noqa: E402
+from ftc_ros.ros.bags import BagError, read_bag  # noqa: E402
+
+
+def _rows(topic, **fixed):
+    return {f: float(fixed.get(f, 0.0)) for f in topic.layout.fields}
+
+
+def write_bag(path: Path, layout_sections=(1,), state_sections=(1,), cycles=3) -> Path:
+    """A bag of one layout message and ``cycles`` section states (30 s apart)."""
+    from ftc_ros.ros.recorder_node import open_writer, typestore
+    store = typestore()   # the message definitions the bag embeds
+    writer = open_writer(path, 'mcap')
+    msgtype = 'std_msgs/msg/Float64MultiArray'
+    conns = {t.name: writer.add_connection('/' + t.name, msgtype, typestore=store)
+             for t in (itf.LAYOUT, itf.SECTION_STATE)}
+
+    def put(topic, rows, stamp_ns):   # the CDR bytes, as the recorder gets them from DDS
+        from rclpy.serialization import serialize_message
+        writer.write(conns[topic.name], stamp_ns,
+                     serialize_message(topic.layout.to_msg(rows)))
+    put(itf.LAYOUT, [_rows(itf.LAYOUT, section=i, length_m=1600, lanes=5)
+                     for i in layout_sections], 0)
+    for c in range(1, cycles + 1):
+        put(itf.SECTION_STATE, [_rows(itf.SECTION_STATE, section=i, time_s=30.0 * c,
+                                      density_veh_km=20, speed_limit_kmh=100, length_m=1600)
+                                for i in state_sections], int(30e9 * c))
+    writer.close()
+    return path
+
+
+def test_a_bag_written_here_is_read_back(tmp_path):
+    run = read_bag(write_bag(tmp_path / 'bag'))
+    assert [c.time_s for c in run.cycles] == [30.0, 60.0, 90.0]
+    assert [s.index for s in run.sections] == [1] and not run.bad_messages
+
+
+def test_a_truncated_metadata_file_is_one_line_naming_the_bag(tmp_path):
+    bag = write_bag(tmp_path / 'bag')
+    meta = bag / 'metadata.yaml'
+    meta.write_text(meta.read_text()[:300])
+    with pytest.raises(BagError) as err:
+        read_bag(bag)
+    assert str(err.value).startswith(f'{bag}: cannot read the bag')
+    assert '\n' not in str(err.value)
+
+
+def test_states_of_other_sections_than_the_layout_are_counted_not_used(tmp_path):
+    # the layout names sections 1 and 2, the states hold section 1 only: they are not this
+    # layout's run, and the tools say so instead of failing on a missing section
+    bag = write_bag(tmp_path / 'bag', layout_sections=(1, 2), state_sections=(1,))
+    with pytest.raises(BagError, match=r"no ftc/sections/state message of the layout's "
+                                       r'sections \[1, 2\]'):
+        read_bag(bag)
+    from ftc_ros.ros.bag_tools import analyse_main
+    assert analyse_main([str(bag), '--out', str(tmp_path / 'plots')]) == 2
+
+
+def test_learn_from_bags_refuses_outputs_it_cannot_write_before_reading_a_bag(tmp_path,
+                                                                             capsys):
+    from ftc_ros.ros.bag_tools import learn_main
+    bag = write_bag(tmp_path / 'bag')
+    (tmp_path / 'afile').write_text('')
+    (tmp_path / 'folder.npz').mkdir()
+    for args, says in (
+            (['--out', str(tmp_path / 'folder.npz')], 'is a folder, not a table file'),
+            (['--out', str(tmp_path / 'afile' / 'q.npz')], 'its folder cannot be made'),
+            (['--out', str(tmp_path / 'q.npz'), '--json', str(tmp_path / 'afile' / 'r.json')],
+             '--json')):
+        assert learn_main([str(bag), *args]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith('error: --') and says in err, err
+    assert not (tmp_path / 'q.npz').exists()
+
+
+def test_analyse_bag_refuses_a_plot_folder_it_cannot_make(tmp_path, capsys):
+    from ftc_ros.ros.bag_tools import analyse_main
+    bag = write_bag(tmp_path / 'bag')
+    (tmp_path / 'afile').write_text('')
+    assert analyse_main([str(bag), '--out', str(tmp_path / 'afile' / 'plots')]) == 2
+    assert 'the folder cannot be made' in capsys.readouterr().err
+
+
+def test_a_failed_learn_leaves_the_table_file_as_it_was(tmp_path):
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.ros.bag_tools import learn_main
+    out = tmp_path / 'q.npz'
+    out.write_bytes(load_agent_config().resolved_table_path().read_bytes())
+    before = hashlib.sha256(out.read_bytes()).hexdigest()
+    broken = tmp_path / 'broken'
+    broken.mkdir()
+    assert learn_main([str(broken), '--out', str(out)]) == 2     # nothing to learn
+    assert hashlib.sha256(out.read_bytes()).hexdigest() == before
