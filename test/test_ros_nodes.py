@@ -364,6 +364,28 @@ def test_the_online_loop_refuses_a_count_below_1_before_making_any_folder(tmp_pa
     assert not (tmp_path / 'loop').exists()
 
 
+def test_the_online_loop_leaves_each_run_its_own_domain_unless_given_one(tmp_path,
+                                                                          monkeypatch):
+    # without --base-domain a run's ROS_DOMAIN_ID is unset, so bring-up takes a domain no
+    # other run on the machine holds; with it, the run is in base + j
+    import os
+
+    from ftc_ros.ros import online_learning
+    seen = []
+
+    def bring_up(scenario, seed, options):
+        seen.append(os.environ.get('ROS_DOMAIN_ID'))
+        return dict(scenario=scenario, seed=seed, stops=0.0, co2_g_veh_km=0.0, trips=0,
+                    failsafe_cycles=0, rejected_commands=0,
+                    **dict.fromkeys(online_learning.WATCHED, 0.0))
+    monkeypatch.setattr(online_learning, 'bring_up', bring_up)
+    monkeypatch.setenv('ROS_DOMAIN_ID', '7')
+    for domain in (None, 42):
+        online_learning._run_one((SCENARIO, SEED, None, tmp_path / 'bag', tmp_path / 'logs',
+                                  domain, False, 0))
+    assert seen == [None, '42']
+
+
 def test_a_bring_up_of_an_unknown_scenario_makes_no_folder(tmp_path, monkeypatch):
     import tempfile
 

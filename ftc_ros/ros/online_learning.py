@@ -38,7 +38,10 @@ WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
 
 def _run_one(job: tuple) -> dict:
     scenario, seed, table, bag, logs, domain, explore, exploration_seed = job
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    if domain is None:   # bring-up takes a domain no other run on the machine holds
+        os.environ.pop('ROS_DOMAIN_ID', None)
+    else:
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if bag.exists():  # a half-written bag of an interrupted run
         shutil.rmtree(bag)
@@ -67,7 +70,7 @@ def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool
 
 
 def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
-            max_iterations: int, tolerance: float, workers: int, base_domain: int,
+            max_iterations: int, tolerance: float, workers: int, base_domain: int | None,
             explore: bool = True, backend: backends.Backend | None = None) -> dict:
     """Run the loop (see the module docstring); returns the report.  ``backend``: where an
     iteration's runs go (None: local processes)."""
@@ -84,7 +87,8 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             runs = json.loads(done.read_text())
         else:
             jobs = [(sc, seed, folder / 'table.npz', folder / f'bag_{sc}', folder / f'log_{sc}',
-                     base_domain + j, explore, 1000 * i + j) for j, sc in enumerate(scenarios)]
+                     None if base_domain is None else base_domain + j, explore, 1000 * i + j)
+                    for j, sc in enumerate(scenarios)]
             if backend is not None and backend.is_ray:
                 with backends.ray_tasks(backend, workers, fresh_process=True) as remote:
                     runs = remote.map(_run_one, jobs)
@@ -123,8 +127,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--tolerance', type=float, default=0.01)
     p.add_argument('--workers', type=int, default=1)
     p.add_argument('--greedy', action='store_true', help='deploy without exploring')
-    p.add_argument('--base-domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0))
-                   + 1, help='ROS domain of the first parallel run (default: ours + 1)')
+    p.add_argument('--base-domain', type=int, default=None,
+                   help='ROS domain of the first parallel run, the next ones after it '
+                        '(default: each run the first domain that no other bring-up on the '
+                        'machine holds, as bringup gives them)')
     backends.add_arguments(p)
     args = p.parse_args(argv)
     for flag, value in (('--workers', args.workers), ('--max-iterations', args.max_iterations)):
