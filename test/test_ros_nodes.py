@@ -222,7 +222,8 @@ def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
     assert save.exists()
     saved = load_qtable(save).table
     ex.remove_node(agent)
-    Node.destroy_node(agent)           # killed: no save at shutdown
+    Node.destroy_node(agent)           # killed: no save at shutdown,
+    agent._save_lock.close()           # and its process's files closed, its lock with them
     spin_until(ex, lambda: sim.failsafe_cycles >= 1)
     restarted = agent_node(context, learning=True, save_path=str(save))
     table = restarted.controller.agent.table
@@ -362,6 +363,20 @@ def test_the_online_loop_refuses_a_count_below_1_before_making_any_folder(tmp_pa
         assert exit_.value.code == 2
         assert f'{flag} must be >= 1, got 0' in capsys.readouterr().err
     assert not (tmp_path / 'loop').exists()
+
+
+def test_two_learning_agents_never_share_a_save_path(context, tmp_path):
+    # they would save over each other and resume from each other's table: the second is
+    # refused, naming the path, and the path is free again once the first is gone
+    save = tmp_path / 'q.npz'
+    first = agent_node(context, learning=True, save_path=str(save))
+    with pytest.raises(ValueError, match=f"'save_path': {save} is held by another"):
+        agent_node(context, learning=True, save_path=str(save))
+    other = agent_node(context, learning=True, save_path=str(tmp_path / 'other.npz'))
+    for n in (first, other):
+        n.destroy_node()
+    agent_node(context, learning=True, save_path=str(save)).destroy_node()
+    assert save.is_file()
 
 
 def test_the_online_loop_leaves_each_run_its_own_domain_unless_given_one(tmp_path,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import fcntl
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,26 @@ class AgentNodeConfig:
         return Path(self.save_path or DEFAULT_SAVE_PATH).expanduser()
 
 
+def hold_save_path(c: AgentNodeConfig):
+    """Hold the learning table's save path for this node: a lock file beside it (the open
+    file; the lock goes when it is closed, or the process ends).
+
+    Raises:
+        ValueError: Another learning agent on this machine holds the path: two would save
+            over each other and resume from each other's table.
+    """
+    path = c.resolved_save_path()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = open(path.with_name(path.name + '.lock'), 'a')
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise ValueError(f"parameter 'save_path': {path} is held by another learning agent "
+                         'on this machine; give each its own save_path') from None
+    return lock
+
+
 def build_controller(c: AgentNodeConfig):
     """The controller the parameters name (ValueError for an unknown one)."""
     if c.controller in QL_CONTROLLERS:
@@ -115,7 +136,13 @@ class AgentNode(Node):
     def __init__(self, **kwargs):
         super().__init__('ftc_agent', **kwargs)
         self.config = AgentNodeConfig(**declare(self, PARAMETERS))
-        self.controller, loaded = build_controller(self.config)
+        self._save_lock = hold_save_path(self.config) if self.config.learning else None
+        try:
+            self.controller, loaded = build_controller(self.config)
+        except BaseException:
+            if self._save_lock is not None:
+                self._save_lock.close()
+            raise
         self.needs_plan = bool(getattr(getattr(self.controller, 'spec', None),
                                        'include_arterial', False))
         self.sections: list | None = None
@@ -269,6 +296,7 @@ class AgentNode(Node):
     def destroy_node(self):
         if self.config.learning:
             self.save()
+            self._save_lock.close()   # the lock goes with the file
         return super().destroy_node()
 
 
