@@ -26,6 +26,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import write_text_atomic
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from sim_ros.scenario import load_scenarios
@@ -169,10 +170,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     failures = report.failures_markdown(result.failed)
     if failures:
         text += '\n' + failures
-    (args.out / 'results.md').write_text(text)
-    (args.out / 'results.csv').write_text(report.csv_text(summary))
-    (args.out / 'results.json').write_text(report.json_text(summary, meta))
-    (args.out / 'runs.json').write_text(json.dumps(result.records, indent=None))
+    for name, content in (('results.md', text), ('results.csv', report.csv_text(summary)),
+                          ('results.json', report.json_text(summary, meta)),
+                          ('runs.json', json.dumps(result.records, indent=None))):
+        write_text_atomic(args.out / name, content)   # whole, whoever reads it meanwhile
     print(text, flush=True)
     figures = []
     for scenario in scenarios:

@@ -34,11 +34,11 @@ import json
 import multiprocessing
 import os
 from pathlib import Path
-import tempfile
 import time
 import traceback
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.files import write_text_atomic
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
 from ftc_ros.baselines.uncoordinated import table_paths
@@ -258,19 +258,7 @@ def records_read(folders: Sequence[Path], key: str) -> dict | None:
 def cache_write(cache_dir: Path, record: dict) -> None:
     """Write a successful record atomically (temp file, fsync, rename)."""
     cache_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix='.run-', suffix='.tmp')
-    try:
-        with os.fdopen(fd, 'w') as f:
-            json.dump(record, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, cache_dir / f'{record["key"]}.json')
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    write_text_atomic(cache_dir / f'{record["key"]}.json', json.dumps(record), fsync=True)
 
 
 # -- The grid ----------------------------------------------------------------------------------

@@ -24,7 +24,6 @@ from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 import json
 import multiprocessing
-import os
 from pathlib import Path
 import sys
 
@@ -32,6 +31,7 @@ import numpy as np
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
+from ftc_contracts.files import write_text_atomic
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.baselines.feedback_config import load_fallback
 from ftc_ros.agent.controller import QLearningController
@@ -136,9 +136,7 @@ def claim_folder(out: Path, inputs: dict) -> None:
         raise ConfigError(f'{out}: holds tables or runs but no inputs.json, so what they were '
                           'made from is unknown; use another --out')
     out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix('.tmp')
-    tmp.write_text(json.dumps(inputs, indent=1) + '\n')
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(inputs, indent=1) + '\n')
 
 
 def _table_at(path: Path, config: AgentConfig) -> tuple[QTable, int, dict] | None:
@@ -226,9 +224,7 @@ def evaluate_tables(jobs: dict[Path, tuple], workers: int) -> dict[Path, dict]:
                 path = futures[fut]
                 record = fut.result()
                 path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_suffix('.tmp')
-                tmp.write_text(json.dumps(record, indent=1))
-                os.replace(tmp, path)
+                write_text_atomic(path, json.dumps(record, indent=1))
                 print(f'# {path.name}: TTS {record["tts_veh_h"]:.1f} veh-h, T_t '
                       f'{record["travel_time_min"]:.2f} min', file=sys.stderr, flush=True)
     return {p: json.loads(p.read_text()) for p in jobs}
