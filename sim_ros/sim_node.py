@@ -232,12 +232,12 @@ class SimNode(Node):
 
     def _on_sections(self, msg) -> None:
         rows = self._received(itf.SECTION_COMMANDS, msg)
-        if rows is not None:
+        if rows is not None and not _keeps(self._pending_sections, rows):
             self._pending_sections = rows
 
     def _on_corridor(self, msg) -> None:
         rows = self._received(itf.CORRIDOR_COMMANDS, msg)
-        if rows is not None:
+        if rows is not None and not _keeps(self._pending_corridor, rows):
             self._pending_corridor = rows if rows is REJECTED else rows[0]
 
     def _on_plan(self, msg) -> None:
@@ -385,6 +385,12 @@ class SimNode(Node):
         if not self.finished:
             self.episode.close()
         return super().destroy_node()
+
+
+def _keeps(pending, received) -> bool:
+    """True when a valid command already received for this cycle stays: a malformed one
+    (REJECTED) that comes after it does not replace it."""
+    return received is REJECTED and pending is not None and pending is not REJECTED
 
 
 def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:

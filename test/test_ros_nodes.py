@@ -198,6 +198,22 @@ def test_a_plan_for_an_intersection_the_network_lacks_is_refused_whole(context):
         n.destroy_node()
 
 
+def test_a_malformed_command_after_a_valid_one_of_the_cycle_does_not_replace_it(context):
+    # a second publisher's broken message is rejected and counted; the valid command that
+    # came first for the cycle is the one that applies
+    sim = sim_node(context)
+    t = sim.episode.time_s
+    rows = [dict(section=1.0, time_s=t, speed_limit_kmh=90.0, ramp_red_s=0.0, lc_advice=0.0)]
+    valid = itf.SECTION_COMMANDS.layout.to_msg(rows)
+    broken = itf.SECTION_COMMANDS.layout.to_msg(rows)
+    broken.data = list(broken.data)[:-1]                     # one value short
+    sim._on_sections(valid)
+    sim._on_sections(broken)
+    assert sim.rejected == 1
+    assert sim._pending_sections[0]['speed_limit_kmh'] == 90.0
+    sim.destroy_node()
+
+
 def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
     sim = sim_node(context, command_timeout_s=0.05, startup_timeout_s=2.0)
     nodes = [planner_node(context), sim]
