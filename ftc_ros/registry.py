@@ -47,6 +47,9 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     'none': NoControl, 'feedback': _feedback, 'ql_uncoordinated': load_uncoordinated,
     'ql_coordinated': _ql_coordinated, 'alinea': _alinea}
 
+#: The controllers that an agent config (``--agent-config``) applies to.
+AGENTS = ('ql_coordinated', 'ql_uncoordinated')
+
 
 def with_agent_config(agent_config) -> dict[str, Callable[[], Controller]]:
     """:data:`CONTROLLERS` with both agents read from ``agent_config`` (a path) instead of
@@ -59,6 +62,3 @@ def with_agent_config(agent_config) -> dict[str, Callable[[], Controller]]:
     return dict(CONTROLLERS, ql_coordinated=functools.partial(load_coordinated,
                                                               str(agent_config)),
                 ql_uncoordinated=functools.partial(load_uncoordinated, None, config))
-
-#: The controllers that an agent config (``--agent-config``) applies to.
-AGENTS = ('ql_coordinated', 'ql_uncoordinated')
