@@ -226,6 +226,10 @@ class SimNode(Node):
         rows = self._decode(topic, msg)
         if rows is None:
             return REJECTED
+        times = sorted({r['time_s'] for r in rows})
+        if len(times) > 1:   # one message answers one cycle
+            self._reject(f"{topic.name}: field 'time_s': rows of several cycles {times}")
+            return REJECTED
         if self._current_time(rows, topic) or self.config.mode != 'lockstep':
             return rows
         return None

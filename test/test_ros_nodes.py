@@ -211,6 +211,12 @@ def test_a_malformed_command_after_a_valid_one_of_the_cycle_does_not_replace_it(
     sim._on_sections(broken)
     assert sim.rejected == 1
     assert sim._pending_sections[0]['speed_limit_kmh'] == 90.0
+    # rows of two cycles in one message: rejected, naming the field
+    mixed = itf.SECTION_COMMANDS.layout.to_msg(rows + [dict(rows[0], section=2.0,
+                                                            time_s=t - 30.0)])
+    sim._pending_sections = None
+    sim._on_sections(mixed)
+    assert sim.rejected == 2 and "field 'time_s': rows of several cycles" in sim.last_error
     sim.destroy_node()
 
 
