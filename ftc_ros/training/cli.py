@@ -35,7 +35,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--episodes', type=int, default=None, help='episodes to run now')
     parser.add_argument('--workers', type=int, default=None, help='worker processes')
     parser.add_argument('--seed', type=int, default=None, help='training seed')
-    parser.add_argument('--out', type=Path, default=None, help='Q-table file to write')
+    parser.add_argument('--out', type=Path, default=None,
+                        help="Q-table file to write (default: --resume's file, else the agent "
+                             "config's table_path: with the shipped config the shipped "
+                             "ftc_ros/data/qtable.npz, which the run then replaces)")
     parser.add_argument('--resume', type=Path, default=None,
                         help='continue from this saved table (its seed unless --seed)')
     parser.add_argument('--scenario', default=None,
