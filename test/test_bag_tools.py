@@ -103,3 +103,12 @@ def test_a_failed_learn_leaves_the_table_file_as_it_was(tmp_path):
     broken.mkdir()
     assert learn_main([str(broken), '--out', str(out)]) == 2     # nothing to learn
     assert hashlib.sha256(out.read_bytes()).hexdigest() == before
+
+
+def test_a_bag_given_twice_is_learnt_once(tmp_path):
+    from ftc_ros.ros.bags import learn_from_bags
+    bag = write_bag(tmp_path / 'bag')
+    report = learn_from_bags([bag, tmp_path / '.' / 'bag'], tmp_path / 'q.npz')
+    first, second = report['bags']
+    assert 'error' not in first and 'given more than once' in second['error']
+    assert report['used'] == first['used']

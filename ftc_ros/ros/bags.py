@@ -231,7 +231,8 @@ def transitions_from_run(run: BagRun, spec, config) -> tuple[list, Counter]:
 def learn_from_bags(paths: Sequence, out_path, table_path=None, config_path=None) -> dict:
     """Apply the transitions of every readable bag to a Q-table; write the new table.
 
-    A bag that cannot be read is reported and skipped; the others are still learnt.
+    A bag that cannot be read is reported and skipped; the others are still learnt. A bag
+    given more than once is learnt once (the others reported).
 
     Returns:
         A report: per bag the transitions used and skipped by reason (or its error), the
@@ -244,8 +245,14 @@ def learn_from_bags(paths: Sequence, out_path, table_path=None, config_path=None
     loaded = load_qtable(src, expected_spec=config.spec())
     agent = QAgent(loaded.table, np.random.default_rng(0))
     report = dict(table_in=str(src), bags=[], used=0, skipped=0)
+    seen = set()
     for p in paths:
         entry = dict(bag=str(p))
+        if Path(p).resolve() in seen:   # its transitions once, not twice
+            entry['error'] = f'{p}: given more than once; learnt once'
+            report['bags'].append(entry)
+            continue
+        seen.add(Path(p).resolve())
         try:
             run = read_bag(p)
         except BagError as exc:
