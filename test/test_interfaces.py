@@ -135,10 +135,10 @@ def test_check_commands_enforces_the_vsl_rate_limit():
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(sec1=(130.0, 0.0, 0.0)), r"row 1 field 'speed_limit_kmh'.*outside \[60, 100\]"),
-    (dict(sec1=(90.0, 7.0, 0.0)), r"row 1 field 'ramp_red_s'"),
-    (dict(sec1=(90.0, 0.0, 0.5)), r"row 1 field 'lc_advice'.*not 0 or 1"),
-    (dict(sec2=(100.0, 1.0, 0.0)), r'row 2: section has no on-ramp'),
+    (dict(sec1=(130.0, 0.0, 0.0)), r"section 1 field 'speed_limit_kmh'.*outside \[60, 100\]"),
+    (dict(sec1=(90.0, 7.0, 0.0)), r"section 1 field 'ramp_red_s'"),
+    (dict(sec1=(90.0, 0.0, 0.5)), r"section 1 field 'lc_advice'.*not 0 or 1"),
+    (dict(sec2=(100.0, 1.0, 0.0)), r'section 2: section has no on-ramp'),
     (dict(up=20.0), r"commands/corridor field 'upstream_speed_limit_kmh'"),
 ])
 def test_check_commands_rejects_out_of_range(kw, match):

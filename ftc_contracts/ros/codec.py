@@ -197,10 +197,11 @@ def signal_states_from_rows(rows: Sequence[Mapping[str, float]]
     for k, r in sorted(by.items()):
         greens = tuple(r[f'green_{j}_s'] for j in range(1, 6))
         if any(g < 0 for g in greens) or r['cycle_s'] <= 0:
-            raise itf.InterfaceError(topic, 'negative green or non-positive cycle', row=k)
+            raise itf.InterfaceError(topic, 'negative green or non-positive cycle', row=k,
+                                     row_label='intersection')
         if r['dominant_phase'] not in (1, 2, 3, 4, 5):
             raise itf.InterfaceError(topic, f"{r['dominant_phase']!r} is not a phase 1..5",
-                                     row=k, field='dominant_phase')
+                                     row=k, field='dominant_phase', row_label='intersection')
         plan = SignalPlan(cycle_s=r['cycle_s'], greens_s=greens,
                           dominant_phase=int(r['dominant_phase']),
                           flow_ratios=tuple(r[f'flow_ratio_{j}'] for j in range(1, 6)),
@@ -208,7 +209,7 @@ def signal_states_from_rows(rows: Sequence[Mapping[str, float]]
         try:
             est = ApproachDemands(*(r[f'demand_{d}_veh_h'] for d in itf.APPROACHES))
         except ValueError as exc:
-            raise itf.InterfaceError(topic, str(exc), row=k) from exc
+            raise itf.InterfaceError(topic, str(exc), row=k, row_label='intersection') from exc
         states.append(IntersectionSignalState(k, plan, est))
     first = next(iter(by.values()))
     return first['time_s'], first['planned_at_s'], tuple(states)
@@ -241,16 +242,18 @@ def command_rows(time_s: float, commands: Commands, sections: Sequence[SectionIn
     return rows, corridor
 
 
-def _flag(topic: str, row, field: str, value: float) -> bool:
+def _flag(topic: str, section, field: str, value: float) -> bool:
     if value not in (0.0, 1.0):
-        raise itf.InterfaceError(topic, f'{value!r} is not 0 or 1', row=row, field=field)
+        raise itf.InterfaceError(topic, f'{value!r} is not 0 or 1', row=section, field=field,
+                                 row_label='section')
     return bool(value)
 
 
-def _in_range(topic: str, row, field: str, value: float, low: float, high: float) -> float:
+def _in_range(topic: str, section, field: str, value: float, low: float,
+              high: float) -> float:
     if not low <= value <= high:
         raise itf.InterfaceError(topic, f'{value!r} is outside [{low:g}, {high:g}]',
-                                 row=row, field=field)
+                                 row=section, field=field, row_label='section')
     return value
 
 
@@ -305,7 +308,8 @@ def check_commands(section_rows: Sequence[Mapping[str, float]], corridor: Mappin
         lc = _flag(topic, s.index, 'lc_advice', r['lc_advice'])
         if not s.has_onramp and (red != 0.0 or lc):
             raise itf.InterfaceError(topic, 'section has no on-ramp: ramp_red_s and '
-                                            'lc_advice must be 0', row=s.index)
+                                            'lc_advice must be 0', row=s.index,
+                                     row_label='section')
         applied[s.index] = Actuators(limited, red, lc)
         out[s.index] = SectionCommand(
             speed_limit_kmh=limited if limited != now.speed_limit_kmh else None,

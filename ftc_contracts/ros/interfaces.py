@@ -26,13 +26,16 @@ STATE_DEPTH = 10
 
 
 class InterfaceError(ValueError):
-    """A message that does not match its topic's layout; names topic, row and field."""
+    """A message that does not match its topic's layout; names topic, row and field.
+
+    ``row`` is the row's position in the message (from 0), or with ``row_label`` the
+    index that the row carries in that field (``section 2``, ``intersection 3``)."""
 
     def __init__(self, topic: str, message: str, *, row: int | None = None,
-                 field: str | None = None):
+                 field: str | None = None, row_label: str | None = None):
         where = topic
         if row is not None:
-            where += f' row {row}'
+            where += f' {row_label or "row"} {row}'
         if field is not None:
             where += f' field {field!r}'
         super().__init__(f'{where}: {message}')
