@@ -105,10 +105,14 @@ def test_a_failed_learn_leaves_the_table_file_as_it_was(tmp_path):
     assert hashlib.sha256(out.read_bytes()).hexdigest() == before
 
 
-def test_a_bag_given_twice_is_learnt_once(tmp_path):
+def test_a_bag_given_twice_is_learnt_once(tmp_path, capsys):
+    from ftc_ros.ros.bag_tools import learn_main
     from ftc_ros.ros.bags import learn_from_bags
     bag = write_bag(tmp_path / 'bag')
     report = learn_from_bags([bag, tmp_path / '.' / 'bag'], tmp_path / 'q.npz')
     first, second = report['bags']
     assert 'error' not in first and 'given more than once' in second['error']
     assert report['used'] == first['used']
+    learn_main([str(bag), str(bag), '--out', str(tmp_path / 'q.npz')])
+    captured = capsys.readouterr()   # a bag's error on stderr, the report on stdout
+    assert 'given more than once' in captured.err and 'ERROR' not in captured.out

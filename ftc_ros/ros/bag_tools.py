@@ -46,7 +46,7 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
         return 2
     for b in report['bags']:
         if 'error' in b:
-            print(f"{b['bag']}: ERROR {b['error']}")
+            print(f"{b['bag']}: ERROR {b['error']}", file=sys.stderr)
             continue
         why = ', '.join(f'{n} {r}' for r, n in sorted(b['skipped'].items())) or 'none'
         print(f"{b['bag']}: {b['used']} transitions used; skipped: {why}")
