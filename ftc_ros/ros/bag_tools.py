@@ -186,10 +186,11 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
     out = args.out or args.bag.with_name(args.bag.name + '_plots')
     try:
         run = read_bag(args.bag)
-        out.mkdir(parents=True, exist_ok=True)
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
+    try:
+        out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         print(f'error: --out {out}: the folder cannot be made ({exc})', file=sys.stderr)
         return 2
