@@ -362,6 +362,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                     seed=specs[i].seed, status='failed', wall_s=None, error=error)
 
     def arrived(i: int, record: dict) -> None:
+        if record.get('status') == 'ok':
+            record = unchanged_inputs(record, inputs[specs[i].controller], agent_config)
         done[i] = record
         if record.get('status') == 'ok':
             cache_write(cache_dir, record)
@@ -391,6 +393,20 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     failed = [r for r in records if r.get('status') != 'ok']
     return EvaluationResult(records, len(specs) - cached, cached, failed,
                             time.monotonic() - started)
+
+
+def unchanged_inputs(record: dict, inputs: Mapping[str, str],
+                     agent_config: Path | None) -> dict:
+    """``record``, or a failed copy of it when the files its controller reads (its tables,
+    its config) are no longer those its key was made from: the run may have read either,
+    so it is cached under neither (a table trained over the shipped one meanwhile)."""
+    now = controller_inputs(record['controller'], agent_config)
+    if now == inputs:
+        return record
+    changed = sorted(k for k in inputs.keys() | now.keys() if inputs.get(k) != now.get(k))
+    return dict(record, status='failed',
+                error=f'{", ".join(changed)} changed during the evaluation: the run is not '
+                      'cached; run the evaluation again')
 
 
 def _run_local(todo: list[int], specs, keys, registry, scenarios_file, workers: int,

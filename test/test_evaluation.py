@@ -381,6 +381,29 @@ def test_crashing_runs_are_reported_with_seed_and_do_not_stop_the_rest(tmp_path,
     assert len(list(tmp_path.glob('*.json'))) == 1      # failed runs are not cached
 
 
+@pytest.mark.requires_sumo
+def test_a_run_whose_controller_files_changed_meanwhile_is_not_cached(tmp_path):
+    # the agent config is rewritten after the first run's record (a table trained over the
+    # shipped one during an evaluation is the same case): the second run may have read
+    # either file, so it is reported failed and not cached under the first file's key
+    from ftc_contracts.config import config_path
+    variant = tmp_path / 'A.yaml'
+    variant.write_text(config_path('agent.yaml').read_text(encoding='utf-8'),
+                       encoding='utf-8')
+    specs = [RunSpec('smoke', 'ql_coordinated', s, 120.0, 60.0) for s in (1, 2)]
+
+    def rewrite(_record):
+        with open(variant, 'a', encoding='utf-8') as f:
+            f.write('# changed\n')
+    result = evaluate(specs, workers=1, cache_dir=tmp_path / 'cache', agent_config=variant,
+                      on_record=rewrite)
+    first, second = result.records
+    assert first['status'] == 'ok'
+    assert second['status'] == 'failed'
+    assert second['error'].startswith('agent.yaml changed during the evaluation')
+    assert len(list((tmp_path / 'cache').glob('*.json'))) == 1
+
+
 @pytest.mark.parametrize('scenario,controller', [('moderate', 'none'),
                                                  ('high_incident', 'ql_coordinated'),
                                                  ('high', 'feedback')])
