@@ -423,7 +423,8 @@ def test_the_online_loop_leaves_each_run_its_own_domain_unless_given_one(tmp_pat
     assert seen == [None, '42']
 
 
-def test_a_bring_up_of_an_unknown_scenario_makes_no_folder(tmp_path, monkeypatch):
+def test_a_bring_up_of_an_unknown_scenario_controller_or_table_makes_no_folder(tmp_path,
+                                                                              monkeypatch):
     import tempfile
 
     from ftc_contracts.config import ConfigError
@@ -431,7 +432,13 @@ def test_a_bring_up_of_an_unknown_scenario_makes_no_folder(tmp_path, monkeypatch
     monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))
     with pytest.raises(ConfigError, match="unknown scenario 'nope'"):
         bring_up('nope', 1, BringupOptions())
-    assert list(tmp_path.iterdir()) == []
+    # nor of a controller or a table the agent node would refuse once started
+    with pytest.raises(ConfigError, match="unknown controller 'nope'"):
+        bring_up(SCENARIO, 1, BringupOptions(controller='nope'))
+    with pytest.raises(ConfigError, match='no such Q-table file'):
+        bring_up(SCENARIO, 1, BringupOptions(table=tmp_path / 'missing.npz'))
+    assert [p.name for p in tmp_path.iterdir()
+            if not p.name.startswith('ftc-ros-domain')] == []
 
 
 def test_online_loop_convergence_rule():

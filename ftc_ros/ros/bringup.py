@@ -31,6 +31,7 @@ import tempfile
 import time
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_ros.registry import CONTROLLERS
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
 
@@ -183,6 +184,11 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
 def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     record, scenarios_file = o.record, o.scenarios_file
     planner = uses_planner(scenario, scenarios_file)  # an unknown scenario: before any folder
+    if o.controller not in CONTROLLERS:   # and what the agent node would refuse at start
+        raise ConfigError(f'--controller: unknown controller {o.controller!r}; known: '
+                          f'{", ".join(CONTROLLERS)}')
+    if o.table is not None and not Path(o.table).is_file():
+        raise ConfigError(f'--table {o.table}: no such Q-table file')
     own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
     log_dir.mkdir(parents=True, exist_ok=True)
