@@ -1,9 +1,25 @@
-"""Files written whole: a reader, or a second run writing the same file, never sees half."""
+"""Output files and folders: folders made before a run, files written whole (a reader, or a
+second run writing the same file, never sees half)."""
 from __future__ import annotations
 
 import os
 from pathlib import Path
 import tempfile
+
+from ftc_contracts.config import ConfigError
+
+
+def make_folder(folder: Path, what: str) -> None:
+    """Make ``folder`` (and its parents) before a run writes into it.
+
+    Raises:
+        ConfigError: It cannot be made: ``'<what> cannot be made (<reason>)'``, ``what``
+            naming the option and the path.
+    """
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f'{what} cannot be made ({exc})') from exc
 
 
 def write_text_atomic(path: Path, text: str, *, fsync: bool = False) -> None:

@@ -24,6 +24,9 @@ import sys
 import tempfile
 from typing import NamedTuple
 
+from ftc_contracts.config import ConfigError
+from ftc_contracts.files import make_folder
+
 from .network import load_network
 from .network.build import build_network
 from .network.spec import LANE_DROPS, ONRAMP_MERGES, load_network_spec
@@ -353,9 +356,9 @@ def main(argv: list[str] | None = None) -> int:
                          lane_drop=args.lane_drop, onramp_merge=args.onramp_merge)
     if args.json:
         try:   # before the runs, so that none is lost to a missing folder
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            p.error(f'--json {args.json}: its folder cannot be made ({exc})')
+            make_folder(args.json.parent, f'--json {args.json}: its folder')
+        except ConfigError as exc:
+            p.error(str(exc))
     results = [measure(b, s, options) for b in args.bed for s in args.seeds]
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))

@@ -12,6 +12,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import make_folder
 from ftc_ros.registry import AGENTS, CONTROLLERS, with_agent_config
 
 from .cycle_log import CycleLog
@@ -78,10 +79,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f'--controller {args.controller}: {exc}') from exc
         for folder in ([args.json.parent] if args.json else []) + [
                 d for d in (args.time_space, args.cycle_log, args.sumo_log) if d is not None]:
-            try:   # before any run, so that no run's output is lost to a missing folder
-                folder.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise ConfigError(f'{folder}: the output folder cannot be made ({exc})') from exc
+            # before any run, so that no run's output is lost to a missing folder
+            make_folder(folder, f'{folder}: the output folder')
         net = load_network(scenario.network)
         rows, out = [], []
         for seed in args.seed or [1]:

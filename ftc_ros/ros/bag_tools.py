@@ -19,6 +19,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import make_folder
 from ftc_ros.agent.qtable_io import QTableError
 from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
@@ -39,7 +40,8 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
         if args.out.is_dir():
             raise ConfigError(f'--out {args.out}: is a folder, not a table file')
         for flag, path in (('--out', args.out), ('--json', args.json)):
-            _folder_for(flag, path)
+            if path is not None:
+                make_folder(path.parent, f'{flag} {path}: its folder')
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)
     except (QTableError, FileNotFoundError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -57,20 +59,6 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     if report['used'] == 0:
         return 2
     return 1 if any('error' in b for b in report['bags']) else 0
-
-
-def _folder_for(flag: str, path: Path | None) -> None:
-    """Make the folder that ``path`` (an output file, or None) goes into.
-
-    Raises:
-        ConfigError: It cannot be made; the message names the option and the path.
-    """
-    if path is None:
-        return
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f'{flag} {path}: its folder cannot be made ({exc})') from exc
 
 
 def queue_check(run: BagRun) -> tuple[float, float]:
@@ -190,9 +178,9 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f'error: --out {out}: the folder cannot be made ({exc})', file=sys.stderr)
+        make_folder(out, f'--out {out}: the folder')
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
         return 2
     sc = run.scenario
     states = sum(1 for c in run.cycles if c.sections)

@@ -15,6 +15,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import make_folder
 from sim_ros.scenario import load_scenarios
 
 from .. import backends
@@ -74,10 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
         out = args.out or args.resume or config.resolved_table_path()
-        try:   # before any episode runs
-            Path(out).parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ValueError(f'--out {out}: its folder cannot be made ({exc})') from exc
+        make_folder(Path(out).parent, f'--out {out}: its folder')   # before any episode
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress,
