@@ -268,8 +268,11 @@ def grid(scenarios: Iterable[str], controllers: Iterable[str], seeds: Iterable[i
          ) -> list[RunSpec]:
     """All runs, seed-major, then scenario, then controller: an interrupted evaluation has
     every scenario and controller of its first seeds (common random numbers), so its cache
-    already answers ``--seeds`` of those."""
-    return [RunSpec(s, c, int(seed), duration_s, warmup_s)
+    already answers ``--seeds`` of those.  A scenario, controller or seed given twice is run
+    once."""
+    seeds = list(dict.fromkeys(int(seed) for seed in seeds))
+    scenarios, controllers = list(dict.fromkeys(scenarios)), list(dict.fromkeys(controllers))
+    return [RunSpec(s, c, seed, duration_s, warmup_s)
             for seed in seeds for s in scenarios for c in controllers]
 
 

@@ -134,16 +134,19 @@ def metric_value(metrics: Mapping, key: str) -> float:
 def summarise(records: Sequence[dict]) -> dict[str, dict[str, dict]]:
     """scenario -> controller -> {metric: {mean, ci95, n, pct_vs_none, paired_vs_none},
     seeds: [...]}; ``paired_vs_none`` = {mean, ci95, n} of the per-seed differences against
-    'none' over the seeds both ran (absent without a 'none' row).
+    'none' over the seeds both ran (absent without a 'none' row); ``pct_vs_none`` compares
+    the two means as the table shows them, each over its own seeds.
 
-    Only successful records count; scenarios and controllers keep the records' order.
+    Only successful records count (a seed's last record, if one is given twice); scenarios
+    and controllers keep the records' order.
     """
     out: dict[str, dict[str, dict]] = {}
     for r in records:
         if r.get('status') != 'ok':
             continue
         row = out.setdefault(r['scenario'], {}).setdefault(r['controller'], {'seeds': []})
-        row['seeds'].append(r['seed'])
+        if r['seed'] not in row['seeds']:
+            row['seeds'].append(r['seed'])
         values = row.setdefault('_values', {})
         for key, _, _ in METRICS + TOTALS + (COUNT,):
             values.setdefault(key, {})[r['seed']] = metric_value(r['metrics'], key)

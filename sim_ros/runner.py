@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 import shutil
 import tempfile
+import weakref
 
 import numpy as np
 
@@ -47,7 +48,8 @@ class RunSetup:
             (teleports and their reasons, collisions, emergency braking).
         measure: False runs without the metrics' records (trips, passages, the speed
             field): the readings and the controller's view are the same, the metrics empty
-            (training).
+            (training).  Without the passages there is no cool-down either: the run ends
+            with the demand period, once no vehicle waits to enter.
     """
 
     plan: RunPlan
@@ -195,6 +197,8 @@ class Episode:
         if self.setup.demand is None:   # read the demand (field data included) once a run
             self.setup = dataclasses.replace(self.setup, demand=self.setup.demand_table())
         self._run_dir = Path(tempfile.mkdtemp(prefix='ftc-run-'))
+        # the folder goes with close(), or with the episode, or at the latest at exit
+        self._remove_dir = weakref.finalize(self, shutil.rmtree, str(self._run_dir), True)
         try:
             self.sim = prepare_run(self.setup, self._run_dir)
             self.sim.start()
@@ -207,7 +211,7 @@ class Episode:
         if self.sim is not None:
             self.sim.close()
         if self._run_dir is not None:
-            shutil.rmtree(self._run_dir, ignore_errors=True)
+            self._remove_dir()
             self._run_dir = None
 
     def __enter__(self) -> Episode:
@@ -229,7 +233,9 @@ class Episode:
     @property
     def done(self) -> bool:
         """True once the demand period has been simulated and, with a cool-down, every
-        vehicle of the measurement window has left (or the cool-down has run out)."""
+        vehicle of the measurement window has left (or the cool-down has run out).  A run
+        without the metrics' records (``measure=False``) ends once no vehicle waits to
+        enter, as it counts no passages."""
         t = self.sim.time_s + 1e-9
         if t < self.plan.scenario.duration_s:
             return False

@@ -4,6 +4,7 @@ Short copies of the training scenarios (4 simulated minutes, 1 min warm-up) keep
 episode near a second of wall time.
 """
 import dataclasses
+import gc
 
 import gymnasium as gym
 from gymnasium.utils.env_checker import check_env
@@ -19,6 +20,7 @@ from ftc_ros.training.coordinated import train
 from ftc_ros.training.loop import TrainingOptions
 from ftc_ros.training.seeds import episode_seed, exploration_rng
 from sim_ros.scenario import IncidentSpec, realise
+from sim_ros.sumo_seam import SumoBusyError, running_simulation
 
 pytestmark = pytest.mark.requires_sumo
 
@@ -60,13 +62,13 @@ def test_gymnasium_env_checker_passes(book, single_section_net, envs):
         assert env.unwrapped.spec is not None   # so check_env checks the seeded determinism
         assert env.action_space == gym.spaces.Discrete(N_ACTIONS)
         assert env.observation_space.shape == (9,)
-        # The close check makes a second env while this one is open, which the one-SUMO
-        # rule refuses (test_a_second_env_in_the_process_is_refused); closing twice:
-        check_env(env.unwrapped, skip_render_check=True, skip_close_check=True)
+        # its close check makes a second env while this one runs (it never resets it)
+        check_env(env.unwrapped, skip_render_check=True)
         env.close()
         env.close()
 
 
+@pytest.mark.filterwarnings("ignore:reset options \\['options'\\] ignored")
 def test_pettingzoo_parallel_api_test_passes(book, corridor_net, envs):
     env = envs(parallel_env, short(book, 'corridor_training', duration_s=150.0,
                                    incident=None), book=book)
@@ -184,23 +186,71 @@ def test_learning_through_the_corridor_env_gives_train_agents_table(book, corrid
     assert_same_table(through_env, trained.table)
 
 
-def test_a_second_env_in_the_process_is_refused(book, single_section_net, corridor_net, envs):
+def test_a_second_simulation_in_the_process_is_refused(book, single_section_net,
+                                                       corridor_net, envs):
     scenario = short(book)
     first = envs(SingleSectionEnv, scenario, book=book)
-    with pytest.raises(RuntimeError, match=ONE_SUMO) as refused:
-        SingleSectionEnv(scenario, book=book)
-    assert 'AsyncVectorEnv' in str(refused.value)
-    with pytest.raises(RuntimeError, match=ONE_SUMO):
-        CorridorEnv(book=book)
+    other = envs(SingleSectionEnv, scenario, book=book)   # constructing starts no SUMO
+    corridor = envs(CorridorEnv, book=book)
     first.reset(seed=1)
+    with pytest.raises(RuntimeError, match=ONE_SUMO) as refused:
+        other.reset(seed=1)
+    assert 'AsyncVectorEnv' in str(refused.value) and "'single_section'" in str(refused.value)
+    with pytest.raises(RuntimeError, match=ONE_SUMO):
+        corridor.reset(seed=1)
+    # nor may a training run in this process replace the env's simulation under it
+    with pytest.raises(SumoBusyError, match=ONE_SUMO):
+        train(load_agent_config(), TrainingOptions(1, 9, scenario=scenario, book=book))
     first.step(0)               # the first one still runs
     first.close()
     second = envs(parallel_env, short(book, 'corridor_training', incident=None), book=book)
     second.reset(seed=1)
     second.close()
+    assert second.agents == []
+    with pytest.raises(RuntimeError, match='call reset'):
+        second.step({})
     with pytest.raises(ValueError, match='6 freeway sections'):
         SingleSectionEnv('corridor_training', book=book)
-    envs(SingleSectionEnv, scenario, book=book).reset(seed=1)   # the refusal freed SUMO
+    envs(SingleSectionEnv, scenario, book=book).reset(seed=1)   # the refusals freed SUMO
+
+
+def test_a_dropped_env_frees_sumo_and_its_run_folder(book, single_section_net, envs):
+    scenario = short(book)
+
+    def run_and_drop():
+        env = SingleSectionEnv(scenario, book=book)
+        env.reset(seed=2)
+        env.step(0)
+        run_dir = env.unwrapped._loop._episode.sim.run_dir
+        assert running_simulation() is not None and run_dir.is_dir()
+        with pytest.raises(ValueError, match='action 99'):
+            env.step(99)         # a user's bug: the env is never closed
+        return run_dir
+
+    run_dir = run_and_drop()
+    gc.collect()
+    assert running_simulation() is None and not run_dir.exists()
+    envs(SingleSectionEnv, scenario, book=book).reset(seed=2)
+
+
+def test_reset_options_seeds_actions_and_render_mode_are_checked(book, single_section_net,
+                                                                  envs):
+    env = envs(SingleSectionEnv, short(book), book=book)
+    with pytest.warns(UserWarning, match="'episode_seeds'.*ignored"):
+        env.reset(options={'episode_seeds': 5})
+    with pytest.raises(ValueError, match=r"options\['episode_seed'\] must be an integer in"):
+        env.reset(options={'episode_seed': 2 ** 31})
+    env.reset(seed=2 ** 40)             # a training seed of any size; SUMO's are derived
+    _, info = env.reset(options={'episode_seed': 2 ** 31 - 1})
+    assert info['episode_seed'] == 2 ** 31 - 1
+    obs, *_ = env.step(np.array(3))     # a 0-d integer array, as a policy's predict gives
+    assert env.observation_space.contains(obs)
+    for bad in (np.array(3.0), np.array([3]), 3.0, True):
+        with pytest.raises(ValueError, match='joint-action index'):
+            env.step(bad)
+    with pytest.raises(ValueError, match='render'):
+        SingleSectionEnv(short(book), book=book, render_mode='rgb_array')
+    assert SingleSectionEnv(short(book), book=book, render_mode=None).render_mode is None
 
 
 def test_several_envs_run_as_a_subprocess_vector_env(book, single_section_net):

@@ -418,3 +418,13 @@ def test_the_committed_records_are_the_keys_of_the_shipped_config(scenario, cont
     hit = records_read([records], key)
     assert hit is not None, f'no record {key} for {scenario}/{controller}/seed 1'
     assert hit['status'] == 'ok'
+
+
+def test_a_seed_given_twice_is_run_and_counted_once():
+    specs = grid(['high', 'high'], ['none', 'feedback', 'none'], [2, 1, 2])
+    assert [(s.scenario, s.controller, s.seed) for s in specs] == [
+        ('high', 'none', 2), ('high', 'feedback', 2), ('high', 'none', 1),
+        ('high', 'feedback', 1)]
+    recs = [_record('high', 'none', 1, 12.0), _record('high', 'none', 1, 14.0)]
+    row = report.summarise(recs)['high']['none']
+    assert row['seeds'] == [1] and row['travel_time_min']['mean'] == 14.0   # the last

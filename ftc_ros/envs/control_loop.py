@@ -9,7 +9,8 @@ caller's.  So an environment measures, bins, rewards and acts exactly as the age
 training, evaluation and behind the agent node (docs/ENVS.md).
 
 libsumo runs one simulation per process: one :class:`ControlLoop` at a time holds it, from
-construction to :meth:`ControlLoop.close`; a second one raises :class:`RuntimeError`.
+its first :meth:`ControlLoop.start` to :meth:`ControlLoop.close` (the seam's rule,
+:class:`sim_ros.sumo_seam.SumoBusyError`); starting a second raises :class:`RuntimeError`.
 
 Units: time s, speed km/h, flows veh/h, density veh/km, queue m.
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import numbers
+import warnings
 
 import numpy as np
 
@@ -31,26 +33,10 @@ from ftc_ros.training.seeds import episode_seed
 from sim_ros.network import load_network
 from sim_ros.runner import Episode, RunSetup, apply_commands, control_layout, signal_control
 from sim_ros.scenario import RunPlan, Scenario, ScenarioBook, load_scenarios, realise
+from sim_ros.sumo_seam import SumoBusyError
 
-#: The loop that holds this process's SUMO simulation (None: free).
-_holder: ControlLoop | None = None
-
-
-def _claim(loop: ControlLoop) -> None:
-    global _holder
-    if _holder is not None and _holder is not loop:
-        raise RuntimeError(
-            f'ftc_ros.envs: another environment ({_holder.describe()}) is open in this '
-            'process, and libsumo runs one SUMO simulation per process. close() it first, '
-            'or run several environments in subprocesses (gymnasium.vector.AsyncVectorEnv '
-            "with context='spawn', or one process per PettingZoo env; docs/ENVS.md)")
-    _holder = loop
-
-
-def _release(loop: ControlLoop) -> None:
-    global _holder
-    if _holder is loop:
-        _holder = None
+#: Seeds SUMO accepts (its ``--seed`` is a signed 32-bit integer).
+SEED_LIMIT = 2 ** 31
 
 
 @dataclass(frozen=True)
@@ -130,24 +116,35 @@ class EpisodeSeeds:
         """The seed of the next episode.
 
         Args:
-            seed: A training seed (>= 0) to start from; None: the next episode.
+            seed: A training seed (an integer >= 0) to start from; None: the next episode.
             options: ``{'episode_seed': s}`` runs this one episode with seed s itself (as
-                ``run_scenario --seed s`` and the evaluation do), leaving the sequence as
-                it is; other keys are ignored.
+                ``run_scenario --seed s`` and the evaluation do; 0 <= s < 2**31, SUMO's
+                seeds), leaving the sequence as it is.  Other keys are ignored, with a
+                warning naming them (a misspelt ``episode_seed`` would run another
+                episode; API checkers pass keys of their own).
+
+        Raises:
+            ValueError: A seed out of range.
         """
+        unknown = sorted(str(k) for k in (options or {}) if k != 'episode_seed')
+        if unknown:
+            warnings.warn(f"reset options {unknown} ignored; the one option is "
+                          "'episode_seed'", stacklevel=3)
         if seed is not None:
             self.training_seed, self.episode = _seed('seed', seed), 0
         elif self.training_seed is None:
             self.training_seed = int(np.random.SeedSequence().generate_state(1)[0] >> 1)
         if options and options.get('episode_seed') is not None:
-            return _seed("options['episode_seed']", options['episode_seed'])
+            return _seed("options['episode_seed']", options['episode_seed'], SEED_LIMIT)
         self.episode += 1
         return episode_seed(self.training_seed, self.episode - 1)
 
 
-def _seed(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-        raise ValueError(f'{name} must be an integer >= 0, got {value!r}')
+def _seed(name: str, value, limit: int | None = None) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
+            or value < 0 or (limit is not None and value >= limit):
+        bound = '>= 0' if limit is None else 'in [0, 2**31)'
+        raise ValueError(f'{name} must be an integer {bound}, got {value!r}')
     return int(value)
 
 
@@ -160,8 +157,7 @@ class ControlLoop:
         book: The scenario book (simulation settings: step, control period, drivers).
         config: Agent parameters (state bins, reward constants, the upstream sign).
 
-    Raises:
-        RuntimeError: Another loop holds this process's SUMO simulation.
+    Construction starts no SUMO; :meth:`start` does.
     """
 
     def __init__(self, scenario: Scenario, book: ScenarioBook, config: AgentConfig):
@@ -182,7 +178,6 @@ class ControlLoop:
         self.plan: RunPlan | None = None
         #: the last step's per-section view
         self.steps: tuple[SectionStep, ...] = ()
-        _claim(self)
 
     def describe(self) -> str:
         """Scenario and network, for messages."""
@@ -212,13 +207,19 @@ class ControlLoop:
         is that of the first cycle ending at or after it (rewards None).
 
         Raises:
-            RuntimeError: Another loop holds this process's SUMO simulation.
+            RuntimeError: Another simulation (an environment's, a training or evaluation
+                run's) is running in this process.
         """
-        _claim(self)
         self._close_episode()
         self.plan = realise(self.scenario, seed)
         setup = RunSetup(self.plan, self.book, net=self.net, measure=False)
-        self._episode = Episode(setup).open()
+        try:
+            self._episode = Episode(setup).open()
+        except SumoBusyError as exc:
+            raise RuntimeError(
+                f'ftc_ros.envs: cannot start {self.describe()}: {exc}. Run several '
+                'environments in subprocesses (gymnasium.vector.AsyncVectorEnv with '
+                "context='spawn', or one process per PettingZoo env; docs/ENVS.md)") from exc
         sim = self._episode.sim
         self._signals = signal_control(self._episode.setup, sim.net)
         if self._signals is not None:
@@ -245,10 +246,7 @@ class ControlLoop:
             RuntimeError: No episode running (call :meth:`start`), or it has ended.
             ValueError: A section without an action, or an index outside 0..47.
         """
-        if self._episode is None:
-            raise RuntimeError('ftc_ros.envs: no episode running; call reset() first')
-        if self._episode.done:
-            raise RuntimeError('ftc_ros.envs: the episode has ended; call reset()')
+        self.check_running()
         missing = [s.index for s in self.steps if s.index not in actions]
         if missing:
             raise ValueError(f'no action for section(s) {missing}')
@@ -263,13 +261,17 @@ class ControlLoop:
         self.steps = self._observe(rewards=True)
         return self.steps
 
+    def check_running(self) -> None:
+        """Raise RuntimeError unless an episode is running and has not ended."""
+        if self._episode is None:
+            raise RuntimeError('ftc_ros.envs: no episode running; call reset() first')
+        if self._episode.done:
+            raise RuntimeError('ftc_ros.envs: the episode has ended; call reset()')
+
     def close(self) -> None:
         """Stop SUMO, remove the run's files and free the process's simulation
         (idempotent)."""
-        try:
-            self._close_episode()
-        finally:
-            _release(self)
+        self._close_episode()
 
     def _close_episode(self) -> None:
         if self._episode is not None:
@@ -319,7 +321,23 @@ def open_loop(scenario: str | Scenario | None, config: AgentConfig | None,
     return ControlLoop(scenario, book, config)
 
 
+def check_render_mode(render_mode) -> None:
+    """The environments render nothing: only ``render_mode=None`` is accepted.
+
+    Raises:
+        ValueError: Any other render mode.
+    """
+    if render_mode is not None:
+        raise ValueError(f'render_mode {render_mode!r}: these environments render nothing '
+                         '(render_modes: []); pass None')
+
+
 def _action(action) -> int:
+    """``action`` as an int: an integer, or a 0-d integer array (as a policy's
+    ``predict`` gives for one env)."""
+    if isinstance(action, np.ndarray) and action.ndim == 0 \
+            and np.issubdtype(action.dtype, np.integer):
+        action = action[()]
     if isinstance(action, (bool, np.bool_)) or not isinstance(action, numbers.Integral) \
             or not 0 <= action < N_ACTIONS:
         raise ValueError(f'action {action!r} is not a joint-action index in '

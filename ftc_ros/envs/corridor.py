@@ -21,7 +21,7 @@ from pettingzoo import ParallelEnv
 from ftc_ros.agent.config import AgentConfig
 from sim_ros.scenario import Scenario, ScenarioBook
 
-from .control_loop import EpisodeSeeds, open_loop
+from .control_loop import EpisodeSeeds, check_render_mode, open_loop
 from .spaces import action_space, encode, observation_space, reset_info, step_info
 
 #: The corridor's training scenario.
@@ -41,15 +41,22 @@ class CorridorEnv(ParallelEnv):
         config: Agent parameters; None reads ``config/agent.yaml``.
         book: Scenario book; None reads ``config/scenarios.yaml``.
 
+        render_mode: None (the env renders nothing).
+
+    Construction starts no SUMO: ``reset`` does, and ``reset`` raises RuntimeError while
+    another simulation runs in this process (libsumo runs one per process).
+
     Raises:
-        RuntimeError: Another environment of this package is open in this process.
+        ValueError: An unknown observation kind or a render mode.
     """
 
     metadata = {'name': 'ftc_ros_corridor_v0', 'render_modes': [], 'is_parallelizable': True}
 
     def __init__(self, scenario: str | Scenario = DEFAULT_SCENARIO, *,
                  observation: str = 'bins', config: AgentConfig | None = None,
-                 book: ScenarioBook | None = None):
+                 book: ScenarioBook | None = None, render_mode: str | None = None):
+        check_render_mode(render_mode)
+        self.render_mode = render_mode
         self.observation_kind = observation
         loop = open_loop(scenario, config, book)
         try:
@@ -93,8 +100,10 @@ class CorridorEnv(ParallelEnv):
             empty) and infos.
 
         Raises:
+            RuntimeError: No episode running (call ``reset()``), or it has ended.
             ValueError: An agent without an action, or an unknown agent.
         """
+        self._loop.check_running()
         unknown = sorted(set(actions) - set(self.agents))
         missing = [a for a in self.agents if a not in actions]
         if unknown or missing:
@@ -114,6 +123,7 @@ class CorridorEnv(ParallelEnv):
 
     def close(self) -> None:
         """Stop SUMO and free this process's simulation for another environment."""
+        self.agents = []
         self._loop.close()
 
 

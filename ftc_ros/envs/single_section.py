@@ -26,7 +26,7 @@ import numpy as np
 from ftc_ros.agent.config import AgentConfig
 from sim_ros.scenario import Scenario, ScenarioBook
 
-from .control_loop import EpisodeSeeds, open_loop
+from .control_loop import EpisodeSeeds, check_render_mode, open_loop
 from .spaces import action_space, encode, observation_space, reset_info, step_info
 
 
@@ -46,18 +46,24 @@ class SingleSectionEnv(gym.Env):
             float64 ``Box``; units in :mod:`ftc_ros.envs.spaces`).
         config: Agent parameters; None reads ``config/agent.yaml``.
         book: Scenario book; None reads ``config/scenarios.yaml``.
+        render_mode: None (the env renders nothing; Gymnasium passes it through
+            ``gym.make``).
+
+    Construction starts no SUMO: ``reset`` does, and ``reset`` raises RuntimeError while
+    another simulation runs in this process (libsumo runs one per process).
 
     Raises:
-        RuntimeError: Another environment of this package is open in this process
-            (libsumo runs one simulation per process).
-        ValueError: The scenario's network has more than one section, or an unknown
-            observation kind.
+        ValueError: The scenario's network has more than one section, an unknown
+            observation kind, or a render mode.
     """
 
     metadata = {'render_modes': []}
 
     def __init__(self, scenario: str | Scenario | None = None, *, observation: str = 'bins',
-                 config: AgentConfig | None = None, book: ScenarioBook | None = None):
+                 config: AgentConfig | None = None, book: ScenarioBook | None = None,
+                 render_mode: str | None = None):
+        check_render_mode(render_mode)
+        self.render_mode = render_mode
         self.observation_kind = observation
         loop = open_loop(scenario, config, book)
         try:

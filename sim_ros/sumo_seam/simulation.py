@@ -1,7 +1,11 @@
 """One SUMO run: :class:`Simulation`, the only module of the project that imports libsumo.
 
 libsumo is one simulation per process and not thread-safe: step it from one thread, run
-parallel work in separate processes. :class:`Simulation` starts and closes SUMO, steps it
+parallel work in separate processes.  One :class:`Simulation` at a time holds this
+process's libsumo, from :meth:`Simulation.start` to :meth:`Simulation.close`; starting a
+second raises :class:`SumoBusyError` (before, libsumo would have replaced the first's run
+under it).  A started simulation that is garbage-collected without ``close()`` is closed
+then, so a dropped one does not hold libsumo. :class:`Simulation` starts and closes SUMO, steps it
 (:meth:`Simulation.advance`), returns the cycle's readings, and drives the actuators (VSL,
 ramp meters, LC advice, the incident, signal plans); its parts (trips, sensors, LC advice,
 queue memory) each own their state and get the libsumo handle passed in.
@@ -15,7 +19,9 @@ import dataclasses
 from dataclasses import dataclass
 import math
 from pathlib import Path
+import shutil
 import tempfile
+import weakref
 
 from ftc_contracts.readings import IntersectionReading, SectionReading
 
@@ -34,6 +40,20 @@ from .trips import Trip, TripRecorder
 
 class SimulationError(RuntimeError):
     """SUMO could not start or failed while running."""
+
+
+class SumoBusyError(SimulationError):
+    """Another :class:`Simulation` of this process holds libsumo (one per process)."""
+
+
+#: The Simulation that holds this process's libsumo, as a weak reference (None: free).
+_holder: weakref.ref | None = None
+
+
+def running_simulation() -> Simulation | None:
+    """The started, not yet closed :class:`Simulation` of this process, or None."""
+    sim = _holder() if _holder is not None else None
+    return sim if sim is not None and sim._sumo is not None else None
 
 
 def _libsumo():
@@ -86,8 +106,12 @@ class Simulation:
         self.routes_file = Path(routes_file)
         self.seed = int(seed)
         self.warmup_s = float(warmup_s)
+        self._sumo = None
         self._own_dir = run_dir is None
         self.run_dir = Path(run_dir) if run_dir else Path(tempfile.mkdtemp(prefix='ftc-run-'))
+        # an own folder goes with close(), or with the object, or at the latest at exit
+        self._remove_dir = (weakref.finalize(self, shutil.rmtree, str(self.run_dir), True)
+                            if self._own_dir else None)
         self.tripinfo_file = tripinfo_file
         #: where SUMO writes its messages, warnings included; None: warnings off
         self.log_file = log_file
@@ -98,7 +122,6 @@ class Simulation:
         #: passages, no speed field (training: the readings only)
         self.track = track
         lay = self.layout
-        self._sumo = None
         self._lanes = lane_counts(net.net_file)
         self._control = [_SectionControl(lay.freeway_speed_kmh) for _ in lay.sections]
         #: the upstream zone's (limit km/h, covered length m or None = all) in force
@@ -143,13 +166,33 @@ class Simulation:
                     '--device.emissions.probability', '1']
         return cmd
 
+    def describe(self) -> str:
+        """Network, seed and run folder, for messages."""
+        return f'network {self.net.spec.name!r}, seed {self.seed}, in {self.run_dir}'
+
     def start(self) -> Simulation:
+        """Start SUMO for this run.
+
+        Raises:
+            SumoBusyError: Another simulation of this process is running.
+            SimulationError: This one is running already, or SUMO failed to start.
+        """
+        global _holder
+        if self._sumo is not None:
+            raise SimulationError(f'this simulation ({self.describe()}) is running already')
+        other = running_simulation()
+        if other is not None:
+            raise SumoBusyError(
+                f'another SUMO simulation ({other.describe()}) is running in this process, '
+                'and libsumo runs one SUMO simulation per process: close() it first, or '
+                'run this one in another process')
         ls = _libsumo()
         try:
             ls.start(self.command())
         except Exception as exc:
             raise SimulationError(f'SUMO failed to start: {exc}') from exc
         self._sumo = ls
+        _holder = weakref.ref(self)
         self._dt = ls.simulation.getDeltaT()
         self._trip_recorder.start(ls, self._dt)
         self._ledger.start(ls, self._dt)
@@ -169,15 +212,25 @@ class Simulation:
         return self
 
     def close(self) -> None:
+        """Stop SUMO (if running), free this process's libsumo and remove an own run
+        folder (idempotent)."""
+        global _holder
         if self._sumo is not None:
             try:
                 self._sumo.close()
             finally:
                 self._sumo = None
-        if self._own_dir:
-            for p in self.run_dir.iterdir():
-                p.unlink()
-            self.run_dir.rmdir()
+                if _holder is not None and _holder() is self:
+                    _holder = None
+        if self._remove_dir is not None:
+            self._remove_dir()
+
+    def __del__(self) -> None:
+        if getattr(self, '_sumo', None) is not None:
+            try:
+                self.close()
+            except Exception:   # at interpreter exit libsumo may be gone already
+                pass
 
     def __enter__(self) -> Simulation:
         return self.start()
