@@ -578,6 +578,74 @@ def test_a_bring_up_in_a_namespace_runs_and_records_under_it(context, in_process
     assert len([c for c in read_bag(bag).cycles if c.sections]) == len(in_process.section_log)
 
 
+def children_of(parent: int, marker: bytes = b'') -> list[int]:
+    """The pids of ``parent``'s child processes whose command line holds ``marker``."""
+    import os
+    out = []
+    for pid in os.listdir('/proc'):
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                ppid = int(f.read().rsplit(')', 1)[1].split()[1])
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                cmd = f.read()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == parent and marker in cmd:
+            out.append(int(pid))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('how', ['SIGTERM', 'SIGKILL'])
+def test_bringup_stopped_by_a_signal_leaves_no_node_running_and_a_readable_bag(tmp_path, how):
+    """SIGTERM (timeout, CI, systemd) stops the nodes as Ctrl-C does; SIGKILL of bring-up
+    itself leaves each node its parent-death SIGINT, so no node outlives it to join a
+    later run in the same domain, and the recorder still closes its bag."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from rosbags.rosbag2 import Reader
+
+    logs, bag = tmp_path / 'logs', tmp_path / 'bag'
+    proc = subprocess.Popen([sys.executable, '-m', 'ftc_ros.ros.bringup', '--scenario',
+                             SCENARIO, '--seed', str(SEED), '--controller', 'none',
+                             '--log-dir', str(logs), '--record', str(bag)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        end = time.monotonic() + 120
+        while not (logs / 'agent.log').exists() or 'warm-up' not in \
+                (logs / 'agent.log').read_text():
+            assert time.monotonic() < end and proc.poll() is None, 'the agent never started'
+            time.sleep(0.1)
+        time.sleep(2.0)                                   # some cycles into the run
+        nodes = children_of(proc.pid, b'--ros-args')
+        assert len(nodes) == 4                # recorder, planner, agent, simulator
+        proc.send_signal(getattr(signal, how))
+        rc = proc.wait(timeout=60)
+        assert rc == (128 + signal.SIGTERM if how == 'SIGTERM' else -signal.SIGKILL)
+        end = time.monotonic() + 30
+        while any(_alive(pid) for pid in nodes):
+            assert time.monotonic() < end, 'a node outlived bring-up'
+            time.sleep(0.2)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    with Reader(bag) as reader:                         # partial, but closed and readable
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert sum(counts.values()) > 0, counts
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie does not)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
 @pytest.mark.slow
 def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     """kill -9 of the agent mid-run: bringup restarts it, the simulator waits for it (and
@@ -592,18 +660,7 @@ def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     logs = tmp_path / 'logs'
 
     def agents():
-        out = []
-        for pid in os.listdir('/proc'):
-            try:
-                with open(f'/proc/{pid}/stat') as f:
-                    ppid = int(f.read().rsplit(')', 1)[1].split()[1])
-                with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                    cmd = f.read()
-            except (OSError, ValueError, IndexError):
-                continue
-            if ppid == os.getpid() and b'ftc_ros.ros.agent_node' in cmd:
-                out.append(int(pid))
-        return out
+        return children_of(os.getpid(), b'ftc_ros.ros.agent_node')
 
     with ThreadPoolExecutor(1) as pool:
         run = pool.submit(bring_up, SCENARIO, SEED, BringupOptions(

@@ -9,7 +9,8 @@ The stand-in for ``ros2 launch ftc_ros ftc_bringup.launch.py`` where there is no
 started as ``python -m <module> --ros-args --params-file config/<node>.yaml -p ...``.  The
 simulator runs the scenario in lockstep and exits when it is over; then the other nodes get
 SIGINT (the agent saves its table, the recorder closes its bag) and the run's metrics are
-printed.  Ctrl-C stops everything the same way.  Without ``ROS_DOMAIN_ID`` in the
+printed.  Ctrl-C, SIGTERM or SIGHUP stop everything the same way, and the nodes get SIGINT
+if bring-up itself is killed (Linux).  Without ``ROS_DOMAIN_ID`` in the
 environment each run takes a ROS domain of its own, so runs at once never hear each other
 (docs/INTERFACES.md).
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+import ctypes
 from dataclasses import dataclass
 import fcntl
 import json
@@ -28,6 +30,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 from ftc_contracts.config import ConfigError, config_path
@@ -90,13 +93,49 @@ class Process:
     popen: subprocess.Popen
 
 
+#: prctl(2) option: the signal a process gets when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
+#: libc, for prctl in a node's process between fork and exec (loaded here, not there)
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith('linux') else None
+
+
+class Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP received while bring-up ran (:func:`stopped_by_sigterm`)."""
+
+    def __init__(self, signum: int):
+        super().__init__(f'stopped by {signal.Signals(signum).name}')
+        self.signum = signum
+
+
 def _default_sigint() -> None:
     """In a node's process before it starts: SIGINT back to its default, and unblocked. A
     parent that ignores SIGINT (a background job of a script) or blocks it (a Ray worker)
     passes that on across exec, and the node could not be stopped cleanly (the recorder
-    would leave its bag without metadata)."""
+    would leave its bag without metadata).  And SIGINT when bring-up dies, however it dies
+    (SIGKILL included; Linux), so that no node is left running to join a later run."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    if _LIBC is not None:
+        _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGINT))
+
+
+@contextmanager
+def stopped_by_sigterm() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Stopped` (a KeyboardInterrupt) meanwhile, as Ctrl-C
+    does, so that the nodes are stopped the same way (what ``timeout``, a CI runner,
+    systemd or Ray send).  Only in the main thread, where Python handles signals."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise Stopped(signum)
+    before = {s: signal.signal(s, interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
 
 
 def node_command(name: str, overrides: Sequence[tuple]) -> list[str]:
@@ -177,7 +216,7 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
         RuntimeError: A node failed, or the run took longer than ``options.timeout_s``
             (wall s); the nodes' logs are named.
     """
-    with run_domain() as domain:
+    with stopped_by_sigterm(), run_domain() as domain:
         return _bring_up(scenario, seed, options, domain)
 
 
@@ -297,8 +336,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, RuntimeError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as exc:   # the nodes are stopped by now
+        return 128 + getattr(exc, 'signum', signal.SIGINT)
     print(f"{out['scenario']} seed {out['seed']} through ROS ({args.controller}): "
           f"T_t {out['travel_time_min']:.2f} min, stops {out['stops']:.2f}, "
           f"E {out['co2_g_veh_km']:.1f} g/veh/km, w_o {out['onramp_queue_m']:.1f} m, "
