@@ -17,11 +17,13 @@ from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
+import tempfile
 import time
 
 from rclpy.node import Node
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import make_folder, write_text_atomic
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_node,
@@ -83,8 +85,8 @@ PARAMETERS = (
     ('wait_for_subscribers', 0, 'Before the first cycle, wait (up to startup_timeout_s) '
                                 'until the section state has this many subscribers.'),
     ('result_file', '', "Write the run's metrics as JSON to this file at the end."),
-    ('clock_period_s', 0.0, 'Publish /clock every this many simulated seconds; 0: every '
-                            'simulation step (0.5 s).'),
+    ('clock_period_s', 0.0, 'Publish /clock every this many simulated seconds, a multiple '
+                            'of the simulation step; 0: every step (0.5 s).'),
 )
 
 
@@ -97,6 +99,9 @@ class SimNode(Node):
         c = self.config
         book = load_scenarios(Path(c.scenarios_file) if c.scenarios_file else None)
         self.plan = realise(book.get(c.scenario), c.seed)
+        check_clock_period(c.clock_period_s, book.settings.step_length_s)
+        if c.result_file:       # found out now, not after the run
+            check_result_file(Path(c.result_file))
         self.episode = Episode(RunSetup(self.plan, book)).open()
         layout = self.episode.sim.layout
         self.sections = codec.sections_from_rows(codec.layout_rows(layout))
@@ -270,7 +275,8 @@ class SimNode(Node):
         sim = self.episode.sim
         try:   # every intersection's plan checked before any is applied
             for st in states:
-                sim.check_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
+                sim.check_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s),
+                                      min_green_s=sim.settings.min_green_s)
         except ValueError as exc:
             self.last_error = f'{itf.SIGNAL_PLAN.name}: {exc}'
             self.rejected_plans += 1
@@ -335,7 +341,12 @@ class SimNode(Node):
                        wall_simulating_s=self.simulate_s, wall_waiting_s=self.wait_s,
                        density_series={str(k): v for k, v in
                                        self.result.metrics.density_series.items()})
-            Path(self.config.result_file).write_text(json.dumps(out, indent=1))
+            out['rejected_plans'] = self.rejected_plans
+            try:
+                write_text_atomic(Path(self.config.result_file), json.dumps(out, indent=1))
+            except OSError as exc:   # the metrics are on /ftc/metrics and in the log below
+                self.get_logger().error(f"parameter 'result_file': cannot write "
+                                        f'{self.config.result_file} ({exc})')
         self.get_logger().info(
             'done: T_t {travel_time_min:.2f} min, stops {stops:.2f}, E {co2_g_veh_km:.1f} '
             'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
@@ -395,6 +406,36 @@ def _keeps(pending, received) -> bool:
     """True when a valid command already received for this cycle stays: a malformed one
     (REJECTED) that comes after it does not replace it."""
     return received is REJECTED and pending is not None and pending is not REJECTED
+
+
+def check_clock_period(clock_period_s: float, step_length_s: float) -> None:
+    """/clock's period must be 0 (every step) or a whole number of simulation steps (s).
+
+    Raises:
+        ConfigError: Naming ``clock_period_s`` and the step (a shorter period would never
+            advance the simulation).
+    """
+    steps = clock_period_s / step_length_s
+    if clock_period_s and (steps < 1 - 1e-9 or abs(steps - round(steps)) > 1e-6):
+        raise ConfigError(f"parameter 'clock_period_s' must be 0 or a multiple of the "
+                          f'simulation step, {step_length_s:g} s; got {clock_period_s:g}')
+
+
+def check_result_file(path: Path) -> None:
+    """Make ``path``'s folder and check that a file can be written there, before the run.
+
+    Raises:
+        ConfigError: Naming ``result_file`` and why.
+    """
+    what = f"parameter 'result_file': {path}"
+    if path.is_dir():
+        raise ConfigError(f'{what} is a folder')
+    make_folder(path.parent, f'{what}: its folder')
+    try:
+        with tempfile.TemporaryFile(dir=path.parent):
+            pass
+    except OSError as exc:
+        raise ConfigError(f'{what}: its folder is not writable ({exc})') from exc
 
 
 def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:

@@ -57,6 +57,14 @@ def test_a_truncated_metadata_file_is_one_line_naming_the_bag(tmp_path):
     assert '\n' not in str(err.value)
 
 
+def test_a_bag_its_recorder_never_closed_says_so(tmp_path):
+    # a killed recorder leaves its storage file without metadata.yaml
+    bag = write_bag(tmp_path / 'bag')
+    (bag / 'metadata.yaml').unlink()
+    with pytest.raises(BagError, match='no metadata.yaml: the recorder never closed this bag'):
+        read_bag(bag)
+
+
 def test_states_of_other_sections_than_the_layout_are_counted_not_used(tmp_path):
     # the layout names sections 1 and 2, the states hold section 1 only: they are not this
     # layout's run, and the tools say so instead of failing on a missing section

@@ -178,21 +178,82 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
         or 'layout' in sim.last_error
 
 
-def test_a_plan_for_an_intersection_the_network_lacks_is_refused_whole(context):
-    # a plan message whose second row names intersection 99: none of it applies (not even
-    # intersection 1's row), it is counted, and the plans in force stay
-    planner, sim = planner_node(context), sim_node(context)
-    rows = [dict(r, planned_at_s=5.0) for r in planner._last_rows]
-    assert [r['intersection'] for r in rows] == [1.0]       # the single section's one
+def feed_planner(planner, t: float) -> float:
+    """One cycle's section and intersection state at time ``t`` (s) to ``planner``; the
+    ``planned_at_s`` of its answer."""
+    sec = dict.fromkeys(itf.SECTION_STATE.layout.fields, 0.0)
+    sec.update(section=1.0, time_s=t, speed_limit_kmh=100.0, length_m=1000.0,
+               offramp_flow_veh_h=300.0)
+    inter = dict.fromkeys(itf.INTERSECTION_STATE.layout.fields, 0.0)
+    inter.update(intersection=1.0, time_s=t, count_E_veh_h=400.0, count_S_veh_h=300.0,
+                 count_W_veh_h=400.0, count_N_veh_h=300.0,
+                 **{f'green_ahead_{g}_s': -1.0 for g in range(1, 6)})
+    planner._on_sections(itf.SECTION_STATE.layout.to_msg([sec]))
+    planner._on_intersections(itf.INTERSECTION_STATE.layout.to_msg([inter]))
+    return planner._last_rows[0]['planned_at_s']
+
+
+def test_the_planner_keeps_the_runs_schedule_follows_new_runs_and_refuses_others(context):
+    from ftc_contracts.ros import codec
+    from sim_ros.scenario import load_scenarios, realise
+    period = 300.0                        # simulation.signal_planning_period_s
+    early, late = planner_node(context), planner_node(context)
+    assert early.signals.period_s == late.signals.period_s == period
+    for k in range(1, 91):                # a run of 45 min; `late` (re)started at 30 min
+        t = 30.0 * k
+        feed_planner(early, t)
+        if t >= 1800.0:
+            assert feed_planner(late, t) == (t // period) * period * (t >= 2100.0)
+    assert early.replans == 9 and late.replans == 3     # 300 ... 2700; 2100, 2400, 2700
+    # a new run of the same scenario and seed: the planner starts afresh
+    book = load_scenarios()
+    plan = realise(book.get(SCENARIO), SEED)
+    scenario_msg = itf.SCENARIO.layout.to_msg([codec.scenario_row(plan, book.settings, 100.0)])
+    early._on_scenario(scenario_msg)
+    assert early.answered_s == -1.0 and early._last_rows[0]['planned_at_s'] == 0.0
+    assert feed_planner(early, 30.0) == 0.0 and early.answered_s == 30.0
+    # a run of another seed is refused: no plans for it, until its own run comes back
+    other = realise(book.get(SCENARIO), SEED + 1)
+    early._on_scenario(itf.SCENARIO.layout.to_msg(
+        [codec.scenario_row(other, book.settings, 100.0)]))
+    assert early.refused_runs == 1
+    feed_planner(early, 60.0)
+    assert early.answered_s == 30.0       # 60 s not answered
+    early._on_scenario(scenario_msg)
+    assert feed_planner(early, 30.0) == 0.0 and early.answered_s == 30.0
+    for n in (early, late):
+        n.destroy_node()
+
+
+def _for_missing_intersection(rows):
+    # its second row names intersection 99: none of it applies, not even intersection 1's
     greens = [rows[0][f'green_{j}_s'] for j in range(1, 6)]
     other = [g + 1.0 for g in greens[:4]] + [greens[4] - 4.0]   # the same cycle
     rows[0].update({f'green_{j}_s': g for j, g in enumerate(other, 1)})
-    rows.append(dict(rows[0], intersection=99.0))
+    return rows + [dict(rows[0], intersection=99.0)]
+
+
+def _with_short_green(rows):
+    # greens [0, ...] gave a program of yellow and all-red alone at that phase
+    greens = [rows[0][f'green_{j}_s'] for j in range(1, 6)]
+    short = [2.0] + [greens[1] + greens[0] - 2.0] + greens[2:]     # the same cycle
+    rows[0].update({f'green_{j}_s': g for j, g in enumerate(short, 1)})
+    return rows
+
+
+@pytest.mark.parametrize('make, says', [
+    (_for_missing_intersection, 'the network has intersections 1..1'),
+    (_with_short_green, 'green_1_s 2 s is below the minimum green, simulation.min_green_s = 4'),
+])
+def test_a_bad_signal_plan_is_refused_whole_and_the_plans_in_force_stay(context, make, says):
+    planner, sim = planner_node(context), sim_node(context)
+    rows = [dict(r, planned_at_s=5.0) for r in planner._last_rows]
+    assert [r['intersection'] for r in rows] == [1.0]       # the single section's one
     before = sim.episode.sim.signal_program(1)
-    sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(rows))
+    sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(make(rows)))
     sim._apply_plan()
     sim.episode.sim.advance()
-    assert sim.rejected_plans == 1 and 'the network has intersections 1..1' in sim.last_error
+    assert sim.rejected_plans == 1 and says in sim.last_error
     assert sim.episode.sim.signal_program(1) == before
     for n in (planner, sim):
         n.destroy_node()
@@ -361,17 +422,31 @@ def test_nodes_start_with_sigint_at_its_default_under_a_parent_that_ignores_it()
     assert reset == '<built-in function default_int_handler> False'
 
 
-@pytest.mark.parametrize('args, says', [
-    (['-p', 'controler:=nope'], "unknown parameter(s) 'controler' for node 'ftc_agent'"),
-    (['-p', 'learning:=maybe'], "parameter 'learning': "),
-    (['--params-file', 'no/such/params.yaml'], 'error: the ROS arguments: '),
+AGENT, SIM, RECORDER = 'ftc_ros.ros.agent_node', 'sim_ros.sim_node', 'ftc_ros.ros.recorder_node'
+
+
+@pytest.mark.parametrize('module, args, says', [
+    (AGENT, ['-p', 'controler:=nope'], "unknown parameter(s) 'controler' for node 'ftc_agent'"),
+    (AGENT, ['-p', 'learning:=maybe'], "parameter 'learning': "),
+    (AGENT, ['--params-file', 'no/such/params.yaml'], 'error: the ROS arguments: '),
+    (AGENT, ['-p', 'save_every_cycles:=0'], "parameter 'save_every_cycles' must be >= 1"),
+    (AGENT, ['-p', 'exploration_seed:=-1'], "parameter 'exploration_seed' must be >= 0"),
+    (AGENT, ['-p', 'learning:=true', '-p', 'save_path:=/dev/null/q.npz'],
+     "parameter 'save_path': /dev/null/q.npz cannot be written"),
+    (RECORDER, ['-p', 'bag_path:=/dev/null/bag'], "parameter 'bag_path': /dev/null/bag cannot"),
+    # a /clock period below the step never advanced the simulation; a result file that
+    # cannot be written was found only after the run, which it then lost
+    (SIM, ['-p', 'scenario:=smoke', '-p', 'clock_period_s:=0.2'],
+     "parameter 'clock_period_s' must be 0 or a multiple of the simulation step, 0.5 s"),
+    (SIM, ['-p', 'scenario:=smoke', '-p', 'result_file:=/dev/null/r.json'],
+     "parameter 'result_file': /dev/null/r.json: its folder cannot be made"),
 ])
-def test_a_node_refuses_bad_parameters_with_one_line_naming_them(args, says):
-    # a typo, a value of the wrong type, a params file rcl cannot read: exit status 2 and
-    # one error line, before anything starts
+def test_a_node_refuses_bad_parameters_with_one_line_naming_them(module, args, says):
+    # a typo, a value of the wrong type or range, a params file rcl cannot read, a path
+    # that cannot be written: exit status 2 and one error line, before anything starts
     import subprocess
     import sys
-    done = subprocess.run([sys.executable, '-m', 'ftc_ros.ros.agent_node', '--ros-args', *args],
+    done = subprocess.run([sys.executable, '-m', module, '--ros-args', *args],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2, done.stdout + done.stderr
     assert says in done.stdout and 'Traceback' not in done.stdout + done.stderr
@@ -681,3 +756,16 @@ def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
         (alone.travel_time_min, alone.stops, alone.vehicles)
     assert out['return_codes']['sim'] == 0
     assert 'respawn 1 of 3' in (logs / 'agent.log').read_text()
+
+
+def test_the_recorder_stamps_on_sim_time_unless_told_otherwise(context, tmp_path):
+    # without the params file its stamps were wall time, where the bag's are sim time
+    from ftc_ros.ros.recorder_node import RecorderNode
+    plain = RecorderNode(context=context, parameter_overrides=params(
+        bag_path=str(tmp_path / 'a')))
+    wall = RecorderNode(context=context, parameter_overrides=params(
+        bag_path=str(tmp_path / 'b'), use_sim_time=False))
+    assert plain.get_parameter('use_sim_time').value is True
+    assert wall.get_parameter('use_sim_time').value is False
+    for n in (plain, wall):
+        n.destroy_node()

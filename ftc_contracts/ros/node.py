@@ -48,6 +48,14 @@ def declare(node, parameters: Iterable[Parameter]) -> dict:
     return values
 
 
+def default_sim_time(node) -> None:
+    """``use_sim_time`` true unless it was given (a params file, ``-p``, the overrides): the
+    node's clock is then the simulator's /clock, as the interfaces have it."""
+    from rclpy.parameter import Parameter as RosParameter
+    if 'use_sim_time' not in getattr(node, '_parameter_overrides', {}):
+        node.set_parameters([RosParameter('use_sim_time', value=True)])
+
+
 def wants_help(args: Sequence[str] | None) -> bool:
     """True when the command line asks for help (``-h`` or ``--help`` before ``--ros-args``)."""
     import sys

@@ -73,6 +73,14 @@ class AgentNodeConfig:
     wait_timeout_s: float
     sync_signal_plan: bool
 
+    def __post_init__(self):
+        if self.save_every_cycles < 1:
+            raise ValueError(f"parameter 'save_every_cycles' must be >= 1, got "
+                             f'{self.save_every_cycles}')
+        if self.exploration_seed < 0:
+            raise ValueError(f"parameter 'exploration_seed' must be >= 0, got "
+                             f'{self.exploration_seed}')
+
     def resolved_save_path(self) -> Path:
         return Path(self.save_path or DEFAULT_SAVE_PATH).expanduser()
 
@@ -86,8 +94,11 @@ def hold_save_path(c: AgentNodeConfig):
             over each other and resume from each other's table.
     """
     path = c.resolved_save_path()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lock = open(path.with_name(path.name + '.lock'), 'a')
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = open(path.with_name(path.name + '.lock'), 'a')
+    except OSError as exc:
+        raise ValueError(f"parameter 'save_path': {path} cannot be written ({exc})") from None
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -165,6 +176,12 @@ class AgentNode(Node):
         subscribe(self, [(itf.LAYOUT, self._on_layout), (itf.SCENARIO, self._on_scenario),
                          (itf.SECTION_STATE, self._on_state), (itf.SIGNAL_PLAN, self._on_plan),
                          (itf.INTERSECTION_STATE, self._on_intersections)])
+        c = self.config
+        if c.learning and c.table_path and loaded == c.resolved_save_path():
+            self.get_logger().warning(
+                f"resuming from the table saved at 'save_path' {loaded}; 'table_path' "
+                f'{c.table_path} is not read (remove the saved table, or give another '
+                "save_path, to start from it)")
         self.get_logger().info(f'controller {self.config.controller}'
                                + (f', table {loaded}' if loaded else '')
                                + (', learning' if self.config.learning else

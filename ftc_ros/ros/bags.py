@@ -83,6 +83,10 @@ def read_bag(path) -> BagRun:
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such bag')
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        raise BagError(f'{path}: no metadata.yaml: the recorder never closed this bag (it '
+                       'was killed, or is still recording), and rosbag2 bags cannot be '
+                       'read without it')
     sections, scenario, metrics = None, None, None
     cycles: dict[float, Cycle] = {}
     bad: Counter = Counter()

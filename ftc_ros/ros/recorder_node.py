@@ -18,7 +18,7 @@ import time
 from rclpy.node import Node
 
 from ftc_contracts.ros import interfaces as itf
-from ftc_contracts.ros.node import declare, run_node, subscribe, usage
+from ftc_contracts.ros.node import declare, default_sim_time, run_node, subscribe, usage
 
 STORAGES = ('mcap', 'sqlite3')
 
@@ -38,7 +38,10 @@ def open_writer(path: Path, storage: str):
         raise ValueError(f"parameter 'bag_path': {path} exists; a bag is never overwritten")
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
     writer = Writer(path, version=9, storage_plugin=plugin)
-    writer.open()
+    try:
+        writer.open()
+    except OSError as exc:
+        raise ValueError(f"parameter 'bag_path': {path} cannot be made ({exc})") from None
     return writer
 
 
@@ -53,6 +56,7 @@ class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__('ftc_recorder', **kwargs)
         values = declare(self, PARAMETERS)
+        default_sim_time(self)          # the bag's stamps are simulation time
         self.path = Path(values['bag_path'] or time.strftime('ftc_bag_%Y%m%d_%H%M%S'))
         self.writer = open_writer(self.path, values['storage'])
         store = typestore()

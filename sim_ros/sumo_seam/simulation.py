@@ -412,10 +412,13 @@ class Simulation:
         self._signals.request(self._sumo, inter.tls, self._plan_phases(inter, greens_s))
 
     def check_signal_plan(self, intersection: int, cycle_s: float,
-                          greens_s: list[float]) -> None:
+                          greens_s: list[float], min_green_s: float = 0.0) -> None:
         """Raise ValueError where :meth:`set_signal_plan` would refuse the plan: an
         intersection that is not one of the network's 1..n, greens that are not 5 finite
-        values >= 0 (s), or greens that do not sum to the cycle less the lost time (s)."""
+        values >= 0 (s), or greens that do not sum to the cycle less the lost time (s); and
+        a green below ``min_green_s`` (s; the simulator node passes the scenario's
+        ``simulation.min_green_s`` for plans from outside: a phase without green holds its
+        vehicles until SUMO teleports them)."""
         n = len(self.layout.intersections)
         if intersection != int(intersection) or not 1 <= intersection <= n:
             raise ValueError(f'intersection {intersection!r}: the network has '
@@ -423,6 +426,11 @@ class Simulation:
         s = self.settings
         if len(greens_s) != 5 or any(not math.isfinite(g) or g < 0 for g in greens_s):
             raise ValueError(f'intersection {intersection}: greens {greens_s!r} are invalid')
+        short = [j for j, g in enumerate(greens_s, 1) if g < min_green_s - 1e-9]
+        if short:
+            raise ValueError(f'intersection {intersection}: green_{short[0]}_s '
+                             f'{greens_s[short[0] - 1]:g} s is below the minimum green, '
+                             f'simulation.min_green_s = {min_green_s:g} s')
         if abs(sum(greens_s) + s.lost_time_s - cycle_s) > 1e-6:
             raise ValueError(f'intersection {intersection}: greens sum to {sum(greens_s)} s, '
                              f'expected cycle {cycle_s} - lost time {s.lost_time_s} s')
