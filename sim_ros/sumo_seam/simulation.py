@@ -3,9 +3,9 @@
 libsumo is one simulation per process and not thread-safe: step it from one thread, run
 parallel work in separate processes.  One :class:`Simulation` at a time holds this
 process's libsumo, from :meth:`Simulation.start` to :meth:`Simulation.close`; starting a
-second raises :class:`SumoBusyError` (before, libsumo would have replaced the first's run
-under it).  A started simulation that is garbage-collected without ``close()`` is closed
-then, so a dropped one does not hold libsumo. :class:`Simulation` starts and closes SUMO, steps it
+second raises :class:`SumoBusyError` (libsumo itself would replace the first's run under
+it).  A started simulation that is garbage-collected without ``close()`` is closed then,
+so a dropped one does not hold libsumo.  :class:`Simulation` starts and closes SUMO, steps it
 (:meth:`Simulation.advance`), returns the cycle's readings, and drives the actuators (VSL,
 ramp meters, LC advice, the incident, signal plans); its parts (trips, sensors, LC advice,
 queue memory) each own their state and get the libsumo handle passed in.
