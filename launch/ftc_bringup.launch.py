@@ -48,7 +48,8 @@ def generate_launch_description():
              condition=IfCondition(record)),
         # the agent and the planner come back if they die; the simulator steps fail-safe
         Node(package='ftc_ros', executable='signal_planner', name='ftc_signal_planner',
-             output='screen', parameters=[os.path.join(config, 'planner_node.yaml'), common],
+             output='screen', parameters=[os.path.join(config, 'planner_node.yaml'), common,
+                                          {'wait_for_subscribers': listeners(2, record)}],
              respawn=True, respawn_delay=1.0),
         Node(package='ftc_ros', executable='agent', name='ftc_agent', output='screen',
              respawn=True, respawn_delay=1.0,
