@@ -102,6 +102,8 @@ class PlannerNode(Node):
                 'would be for other demands, so it plans nothing for that run; start it '
                 "with the simulator's scenario and seed")
             return
+        if self._serving and self.answered_s < 0:
+            return     # fresh already (the run's latched message at start-up)
         self._serving = True
         self._new_run()
 

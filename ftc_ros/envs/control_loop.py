@@ -33,10 +33,7 @@ from ftc_ros.training.seeds import episode_seed
 from sim_ros.network import load_network
 from sim_ros.runner import Episode, RunSetup, apply_commands, control_layout, signal_control
 from sim_ros.scenario import RunPlan, Scenario, ScenarioBook, load_scenarios, realise
-from sim_ros.sumo_seam import SumoBusyError
-
-#: Seeds SUMO accepts (its ``--seed`` is a signed 32-bit integer).
-SEED_LIMIT = 2 ** 31
+from sim_ros.sumo_seam import SEED_LIMIT, SumoBusyError
 
 
 @dataclass(frozen=True)

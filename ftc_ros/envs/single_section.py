@@ -25,6 +25,7 @@ import numpy as np
 
 from ftc_ros.agent.config import AgentConfig
 from sim_ros.scenario import Scenario, ScenarioBook
+from sim_ros.sumo_seam import SEED_LIMIT
 
 from .control_loop import EpisodeSeeds, check_render_mode, open_loop
 from .spaces import action_space, encode, observation_space, reset_info, step_info
@@ -87,7 +88,7 @@ class SingleSectionEnv(gym.Env):
         (``action_mask``, ``episode_seed``, ``demand_factor``, ``incident``, ...)."""
         super().reset(seed=seed)
         if seed is None and self._seeds.training_seed is None:
-            seed = int(self.np_random.integers(2 ** 31))   # unseeded: Gymnasium's entropy
+            seed = int(self.np_random.integers(SEED_LIMIT))   # unseeded: Gymnasium's entropy
         (first,) = self._loop.start(self._seeds.next(seed, options))
         return (encode(first, self._loop.spec, self.observation_kind),
                 reset_info(first, self._loop.time_s, self._loop.plan))

@@ -46,6 +46,9 @@ class SumoBusyError(SimulationError):
     """Another :class:`Simulation` of this process holds libsumo (one per process)."""
 
 
+#: SUMO's seeds are in [0, SEED_LIMIT) (its ``--seed`` is a signed 32-bit integer).
+SEED_LIMIT = 2 ** 31
+
 #: The Simulation that holds this process's libsumo, as a weak reference (None: free).
 _holder: weakref.ref | None = None
 
@@ -105,6 +108,8 @@ class Simulation:
         self.settings = settings
         self.routes_file = Path(routes_file)
         self.seed = int(seed)
+        if not 0 <= self.seed < SEED_LIMIT:
+            raise ValueError(f"seed {seed!r}: SUMO's seeds are in [0, 2**31)")
         self.warmup_s = float(warmup_s)
         self._sumo = None
         self._own_dir = run_dir is None
