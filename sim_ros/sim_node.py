@@ -371,6 +371,7 @@ class SimNode(Node):
             if late:
                 self.get_logger().warn('startup timeout: starting without everything ready')
             self._started = True
+            self.get_logger().info('running')
             self._apply_plan()
             self._step()
             return

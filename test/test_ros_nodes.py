@@ -670,6 +670,15 @@ def children_of(parent: int, marker: bytes = b'') -> list[int]:
     return out
 
 
+def wait_until_running(logs, ended, timeout_s: float = 120.0) -> None:
+    """Wait until bring-up's simulator logs its first cycle: every node it waits for (the
+    recorder included) has matched, so what follows is recorded."""
+    sim_log, end = logs / 'sim.log', time.monotonic() + timeout_s
+    while not sim_log.exists() or 'running' not in sim_log.read_text():
+        assert time.monotonic() < end and not ended(), 'the run never started'
+        time.sleep(0.1)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize('how', ['SIGTERM', 'SIGKILL'])
 def test_bringup_stopped_by_a_signal_leaves_no_node_running_and_a_readable_bag(tmp_path, how):
@@ -689,12 +698,8 @@ def test_bringup_stopped_by_a_signal_leaves_no_node_running_and_a_readable_bag(t
                              '--log-dir', str(logs), '--record', str(bag)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        end = time.monotonic() + 120
-        while not (logs / 'agent.log').exists() or 'warm-up' not in \
-                (logs / 'agent.log').read_text():
-            assert time.monotonic() < end and proc.poll() is None, 'the agent never started'
-            time.sleep(0.1)
-        time.sleep(2.0)                                   # some cycles into the run
+        wait_until_running(logs, lambda: proc.poll() is not None)
+        time.sleep(3.0)                                   # some cycles into the run
         nodes = children_of(proc.pid, b'--ros-args')
         assert len(nodes) == 4                # recorder, planner, agent, simulator
         proc.send_signal(getattr(signal, how))
@@ -709,7 +714,7 @@ def test_bringup_stopped_by_a_signal_leaves_no_node_running_and_a_readable_bag(t
             proc.kill()
     with Reader(bag) as reader:                         # partial, but closed and readable
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert sum(counts.values()) > 0, counts
+    assert sum(counts.values()) > 0, (counts, (logs / 'recorder.log').read_text()[-2000:])
 
 
 def _alive(pid: int) -> bool:
@@ -740,11 +745,7 @@ def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     with ThreadPoolExecutor(1) as pool:
         run = pool.submit(bring_up, SCENARIO, SEED, BringupOptions(
             log_dir=logs, timeout_s=600, controller='none'))
-        end = time.monotonic() + 120
-        while not (logs / 'agent.log').exists() or 'warm-up' not in \
-                (logs / 'agent.log').read_text():
-            assert time.monotonic() < end and not run.done(), 'the agent never started'
-            time.sleep(0.1)
+        wait_until_running(logs, run.done)
         time.sleep(1.0)                                  # a few cycles into the run
         (pid,) = agents()
         os.kill(pid, signal.SIGKILL)
