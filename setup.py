@@ -55,6 +55,7 @@ setup(
             'bringup = ftc_ros.ros.bringup:main',
             'learn_from_bags = ftc_ros.ros.bag_tools:learn_main',
             'analyse_bag = ftc_ros.ros.bag_tools:analyse_main',
+            'recover_bag = ftc_ros.ros.bag_recovery:main',
             'online_learning = ftc_ros.ros.online_learning:main',
             'evaluate = ftc_eval.cli:main',
             'learning_curve = ftc_eval.learning_curve:main',

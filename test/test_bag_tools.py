@@ -18,8 +18,11 @@ def _rows(topic, **fixed):
     return {f: float(fixed.get(f, 0.0)) for f in topic.layout.fields}
 
 
-def write_bag(path: Path, layout_sections=(1,), state_sections=(1,), cycles=3) -> Path:
-    """A bag of one layout message and ``cycles`` section states (30 s apart)."""
+def write_bag(path: Path, layout_sections=(1,), state_sections=(1,), cycles=3,
+              close=True) -> Path:
+    """A bag of one layout message and ``cycles`` section states (30 s apart); with
+    ``close`` False the process kills itself (SIGKILL) before closing it, as a killed
+    recorder."""
     from ftc_ros.ros.recorder_node import open_writer, typestore
     store = typestore()   # the message definitions the bag embeds
     writer = open_writer(path, 'mcap')
@@ -37,6 +40,10 @@ def write_bag(path: Path, layout_sections=(1,), state_sections=(1,), cycles=3) -
         put(itf.SECTION_STATE, [_rows(itf.SECTION_STATE, section=i, time_s=30.0 * c,
                                       density_veh_km=20, speed_limit_kmh=100, length_m=1600)
                                 for i in state_sections], int(30e9 * c))
+    if not close:
+        import os
+        import signal
+        os.kill(os.getpid(), signal.SIGKILL)
     writer.close()
     return path
 

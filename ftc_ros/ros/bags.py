@@ -86,7 +86,8 @@ def read_bag(path) -> BagRun:
     if path.is_dir() and not (path / 'metadata.yaml').exists():
         raise BagError(f'{path}: no metadata.yaml: the recorder never closed this bag (it '
                        'was killed, or is still recording), and rosbag2 bags cannot be '
-                       'read without it')
+                       f'read without it; `recover_bag {path}` writes what it holds to a '
+                       'new bag')
     sections, scenario, metrics = None, None, None
     cycles: dict[float, Cycle] = {}
     bad: Counter = Counter()

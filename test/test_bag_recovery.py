@@ -1,0 +1,135 @@
+"""recover_bag on bags whose writer was killed: the recorder's own writer (rosbags, MCAP)
+in a process that SIGKILLs itself before closing, then truncated or damaged on top."""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip('rosbags')
+pytest.importorskip('rclpy')
+
+from ftc_ros.ros.bag_recovery import RecoveryError, main, recover_bag  # noqa: E402
+from ftc_ros.ros.bags import BagError, read_bag  # noqa: E402
+
+HERE = Path(__file__).parent
+SECTIONS = tuple(range(1, 7))
+
+
+def killed_bag(path: Path, cycles: int) -> Path:
+    """A bag of the layout and ``cycles`` states of 6 sections, its writer killed before
+    it closed the bag (no summary, no metadata.yaml)."""
+    code = ('import sys; sys.path.insert(0, sys.argv[1]); from pathlib import Path; '
+            'from test_bag_tools import write_bag; '
+            'write_bag(Path(sys.argv[2]), (1, 2, 3, 4, 5, 6), (1, 2, 3, 4, 5, 6), '
+            'int(sys.argv[3]), close=False)')
+    proc = subprocess.run([sys.executable, '-c', code, str(HERE), str(path), str(cycles)])
+    assert proc.returncode == -9                          # killed, as a recorder by SIGKILL
+    assert not (path / 'metadata.yaml').exists()
+    return path
+
+
+@pytest.fixture(scope='module')
+def killed(tmp_path_factory) -> Path:
+    """Enough cycles for the writer to have flushed chunks (about 1 MiB each)."""
+    return killed_bag(tmp_path_factory.mktemp('killed') / 'bag', 3000)
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_the_chunks_a_killed_writer_flushed_come_back_as_a_closed_bag(killed, tmp_path):
+    with pytest.raises(BagError, match='recover_bag'):      # unreadable, and says what to do
+        read_bag(killed)
+    before = _digest(killed / 'bag.mcap')
+    r = recover_bag(killed, tmp_path / 'new')
+    assert _digest(killed / 'bag.mcap') == before            # the damaged bag is only read
+    assert 'the writer was not closed' in r.stopped
+    run = read_bag(tmp_path / 'new')                          # the project's own reader
+    times = [c.time_s for c in run.cycles]
+    assert r.topics == {'/ftc/layout': 1, '/ftc/sections/state': len(times)}
+    # a prefix of the run, in order, each cycle whole: what the writer still held is lost
+    assert times == [30.0 * c for c in range(1, len(times) + 1)]
+    assert 0 < len(times) < 3000
+    assert all([s.index for s in c.sections] == list(SECTIONS) for c in run.cycles)
+    assert [s.index for s in run.sections] == list(SECTIONS) and not run.bad_messages
+
+
+def test_a_file_cut_short_and_a_damaged_chunk_keep_what_came_before(killed, tmp_path):
+    data = (killed / 'bag.mcap').read_bytes()
+    whole = recover_bag(killed, tmp_path / 'whole')
+    cut = tmp_path / 'cut'
+    cut.mkdir()
+    (cut / 'cut.mcap').write_bytes(data[:_chunks(data)[-1] + 5000])   # in the last chunk
+    r = recover_bag(cut, tmp_path / 'cut_new')
+    assert 'cut short' in r.stopped and 0 < r.messages < whole.messages
+    # a chunk whose size field is garbage: the chunks before it are kept
+    bad = tmp_path / 'bad'
+    bad.mkdir()
+    damaged = bytearray(data)
+    second = _chunks(data)[1]
+    damaged[second + 9 + 16:second + 9 + 24] = (10**12).to_bytes(8, 'little')
+    (bad / 'bad.mcap').write_bytes(bytes(damaged))
+    r = recover_bag(bad, tmp_path / 'bad_new')
+    assert r.stopped.startswith(f'a damaged record at byte {second}')
+    assert 0 < r.messages < whole.messages
+
+
+def _chunks(data: bytes) -> list[int]:
+    """The byte offsets of the file's chunk records (at least two)."""
+    pos, out = 8, []
+    while pos + 9 <= len(data):
+        op, n = data[pos], int.from_bytes(data[pos + 1:pos + 9], 'little')
+        if op == 0x06:
+            out.append(pos)
+        pos += 9 + n
+    assert len(out) >= 2, 'the killed bag has one chunk: write more cycles'
+    return out
+
+
+def test_a_closed_bag_is_copied_whole(tmp_path):
+    from test_bag_tools import write_bag
+    bag = write_bag(tmp_path / 'bag', cycles=5)
+    r = recover_bag(bag, tmp_path / 'copy')
+    assert r.stopped == 'end of data' and r.messages == 6
+    assert [c.time_s for c in read_bag(tmp_path / 'copy').cycles] == \
+        [c.time_s for c in read_bag(bag).cycles]
+
+
+def test_what_cannot_be_recovered_is_one_error_line(tmp_path, capsys):
+    early = killed_bag(tmp_path / 'early', 3)          # killed before its first chunk
+    with pytest.raises(RecoveryError, match='no complete message to recover'):
+        recover_bag(early, tmp_path / 'x')
+    (tmp_path / 'junk').mkdir()
+    (tmp_path / 'junk' / 'junk.mcap').write_bytes(b'not a bag at all')
+    sqlite = tmp_path / 'sq'
+    sqlite.mkdir()
+    (sqlite / 'sq_0.db3').write_bytes(b'')
+    cases = [([str(tmp_path / 'none')], 'no such bag'),
+             ([str(tmp_path / 'junk')], 'not an MCAP file'),
+             ([str(sqlite)], 'a sqlite3 bag'),
+             ([str(early)], 'no complete message'),
+             ([str(early), '--out', str(tmp_path / 'junk')], 'exists; a bag is never '
+                                                            'overwritten')]
+    for argv, what in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith('error: ') and what in err and err.count('\n') == 1, err
+
+
+def test_the_command_writes_beside_the_bag_by_default(killed, tmp_path, capsys):
+    import shutil
+    bag = tmp_path / 'run1'
+    shutil.copytree(killed, bag)
+    assert main([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert f'wrote {tmp_path / "run1_recovered"}' in out and '/ftc/sections/state:' in out
+    assert read_bag(tmp_path / 'run1_recovered').cycles
+    assert main([str(bag)]) == 2                               # never over a bag
+    shutil.rmtree(tmp_path / 'run1_recovered')
+    assert main([str(bag / 'bag.mcap')]) == 0                  # the file: beside its folder
+    assert read_bag(tmp_path / 'run1_recovered').cycles
