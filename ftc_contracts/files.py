@@ -2,6 +2,8 @@
 second run writing the same file, never sees half)."""
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 import os
 from pathlib import Path
 import tempfile
@@ -22,20 +24,57 @@ def make_folder(folder: Path, what: str) -> None:
         raise ConfigError(f'{what} cannot be made ({exc})') from exc
 
 
-def write_text_atomic(path: Path, text: str, *, fsync: bool = False) -> None:
-    """Write ``text`` to ``path`` through a temporary file of its own in the same folder,
-    renamed over ``path`` once complete (``fsync``: flushed to the disk first).
+def check_folder(folder: Path, what: str) -> None:
+    """Check, without making anything, that ``folder`` is a folder or can be made: a run
+    that writes into it only at its end then fails at its start, not after its work.
+
+    Raises:
+        ConfigError: ``'<what> cannot be made (<reason>)'``.
+    """
+    folder = Path(folder)
+    if folder.exists():
+        if not folder.is_dir():
+            raise ConfigError(f'{what} cannot be made (it is a file)')
+        return
+    parent = folder.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f'{what} cannot be made ({parent} is a file)')
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f'{what} cannot be made ({parent} is not writable)')
+
+
+def _new_file_mode() -> int:
+    """The permission bits of a new file here: 0o666 less the process's umask."""
+    try:
+        with open('/proc/self/status') as f:       # Linux: read without changing it
+            umask = next(int(line.split()[1], 8) for line in f if line.startswith('Umask:'))
+    except (OSError, StopIteration, ValueError):
+        umask = os.umask(0o022)
+        os.umask(umask)
+    return 0o666 & ~umask
+
+
+@contextmanager
+def atomic_file(path: Path, mode: str = 'w', *, fsync: bool = False) -> Iterator:
+    """An open temporary file of its own beside ``path`` (``mode`` ``'w'`` text or ``'wb'``
+    binary), renamed over ``path`` once the block completes (``fsync``: flushed to the disk
+    first); on an exception it is removed and ``path`` is left as it was.  The file gets
+    ``path``'s permissions when it exists, else those of any new file (not ``mkstemp``'s
+    0600).
 
     Two writers at once each write their own temporary file; the last rename wins, whole.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}-', suffix='.tmp')
     try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
-            f.write(text)
+        with os.fdopen(fd, mode, **({} if 'b' in mode else {'encoding': 'utf-8'})) as f:
+            yield f
             if fsync:
                 f.flush()
                 os.fsync(f.fileno())
+        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else _new_file_mode())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -43,3 +82,29 @@ def write_text_atomic(path: Path, text: str, *, fsync: bool = False) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def write_text_atomic(path: Path, text: str, *, fsync: bool = False) -> None:
+    """Write ``text`` to ``path`` whole (:func:`atomic_file`)."""
+    with atomic_file(path, 'w', fsync=fsync) as f:
+        f.write(text)
+
+
+def check_output_file(path: Path, what: str) -> Path:
+    """Make sure a run can write the file ``path`` at its end, before it starts: ``path`` is
+    not a folder, and its folder exists (made if need be) and takes a new file.
+
+    Raises:
+        ConfigError: ``'<what>: ...'``, ``what`` naming the option and the path.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f'{what}: is a folder, not a file')
+    make_folder(path.parent, f'{what}: its folder')
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}-', suffix='.tmp')
+    except OSError as exc:
+        raise ConfigError(f'{what}: cannot be written ({exc})') from exc
+    os.close(fd)
+    os.unlink(tmp)
+    return path

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import json
+import math
 from pathlib import Path
 import shlex
 import subprocess
@@ -26,10 +27,11 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import write_text_atomic
+from ftc_contracts.files import check_folder, make_folder, write_text_atomic
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from sim_ros.scenario import load_scenarios
+from sim_ros.sumo_seam import SEED_LIMIT
 
 from . import plots, report
 from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, default_cache_dir,
@@ -53,6 +55,8 @@ def parse_seeds(text: str) -> list[int]:
                 raise ValueError(f'{part!r} is not a seed range like 1-10') from None
             if hi < lo:
                 raise ValueError(f'empty seed range {part!r}')
+            if hi >= SEED_LIMIT:
+                raise ValueError(f"{part!r}: SUMO's seeds are below 2**31")
             seeds.extend(range(lo, hi + 1))
         else:
             try:
@@ -64,7 +68,35 @@ def parse_seeds(text: str) -> list[int]:
         raise ValueError(f'no seeds in {text!r}')
     if any(s < 0 for s in seeds):
         raise ValueError('seeds must be >= 0')
+    if any(s >= SEED_LIMIT for s in seeds):
+        raise ValueError("SUMO's seeds are below 2**31")
     return list(dict.fromkeys(seeds))
+
+
+#: The figures an evaluation writes into its folder (glob patterns).
+FIGURES = ('density_*.png', 'improvements.png', 'time_space_*.png')
+
+
+def check_overrides(duration_s: float | None, warmup_s: float | None, scenarios: dict) -> None:
+    """Refuse time overrides that no run could use: a duration below 1 s or not finite, a
+    warm-up below 0, not finite, or not below each scenario's duration (``scenarios``: name
+    -> Scenario).
+
+    Raises:
+        ConfigError: Naming the option.
+    """
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 1):
+        raise ConfigError(f'--duration-override must be a number of seconds >= 1, got '
+                          f'{duration_s}')
+    if warmup_s is None:
+        return
+    if not (math.isfinite(warmup_s) and warmup_s >= 0):
+        raise ConfigError(f'--warmup-override must be a number of seconds >= 0, got {warmup_s}')
+    for name, sc in scenarios.items():
+        duration = sc.duration_s if duration_s is None else duration_s
+        if warmup_s >= duration:
+            raise ConfigError(f'--warmup-override {warmup_s:g} s: not below the duration of '
+                              f'{name} ({duration:g} s)')
 
 
 def git_revision() -> str:
@@ -125,6 +157,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
     controllers = list(dict.fromkeys(args.controller or DEFAULT_CONTROLLERS))
+    try:   # what the runs need and where they go, before any run
+        book = load_scenarios(args.scenarios_file)
+        check_overrides(args.duration_override, args.warmup_override,
+                        {s: book.get(s) for s in scenarios})
+        if args.section < 1:
+            raise ConfigError(f'--section must be >= 1, got {args.section}')
+    except ConfigError as exc:
+        print(f'evaluate: {exc}', file=sys.stderr)
+        return 2
     if 'none' not in controllers:
         print("evaluate: note: without 'none' there is no % change column", file=sys.stderr)
     specs = grid(scenarios, controllers, seeds, duration_s=args.duration_override,
@@ -135,6 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Read now (rho* of the density plots), so a long evaluation does not meet a config
         # edited while it ran with the code it started with.
         agent_config = load_agent_config(args.agent_config)
+        for flag, folder in (('--out', args.out), ('--cache-dir', args.cache_dir)):
+            if folder is not None:
+                check_folder(folder, f'{flag} {folder}')
     except ConfigError as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2
@@ -146,9 +190,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (EvaluationError, backends.BackendError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
+    if not any(r.get('status') == 'ok' for r in result.records):
+        print_failures(result.failed)
+        print(f'evaluate: no run succeeded; {args.out} is left as it was', file=sys.stderr)
+        return 1
+    make_folder(args.out, f'--out {args.out}')
     summary = report.summarise(result.records)
-    book = load_scenarios(args.scenarios_file)
     descriptions = {s: book.get(s).description for s in scenarios}
     meta = dict(command=command.strip(), revision=revision, started=started,
                 runs=len(specs), ran=result.ran, cached=result.cached,
@@ -185,11 +232,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if summary:
         figures.append(plots.improvement_bars(summary, args.out / 'improvements.png'))
     figures += plots.time_space_plots(result.records, args.out)
+    stale = [f for pattern in FIGURES for f in sorted(args.out.glob(pattern))
+             if f not in figures]
+    for f in stale:            # an earlier evaluation's into this folder: they would mix
+        f.unlink()
+    if stale:
+        print(f'evaluate: removed {len(stale)} figure(s) of an earlier evaluation in '
+              f'{args.out}', file=sys.stderr)
+    missing = [s for s in scenarios if args.out / f'density_{s}.png' not in figures]
+    if missing:
+        print(f'evaluate: no density plot of section {args.section} for '
+              f'{", ".join(missing)}: no run there has that section', file=sys.stderr)
     print('Figures: ' + ', '.join(str(f) for f in figures), file=sys.stderr)
-    for r in result.failed:
+    print_failures(result.failed)
+    return 1 if result.failed else 0
+
+
+def print_failures(failed: Sequence[dict]) -> None:
+    for r in failed:
         print(f'evaluate: run failed: {r["scenario"]} / {r["controller"]} / seed {r["seed"]}: '
               f'{r.get("error")}', file=sys.stderr)
-    return 1 if result.failed else 0
 
 
 if __name__ == '__main__':

@@ -32,6 +32,9 @@ def test_parse_seeds():
         parse_seeds('1-x')
     with pytest.raises(ValueError, match="'abc' is not a seed \\(an integer\\) or a range"):
         parse_seeds('1,abc')
+    for beyond in ('2147483648', '1-3000000000'):      # SUMO's seeds; no huge list made
+        with pytest.raises(ValueError, match="SUMO's seeds are below 2\\*\\*31"):
+            parse_seeds(beyond)
 
 
 def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
@@ -293,13 +296,27 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     assert main(['--scenarios-file', str(broken), '--seeds', '1',
                  '--out', str(tmp_path / 'o')]) == 2
     assert f'{broken}: malformed YAML' in capsys.readouterr().err
+    for flags, what in ((['--duration-override', '-5'], '--duration-override must be'),
+                        (['--warmup-override', 'nan'], '--warmup-override must be'),
+                        (['--warmup-override', '900'], 'not below the duration of smoke'),
+                        (['--section', '0'], '--section must be >= 1')):
+        assert main(['--scenario', 'smoke', '--seeds', '1', '--out', str(tmp_path / 'o'),
+                     '--cache-dir', str(tmp_path / 'c')] + flags) == 2
+        assert what in capsys.readouterr().err
+    afile = tmp_path / 'afile'
+    afile.write_text('')
+    for flag in ('--out', '--cache-dir'):
+        assert main(['--scenario', 'smoke', '--seeds', '1', '--out', str(tmp_path / 'o'),
+                     '--cache-dir', str(tmp_path / 'c'), flag, str(afile)]) == 2
+        assert f'{flag} {afile} cannot be made' in capsys.readouterr().err
+    assert not (tmp_path / 'o').exists() and not (tmp_path / 'c').exists()
 
 
 # -- real SUMO --------------------------------------------------------------------------------
 
 @pytest.mark.requires_sumo
 @pytest.mark.slow
-def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
+def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, corridor_net):
     out, cache = tmp_path / 'out', tmp_path / 'cache'
     args = ['--scenario', 'moderate', '--controller', 'none', '--controller', 'alinea',
             '--seeds', '1-2', '--duration-override', '720', '--warmup-override', '0',
@@ -321,6 +338,11 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
         ('alinea', 1), ('alinea', 2), ('none', 1), ('none', 2)]
     assert all(r['status'] == 'ok' and '4' in r['density_series'] for r in runs)
     assert len(list(cache.glob('*.json'))) == 4
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert {(out / n).stat().st_mode & 0o777 for n in ('results.md', 'runs.json')} == \
+        {0o666 & ~umask}                                 # not mkstemp's 0600
+    assert {p.stat().st_mode & 0o777 for p in cache.glob('*.json')} == {0o666 & ~umask}
     # Resumable: a second call runs nothing and gives the same records.
     again = evaluate(grid(['moderate'], ['none', 'alinea'], [1, 2], duration_s=720,
                           warmup_s=0), cache_dir=cache)
@@ -362,6 +384,27 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, corridor_net):
     run2 = json.loads((out2 / 'runs.json').read_text())[0]
     shipped_run = next(r for r in runs if (r['controller'], r['seed']) == ('none', 1))
     assert run2['key'] != shipped_run['key'] and run2['metrics'] != shipped_run['metrics']
+    # An evaluation into the same folder whose every run fails leaves it as it was.
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    import functools
+
+    import ftc_eval.cli
+    monkeypatch.setattr(ftc_eval.cli, 'evaluate', functools.partial(evaluate,
+                                                                     registry=REGISTRY))
+    assert main(['--scenario', 'moderate', '--controller', 'crashy', '--seeds', '2',
+                 '--duration-override', '60', '--warmup-override', '0', '--out', str(out),
+                 '--cache-dir', str(cache), '--no-progress']) == 1
+    err = capsys.readouterr().err
+    assert 'boom in seed 2' in err and f'no run succeeded; {out} is left as it was' in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    monkeypatch.undo()
+    # One that succeeds there with fewer figures removes the earlier ones (they would mix).
+    assert main(['--scenario', 'moderate', '--controller', 'alinea', '--seeds', '1',
+                 '--duration-override', '720', '--warmup-override', '0', '--out', str(out),
+                 '--cache-dir', str(cache), '--no-progress', '--section', '99']) == 0
+    err = capsys.readouterr().err
+    assert 'no density plot of section 99 for moderate' in err
+    assert not (out / 'density_moderate.png').exists()
 
 
 REGISTRY = {'none': NoControl, 'crashy': Crashy}

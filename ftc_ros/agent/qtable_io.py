@@ -17,13 +17,13 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
-import tempfile
 from typing import Any
 import zipfile
 import zlib
 
 import numpy as np
 
+from ftc_contracts.files import atomic_file
 from ftc_ros.agent.mdp import ACTIONS, DiscretisationSpec
 from ftc_ros.agent.qlearning import QAgent, QTable
 
@@ -87,24 +87,10 @@ def save_qtable(path: str | os.PathLike, agent_or_table: QAgent | QTable,
     states, q, visits, streak = table.to_arrays()
 
     target = Path(path)
-    directory = target.parent
-    fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f'.{target.name}.', suffix='.tmp')
-    try:
-        with os.fdopen(fd, 'wb') as handle:
-            np.savez_compressed(handle, header=np.frombuffer(header_bytes, dtype=np.uint8),
-                                states=states, q=q, visits=visits, streak=streak)
-            handle.flush()
-            os.fsync(handle.fileno())
-        mode = target.stat().st_mode & 0o777 if target.exists() else 0o644
-        os.chmod(tmp_name, mode)
-        os.replace(tmp_name, target)
-    except BaseException:
-        try:
-            os.unlink(tmp_name)
-        except FileNotFoundError:
-            pass
-        raise
-    _fsync_directory(directory)
+    with atomic_file(target, 'wb', fsync=True) as handle:
+        np.savez_compressed(handle, header=np.frombuffer(header_bytes, dtype=np.uint8),
+                            states=states, q=q, visits=visits, streak=streak)
+    _fsync_directory(target.parent)
     return target
 
 
