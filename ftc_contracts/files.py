@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+import fcntl
 import os
 from pathlib import Path
 import tempfile
@@ -43,6 +44,31 @@ def check_folder(folder: Path, what: str) -> None:
         raise ConfigError(f'{what} cannot be made ({parent} is a file)')
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ConfigError(f'{what} cannot be made ({parent} is not writable)')
+
+
+def hold_file(path: Path, what: str, others: str = 'another run'):
+    """Hold the file ``path`` for this process while it writes it: an exclusive lock on
+    ``<path>.lock`` beside it (made, with the folder, if need be).  The lock goes when the
+    returned open file is closed, or the process ends (a killed one included).
+
+    Raises:
+        ConfigError: ``'<what>: <path> cannot be written (...)'``, or ``'<what>: <path> is
+            held by <others> on this machine ...'``: two writers would save over each
+            other.
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = open(path.with_name(path.name + '.lock'), 'a')
+    except OSError as exc:
+        raise ConfigError(f'{what}: {path} cannot be written ({exc})') from None
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise ConfigError(f'{what}: {path} is held by {others} on this machine; give each '
+                          'its own') from None
+    return lock
 
 
 def _new_file_mode() -> int:

@@ -1,4 +1,5 @@
 """Tests of ftc_ros.training.coordinated: batching and seeds (pure), short real SUMO trainings."""
+import contextlib
 import dataclasses
 
 import numpy as np
@@ -138,6 +139,31 @@ def test_cli_refuses_a_count_of_0_rather_than_taking_the_default(tmp_path, capsy
     assert main([flag, '0', '--out', str(tmp_path / 't.npz'), '--no-progress']) == 2
     assert 'episodes and workers must be >= 1' in capsys.readouterr().err
     assert not (tmp_path / 't.npz').exists()
+
+
+def test_cli_refuses_outputs_it_could_not_write_and_a_table_another_run_trains(tmp_path,
+                                                                                capsys):
+    from ftc_contracts.files import hold_file
+    afile = tmp_path / 'afile'
+    afile.write_text('')
+    for argv, what in ((['--out', str(tmp_path)], f'--out {tmp_path}: is a folder'),
+                       (['--uncoordinated', '--out', str(afile)], f'--out {afile} cannot '
+                                                                  'be made'),
+                       (['--seed', '-1'], '--seed must be in [0, 2**31)'),
+                       (['--seed', str(2**31)], '--seed must be in [0, 2**31)')):
+        with pytest.raises(SystemExit) if '--seed' in argv else contextlib.nullcontext():
+            assert main(argv + ['--episodes', '1', '--no-progress']) == 2
+        assert what in capsys.readouterr().err
+    out = tmp_path / 'q.npz'
+    with hold_file(out, '--out', 'another train_agent'):     # as a run training it would
+        assert main(['--out', str(out), '--episodes', '1', '--no-progress']) == 2
+        assert f'--out: {out} is held by another train_agent' in capsys.readouterr().err
+        uncoordinated = tmp_path / 'u'
+        with hold_file(uncoordinated / 'qtable_uncoordinated_rm.npz', '--out'):
+            assert main(['--uncoordinated', '--out', str(uncoordinated), '--episodes', '1',
+                         '--no-progress']) == 2
+            assert 'is held by another train_agent' in capsys.readouterr().err
+    assert not out.exists()
 
 
 @pytest.mark.requires_sumo

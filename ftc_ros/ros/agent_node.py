@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-import fcntl
 from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
 
 from ftc_contracts.control import ControlLayout
+from ftc_contracts.files import hold_file
 from ftc_contracts.readings import SectionReading
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
@@ -90,22 +90,10 @@ def hold_save_path(c: AgentNodeConfig):
     file; the lock goes when it is closed, or the process ends).
 
     Raises:
-        ValueError: Another learning agent on this machine holds the path: two would save
+        ValueError: (a ConfigError) Another learning agent on this machine holds the path: two would save
             over each other and resume from each other's table.
     """
-    path = c.resolved_save_path()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        lock = open(path.with_name(path.name + '.lock'), 'a')
-    except OSError as exc:
-        raise ValueError(f"parameter 'save_path': {path} cannot be written ({exc})") from None
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        lock.close()
-        raise ValueError(f"parameter 'save_path': {path} is held by another learning agent "
-                         'on this machine; give each its own save_path') from None
-    return lock
+    return hold_file(c.resolved_save_path(), "parameter 'save_path'", 'another learning agent')
 
 
 def build_controller(c: AgentNodeConfig):

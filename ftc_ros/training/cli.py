@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import contextlib
 import os
 from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import make_folder
+from ftc_contracts.files import check_output_file, hold_file, make_folder
 from sim_ros.scenario import load_scenarios
+from sim_ros.sumo_seam import SEED_LIMIT
 
 from .. import backends
 from ..agent.config import load_agent_config
@@ -56,6 +58,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'receiving qtable_uncoordinated_<vsl|rm|lc>.npz')
     backends.add_arguments(parser)
     args = parser.parse_args(argv)
+    if args.seed is not None and not 0 <= args.seed < SEED_LIMIT:
+        parser.error(f"--seed must be in [0, 2**31) (SUMO's seeds), got {args.seed}")
     try:
         backend = backends.from_arguments(args)
     except backends.BackendError as exc:
@@ -75,17 +79,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
         out = args.out or args.resume or config.resolved_table_path()
-        make_folder(Path(out).parent, f'--out {out}: its folder')   # before any episode
+        check_output_file(out, f'--out {out}')                       # before any episode
+        lock = hold_file(out, '--out', 'another train_agent')
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress,
                                   scenario=_scenario(args.scenario), backend=backend,
                                   save_every=args.save_every)
-        result = train(config, options, table=table, episodes_done=done, prior=prior)
+        with lock:
+            result = train(config, options, table=table, episodes_done=done, prior=prior)
     except (ConfigError, QTableError, FileNotFoundError, ValueError,
             backends.BackendError) as exc:
         print(f'train_agent: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:   # the table could not be saved after all (the disk filled)
+        print(f'train_agent: --out {out}: {exc}', file=sys.stderr)
+        return 1
     conv = result.metadata.get('convergence', {})
     print(f'train_agent: {result.episodes_done} episodes, '
           f'{conv.get("pairs_converged", 0)}/{conv.get("pairs_visited", 0)} pairs converged, '
@@ -111,16 +120,24 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
     try:
         config = load_agent_config(args.config)
         out = args.out or DATA_DIR
-        out.mkdir(parents=True, exist_ok=True)
+        make_folder(out, f'--out {out}')
+        locks = [hold_file(path, '--out', 'another train_agent')
+                 for path in table_paths(out).values()]
         seed = config.seed if args.seed is None else int(args.seed)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress, backend=backend,
                                   save_every=args.save_every)
-        tables, meta = train_uncoordinated(config, options)
+        with contextlib.ExitStack() as held:
+            for lock in locks:
+                held.enter_context(lock)
+            tables, meta = train_uncoordinated(config, options)
     except (ConfigError, FileNotFoundError, ValueError, backends.BackendError) as exc:
         print(f'train_agent: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f'train_agent: --out {out}: {exc}', file=sys.stderr)
+        return 1
     for kind, path in table_paths(out).items():
         conv = tables[kind].convergence_report(config.window).as_dict()
         print(f'train_agent --uncoordinated: {meta.get("episodes")} episodes, sub-agent '
