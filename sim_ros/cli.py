@@ -12,7 +12,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import make_folder
+from ftc_contracts.files import check_output_file, make_folder, write_text_atomic
 from ftc_ros.registry import AGENTS, CONTROLLERS, with_agent_config
 
 from .cycle_log import CycleLog
@@ -20,7 +20,7 @@ from .metrics import TOTAL_COLUMNS, format_table
 from .network import NetworkBuildError, load_network, load_network_spec
 from .runner import RunHooks, RunSetup, run
 from .scenario import load_scenarios, realise
-from .sumo_seam import SimulationError
+from .sumo_seam import SEED_LIMIT, SimulationError
 from .time_space import plot_time_space
 
 
@@ -60,8 +60,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="write SUMO's messages of each run, warnings included (teleports and "
                         "their reasons, collisions, emergency braking), into DIR")
     args = p.parse_args(argv)
-    if any(s < 0 for s in args.seed or []):
-        p.error('--seed must be >= 0')
+    if any(not 0 <= s < SEED_LIMIT for s in args.seed or []):
+        p.error("--seed must be in [0, 2**31) (SUMO's seeds)")
     try:
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario)
@@ -77,9 +77,11 @@ def main(argv: list[str] | None = None) -> int:
             controller = controllers[args.controller]()
         except (ValueError, FileNotFoundError) as exc:  # a missing or mismatched Q-table
             raise ConfigError(f'--controller {args.controller}: {exc}') from exc
-        for folder in ([args.json.parent] if args.json else []) + [
-                d for d in (args.time_space, args.cycle_log, args.sumo_log) if d is not None]:
-            # before any run, so that no run's output is lost to a missing folder
+        # before any run, so that no run's output is lost to a missing folder
+        if args.json:
+            check_output_file(args.json, f'--json {args.json}')
+        for folder in [d for d in (args.time_space, args.cycle_log, args.sumo_log)
+                       if d is not None]:
             make_folder(folder, f'{folder}: the output folder')
         net = load_network(scenario.network)
         rows, out = [], []
@@ -127,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
         print('Every vehicle of the window counted (TTS and delay over the complete cohort):')
         print(format_table(rows, TOTAL_COLUMNS))
         if args.json:
-            args.json.write_text(json.dumps(out, indent=1))
+            try:
+                write_text_atomic(args.json, json.dumps(out, indent=1))
+            except OSError as exc:     # the tables above are printed
+                print(f'error: --json {args.json}: {exc}', file=sys.stderr)
+                return 1
         return 0
     except (ConfigError, NetworkBuildError, SimulationError) as exc:
         print(f'error: {exc}', file=sys.stderr)

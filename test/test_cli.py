@@ -55,8 +55,17 @@ def test_an_output_folder_that_cannot_be_made_is_refused_before_any_run(tmp_path
     assert main(['--scenario', 'smoke', '--controller', controller, *extra,
                  '--json', str(tmp_path / 'file' / 'x.json')]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f'error: {tmp_path / "file"}: the output folder cannot be made')
+    assert err.startswith(f'error: --json {tmp_path / "file" / "x.json"}: its folder cannot '
+                          'be made')
     assert '# smoke, seed' not in err       # no run was made, so none is lost
+    assert main(['--scenario', 'smoke', '--json', str(tmp_path)]) == 2     # a folder
+    assert capsys.readouterr().err == f'error: --json {tmp_path}: is a folder, not a file\n'
+
+
+def test_a_seed_beyond_sumos_range_is_refused_by_name(capsys):
+    with pytest.raises(SystemExit):
+        main(['--scenario', 'smoke', '--seed', str(2**31)])
+    assert "--seed must be in [0, 2**31)" in capsys.readouterr().err
 
 
 @pytest.mark.requires_sumo
