@@ -31,7 +31,7 @@ import numpy as np
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
-from ftc_contracts.files import write_text_atomic
+from ftc_contracts.files import make_folder, write_text_atomic
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.baselines.feedback_config import load_fallback
 from ftc_ros.agent.controller import QLearningController
@@ -135,7 +135,7 @@ def claim_folder(out: Path, inputs: dict) -> None:
     if any(out.glob('*/table_*.npz')) or any(out.glob('runs/*.json')):
         raise ConfigError(f'{out}: holds tables or runs but no inputs.json, so what they were '
                           'made from is unknown; use another --out')
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out, f'--out {out}')
     write_text_atomic(path, json.dumps(inputs, indent=1) + '\n')
 
 

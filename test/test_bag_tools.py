@@ -90,10 +90,12 @@ def test_learn_from_bags_refuses_outputs_it_cannot_write_before_reading_a_bag(tm
     (tmp_path / 'afile').write_text('')
     (tmp_path / 'folder.npz').mkdir()
     for args, says in (
-            (['--out', str(tmp_path / 'folder.npz')], 'is a folder, not a table file'),
+            (['--out', str(tmp_path / 'folder.npz')], 'is a folder, not a file'),
             (['--out', str(tmp_path / 'afile' / 'q.npz')], 'its folder cannot be made'),
             (['--out', str(tmp_path / 'q.npz'), '--json', str(tmp_path / 'afile' / 'r.json')],
-             '--json')):
+             '--json'),
+            (['--out', str(tmp_path / 'q.npz'), '--json', str(tmp_path)],
+             f'--json {tmp_path}: is a folder')):
         assert learn_main([str(bag), *args]) == 2
         err = capsys.readouterr().err
         assert err.startswith('error: --') and says in err, err

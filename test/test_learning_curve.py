@@ -69,6 +69,10 @@ def test_a_curve_folder_without_its_inputs_is_refused(tmp_path):
     (tmp_path / 'inputs.json').write_text('{not json')
     with pytest.raises(ConfigError, match=r'inputs.json: unreadable'):
         claim_folder(tmp_path, _inputs())
+    afile = tmp_path / 'afile'                  # --out naming a file: one line, no traceback
+    afile.write_text('')
+    with pytest.raises(ConfigError, match=f'--out {afile} cannot be made'):
+        claim_folder(afile, _inputs())
 
 
 @pytest.mark.slow

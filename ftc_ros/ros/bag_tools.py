@@ -19,7 +19,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import make_folder
+from ftc_contracts.files import check_output_file, make_folder, write_text_atomic
 from ftc_ros.agent.qtable_io import QTableError
 from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
@@ -37,11 +37,9 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--json', type=Path, help='also write the report here')
     args = p.parse_args(argv)
     try:   # the outputs' places first, so that no bag is read for nothing
-        if args.out.is_dir():
-            raise ConfigError(f'--out {args.out}: is a folder, not a table file')
         for flag, path in (('--out', args.out), ('--json', args.json)):
             if path is not None:
-                make_folder(path.parent, f'{flag} {path}: its folder')
+                check_output_file(path, f'{flag} {path}')
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)
     except (QTableError, FileNotFoundError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -55,7 +53,11 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     print(f"total: {report['used']} used, {report['skipped']} skipped; table "
           f"{report['table_out'] or 'not written (nothing to learn)'}")
     if args.json:
-        args.json.write_text(json.dumps(report, indent=1))
+        try:
+            write_text_atomic(args.json, json.dumps(report, indent=1))
+        except OSError as exc:     # the table is written and the report printed
+            print(f'error: --json {args.json}: {exc}', file=sys.stderr)
+            return 1
     if report['used'] == 0:
         return 2
     return 1 if any('error' in b for b in report['bags']) else 0
