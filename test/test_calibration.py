@@ -183,6 +183,14 @@ def test_the_shipped_models_load():
     assert cycle_model_by_name(settings.cycle_model) == per_lane
 
 
+def test_outputs_that_cannot_be_written_are_refused_before_the_calibration_runs(tmp_path,
+                                                                                 capsys):
+    for flag in ('--out', '--plot'):
+        assert main(['--quick', '--no-progress', flag, str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert err == f'error: {flag} {tmp_path}: is a folder, not a file\n'
+
+
 # -- Real SUMO runs ------------------------------------------------------------------------
 
 @pytest.mark.requires_sumo

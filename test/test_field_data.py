@@ -345,6 +345,9 @@ def test_the_command_writes_a_demand_file_and_reports_bad_input(tmp_path, capsys
                           '--end', '07:10', '--out', str(out)]) == 0
     assert 'wrote' in capsys.readouterr().err
     assert load_demand_table(out).profile.freeway_input == ((2400, 0), (7200, 0))
+    assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
+                          '--end', '07:10', '--out', str(tmp_path)]) == 2   # a folder
+    assert capsys.readouterr().err == f'error: --out {tmp_path}: is a folder, not a file\n'
     # a gap: reported on stderr and in the file's header
     rows = read_pems([pems])
     rows[0] = dataclasses.replace(rows[0], observed_pct=0.0)

@@ -33,6 +33,7 @@ from arterial_ros.calibration_design import (BASE_CYCLE_S, CYCLE_OPTIONS_S, PERF
 from arterial_ros.cycle_models import CYCLE_MODEL_NAME
 from arterial_ros.planner import APPROACHES, LOST_TIME_S, MOVEMENTS, PAPER_CYCLE_MODEL, CycleModel
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import write_text_atomic
 from sim_ros.demand import load_demand_table, mean_turning_ratios
 from sim_ros.network import load_network
 from sim_ros.scenario import load_scenarios
@@ -276,7 +277,7 @@ def write_cycle_model(path: Path, result: CalibrationResult) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     text = yaml.safe_dump(result_document(result), sort_keys=False, width=95,
                           default_flow_style=None)
-    path.write_text(_HEADER + text, encoding='utf-8')
+    write_text_atomic(path, _HEADER + text)
 
 
 def model_cycles_s(model: CycleModel, y_values: Sequence[float],

@@ -16,6 +16,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import check_output_file, write_text_atomic
 
 from ..demand import load_demand_table
 from ..network import load_network_spec
@@ -51,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
+        check_output_file(args.out, f'--out {args.out}')
         stations = load_station_map(args.mapping) if args.mapping is not None else None
         network = args.network or (stations.network if stations else 'corridor')
         found = field_demand(load_demand_table(args.base), load_network_spec(network),
@@ -71,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         header += [f'  {g}' for g in found.gaps]
     if args.counts is not None:
         header.append(f'turning counts: {args.counts}')
-    args.out.write_text(demand_yaml(table, header), encoding='utf-8')
+    write_text_atomic(args.out, demand_yaml(table, header))
     for g in found.gaps:
         print(f'gap (not used): {g}', file=sys.stderr)
     prof = table.profile
