@@ -31,7 +31,7 @@ from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_nod
 from sim_ros.network import NetworkBuildError
 from sim_ros.runner import Episode, RunSetup, apply_commands
 from sim_ros.scenario import load_scenarios, realise
-from sim_ros.sumo_seam import SimulationError
+from sim_ros.sumo_seam import SEED_LIMIT, SimulationError
 
 MODES = ('lockstep', 'free_running')
 #: A command received for this cycle but rejected: the cycle is answered, nothing applies.
@@ -55,6 +55,9 @@ class SimNodeConfig:
     clock_period_s: float
 
     def __post_init__(self):
+        if not 0 <= self.seed < SEED_LIMIT:
+            raise ConfigError(f"parameter 'seed' must be in [0, 2**31) (SUMO's seeds), got "
+                              f'{self.seed}')
         if self.mode not in MODES:
             raise ConfigError(f"parameter 'mode': {self.mode!r} is not one of {MODES}")
         for name in ('command_timeout_s', 'startup_timeout_s', 'resend_period_s'):

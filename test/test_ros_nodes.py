@@ -440,6 +440,8 @@ AGENT, SIM, RECORDER = 'ftc_ros.ros.agent_node', 'sim_ros.sim_node', 'ftc_ros.ro
      "parameter 'clock_period_s' must be 0 or a multiple of the simulation step, 0.5 s"),
     (SIM, ['-p', 'scenario:=smoke', '-p', 'result_file:=/dev/null/r.json'],
      "parameter 'result_file': /dev/null/r.json: its folder cannot be made"),
+    (SIM, ['-p', 'scenario:=smoke', '-p', 'seed:=-3'],
+     "parameter 'seed' must be in [0, 2**31)"),
 ])
 def test_a_node_refuses_bad_parameters_with_one_line_naming_them(module, args, says):
     # a typo, a value of the wrong type or range, a params file rcl cannot read, a path
@@ -512,8 +514,17 @@ def test_a_bring_up_of_an_unknown_scenario_controller_or_table_makes_no_folder(t
         bring_up(SCENARIO, 1, BringupOptions(controller='nope'))
     with pytest.raises(ConfigError, match='no such Q-table file'):
         bring_up(SCENARIO, 1, BringupOptions(table=tmp_path / 'missing.npz'))
-    assert [p.name for p in tmp_path.iterdir()
-            if not p.name.startswith('ftc-ros-domain')] == []
+    (tmp_path / 'garbage.npz').write_bytes(b'not a table')
+    (tmp_path / 'bag').write_text('')
+    for seed, options, says in (
+            (1, BringupOptions(table=tmp_path / 'garbage.npz'), 'not a Q-table file'),
+            (-4, BringupOptions(), r"--seed must be in \[0, 2\*\*31\)"),
+            (1, BringupOptions(timeout_s=-1.0), '--timeout must be a number of seconds > 0'),
+            (1, BringupOptions(record=tmp_path / 'bag'), 'exists; a bag is never overwritten')):
+        with pytest.raises(ConfigError, match=says):
+            bring_up(SCENARIO, seed, options)
+    assert sorted(p.name for p in tmp_path.iterdir()        # only the test's own files
+                  if not p.name.startswith('ftc-ros-domain')) == ['bag', 'garbage.npz']
 
 
 def test_online_loop_convergence_rule():

@@ -23,6 +23,7 @@ import ctypes
 from dataclasses import dataclass
 import fcntl
 import json
+import math
 import os
 from pathlib import Path
 import signal
@@ -34,9 +35,11 @@ import threading
 import time
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
+from sim_ros.sumo_seam import SEED_LIMIT
 
 NODES = {  # name -> (module, params file)
     'recorder': ('ftc_ros.ros.recorder_node', 'recorder_node.yaml'),
@@ -226,8 +229,17 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     if o.controller not in CONTROLLERS:   # and what the agent node would refuse at start
         raise ConfigError(f'--controller: unknown controller {o.controller!r}; known: '
                           f'{", ".join(CONTROLLERS)}')
-    if o.table is not None and not Path(o.table).is_file():
-        raise ConfigError(f'--table {o.table}: no such Q-table file')
+    if not 0 <= seed < SEED_LIMIT:
+        raise ConfigError(f"--seed must be in [0, 2**31) (SUMO's seeds), got {seed}")
+    if not (math.isfinite(o.timeout_s) and o.timeout_s > 0):
+        raise ConfigError(f'--timeout must be a number of seconds > 0, got {o.timeout_s}')
+    if record is not None and Path(record).exists():
+        raise ConfigError(f'--record {record}: exists; a bag is never overwritten')
+    if o.table is not None:   # what the agent node would refuse once started
+        try:
+            load_qtable(o.table)
+        except (QTableError, FileNotFoundError) as exc:
+            raise ConfigError(f'--table {exc}') from None
     own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
     log_dir.mkdir(parents=True, exist_ok=True)
