@@ -30,8 +30,8 @@ from ftc_contracts.files import make_folder
 from .network import load_network
 from .network.build import build_network
 from .network.spec import LANE_DROPS, ONRAMP_MERGES, load_network_spec
-from .scenario import QueueMemory, VehicleModel, load_scenarios
-from .sumo_seam import Simulation
+from .scenario import QueueMemory, VehicleModel, check_vehicle_fields, load_scenarios
+from .sumo_seam import SEED_LIMIT, Simulation
 
 
 @dataclass(frozen=True)
@@ -265,6 +265,26 @@ def markdown(results: list[BedResult], command: str) -> str:
     return f'Command: `{command}`\n\n' + '\n'.join(lines) + '\n'
 
 
+#: The shortest run that gives a per-minute series to measure, s.
+MIN_DURATION_S = 60.0
+
+
+def check_runs(parser: argparse.ArgumentParser, seeds: list[int], duration_s: float,
+               **positive: float | None) -> None:
+    """Refuse (a parser error naming the option) seeds outside SUMO's range, a duration
+    below :data:`MIN_DURATION_S` or not finite, and any of ``positive`` (option name with
+    ``_`` for ``-`` -> value; None: not given) that is not a finite number > 0."""
+    bad = [s for s in seeds if not 0 <= s < SEED_LIMIT]
+    if bad:
+        parser.error(f"--seeds must be in [0, 2**31) (SUMO's seeds), got {bad[0]}")
+    if not (math.isfinite(duration_s) and duration_s >= MIN_DURATION_S):
+        parser.error(f'--duration must be a number of seconds >= {MIN_DURATION_S:g}, got '
+                     f'{duration_s}')
+    for name, value in positive.items():
+        if value is not None and not (math.isfinite(value) and value > 0):
+            parser.error(f'--{name.replace("_", "-")} must be a number > 0, got {value}')
+
+
 def vehicle_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict:
     """``FIELD=VALUE`` strings as typed overrides of the scalar ``VehicleModel`` fields
     (queue memory has its own option); a bad one is a parser error that names it."""
@@ -286,6 +306,10 @@ def vehicle_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict
         if not math.isfinite(value):
             parser.error(f'--vehicle {item!r}: {name} needs a finite number')
         out[name] = value
+    try:    # the ranges scenarios.yaml's vehicle: is read with
+        check_vehicle_fields(load_scenarios().settings.vehicle, out, '--vehicle')
+    except ConfigError as exc:
+        parser.error(str(exc))
     return out
 
 
@@ -337,6 +361,11 @@ def main(argv: list[str] | None = None) -> int:
                            or args.rubbernecking_kmh is not None):
         p.error('--lane-drop takes --bed incident only, without --blockage, --lc-advice or '
                 '--rubbernecking-kmh (the lane ends; nothing blocks it)')
+    check_runs(p, args.seeds, args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
+               lookahead_m=args.lookahead_m, max_veh_h=args.max_veh_h)
+    if args.onramp_veh_h is not None and not (math.isfinite(args.onramp_veh_h)
+                                              and args.onramp_veh_h >= 0):
+        p.error(f'--onramp-veh-h must be a number >= 0, got {args.onramp_veh_h}')
     vehicle = vehicle_overrides(args.vehicle, p)
     # both memory options replace the driver model's vehicle.queue_memory
     if args.no_queue_memory:

@@ -22,7 +22,7 @@ import math
 from pathlib import Path
 import sys
 
-from .capacity import ramp_bed_cycles
+from .capacity import check_runs, ramp_bed_cycles
 from .scenario import load_scenarios
 
 #: bed -> (start veh/h, max veh/h, on-ramp veh/h, incident)
@@ -152,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--png', type=Path, help='write the scatter plot here')
     p.add_argument('--json', type=Path, help='write the per-minute points here')
     args = p.parse_args(argv)
+    check_runs(p, args.seeds, args.duration)
     series = [sample(b, s, duration_s=args.duration) for b in args.bed for s in args.seeds]
     merge = [s for s in series if s.bed == 'merge']
     crit = [critical_point(s) for s in merge]

@@ -11,6 +11,7 @@ from field data (``demand_source``, :mod:`sim_ros.field_data`) instead of
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -163,6 +164,19 @@ def _read_vehicle(s: Section) -> VehicleModel:
         if 'startup_delay_s' in s else None,
         queue_memory=_read_queue_memory(s.section('queue_memory'))
         if 'queue_memory' in s else None)
+
+
+def check_vehicle_fields(base: VehicleModel, changes: dict, what: str) -> None:
+    """Check ``changes`` (VehicleModel field -> value) to ``base`` against the ranges
+    ``scenarios.yaml``'s ``vehicle:`` is read with.
+
+    Raises:
+        ConfigError: ``'<what>: vehicle.<field>: ...'``.
+    """
+    data = {k: v for k, v in dataclasses.asdict(base).items()
+            if v is not None and k != 'queue_memory'}
+    data.update({k: v for k, v in changes.items() if k != 'queue_memory'})
+    _read_vehicle(Section(data, what, 'vehicle'))
 
 
 def _read_queue_memory(s: Section) -> QueueMemory:

@@ -6,6 +6,7 @@ import pytest
 
 from sim_ros.capacity import (BEDS, BedOptions, main, markdown, measure, ramp_bed_cycles,
                               vehicle_overrides)
+from sim_ros.fundamental_diagram import main as fd_main
 from sim_ros.scenario import QueueMemory, load_scenarios
 
 
@@ -25,6 +26,23 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
         main(['--queue-memory', '1.2', *option])
     assert exc.value.code == 2
     assert '--memory-jam-kmh > 0' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('tool, args, says', [
+    (main, ['--duration', '-5'], '--duration must be a number of seconds >= 60'),
+    (main, ['--duration', 'nan'], '--duration must be a number of seconds >= 60'),
+    (main, ['--seeds', '-1'], "--seeds must be in [0, 2**31)"),
+    (main, ['--max-veh-h', 'nan'], '--max-veh-h must be a number > 0'),
+    (main, ['--onramp-veh-h', '-1'], '--onramp-veh-h must be a number >= 0'),
+    (main, ['--vehicle', 'accel=-1'], '--vehicle: vehicle.accel: -1.0 is below the minimum'),
+    (main, ['--vehicle', 'sigma=2'], '--vehicle: vehicle.sigma: 2.0 is above the maximum'),
+    (fd_main, ['--duration', '-5'], '--duration must be a number of seconds >= 60'),
+    (fd_main, ['--seeds', '2147483648'], "--seeds must be in [0, 2**31)")])
+def test_run_options_no_run_could_use_are_refused_by_name(tool, args, says, capsys):
+    # they failed inside the run (an UnboundLocalError, SUMO's vType parser) or never ended
+    with pytest.raises(SystemExit) as exc:
+        tool(args)
+    assert exc.value.code == 2 and says in capsys.readouterr().err
 
 
 @pytest.mark.parametrize('extra', [['--bed', 'merge'], ['--blockage', 'closed_lane'],
