@@ -461,7 +461,38 @@ def test_the_online_loop_refuses_a_count_below_1_before_making_any_folder(tmp_pa
             main(['--out', str(tmp_path / 'loop'), '--scenario', SCENARIO, flag, '0'])
         assert exit_.value.code == 2
         assert f'{flag} must be >= 1, got 0' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(['--out', str(tmp_path / 'loop'), '--scenario', SCENARIO, '--base-domain', '999'])
+    assert 'they must lie in 0-232' in capsys.readouterr().err
     assert not (tmp_path / 'loop').exists()
+
+
+def test_the_online_loop_checks_its_table_by_the_name_given_and_never_swaps_it(tmp_path,
+                                                                               capsys):
+    # a garbage --table was copied first and then named as the loop's copy; a later run
+    # with a good --table met the garbage copy again, its --table silently ignored
+    import shutil
+
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.ros.online_learning import main
+    garbage = tmp_path / 'garbage.npz'
+    garbage.write_bytes(b'not a table')
+    loop = tmp_path / 'loop'
+    assert main(['--out', str(loop), '--scenario', SCENARIO, '--table', str(garbage)]) == 2
+    assert capsys.readouterr().err.startswith(f'error: --table {garbage}: not a Q-table file')
+    assert not loop.exists()
+    (loop / 'iter_0').mkdir(parents=True)
+    shutil.copyfile(load_agent_config().resolved_table_path(), loop / 'iter_0' / 'table.npz')
+    other = tmp_path / 'other.npz'
+    shutil.copyfile(load_agent_config().resolved_table_path(), other)
+    with other.open('ab') as f:
+        f.write(b'\0')                       # the same table, other bytes: another file
+    assert main(['--out', str(loop), '--scenario', SCENARIO, '--table', str(other)]) == 2
+    assert 'its loop started from another table' in capsys.readouterr().err
+    afile = tmp_path / 'afile'
+    afile.write_text('')
+    assert main(['--out', str(afile), '--scenario', SCENARIO]) == 2
+    assert capsys.readouterr().err.startswith(f'error: --out {afile} cannot be made')
 
 
 def test_two_learning_agents_never_share_a_save_path(context, tmp_path):

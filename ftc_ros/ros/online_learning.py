@@ -26,11 +26,14 @@ import shutil
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import make_folder
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
+from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.ros.bags import learn_from_bags
 from ftc_ros.ros.bringup import BringupOptions, bring_up
 from sim_ros.scenario import load_scenarios
+from sim_ros.sumo_seam import SEED_LIMIT
 
 PAPER_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
 WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
@@ -50,6 +53,10 @@ def _run_one(job: tuple) -> dict:
                                                   exploration_seed=exploration_seed))
     return {k: out[k] for k in ('scenario', 'seed', *WATCHED, 'stops', 'co2_g_veh_km',
                                 'trips', 'failsafe_cycles', 'rejected_commands')}
+
+
+#: The highest ROS domain id whose DDS ports exist on Linux (docs.ros.org, "The ROS_DOMAIN_ID").
+MAX_DOMAIN_ID = 232
 
 
 def relative_change(a: float, b: float) -> float:
@@ -74,11 +81,19 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             explore: bool = True, backend: backends.Backend | None = None) -> dict:
     """Run the loop (see the module docstring); returns the report.  ``backend``: where an
     iteration's runs go (None: local processes)."""
-    out.mkdir(parents=True, exist_ok=True)
     current = out / 'iter_0' / 'table.npz'
-    if not current.exists():
-        current.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(table or load_agent_config().resolved_table_path(), current)
+    start = Path(table) if table is not None else load_agent_config().resolved_table_path()
+    try:   # the user's table, by its own name, before anything is copied
+        load_qtable(start)
+    except (QTableError, FileNotFoundError) as exc:
+        raise ConfigError(f'--table {exc}') from None
+    if current.exists():
+        if table is not None and current.read_bytes() != start.read_bytes():
+            raise ConfigError(f'--out {out}: its loop started from another table ({current}); '
+                              'give the same --table to resume it, or another --out')
+    else:
+        make_folder(current.parent, f'--out {out}')
+        shutil.copyfile(start, current)
     history: list[dict] = []
     for i in range(max_iterations):
         folder = out / f'iter_{i}'
@@ -138,7 +153,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             p.error(f'{flag} must be >= 1, got {value}')
     if not args.tolerance > 0:
         p.error(f'--tolerance must be > 0, got {args.tolerance}')
+    if not 0 <= args.seed < SEED_LIMIT:
+        p.error(f"--seed must be in [0, 2**31) (SUMO's seeds), got {args.seed}")
     scenarios = args.scenario or list(PAPER_SCENARIOS)
+    if args.base_domain is not None and not (
+            0 <= args.base_domain and args.base_domain + len(scenarios) - 1 <= MAX_DOMAIN_ID):
+        p.error(f'--base-domain: the runs take ROS domains {args.base_domain} to '
+                f'{args.base_domain + len(scenarios) - 1}; they must lie in 0-{MAX_DOMAIN_ID}')
     try:
         backend = backends.from_arguments(args)
         book = load_scenarios()
