@@ -160,6 +160,17 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+def yaml_error_line(exc: Exception) -> str:
+    """PyYAML's error on one line: what it met and where (line and column from 1), with
+    what it was parsing, without the multi-line excerpt of the text."""
+    problem, mark = getattr(exc, 'problem', None), getattr(exc, 'problem_mark', None)
+    if problem is None or mark is None:
+        return ' '.join(str(exc).split())
+    context = getattr(exc, 'context', None)
+    return (f'line {mark.line + 1}, column {mark.column + 1}: {problem}'
+            + (f' ({context})' if context else ''))
+
+
 def load_yaml(path: str | Path) -> Section:
     """Parse a YAML file into a :class:`Section`, naming the file on any failure."""
     path = Path(path)
@@ -172,7 +183,7 @@ def load_yaml(path: str | Path) -> Section:
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: malformed YAML: {exc}') from exc
+        raise ConfigError(f'{path}: malformed YAML: {yaml_error_line(exc)}') from exc
     if data is None:
         raise ConfigError(f'{path}: the file is empty')
     return Section(data, path)

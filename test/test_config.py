@@ -90,7 +90,8 @@ def test_shipped_files_load():
 def test_malformed_yaml_names_the_file(tmp_path, name):
     path = tmp_path / name
     path.write_text('scenarios: {smoke: [1, 2\n  bad: : indentation\n')
-    expect_error(LOADERS[name], str(path), 'malformed YAML')
+    message = expect_error(LOADERS[name], str(path), 'malformed YAML', 'line 2, column ')
+    assert '\n' not in message                 # one line, not PyYAML's excerpt of the text
 
 
 @pytest.mark.parametrize('name', sorted(LOADERS))

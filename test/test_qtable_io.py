@@ -174,6 +174,19 @@ def test_refuses_pickled_objects(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         load_qtable(tmp_path / 'nope.npz')
+    with pytest.raises(QTableError, match='is a folder, not a Q-table file'):
+        load_qtable(tmp_path)
+
+
+def test_a_saved_table_keeps_the_mode_of_the_file_it_replaces(tmp_path):
+    path = tmp_path / 'q.npz'
+    save_qtable(path, trained_agent(seed=1))
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask      # a new file: the usual mode
+    path.chmod(0o640)
+    save_qtable(path, trained_agent(seed=2))
+    assert path.stat().st_mode & 0o777 == 0o640
 
 
 def test_metadata_must_be_json(tmp_path):

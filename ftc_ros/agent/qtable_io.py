@@ -122,6 +122,8 @@ def load_qtable(path: str | os.PathLike,
             unsupported format version, different action list, or spec mismatch.
     """
     path = Path(path)
+    if path.is_dir():
+        raise QTableError(path, 'is a folder, not a Q-table file')
     if not path.is_file():
         raise FileNotFoundError(f'{path}: no such Q-table file')
     with open(path, 'rb') as f:
