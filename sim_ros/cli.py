@@ -126,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'Scenario {scenario.name}: {scenario.description}')
         print(format_table(rows))
         print()
-        print('Every vehicle of the window counted (TTS and delay over the complete cohort):')
+        print('Every vehicle of the window counted (TTS and delay; a vehicle unfinished at the '
+              "end, in the network or waiting to enter, until the run's end):")
         print(format_table(rows, TOTAL_COLUMNS))
         if args.json:
             try:

@@ -12,20 +12,22 @@ the demand); with a cool-down the run goes on until they have all left.
   ``queue_stops``: their mean number of queue-style stops (below 5 km/h, re-armed above
   10 km/h);
 * ``co2_g_per_veh_km`` E: sum of their CO2 (HBEFA4) / sum of their travelled distance;
-* ``onramp_queue_m`` w_o: time-mean queue of each on-ramp after the warm-up, averaged over
-  the on-ramps;
-* ``arterial_queue_m`` w_a: time-mean queue of each approach after the warm-up, averaged over
-  4 approaches x K intersections;
+* ``onramp_queue_m`` w_o: time-mean queue of each on-ramp from the warm-up to the end of
+  the run (the cool-down included), averaged over the on-ramps;
+* ``arterial_queue_m`` w_a: time-mean queue of each approach from the warm-up to the end of
+  the run (the cool-down included), averaged over 4 approaches x K intersections;
 * the section density time series (veh/km per control cycle);
 * ``tts_veh_h`` and ``delay_veh_h``: the cohort's total time spent (from its scheduled
   entry, so the insertion wait counts, to its exit or the run's end) and total delay (time
   spent minus its route at the speed limits; for a vehicle still under way at the end,
   SUMO's time loss so far plus its insertion wait), veh-h, also by vehicle class;
-  ``completed`` and ``unfinished`` trips of the cohort, and SUMO's ``teleports``.
+  a vehicle still waiting to enter at the end counts its whole wait in both;
+  ``completed`` and ``unfinished`` trips of the cohort (unfinished: in the network or
+  waiting to enter at the end), and SUMO's ``teleports``.
 """
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 import math
 
@@ -71,14 +73,16 @@ class Cohort:
             scheduled to enter in it.
         passages: Every vehicle inserted in the run.
         end_s: When the run ended, s.
-        waiting: Vehicles still waiting to be inserted at the end.
+        waiting: The vehicles still waiting to be inserted at the end, as passages not
+            begun (``Simulation.waiting_passages``): those of the window count in TTS and
+            delay with their whole wait, and as unfinished.
         teleports: SUMO teleports in the run.
     """
 
     window_s: tuple[float, float]
     passages: list[Passage]
     end_s: float
-    waiting: int = 0
+    waiting: Sequence[Passage] = ()
     teleports: int = 0
 
     def includes(self, scheduled_s: float) -> bool:
@@ -106,6 +110,12 @@ def cohort_totals(cohort: Cohort) -> dict:
     tts = {k: 0.0 for k in CLASSES}
     delay = {k: 0.0 for k in CLASSES}
     completed = unfinished = 0
+    for p in cohort.waiting:           # wanted to enter, never did: all of it is delay
+        if cohort.includes(p.scheduled_s):
+            unfinished += 1
+            wait = cohort.end_s - p.scheduled_s
+            tts[p.kind] = tts.get(p.kind, 0.0) + wait / 3600.0
+            delay[p.kind] = delay.get(p.kind, 0.0) + wait / 3600.0
     for p in cohort.passages:
         if not cohort.includes(p.scheduled_s):
             continue
@@ -123,7 +133,7 @@ def cohort_totals(cohort: Cohort) -> dict:
             delay[p.kind] = delay.get(p.kind, 0.0) + lost / 3600.0
     return dict(tts_veh_h=sum(tts.values()), delay_veh_h=sum(delay.values()),
                 tts_by_class_veh_h=tts, delay_by_class_veh_h=delay, completed=completed,
-                unfinished=unfinished + cohort.waiting, teleports=cohort.teleports)
+                unfinished=unfinished, teleports=cohort.teleports)
 
 
 def onramp_queue_m(readings: Iterable[list[SectionReading]], warmup_s: float,

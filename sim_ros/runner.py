@@ -275,8 +275,8 @@ class Episode:
         sim, sc = self.sim, self.plan.scenario
         onramps = {s.index for s in sim.layout.sections if s.onramp}
         passages, pending = sim.passages, sim.pending_vehicles()
-        cohort = Cohort((sc.warmup_s, sc.duration_s), passages, sim.time_s, pending,
-                        sim.teleports)
+        cohort = Cohort((sc.warmup_s, sc.duration_s), passages, sim.time_s,
+                        sim.waiting_passages(), sim.teleports)
         metrics = run_metrics(list(sim.trips), self.section_log, self.intersection_log,
                               cohort, onramps)
         return RunResult(self.plan, controller, metrics, self.section_log,

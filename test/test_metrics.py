@@ -80,15 +80,22 @@ def test_cohort_totals_by_hand():
         Passage('arterial_7.9', 'arterial', scheduled_s=800.0, depart_s=800.0, free_s=40.0,
                 arrive_s=900.0),
     ]
-    c = cohort_totals(Cohort((100.0, 800.0), passages, end_s=1000.0, waiting=2, teleports=3))
-    assert c['tts_veh_h'] == pytest.approx((300 + 700 + 100) / 3600)
-    assert c['delay_veh_h'] == pytest.approx((100 + 250 + 60) / 3600)
+    nan = math.nan
+    waiting = [   # still waiting to be inserted at 1000 s: its whole wait is time and delay
+        Passage('mainline.7', 'mainline', scheduled_s=700.0, depart_s=nan, free_s=nan,
+                loss_s=300.0),
+        Passage('mainline.8', 'mainline', scheduled_s=850.0, depart_s=nan, free_s=nan,
+                loss_s=150.0)]                  # scheduled after the window: not counted
+    c = cohort_totals(Cohort((100.0, 800.0), passages, end_s=1000.0, waiting=waiting,
+                             teleports=3))
+    assert c['tts_veh_h'] == pytest.approx((300 + 700 + 100 + 300) / 3600)
+    assert c['delay_veh_h'] == pytest.approx((100 + 250 + 60 + 300) / 3600)
     assert c['tts_by_class_veh_h'] == pytest.approx(
-        {'mainline': 300 / 3600, 'entry_offramp': 0.0, 'onramp': 700 / 3600,
+        {'mainline': (300 + 300) / 3600, 'entry_offramp': 0.0, 'onramp': 700 / 3600,
          'arterial': 100 / 3600})
     assert c['delay_by_class_veh_h']['onramp'] == pytest.approx(250 / 3600)
     assert c['completed'] == 2
-    assert c['unfinished'] == 1 + 2          # in the network, and waiting to be inserted
+    assert c['unfinished'] == 1 + 1          # in the network, and waiting to be inserted
     assert c['teleports'] == 3
 
 

@@ -172,6 +172,42 @@ def test_the_cohort_is_complete_and_tts_is_sumos_own(book, single_section_net, t
     assert m.stops > 0.05 and m.queue_stops > 0.05
 
 
+@pytest.mark.requires_sumo
+def test_vehicles_still_waiting_to_enter_count_their_wait_in_tts_and_delay(
+        book, single_section_net, tmp_path, monkeypatch):
+    # no cool-down and more demand than the blocked section takes: at the end vehicles of
+    # the window are still waiting to be inserted. TTS counts them (their wait), as SUMO's
+    # tripinfo does for the undeparted (departDelay); they were left out before.
+    ti = tmp_path / 'ti.xml'
+    command = Simulation.command
+    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
+        self, binary) + ['--tripinfo-output.write-unfinished', 'true',
+                         '--tripinfo-output.write-undeparted', 'true'])
+    scenario = dataclasses.replace(book.get('smoke'), demand_factors=(1.8,),
+                                   incident=IncidentSpec(120, 600))
+    plan = realise(scenario, 1)
+    result = run(RunSetup(plan, book, net=single_section_net, tripinfo_file=ti), NoControl())
+    m, end = result.metrics, result.end_s
+    records = [t for t in ET.parse(ti).getroot().iter('tripinfo')
+               if not t.get('id').startswith('incident_')]
+    undeparted = [t for t in records if float(t.get('depart')) < 0]
+    inserted = [t for t in records if float(t.get('depart')) >= 0]
+
+    def scheduled(t):
+        return (end if float(t.get('depart')) < 0 else float(t.get('depart'))) - \
+            float(t.get('departDelay'))
+    window = [t for t in records if scenario.warmup_s <= scheduled(t) < scenario.duration_s]
+    waiting = [t for t in undeparted if t in window]
+    assert len(waiting) > 50 and result.pending_at_end >= len(waiting)
+    tts_s = sum(float(t.get('departDelay')) + (float(t.get('duration')) if t in inserted
+                                               else 0.0) for t in window)
+    # (tripinfo prints its times to 2 decimals)
+    assert m.tts_veh_h == pytest.approx(tts_s / 3600, abs=len(window) * 0.01 / 3600)
+    assert m.unfinished + m.completed == len(window)
+    wait_h = sum(float(t.get('departDelay')) for t in waiting) / 3600
+    assert m.delay_veh_h > wait_h > 1.0
+
+
 def fcd_queue_stops(path: Path) -> dict[str, int]:
     """Queue-style stops per vehicle from SUMO's own FCD output alone: the speed falls below
     5 km/h, and the next stop counts only after it has risen above 10 km/h again."""

@@ -104,6 +104,21 @@ class Ledger:
             if math.isnan(p.arrive_s):
                 p.loss_s = ls.vehicle.getTimeLoss(p.vehicle) + (p.depart_s - p.scheduled_s)
 
+    def waiting(self, ls, now: float) -> list[Passage]:
+        """The vehicles still waiting to be inserted at ``now`` (s), as passages that have
+        not begun: scheduled when they wanted to enter, the whole wait so far their delay
+        (``loss_s``), no insertion (``depart_s`` NaN)."""
+        out = []
+        for vid in ls.simulation.getPendingVehicles():
+            if vid.startswith(BLOCKER_PREFIX):
+                continue
+            kind, _free, _speed, offramp = self._routes.get(
+                ls.vehicle.getRouteID(vid), ('arterial', math.nan, math.nan, 0))
+            scheduled = now - ls.vehicle.getDepartDelay(vid)   # its wait so far
+            out.append(Passage(vid, kind, scheduled, math.nan, math.nan,
+                               loss_s=now - scheduled, offramp=offramp))
+        return out
+
     def in_cohort(self, p: Passage) -> bool:
         return in_window(p.scheduled_s, self.window_s)
 

@@ -339,6 +339,11 @@ class Simulation:
         """Vehicles waiting to be inserted (an insertion backlog)."""
         return len(self._sumo.simulation.getPendingVehicles())
 
+    def waiting_passages(self) -> list[Passage]:
+        """The vehicles waiting to be inserted, as passages not begun (their wait so far
+        their delay; :meth:`Ledger.waiting`)."""
+        return self._ledger.waiting(self._sumo, self.time_s)
+
     # -- actuators ------------------------------------------------------------------------
     def _section(self, index: int):
         if not 1 <= index <= len(self.layout.sections):
