@@ -19,8 +19,9 @@ the demand); with a cool-down the run goes on until they have all left.
 * the section density time series (veh/km per control cycle);
 * ``tts_veh_h`` and ``delay_veh_h``: the cohort's total time spent (from its scheduled
   entry, so the insertion wait counts, to its exit or the run's end) and total delay (time
-  spent minus its route at the speed limits; for a vehicle still under way at the end,
-  SUMO's time loss so far plus its insertion wait), veh-h, also by vehicle class;
+  spent minus its route at the speed limits of the run's start; for a vehicle still under
+  way at the end, minus the part of its route driven, timed alike), veh-h, also by vehicle
+  class;
   a vehicle still waiting to enter at the end counts its whole wait in both;
   ``completed`` and ``unfinished`` trips of the cohort (unfinished: in the network or
   waiting to enter at the end), and SUMO's ``teleports``.

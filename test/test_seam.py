@@ -208,6 +208,39 @@ def test_vehicles_still_waiting_to_enter_count_their_wait_in_tts_and_delay(
     assert m.delay_veh_h > wait_h > 1.0
 
 
+@pytest.mark.requires_sumo
+def test_a_vehicle_under_way_has_a_lowered_limit_counted_as_delay_as_a_finished_one(
+        book, single_section_net, tmp_path, monkeypatch):
+    # a finished trip's delay is timed against the limits of the run's start; one still
+    # under way took SUMO's time loss, against the limits in force, so a controller that
+    # lowered them had less delay where the cohort was incomplete
+    from sim_ros.runner import prepare_run
+    command = Simulation.command
+    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
+        self, binary) + ['--tripinfo-output.write-unfinished', 'true'])
+    plan = realise(dataclasses.replace(book.get('smoke'), duration_s=300.0, warmup_s=0.0), 1)
+    gap = {}
+    for limit in (None, 60.0):
+        ti = tmp_path / f'ti_{limit}.xml'
+        (tmp_path / str(limit)).mkdir()
+        sim = prepare_run(RunSetup(plan, book, net=single_section_net, tripinfo_file=ti),
+                          tmp_path / str(limit))
+        with sim:
+            if limit:
+                sim.set_speed_limit(1, limit)
+            while sim.time_s < 300:
+                sim.advance()
+            open_ = [p for p in sim.passages if math.isnan(p.arrive_s) and p.kind == 'mainline']
+        sumo_loss = {t.get('id'): float(t.get('timeLoss'))      # SUMO's, at the end
+                     for t in ET.parse(ti).getroot().iter('tripinfo')}
+        assert len(open_) > 100
+        gap[limit] = sum(p.loss_s - sumo_loss[p.vehicle] - (p.depart_s - p.scheduled_s)
+                         for p in open_) / len(open_)
+    # the same limits: SUMO's time loss but for the drivers' speed factors and the
+    # junctions; 60 km/h on section 1: its lost time counts (about 19 s a vehicle here)
+    assert abs(gap[None]) < 6.0 and gap[60.0] > 12.0
+
+
 def fcd_queue_stops(path: Path) -> dict[str, int]:
     """Queue-style stops per vehicle from SUMO's own FCD output alone: the speed falls below
     5 km/h, and the next stop counts only after it has risen above 10 km/h again."""

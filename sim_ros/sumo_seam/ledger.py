@@ -37,8 +37,9 @@ class Passage:
             start of the run.
         arrive_s: When it left (NaN while under way).
         teleports: How often SUMO teleported it.
-        loss_s: While under way: its delay so far (SUMO's timeLoss plus the insertion
-            wait), s, as of the last :meth:`Ledger.update_open`; NaN once it has left.
+        loss_s: While under way: its delay so far (time since ``scheduled_s`` less the
+            part of its route driven, at the start's limits), s, as of the last
+            :meth:`Ledger.update_open`; NaN once it has left.
         offramp: The section whose off-ramp it leaves the freeway by (0: none).
     """
 
@@ -82,6 +83,9 @@ class Ledger:
         #: cohort vehicles inserted and not yet arrived
         self.cohort_open = 0
         self._routes: dict[str, tuple[str, float, float, int]] = {}
+        #: route id -> the free-flow time before each of its edges and each edge's limit
+        #: (s, m/s), for the delay so far of a vehicle under way
+        self._route_clock: dict[str, tuple[list[float], list[float]]] = {}
         self._offramps = {s.offramp: s.index for s in layout.sections if s.offramp}
 
     def start(self, ls, dt: float) -> None:
@@ -91,18 +95,38 @@ class Ledger:
             edges = list(ls.route.getEdges(rid))
             if not edges:
                 continue
-            free = sum(ls.lane.getLength(f'{e}_0') / ls.lane.getMaxSpeed(f'{e}_0')
-                       for e in edges)
-            first_speed = ls.lane.getMaxSpeed(f'{edges[0]}_0')
+            speeds = [ls.lane.getMaxSpeed(f'{e}_0') for e in edges]
+            before = [0.0]
+            for e, v in zip(edges, speeds):
+                before.append(before[-1] + ls.lane.getLength(f'{e}_0') / v)
+            free, first_speed = before[-1], speeds[0]
+            self._route_clock[rid] = (before, speeds)
             offramp = next((self._offramps[e] for e in edges if e in self._offramps), 0)
             self._routes[rid] = (route_kind(rid, edges, self._layout), free, first_speed,
                                  offramp)
 
     def update_open(self, ls) -> None:
-        """Give each vehicle still under way its delay so far (``Passage.loss_s``)."""
+        """Give each vehicle still under way its delay so far (``Passage.loss_s``): its
+        time since its scheduled entry less the part of its route it has driven, at the
+        limits a finished trip is timed at (those in force at the start of the run), so
+        that a lowered limit is delay for it as for a finished trip.  A vehicle on a
+        junction's internal lane counts the edge it left as driven."""
+        now = ls.simulation.getTime()
         for p in self.passages.values():
-            if math.isnan(p.arrive_s):
+            if not math.isnan(p.arrive_s):
+                continue
+            clock = self._route_clock.get(ls.vehicle.getRouteID(p.vehicle))
+            road = ls.vehicle.getRoadID(p.vehicle)
+            if clock is None or not road:   # a route made later, or mid-teleport: SUMO's
                 p.loss_s = ls.vehicle.getTimeLoss(p.vehicle) + (p.depart_s - p.scheduled_s)
+                continue
+            before, speeds = clock
+            i = ls.vehicle.getRouteIndex(p.vehicle)
+            on_edge = not road.startswith(':')
+            driven = before[i] + ls.vehicle.getLanePosition(p.vehicle) / speeds[i] \
+                if on_edge else before[i + 1]
+            inserted_at = before[-1] - p.free_s   # the route before its insertion point
+            p.loss_s = (now - p.scheduled_s) - (driven - inserted_at)
 
     def waiting(self, ls, now: float) -> list[Passage]:
         """The vehicles still waiting to be inserted at ``now`` (s), as passages that have
