@@ -29,7 +29,7 @@ setup(
         ('share/' + package_name + '/config/field_data', glob('config/field_data/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    package_data={'ftc_ros': ['data/*']},
+    package_data={'ftc_ros': ['data/*.npz']},
     install_requires=['setuptools'],
     extras_require={'ray': ray_requirements},
     zip_safe=True,

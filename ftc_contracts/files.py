@@ -33,9 +33,14 @@ def check_folder(folder: Path, what: str) -> None:
         ConfigError: ``'<what> cannot be made (<reason>)'``.
     """
     folder = Path(folder)
+    if folder.is_symlink() and not folder.exists():
+        raise ConfigError(f'{what} cannot be made (a link to {os.readlink(folder)}, which '
+                          'does not exist)')
     if folder.exists():
         if not folder.is_dir():
             raise ConfigError(f'{what} cannot be made (it is a file)')
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise ConfigError(f'{what}: not writable')
         return
     parent = folder.absolute().parent
     while not parent.exists():
@@ -67,7 +72,7 @@ def hold_file(path: Path, what: str, others: str = 'another run'):
     except BlockingIOError:
         lock.close()
         raise ConfigError(f'{what}: {path} is held by {others} on this machine; give each '
-                          'its own') from None
+                          f'its own {what.split()[-1]}') from None
     return lock
 
 

@@ -79,8 +79,8 @@ FIGURES = ('density_*.png', 'improvements.png', 'time_space_*.png')
 
 def check_overrides(duration_s: float | None, warmup_s: float | None, scenarios: dict) -> None:
     """Refuse time overrides that no run could use: a duration below 1 s or not finite, a
-    warm-up below 0, not finite, or not below each scenario's duration (``scenarios``: name
-    -> Scenario).
+    warm-up below 0 or not finite, and a warm-up (given or the scenario's) not below the
+    duration (given or the scenario's) of each scenario (``scenarios``: name -> Scenario).
 
     Raises:
         ConfigError: Naming the option.
@@ -88,15 +88,14 @@ def check_overrides(duration_s: float | None, warmup_s: float | None, scenarios:
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 1):
         raise ConfigError(f'--duration-override must be a number of seconds >= 1, got '
                           f'{duration_s}')
-    if warmup_s is None:
-        return
-    if not (math.isfinite(warmup_s) and warmup_s >= 0):
+    if warmup_s is not None and not (math.isfinite(warmup_s) and warmup_s >= 0):
         raise ConfigError(f'--warmup-override must be a number of seconds >= 0, got {warmup_s}')
     for name, sc in scenarios.items():
         duration = sc.duration_s if duration_s is None else duration_s
-        if warmup_s >= duration:
-            raise ConfigError(f'--warmup-override {warmup_s:g} s: not below the duration of '
-                              f'{name} ({duration:g} s)')
+        warmup = sc.warmup_s if warmup_s is None else warmup_s
+        if warmup >= duration:   # no cohort: every run would be cached with no trip
+            raise ConfigError(f'{name}: a warm-up of {warmup:g} s is not below a duration of '
+                              f'{duration:g} s (--warmup-override, --duration-override)')
 
 
 def git_revision() -> str:
@@ -194,7 +193,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print_failures(result.failed)
         print(f'evaluate: no run succeeded; {args.out} is left as it was', file=sys.stderr)
         return 1
-    make_folder(args.out, f'--out {args.out}')
     summary = report.summarise(result.records)
     descriptions = {s: book.get(s).description for s in scenarios}
     meta = dict(command=command.strip(), revision=revision, started=started,
@@ -217,32 +215,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     failures = report.failures_markdown(result.failed)
     if failures:
         text += '\n' + failures
-    for name, content in (('results.md', text), ('results.csv', report.csv_text(summary)),
-                          ('results.json', report.json_text(summary, meta)),
-                          ('runs.json', json.dumps(result.records, indent=None))):
-        write_text_atomic(args.out / name, content)   # whole, whoever reads it meanwhile
     print(text, flush=True)
-    figures = []
-    for scenario in scenarios:
-        path = plots.density_plot(result.records, scenario,
-                                  args.out / f'density_{scenario}.png', section=args.section,
-                                  agent_config=agent_config)
-        if path is not None:
-            figures.append(path)
-    if summary:
-        figures.append(plots.improvement_bars(summary, args.out / 'improvements.png'))
-    figures += plots.time_space_plots(result.records, args.out)
-    stale = [f for pattern in FIGURES for f in sorted(args.out.glob(pattern))
-             if f not in figures]
-    for f in stale:            # an earlier evaluation's into this folder: they would mix
-        f.unlink()
-    if stale:
-        print(f'evaluate: removed {len(stale)} figure(s) of an earlier evaluation in '
-              f'{args.out}', file=sys.stderr)
-    missing = [s for s in scenarios if args.out / f'density_{s}.png' not in figures]
-    if missing:
-        print(f'evaluate: no density plot of section {args.section} for '
-              f'{", ".join(missing)}: no run there has that section', file=sys.stderr)
+    try:   # the runs are in the cache whatever happens here
+        make_folder(args.out, f'--out {args.out}')
+        for name, content in (('results.md', text), ('results.csv', report.csv_text(summary)),
+                              ('results.json', report.json_text(summary, meta)),
+                              ('runs.json', json.dumps(result.records, indent=None))):
+            write_text_atomic(args.out / name, content)   # whole, whoever reads it meanwhile
+        figures = []
+        for scenario in scenarios:
+            path = plots.density_plot(result.records, scenario,
+                                      args.out / f'density_{scenario}.png',
+                                      section=args.section, agent_config=agent_config)
+            if path is not None:
+                figures.append(path)
+        if summary:
+            figures.append(plots.improvement_bars(summary, args.out / 'improvements.png'))
+        figures += plots.time_space_plots(result.records, args.out)
+        stale = [f for pattern in FIGURES for f in sorted(args.out.glob(pattern))
+                 if f not in figures]
+        for f in stale:            # an earlier evaluation's into this folder: they would mix
+            f.unlink()
+        if stale:
+            print(f'evaluate: removed {len(stale)} figure(s) of an earlier evaluation in '
+                  f'{args.out}', file=sys.stderr)
+        missing = [s for s in scenarios if args.out / f'density_{s}.png' not in figures]
+        if missing:
+            print(f'evaluate: no density plot of section {args.section} for '
+                  f'{", ".join(missing)}: no run there has that section', file=sys.stderr)
+    except (ConfigError, OSError) as exc:
+        print(f'evaluate: --out {args.out}: the results could not be written ({exc}); '
+              'the runs are cached', file=sys.stderr)
+        return 1
     print('Figures: ' + ', '.join(str(f) for f in figures), file=sys.stderr)
     print_failures(result.failed)
     return 1 if result.failed else 0

@@ -54,6 +54,12 @@ from sim_ros.scenario import load_scenarios, realise
 #: queue-style stops, teleports, and the speed field of the time-space diagram.
 #: 4: a new signal plan starts at the running plan's cycle boundary (no green cut short).
 EVAL_VERSION = 4
+#: The metrics' definition where a run's cohort is incomplete (unfinished > 0), in the record
+#: as ``metrics_version``: 2: the vehicles still waiting to enter count in TTS and delay,
+#: and a vehicle under way has its delay timed as a finished trip's.  A record of an earlier
+#: version with an incomplete cohort is run again; one with a complete cohort (every record
+#: of docs/results) means the same under both and is kept (unlike an EVAL_VERSION bump).
+METRICS_VERSION = 2
 #: The paper's four evaluation scenarios.
 DEFAULT_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
 #: The five controllers compared (ftc_ros.registry.CONTROLLERS names).
@@ -211,7 +217,7 @@ def execute(spec: RunSpec, key: str, registry: Mapping[str, Callable] | None = N
         metrics = result.metrics.as_dict()
         density = metrics.pop('density_series')
         record.update(
-            status='ok', metrics=metrics,
+            status='ok', metrics=metrics, metrics_version=METRICS_VERSION,
             density_series={str(k): [[float(t), float(v)] for t, v in series]
                             for k, series in density.items()},
             demand_factor=plan.demand_factor,
@@ -241,7 +247,17 @@ def cache_read(cache_dir: Path, key: str) -> dict | None:
         record = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return record if record.get('status') == 'ok' and record.get('key') == key else None
+    return record if usable(record, key) else None
+
+
+def usable(record: dict, key: str) -> bool:
+    """Whether a stored record answers run ``key``: successful, of that key, and its metrics
+    of the current definition (:data:`METRICS_VERSION`; a complete cohort's are the same
+    under every version)."""
+    if record.get('status') != 'ok' or record.get('key') != key:
+        return False
+    return (record.get('metrics_version', 1) >= METRICS_VERSION
+            or record.get('metrics', {}).get('unfinished', 1) == 0)
 
 
 def records_read(folders: Sequence[Path], key: str) -> dict | None:

@@ -31,7 +31,7 @@ from .network import load_network
 from .network.build import build_network
 from .network.spec import LANE_DROPS, ONRAMP_MERGES, load_network_spec
 from .scenario import QueueMemory, VehicleModel, check_vehicle_fields, load_scenarios
-from .sumo_seam import SEED_LIMIT, Simulation
+from .sumo_seam import Simulation, seed_problem
 
 
 @dataclass(frozen=True)
@@ -274,9 +274,9 @@ def check_runs(parser: argparse.ArgumentParser, seeds: list[int], duration_s: fl
     """Refuse (a parser error naming the option) seeds outside SUMO's range, a duration
     below :data:`MIN_DURATION_S` or not finite, and any of ``positive`` (option name with
     ``_`` for ``-`` -> value; None: not given) that is not a finite number > 0."""
-    bad = [s for s in seeds if not 0 <= s < SEED_LIMIT]
-    if bad:
-        parser.error(f"--seeds must be in [0, 2**31) (SUMO's seeds), got {bad[0]}")
+    for s in seeds:
+        if seed_problem(s):
+            parser.error(f'--seeds {seed_problem(s)}')
     if not (math.isfinite(duration_s) and duration_s >= MIN_DURATION_S):
         parser.error(f'--duration must be a number of seconds >= {MIN_DURATION_S:g}, got '
                      f'{duration_s}')

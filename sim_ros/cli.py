@@ -20,7 +20,7 @@ from .metrics import TOTAL_COLUMNS, format_table
 from .network import NetworkBuildError, load_network, load_network_spec
 from .runner import RunHooks, RunSetup, run
 from .scenario import load_scenarios, realise
-from .sumo_seam import SEED_LIMIT, SimulationError
+from .sumo_seam import SimulationError, seed_problem
 from .time_space import plot_time_space
 
 
@@ -60,8 +60,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="write SUMO's messages of each run, warnings included (teleports and "
                         "their reasons, collisions, emergency braking), into DIR")
     args = p.parse_args(argv)
-    if any(not 0 <= s < SEED_LIMIT for s in args.seed or []):
-        p.error("--seed must be in [0, 2**31) (SUMO's seeds)")
+    for s in args.seed or []:
+        if seed_problem(s):
+            p.error(f'--seed {seed_problem(s)}')
     try:
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario)

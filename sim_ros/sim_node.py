@@ -31,7 +31,7 @@ from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_nod
 from sim_ros.network import NetworkBuildError
 from sim_ros.runner import Episode, RunSetup, apply_commands
 from sim_ros.scenario import load_scenarios, realise
-from sim_ros.sumo_seam import SEED_LIMIT, SimulationError
+from sim_ros.sumo_seam import SimulationError, seed_problem
 
 MODES = ('lockstep', 'free_running')
 #: A command received for this cycle but rejected: the cycle is answered, nothing applies.
@@ -55,9 +55,8 @@ class SimNodeConfig:
     clock_period_s: float
 
     def __post_init__(self):
-        if not 0 <= self.seed < SEED_LIMIT:
-            raise ConfigError(f"parameter 'seed' must be in [0, 2**31) (SUMO's seeds), got "
-                              f'{self.seed}')
+        if seed_problem(self.seed):
+            raise ConfigError(f"parameter 'seed' {seed_problem(self.seed)}")
         if self.mode not in MODES:
             raise ConfigError(f"parameter 'mode': {self.mode!r} is not one of {MODES}")
         for name in ('command_timeout_s', 'startup_timeout_s', 'resend_period_s'):
@@ -394,6 +393,8 @@ class SimNode(Node):
     def _free_tick(self) -> None:
         if self.finished:
             return
+        if not self._started:
+            self.get_logger().info('running')
         self._started = True
         self._apply_plan()
         if self._pending_sections is not None and self._pending_corridor is not None:

@@ -77,6 +77,13 @@ def test_a_file_cut_short_and_a_damaged_chunk_keep_what_came_before(killed, tmp_
     r = recover_bag(bad, tmp_path / 'bad_new')
     assert r.stopped.startswith(f'a damaged record at byte {second}')
     assert 0 < r.messages < whole.messages
+    # zeros where the data stopped (a power cut): no record, not empty ones
+    zeros = tmp_path / 'zeros'
+    zeros.mkdir()
+    (zeros / 'zeros.mcap').write_bytes(data[:second] + bytes(4096))
+    r = recover_bag(zeros, tmp_path / 'zeros_new')
+    assert r.stopped == f'zeros at byte {second} (no record; the data stopped there)'
+    assert r.bytes_used == second and 0 < r.messages < whole.messages
 
 
 def _chunks(data: bytes) -> list[int]:
@@ -100,6 +107,31 @@ def test_a_closed_bag_is_copied_whole(tmp_path):
         [c.time_s for c in read_bag(bag).cycles]
 
 
+def test_each_topic_keeps_its_offered_qos(tmp_path):
+    # a latched topic of `ros2 bag record` must replay latched
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from ftc_ros.ros.recorder_node import typestore
+    zero = {'sec': 0, 'nsec': 0}
+    latched = parse_qos([{'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
+                          'durability': 'transient_local', 'deadline': zero,
+                          'lifespan': zero, 'liveliness': 'automatic',
+                          'liveliness_lease_duration': zero,
+                          'avoid_ros_namespace_conventions': False}])
+    bag = tmp_path / 'bag'
+    store = typestore()
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection('/ftc/layout', 'std_msgs/msg/String', typestore=store,
+                                offered_qos_profiles=latched)
+        msg = store.types['std_msgs/msg/String'](data='x')
+        w.write(conn, 1, store.serialize_cdr(msg, 'std_msgs/msg/String'))
+    recover_bag(bag, tmp_path / 'new')
+    with Reader(tmp_path / 'new') as r:
+        (c,) = r.connections
+    assert c.ext.offered_qos_profiles == latched
+
+
 def test_what_cannot_be_recovered_is_one_error_line(tmp_path, capsys):
     early = killed_bag(tmp_path / 'early', 3)          # killed before its first chunk
     with pytest.raises(RecoveryError, match='no complete message to recover'):
@@ -121,7 +153,7 @@ def test_what_cannot_be_recovered_is_one_error_line(tmp_path, capsys):
         assert err.startswith('error: ') and what in err and err.count('\n') == 1, err
 
 
-def test_the_command_writes_beside_the_bag_by_default(killed, tmp_path, capsys):
+def test_the_command_writes_beside_the_bag_by_default(killed, tmp_path, capsys, monkeypatch):
     import shutil
     bag = tmp_path / 'run1'
     shutil.copytree(killed, bag)
@@ -132,4 +164,8 @@ def test_the_command_writes_beside_the_bag_by_default(killed, tmp_path, capsys):
     assert main([str(bag)]) == 2                               # never over a bag
     shutil.rmtree(tmp_path / 'run1_recovered')
     assert main([str(bag / 'bag.mcap')]) == 0                  # the file: beside its folder
+    assert read_bag(tmp_path / 'run1_recovered').cycles
+    shutil.rmtree(tmp_path / 'run1_recovered')
+    monkeypatch.chdir(bag)
+    assert main(['.']) == 0                                    # '.': beside it too
     assert read_bag(tmp_path / 'run1_recovered').cycles

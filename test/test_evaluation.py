@@ -106,6 +106,18 @@ def test_a_broken_agent_config_variant_is_refused_before_any_run(tmp_path, capsy
     assert not (tmp_path / 'out').exists()
 
 
+def test_a_stored_incomplete_cohort_of_the_old_metrics_is_run_again():
+    from ftc_eval.harness import METRICS_VERSION, usable
+
+    def record(**kw):
+        return dict(status='ok', key='k', metrics=dict(unfinished=kw.pop('unfinished')), **kw)
+    assert usable(record(unfinished=0), 'k')         # complete: the same under both
+    assert not usable(record(unfinished=3), 'k')     # its TTS left out the waiting ones
+    assert usable(record(unfinished=3, metrics_version=METRICS_VERSION), 'k')
+    assert not usable(record(unfinished=0), 'other')
+    assert not usable(dict(record(unfinished=0), status='failed'), 'k')
+
+
 def test_bar_lines_by_hand():
     def rec(scenario, controller, seed, tts, tt):
         return dict(status='ok', scenario=scenario, controller=controller, seed=seed,
@@ -298,7 +310,8 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     assert f'{broken}: malformed YAML' in capsys.readouterr().err
     for flags, what in ((['--duration-override', '-5'], '--duration-override must be'),
                         (['--warmup-override', 'nan'], '--warmup-override must be'),
-                        (['--warmup-override', '900'], 'not below the duration of smoke'),
+                        (['--warmup-override', '900'], 'smoke: a warm-up of 900 s is not below'),
+                        (['--duration-override', '100'], 'smoke: a warm-up of 120 s is not'),
                         (['--section', '0'], '--section must be >= 1')):
         assert main(['--scenario', 'smoke', '--seeds', '1', '--out', str(tmp_path / 'o'),
                      '--cache-dir', str(tmp_path / 'c')] + flags) == 2

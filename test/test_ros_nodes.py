@@ -716,7 +716,7 @@ def wait_until_running(logs, ended, timeout_s: float = 120.0) -> None:
     """Wait until bring-up's simulator logs its first cycle: every node it waits for (the
     recorder included) has matched, so what follows is recorded."""
     sim_log, end = logs / 'sim.log', time.monotonic() + timeout_s
-    while not sim_log.exists() or 'running' not in sim_log.read_text():
+    while not sim_log.exists() or ': running\n' not in sim_log.read_text():
         assert time.monotonic() < end and not ended(), 'the run never started'
         time.sleep(0.1)
 

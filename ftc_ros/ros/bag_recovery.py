@@ -9,8 +9,9 @@ killed with SIGKILL (or by the kernel's out-of-memory killer, or a power cut) so
 bag that no rosbag2 reader opens, though every chunk it finished is on disk.  This tool
 scans the file's records in order (the MCAP format: https://mcap.dev/spec), keeps every
 complete chunk, schema, channel and message up to the first record that is cut short or
-damaged, and writes them, unchanged (the same CDR bytes and log times), to a new bag,
-closed and complete.  The damaged bag is only read.  What the writer still held in memory
+damaged, and writes them, unchanged (the same CDR bytes and log times, each topic with its
+offered QoS), to a new bag, closed and complete; the message definitions of the ROS 2
+Jazzy types are Jazzy's, those of other types the bag's own.  The damaged bag is only read.  What the writer still held in memory
 (the last chunk, at most about 1 MiB of messages) is lost.
 
 sqlite3 bags cannot be recovered this way: ``rosbags`` commits their messages only when
@@ -45,6 +46,7 @@ class _Channel:
     msgtype: str
     msgdef: str
     encoding: str       # the schema's: ros2msg or ros2idl
+    qos: str = ''       # the channel's offered_qos_profiles (YAML), as rosbag2 writes it
 
 
 @dataclass
@@ -102,15 +104,19 @@ def _records(buf: memoryview, pos: int, end: int) -> Iterator[tuple[int, int, in
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
     if compression == '':
         return data
-    if compression == 'zstd':
-        try:
-            from compression import zstd
-        except ImportError:
-            from backports import zstd
-        return zstd.decompress(data)
-    if compression == 'lz4':
-        from lz4.frame import decompress
-        return decompress(data)
+    try:
+        if compression == 'zstd':
+            try:
+                from compression import zstd
+            except ImportError:
+                from backports import zstd
+            return zstd.decompress(data)
+        if compression == 'lz4':
+            from lz4.frame import decompress
+            return decompress(data)
+    except ImportError as exc:   # not damage: this machine cannot read the chunks
+        raise RecoveryError(f'the bag\'s chunks are {compression}-compressed, and {exc.name} '
+                            'is not installed here') from None
     raise ValueError(f'unknown chunk compression {compression!r}')
 
 
@@ -133,13 +139,21 @@ class _Scan:
             self.schemas[sid] = (name, encoding, data)
         elif op == OP_CHANNEL:
             cid, sid, topic, _enc = body.uint(2), body.uint(2), body.string(), body.string()
+            size = body.uint(4)
+            meta = _Reader(body.buf, body.pos, body.pos + size)
+            body.take(size)
+            fields = {}
+            while meta.pos < meta.end:
+                key = meta.string()
+                fields[key] = meta.string()
             if sid not in self.schemas:
                 self.skipped['channel without its schema'] += 1
                 return
             name, encoding, data = self.schemas[sid]
             if cid not in self.channels:
                 self.order.append(cid)
-            self.channels[cid] = _Channel(topic, name, data, encoding)
+            self.channels[cid] = _Channel(topic, name, data, encoding,
+                                          fields.get('offered_qos_profiles', ''))
         elif op == OP_MESSAGE:
             cid, _seq, log_time, _pub = body.uint(2), body.uint(4), body.uint(8), body.uint(8)
             if cid not in self.channels:
@@ -171,6 +185,8 @@ class _Scan:
         for op, start, stop in _records(buf, 8, end):
             if op in (OP_DATA_END, OP_FOOTER):
                 return stop, 'end of data'
+            if op == 0:      # no MCAP record has opcode 0: zeros where the data stopped
+                return pos, f'zeros at byte {pos} (no record; the data stopped there)'
             # a chunk or record that does not parse is damage: keep what came before it
             snapshot = (len(self.messages), dict(self.schemas), dict(self.channels),
                         list(self.order))
@@ -195,6 +211,16 @@ class _Scan:
             return pos, 'the end of the file (no summary: the writer was not closed)'
         return pos, (f'a record cut short at byte {pos} of {end} (the writer was not '
                      'closed)')
+
+
+def _qos(channel: _Channel) -> list:
+    """The channel's offered QoS profiles, as rosbags reads them ([] if none or unreadable:
+    a replay then offers the player's defaults)."""
+    from rosbags.rosbag2.metadata import parse_qos
+    try:
+        return parse_qos(channel.qos)
+    except Exception:   # noqa: BLE001 - rosbags raises its own types for bad YAML
+        return []
 
 
 def mcap_file_of(bag: Path) -> Path:
@@ -255,10 +281,14 @@ def recover_bag(bag, out) -> Recovered:
     except OSError as exc:
         raise RecoveryError(f'--out {out}: cannot be made ({exc})') from None
     counts: Counter = Counter()
+    conns = {}
     try:
-        conns = {cid: writer.add_connection(scan.channels[cid].topic,
-                                            scan.channels[cid].msgtype, typestore=store)
-                 for cid in scan.order}
+        for cid in scan.order:
+            ch = scan.channels[cid]
+            same = next((c for c in conns.values()      # one topic and type, two channels
+                         if (c.topic, c.msgtype) == (ch.topic, ch.msgtype)), None)
+            conns[cid] = same or writer.add_connection(ch.topic, ch.msgtype, typestore=store,
+                                                       offered_qos_profiles=_qos(ch))
         for cid, stamp, raw in scan.messages:
             writer.write(conns[cid], stamp, raw)
             counts[scan.channels[cid].topic] += 1
@@ -277,7 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--out', type=Path, help='the new bag folder (must not exist; default: '
                                             '<bag>_recovered)')
     args = p.parse_args(argv)
-    folder = args.bag.resolve().parent if args.bag.is_file() else args.bag
+    folder = args.bag.resolve()          # '.' and '..' have names once resolved
+    folder = folder.parent if folder.is_file() else folder
     out = args.out or folder.with_name(folder.name + '_recovered')
     try:
         r = recover_bag(args.bag, out)

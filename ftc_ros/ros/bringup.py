@@ -39,7 +39,7 @@ from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
-from sim_ros.sumo_seam import SEED_LIMIT
+from sim_ros.sumo_seam import seed_problem
 
 NODES = {  # name -> (module, params file)
     'recorder': ('ftc_ros.ros.recorder_node', 'recorder_node.yaml'),
@@ -229,8 +229,8 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     if o.controller not in CONTROLLERS:   # and what the agent node would refuse at start
         raise ConfigError(f'--controller: unknown controller {o.controller!r}; known: '
                           f'{", ".join(CONTROLLERS)}')
-    if not 0 <= seed < SEED_LIMIT:
-        raise ConfigError(f"--seed must be in [0, 2**31) (SUMO's seeds), got {seed}")
+    if seed_problem(seed):
+        raise ConfigError(f'--seed {seed_problem(seed)}')
     if not (math.isfinite(o.timeout_s) and o.timeout_s > 0):
         raise ConfigError(f'--timeout must be a number of seconds > 0, got {o.timeout_s}')
     if record is not None and Path(record).exists():

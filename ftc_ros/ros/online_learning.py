@@ -33,7 +33,7 @@ from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.ros.bags import learn_from_bags
 from ftc_ros.ros.bringup import BringupOptions, bring_up
 from sim_ros.scenario import load_scenarios
-from sim_ros.sumo_seam import SEED_LIMIT
+from sim_ros.sumo_seam import seed_problem
 
 PAPER_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
 WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
@@ -153,8 +153,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             p.error(f'{flag} must be >= 1, got {value}')
     if not args.tolerance > 0:
         p.error(f'--tolerance must be > 0, got {args.tolerance}')
-    if not 0 <= args.seed < SEED_LIMIT:
-        p.error(f"--seed must be in [0, 2**31) (SUMO's seeds), got {args.seed}")
+    if seed_problem(args.seed):
+        p.error(f'--seed {seed_problem(args.seed)}')
     scenarios = args.scenario or list(PAPER_SCENARIOS)
     if args.base_domain is not None and not (
             0 <= args.base_domain and args.base_domain + len(scenarios) - 1 <= MAX_DOMAIN_ID):

@@ -18,7 +18,7 @@ import sys
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_output_file, hold_file, make_folder
 from sim_ros.scenario import load_scenarios
-from sim_ros.sumo_seam import SEED_LIMIT
+from sim_ros.sumo_seam import seed_problem
 
 from .. import backends
 from ..agent.config import load_agent_config
@@ -58,8 +58,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'receiving qtable_uncoordinated_<vsl|rm|lc>.npz')
     backends.add_arguments(parser)
     args = parser.parse_args(argv)
-    if args.seed is not None and not 0 <= args.seed < SEED_LIMIT:
-        parser.error(f"--seed must be in [0, 2**31) (SUMO's seeds), got {args.seed}")
+    if args.seed is not None and seed_problem(args.seed):
+        parser.error(f'--seed {seed_problem(args.seed)}')
     try:
         backend = backends.from_arguments(args)
     except backends.BackendError as exc:
@@ -67,6 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if args.uncoordinated:
         return _main_uncoordinated(args, backend)
+    out = None
     try:
         config = load_agent_config(args.config)
         table, done, prior, seed = None, 0, {}, args.seed
@@ -92,8 +93,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             backends.BackendError) as exc:
         print(f'train_agent: {exc}', file=sys.stderr)
         return 2
-    except OSError as exc:   # the table could not be saved after all (the disk filled)
-        print(f'train_agent: --out {out}: {exc}', file=sys.stderr)
+    except OSError as exc:   # a table unreadable, or not saved after all (the disk filled)
+        print(f'train_agent: {exc}' if out is None else f'train_agent: --out {out}: {exc}',
+              file=sys.stderr)
         return 1
     conv = result.metadata.get('convergence', {})
     print(f'train_agent: {result.episodes_done} episodes, '

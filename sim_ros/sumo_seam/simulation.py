@@ -49,6 +49,14 @@ class SumoBusyError(SimulationError):
 #: SUMO's seeds are in [0, SEED_LIMIT) (its ``--seed`` is a signed 32-bit integer).
 SEED_LIMIT = 2 ** 31
 
+
+def seed_problem(seed: int) -> str | None:
+    """Why ``seed`` cannot seed SUMO (``"must be in [0, 2**31) (SUMO's seeds), got S"``), or
+    None: the one wording of every tool that takes a seed."""
+    if 0 <= seed < SEED_LIMIT:
+        return None
+    return f"must be in [0, 2**31) (SUMO's seeds), got {seed}"
+
 #: The Simulation that holds this process's libsumo, as a weak reference (None: free).
 _holder: weakref.ref | None = None
 
@@ -108,8 +116,8 @@ class Simulation:
         self.settings = settings
         self.routes_file = Path(routes_file)
         self.seed = int(seed)
-        if not 0 <= self.seed < SEED_LIMIT:
-            raise ValueError(f"seed {seed!r}: SUMO's seeds are in [0, 2**31)")
+        if seed_problem(self.seed):
+            raise ValueError(f'seed {seed!r} {seed_problem(self.seed)}')
         self.warmup_s = float(warmup_s)
         self._sumo = None
         self._own_dir = run_dir is None
