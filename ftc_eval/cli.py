@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import json
-import math
 from pathlib import Path
 import shlex
 import subprocess
@@ -34,8 +33,8 @@ from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import SEED_LIMIT
 
 from . import plots, report
-from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, default_cache_dir,
-                      evaluate, grid)
+from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, check_times,
+                      default_cache_dir, evaluate, grid)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -75,27 +74,6 @@ def parse_seeds(text: str) -> list[int]:
 
 #: The figures an evaluation writes into its folder (glob patterns).
 FIGURES = ('density_*.png', 'improvements.png', 'time_space_*.png')
-
-
-def check_overrides(duration_s: float | None, warmup_s: float | None, scenarios: dict) -> None:
-    """Refuse time overrides that no run could use: a duration below 1 s or not finite, a
-    warm-up below 0 or not finite, and a warm-up (given or the scenario's) not below the
-    duration (given or the scenario's) of each scenario (``scenarios``: name -> Scenario).
-
-    Raises:
-        ConfigError: Naming the option.
-    """
-    if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 1):
-        raise ConfigError(f'--duration-override must be a number of seconds >= 1, got '
-                          f'{duration_s}')
-    if warmup_s is not None and not (math.isfinite(warmup_s) and warmup_s >= 0):
-        raise ConfigError(f'--warmup-override must be a number of seconds >= 0, got {warmup_s}')
-    for name, sc in scenarios.items():
-        duration = sc.duration_s if duration_s is None else duration_s
-        warmup = sc.warmup_s if warmup_s is None else warmup_s
-        if warmup >= duration:   # no cohort: every run would be cached with no trip
-            raise ConfigError(f'{name}: a warm-up of {warmup:g} s is not below a duration of '
-                              f'{duration:g} s (--warmup-override, --duration-override)')
 
 
 def git_revision() -> str:
@@ -158,11 +136,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     controllers = list(dict.fromkeys(args.controller or DEFAULT_CONTROLLERS))
     try:   # what the runs need and where they go, before any run
         book = load_scenarios(args.scenarios_file)
-        check_overrides(args.duration_override, args.warmup_override,
-                        {s: book.get(s) for s in scenarios})
+        check_times(args.duration_override, args.warmup_override,
+                    {s: book.get(s) for s in scenarios})
         if args.section < 1:
             raise ConfigError(f'--section must be >= 1, got {args.section}')
-    except ConfigError as exc:
+    except (ConfigError, EvaluationError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2
     if 'none' not in controllers:

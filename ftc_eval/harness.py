@@ -31,6 +31,7 @@ import dataclasses
 from dataclasses import dataclass
 import hashlib
 import json
+import math
 import multiprocessing
 import os
 from pathlib import Path
@@ -46,6 +47,7 @@ from ftc_ros.registry import CONTROLLERS, with_agent_config
 from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
+from sim_ros.sumo_seam import seed_problem
 
 #: Bump when the record layout or the way a run is made changes (invalidates the cache).
 #: 2 (2026-12-13): freeway-entry vehicles enter along the insertion stretch, and T_t counts
@@ -83,12 +85,44 @@ class RunSpec:
     warmup_s: float | None = None
 
     def __post_init__(self):
-        # Normalised, so that 720 and 720.0 give the same config hash.
+        """Normalised, so that 720 and 720.0 give the same config hash, and checked.
+
+        Raises:
+            EvaluationError: A seed outside SUMO's range, or an override that no run could
+                use (:func:`check_times`).
+        """
         object.__setattr__(self, 'seed', int(self.seed))
+        problem = seed_problem(self.seed)
+        if problem is not None:
+            raise EvaluationError(f'seed {problem}')
         for name in ('duration_s', 'warmup_s'):
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, float(value))
+        check_times(self.duration_s, self.warmup_s, {})
+
+
+def check_times(duration_s: float | None, warmup_s: float | None, scenarios: Mapping) -> None:
+    """Refuse time overrides that no run could use: a duration below 1 s or not finite, a
+    warm-up below 0 or not finite, and a warm-up (given or the scenario's) not below the
+    duration (given or the scenario's) of each scenario (``scenarios``: name -> Scenario).
+
+    Raises:
+        EvaluationError: Naming the option (``evaluate``'s ``--duration-override`` and
+            ``--warmup-override``, ``RunSpec.duration_s`` and ``warmup_s``).
+    """
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 1):
+        raise EvaluationError(f'--duration-override must be a number of seconds >= 1, got '
+                              f'{duration_s}')
+    if warmup_s is not None and not (math.isfinite(warmup_s) and warmup_s >= 0):
+        raise EvaluationError(f'--warmup-override must be a number of seconds >= 0, got '
+                              f'{warmup_s}')
+    for name, sc in scenarios.items():
+        duration = sc.duration_s if duration_s is None else duration_s
+        warmup = sc.warmup_s if warmup_s is None else warmup_s
+        if warmup >= duration:   # no cohort: every run would be cached with no trip
+            raise EvaluationError(f'{name}: a warm-up of {warmup:g} s is not below a duration '
+                                  f'of {duration:g} s (--warmup-override, --duration-override)')
 
 
 def default_cache_dir() -> Path:
@@ -352,6 +386,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
         raise EvaluationError(str(exc)) from exc
     check_inputs(sorted({s.scenario for s in specs}), sorted({s.controller for s in specs}),
                  book, registry)
+    for times in {(s.duration_s, s.warmup_s) for s in specs}:
+        check_times(*times, {s.scenario: book.get(s.scenario) for s in specs
+                             if (s.duration_s, s.warmup_s) == times})
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     common = common_digests(scenarios_file)
     inputs = {c: controller_inputs(c, agent_config) for c in {s.controller for s in specs}}

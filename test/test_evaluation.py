@@ -5,6 +5,7 @@ import io
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -421,6 +422,28 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, cor
 
 
 REGISTRY = {'none': NoControl, 'crashy': Crashy}
+
+
+@pytest.mark.parametrize('args, what', [
+    ((-1,), 'seed must be in [0, 2**31)'),
+    ((2 ** 31,), 'seed must be in [0, 2**31)'),
+    ((1, math.nan), '--duration-override must be'),
+    ((1, 0.5), '--duration-override must be'),
+    ((1, 720.0, -1.0), '--warmup-override must be'),
+    ((1, None, math.inf), '--warmup-override must be'),
+])
+def test_a_runspec_no_run_could_use_is_refused(args, what):
+    with pytest.raises(EvaluationError, match=re.escape(what)):
+        RunSpec('moderate', 'none', *args)
+
+
+def test_evaluate_refuses_a_warmup_not_below_the_duration_before_any_run(tmp_path):
+    # moderate's own warm-up is 600 s: a 300 s duration leaves no cohort; nothing is run
+    specs = [RunSpec('moderate', 'none', 1), RunSpec('moderate', 'none', 1, 300.0)]
+    with pytest.raises(EvaluationError, match='moderate: a warm-up of 600 s is not below a '
+                                              'duration of 300 s'):
+        evaluate(specs, cache_dir=tmp_path / 'cache', registry=REGISTRY)
+    assert not (tmp_path / 'cache').exists()
 
 
 @pytest.mark.requires_sumo
