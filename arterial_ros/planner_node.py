@@ -166,8 +166,7 @@ class PlannerNode(Node):
 
 def main(args=None) -> int:
     return run_node(PlannerNode, args, errors=(ConfigError, NetworkBuildError),
-                    help_text=usage('signal_planner', __doc__, PARAMETERS, (itf.SIGNAL_PLAN,),
-                                    (itf.SECTION_STATE, itf.INTERSECTION_STATE)))
+                    help_text=usage('signal_planner', __doc__, PARAMETERS))
 
 
 if __name__ == '__main__':

@@ -454,12 +454,7 @@ def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:
 def main(args=None) -> int:
     return run_node(SimNode, args, spin=spin_until_finished,
                     errors=(ConfigError, NetworkBuildError, SimulationError),
-                    help_text=usage('sim', __doc__, PARAMETERS,
-                                    (itf.CLOCK_TOPIC, itf.LAYOUT, itf.SCENARIO,
-                                     itf.SECTION_STATE, itf.INTERSECTION_STATE, itf.METRICS,
-                                     itf.DIAGNOSTICS),
-                                    (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS,
-                                     itf.SIGNAL_PLAN)))
+                    help_text=usage('sim', __doc__, PARAMETERS))
 
 
 if __name__ == '__main__':

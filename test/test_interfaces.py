@@ -182,6 +182,8 @@ def test_interfaces_doc_holds_the_current_topic_table():
     from pathlib import Path
     doc = (Path(__file__).resolve().parent.parent / 'docs' / 'INTERFACES.md').read_text()
     assert itf.markdown_table() in doc, 'regenerate with python -m ftc_contracts.ros.interfaces'
+    assert itf.nodes_markdown_table() in doc, \
+        'regenerate with python -m ftc_contracts.ros.interfaces'
 
 
 def test_missing_plans_in_a_bag_are_filled_with_the_plan_in_force():

@@ -121,6 +121,31 @@ def test_lockstep_gives_the_in_process_run_and_records_a_readable_sqlite3_bag(
     assert k == 18
 
 
+def test_each_node_makes_exactly_the_topics_of_its_row_in_the_interface(context, tmp_path):
+    # itf.NODES is the nodes' --help and docs/INTERFACES.md's node table; the nodes make
+    # their publishers and subscriptions in their own code, so this is where they could part
+    from ftc_ros.ros.recorder_node import RecorderNode
+    made = {'sim': sim_node(context), 'agent': agent_node(context),
+            'signal_planner': planner_node(context),
+            'recorder': RecorderNode(context=context, parameter_overrides=params(
+                bag_path=str(tmp_path / 'bag'), use_sim_time=True))}
+    try:
+        for executable, node in made.items():
+            row = itf.NODES[executable]
+            assert node.get_name() == row.node
+            ours = {t.name.lstrip('/') for t in itf.TOPICS}
+            pubs = {p.topic_name.lstrip('/') for p in node.publishers} & ours
+            subs = {s.topic_name.lstrip('/') for s in node.subscriptions} & ours
+            assert pubs == {t.name.lstrip('/') for t in row.publishes}, executable
+            expected = {t.name.lstrip('/') for t in row.subscribes}
+            if node.get_parameter('use_sim_time').value:   # rclpy's time source
+                expected.add('clock')
+            assert subs == expected, executable
+    finally:
+        for node in made.values():
+            node.destroy_node()
+
+
 class FakeAgent(Node):
     """Answers each state with a scripted command, some of them invalid."""
 

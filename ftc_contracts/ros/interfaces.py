@@ -4,7 +4,8 @@ The simulator, agent and signal planner nodes, the bag recorder and the bag read
 import it.  Offers the :class:`Topic` definitions (:data:`TOPICS`), their
 ``std_msgs/Float64MultiArray`` :class:`ArrayLayout` (encode, decode, checks that raise
 :class:`InterfaceError` naming the topic, row and field), :func:`qos_profile` and
-:func:`markdown_table` (``python -m ftc_contracts.ros.interfaces`` prints the topic table).
+:data:`NODES` (what each node publishes and subscribes to), :func:`nodes_markdown_table`
+and :func:`markdown_table` (``python -m ftc_contracts.ros.interfaces`` prints both tables).
 No rclpy at import time: :meth:`ArrayLayout.to_msg` and :func:`qos_profile` import the ROS
 types when called.  Units are in the field names; times in s of simulation time.
 See docs/INTERFACES.md.
@@ -217,6 +218,33 @@ TOPICS: tuple[Topic, ...] = (CLOCK_TOPIC, LAYOUT, SCENARIO, SECTION_STATE, SECTI
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 
 
+@dataclass(frozen=True)
+class NodeTopics:
+    """What one node publishes and subscribes to: its ``--help``, the node table of
+    docs/INTERFACES.md, and a test that the running node makes exactly these."""
+
+    node: str                      #: ROS node name
+    executable: str                #: console script / ``ros2 run ftc_ros ...``
+    module: str
+    publishes: tuple[Topic, ...]
+    subscribes: tuple[Topic, ...]
+
+
+#: Every node of the package, by executable.
+NODES: dict[str, NodeTopics] = {n.executable: n for n in (
+    NodeTopics('ftc_sim', 'sim', 'sim_ros/sim_node.py',
+               (CLOCK_TOPIC, LAYOUT, SCENARIO, SECTION_STATE, INTERSECTION_STATE, METRICS,
+                FREEWAY_SPEEDS, DIAGNOSTICS),
+               (SECTION_COMMANDS, CORRIDOR_COMMANDS, SIGNAL_PLAN)),
+    NodeTopics('ftc_agent', 'agent', 'ftc_ros/ros/agent_node.py',
+               (SECTION_COMMANDS, CORRIDOR_COMMANDS, SECTION_REWARD),
+               (LAYOUT, SCENARIO, SECTION_STATE, SIGNAL_PLAN, INTERSECTION_STATE)),
+    NodeTopics('ftc_signal_planner', 'signal_planner', 'arterial_ros/planner_node.py',
+               (SIGNAL_PLAN,), (SECTION_STATE, INTERSECTION_STATE, SCENARIO)),
+    NodeTopics('ftc_recorder', 'recorder', 'ftc_ros/ros/recorder_node.py', (), TOPICS),
+)}
+
+
 def topic_of(resolved: str) -> Topic | None:
     """The interface topic of a resolved name (as a bag or ``ros2 topic list`` shows it):
     ``/clock`` and ``/diagnostics`` as they are, the ``ftc/...`` topics under any namespace
@@ -294,5 +322,21 @@ def markdown_table() -> str:
     return '\n'.join(lines)
 
 
+def nodes_markdown_table() -> str:
+    """The node table of docs/INTERFACES.md (``python -m ftc_contracts.ros.interfaces``)."""
+    def names(topics: tuple[Topic, ...]) -> str:
+        if topics == TOPICS:
+            return 'every topic below, into a rosbag2 bag'
+        return ', '.join(f'`{t.name}`' for t in topics) or '-'
+    lines = ['| node (console script / `ros2 run ftc_ros ...`) | module | publishes | '
+             'subscribes |', '|---|---|---|---|']
+    for n in NODES.values():
+        lines.append(f'| `{n.node}` (`{n.executable}`) | `{n.module}` | {names(n.publishes)} '
+                     f'| {names(n.subscribes)} |')
+    return '\n'.join(lines)
+
+
 if __name__ == '__main__':
+    print(nodes_markdown_table())
+    print()
     print(markdown_table())

@@ -65,17 +65,18 @@ def wants_help(args: Sequence[str] | None) -> bool:
     return '-h' in argv or '--help' in argv
 
 
-def usage(executable: str, doc: str, parameters: Iterable[Parameter],
-          publishes: Iterable[itf.Topic], subscribes: Iterable[itf.Topic]) -> str:
-    """A node's ``--help``: what it is, how to run it, its parameters and its topics."""
+def usage(executable: str, doc: str, parameters: Iterable[Parameter]) -> str:
+    """A node's ``--help``: what it is, how to run it, its parameters and its topics (those
+    of ``executable`` in :data:`ftc_contracts.ros.interfaces.NODES`)."""
+    topics = itf.NODES[executable]
     lines = [doc.strip(), '',
              f'usage: {executable} [--ros-args [-p NAME:=VALUE ...] [--params-file FILE]]',
              '', 'parameters:']
     for name, default, description in parameters:
         lines.append(f'  {name} ({type(default).__name__}, default {default!r}): '
                      f'{description}')
-    lines += ['', 'publishes:'] + [f'  {t.name} [{t.msg_type}]' for t in publishes]
-    lines += ['', 'subscribes:'] + [f'  {t.name} [{t.msg_type}]' for t in subscribes]
+    lines += ['', 'publishes:'] + [f'  {t.name} [{t.msg_type}]' for t in topics.publishes]
+    lines += ['', 'subscribes:'] + [f'  {t.name} [{t.msg_type}]' for t in topics.subscribes]
     return '\n'.join(lines)
 
 

@@ -307,11 +307,7 @@ class AgentNode(Node):
 
 def main(args=None) -> int:
     return run_node(AgentNode, args, errors=(ValueError, FileNotFoundError, QTableError),
-                    help_text=usage('agent', __doc__, PARAMETERS,
-                                    (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS,
-                                     itf.SECTION_REWARD),
-                                    (itf.LAYOUT, itf.SCENARIO, itf.SECTION_STATE,
-                                     itf.SIGNAL_PLAN, itf.INTERSECTION_STATE)))
+                    help_text=usage('agent', __doc__, PARAMETERS))
 
 
 if __name__ == '__main__':

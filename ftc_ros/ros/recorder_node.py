@@ -92,7 +92,7 @@ class RecorderNode(Node):
 
 def main(args=None) -> int:
     return run_node(RecorderNode, args, errors=(ValueError,),
-                    help_text=usage('recorder', __doc__, PARAMETERS, (), itf.TOPICS))
+                    help_text=usage('recorder', __doc__, PARAMETERS))
 
 
 if __name__ == '__main__':
