@@ -40,6 +40,7 @@ import traceback
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import write_text_atomic
+from ftc_contracts.processes import pool_init
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
 from ftc_ros.baselines.uncoordinated import table_paths
@@ -475,7 +476,7 @@ def _run_local(todo: list[int], specs, keys, registry, scenarios_file, workers: 
     while todo:
         retry: list[int] = []
         with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
-                                    max_tasks_per_child=1) as pool:
+                                    max_tasks_per_child=1, **pool_init()) as pool:
             futures = {pool.submit(_execute_packed,
                                    (specs[i], keys[i], registry, scenarios_file)): i
                        for i in todo}

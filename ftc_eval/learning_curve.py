@@ -32,6 +32,7 @@ import numpy as np
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
 from ftc_contracts.files import make_folder, write_text_atomic
+from ftc_contracts.processes import pool_init
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.baselines.feedback_config import load_fallback
 from ftc_ros.agent.controller import QLearningController
@@ -218,7 +219,8 @@ def evaluate_tables(jobs: dict[Path, tuple], workers: int) -> dict[Path, dict]:
     todo = {p: job for p, job in jobs.items() if not p.is_file()}
     if todo:
         ctx = multiprocessing.get_context('spawn')
-        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx,
+                                 **pool_init()) as pool:
             futures = {pool.submit(_eval_run, job): p for p, job in todo.items()}
             for fut in futures:
                 path = futures[fut]

@@ -507,3 +507,60 @@ def test_a_seed_given_twice_is_run_and_counted_once():
     recs = [_record('high', 'none', 1, 12.0), _record('high', 'none', 1, 14.0)]
     row = report.summarise(recs)['high']['none']
     assert row['seeds'] == [1] and row['travel_time_min']['mean'] == 14.0   # the last
+
+
+def _children(pid: int) -> set[int]:
+    """The pids whose parent is ``pid`` (Linux /proc)."""
+    out = set()
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.skipif(not Path('/proc/self/stat').exists(), reason='needs Linux /proc')
+def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corridor_net):
+    # `kill PID`, `timeout` or a scheduler signals the parent alone: its workers must not
+    # simulate on (they did: each ran its corridor run to the end, a minute or more, on
+    # cores thought free)
+    import signal
+    import subprocess
+    import sys
+    evaluate = Path(sys.executable).with_name('evaluate')
+    proc = subprocess.Popen([str(evaluate), '--scenario', 'moderate', '--controller', 'none',
+                             '--seeds', '1-2', '--workers', '2', '--no-cache', '--no-progress',
+                             '--out', str(tmp_path / 'out'), '--cache-dir', str(tmp_path / 'c')],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    import time
+    deadline = time.monotonic() + 60
+    workers: set[int] = set()
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        workers = _children(proc.pid)
+    assert len(workers) >= 2, 'the workers never started'
+    time.sleep(2.0)                    # the workers in their runs
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=30)
+
+    def running() -> set[int]:
+        out = set()
+        for pid in workers:
+            try:
+                state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+            except OSError:
+                continue
+            if state != 'Z':
+                out.add(pid)
+        return out
+    deadline = time.monotonic() + 10
+    while running() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    alive = running()
+    for pid in alive:                  # not left to the rest of the suite
+        os.kill(pid, signal.SIGKILL)
+    assert not alive, f'workers {sorted(alive)} outlived their evaluation'

@@ -26,6 +26,7 @@ import numpy as np
 
 from arterial_ros.calibration.cohort import CohortMeasure, VehicleRecord, cohort_measure
 from arterial_ros.calibration.design import INTERSECTION, NETWORK, draw_departures
+from ftc_contracts.processes import pool_init
 from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import BuiltNetwork, load_network
 from sim_ros.scenario import SimulationSettings, load_scenarios
@@ -193,7 +194,7 @@ def run_specs(specs: Sequence[RunSpec], workers: int,
                 progress(res)
         return results
     ctx = multiprocessing.get_context('spawn')
-    with ctx.Pool(processes=workers, initializer=worker_context) as pool:
+    with ctx.Pool(processes=workers, **pool_init(worker_context)) as pool:
         for res in pool.imap_unordered(simulate, specs, chunksize=1):
             results[res.spec_key] = res
             if progress is not None:

@@ -27,6 +27,7 @@ import sys
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import make_folder
+from ftc_contracts.processes import pool_init
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
@@ -108,7 +109,7 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
                 with backends.ray_tasks(backend, workers, fresh_process=True) as remote:
                     runs = remote.map(_run_one, jobs)
             else:
-                with ProcessPoolExecutor(max_workers=workers) as pool:
+                with ProcessPoolExecutor(max_workers=workers, **pool_init()) as pool:
                     runs = list(pool.map(_run_one, jobs))
             done.write_text(json.dumps(runs, indent=1))
         means = {k: sum(r[k] for r in runs) / len(runs) for k in WATCHED}

@@ -15,6 +15,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ftc_contracts.processes import pool_init
+
 from ..backends import LOCAL, Backend, ray_tasks
 
 
@@ -88,7 +90,7 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
             def run_batch(tasks):
                 return remote.map(runner, tasks, shared=shared)
         elif workers > 1:
-            pool = multiprocessing.get_context('spawn').Pool(workers)
+            pool = multiprocessing.get_context('spawn').Pool(workers, **pool_init())
             stack.callback(pool.join)
             stack.callback(pool.close)
 

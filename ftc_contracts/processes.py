@@ -1,0 +1,39 @@
+"""Worker processes that do not outlive the process that started them.
+
+A pool's workers run one SUMO each. Ctrl-C reaches them with their parent (the terminal
+signals the whole process group), but ``kill PID``, ``timeout`` or a job scheduler signals
+the parent alone: killed without its clean-up, it would leave its workers simulating on,
+each to the end of its run or episode, on cores the user believes free. Every local pool
+of the project starts its workers with :func:`worker_init`.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+import ctypes
+import os
+import signal
+import sys
+
+#: prctl(2) option: the signal the calling process gets when its parent exits (Linux).
+PR_SET_PDEATHSIG = 1
+
+
+def worker_init(then: Callable[[], object] | None = None, parent_pid: int | None = None
+                ) -> None:
+    """Initialiser of a worker process: on Linux, ask for SIGTERM when the process that
+    started it exits (``prctl(PR_SET_PDEATHSIG)``), and exit at once if it already has
+    (``parent_pid``: the pid it was started by, ``os.getpid()`` in the parent); then call
+    ``then``, the pool's own initialiser, if any. Elsewhere only ``then``."""
+    if sys.platform.startswith('linux'):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if parent_pid is not None and os.getppid() != parent_pid:
+            os._exit(1)     # the parent died before the request was made
+    if then is not None:
+        then()
+
+
+def pool_init(then: Callable[[], object] | None = None) -> dict:
+    """The ``initializer`` and ``initargs`` keyword arguments that start a pool's workers
+    with :func:`worker_init` (call in the parent)."""
+    return dict(initializer=worker_init, initargs=(then, os.getpid()))
