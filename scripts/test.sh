@@ -6,5 +6,5 @@ cd "$(dirname "$0")/.."
 bash scripts/setup_env.sh
 # Isolate DDS for the ROS tests: localhost only, a domain id of this run's own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 200) + 10 ))}
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 38) + 10 ))}
 exec .venv/bin/python -m pytest -q "$@"

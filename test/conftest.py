@@ -33,9 +33,10 @@ def _sumo_ready() -> bool:
 SUMO_READY = _sumo_ready()
 
 # DDS isolation for the ROS node tests when pytest is run directly (scripts/test.sh sets
-# both): localhost only, and a domain of this test run's own.
+# both): localhost only, and a domain of this test run's own, 10-47 as scripts/test.sh
+# gives (48-49 for the tests that take the next ones; bring-up's own are 50-101).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 38))
 
 
 def pytest_runtest_setup(item):

@@ -556,6 +556,32 @@ def test_the_online_loop_leaves_each_run_its_own_domain_unless_given_one(tmp_pat
     assert seen == [None, '42']
 
 
+def test_a_bring_up_on_a_domain_or_log_folder_that_another_holds_is_refused(tmp_path,
+                                                                           monkeypatch):
+    # two bring-ups on one domain heard each other (a run of 11 s took 3 min, on fail-safe,
+    # with other numbers); two on one --log-dir wrote one result.json, and both printed
+    # the same run's metrics
+    from ftc_contracts.config import ConfigError
+    from ftc_contracts.files import hold_file
+    from ftc_ros.ros.bringup import DOMAIN_IDS, BringupOptions, bring_up, run_domain
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_IDS.start))
+    with run_domain() as held:                       # as another bring-up holds it
+        assert held == str(DOMAIN_IDS.start)
+        with pytest.raises(ConfigError, match=f'ROS_DOMAIN_ID={held} is held by another '
+                                              'bring-up'):
+            bring_up(SCENARIO, SEED, BringupOptions(controller='none'))
+        monkeypatch.delenv('ROS_DOMAIN_ID')
+        with run_domain() as other:                  # without one, a free domain
+            assert int(other) in DOMAIN_IDS and other != held
+    logs = tmp_path / 'logs'
+    logs.mkdir()
+    (logs / 'result.json').write_text('{"an earlier run": 1}')
+    with hold_file(logs / 'result.json', '--log-dir', 'another bring-up'):
+        with pytest.raises(ConfigError, match='--log-dir: .* is held by another bring-up'):
+            bring_up(SCENARIO, SEED, BringupOptions(controller='none', log_dir=logs))
+    assert sorted(p.name for p in logs.iterdir()) == ['result.json', 'result.json.lock']
+
+
 def test_a_bring_up_of_an_unknown_scenario_controller_or_table_makes_no_folder(tmp_path,
                                                                               monkeypatch):
     import tempfile

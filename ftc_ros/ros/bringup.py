@@ -35,6 +35,7 @@ import threading
 import time
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.files import hold_file
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS
 from sim_ros.network import load_network_spec
@@ -50,23 +51,51 @@ NODES = {  # name -> (module, params file)
 
 
 #: The ROS domain ids bring-up gives its runs when the environment sets none: each run the
-#: first one no other run on this machine holds (a lock file in the temporary folder).
-DOMAIN_IDS = range(120, 200)
+#: first one no other run on this machine holds. All lie below 102, whose DDS ports stay
+#: below Linux's ephemeral port range (docs.ros.org, "The ROS_DOMAIN_ID"); 0-9 are left
+#: to the user's own ROS graph, and scripts/test.sh gives the tests 10-49.
+DOMAIN_IDS = range(50, 102)
+
+
+def _domain_lock(domain: int):
+    """The lock of ``domain`` for this process (a file in the temporary folder), or None
+    when another bring-up on this machine holds it."""
+    lock = open(Path(tempfile.gettempdir()) / f'ftc-ros-domain-{domain}.lock', 'w')
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        return None
+    return lock
 
 
 @contextmanager
 def run_domain() -> Iterator[str]:
-    """The ROS domain of a run: ``ROS_DOMAIN_ID`` when the environment sets it, else the
-    first id of :data:`DOMAIN_IDS` that no other bring-up holds, held until the end."""
-    if os.environ.get('ROS_DOMAIN_ID'):
-        yield os.environ['ROS_DOMAIN_ID']
-        return
-    for domain in DOMAIN_IDS:
-        lock = open(Path(tempfile.gettempdir()) / f'ftc-ros-domain-{domain}.lock', 'w')
+    """The ROS domain of a run, held by this run until the end: ``ROS_DOMAIN_ID`` when the
+    environment sets it, else the first id of :data:`DOMAIN_IDS` that no other bring-up
+    holds.
+
+    Raises:
+        ConfigError: ``ROS_DOMAIN_ID`` is not an id, or another bring-up on this machine
+            holds it: the two runs would hear each other's topics.
+        RuntimeError: Every id of :data:`DOMAIN_IDS` is held.
+    """
+    given = os.environ.get('ROS_DOMAIN_ID')
+    if given:
         try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            lock.close()
+            domain = int(given)
+        except ValueError:
+            raise ConfigError(f'ROS_DOMAIN_ID={given!r} is not a ROS domain id') from None
+        lock = _domain_lock(domain)
+        if lock is None:
+            raise ConfigError(f'ROS_DOMAIN_ID={domain} is held by another bring-up on this '
+                              'machine (the two runs would hear each other); unset it, and '
+                              'bring-up takes a free domain, or give another')
+        candidates = [(domain, lock)]
+    else:
+        candidates = ((d, _domain_lock(d)) for d in DOMAIN_IDS)
+    for domain, lock in candidates:
+        if lock is None:
             continue
         try:
             yield str(domain)
@@ -242,7 +271,16 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
             raise ConfigError(f'--table {exc}') from None
     own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
-    log_dir.mkdir(parents=True, exist_ok=True)
+    result_file = log_dir / 'result.json'
+    # two bring-ups on one --log-dir would write one result.json and mix their logs
+    with hold_file(result_file, '--log-dir', 'another bring-up'):
+        result_file.unlink(missing_ok=True)    # an earlier run's: never read as this one's
+        return _run_nodes(scenario, seed, o, domain, planner, log_dir, own_logs)
+
+
+def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner: bool,
+               log_dir: Path, own_logs: bool) -> dict:
+    record, scenarios_file = o.record, o.scenarios_file
     result_file = log_dir / 'result.json'
     common = [('scenario', scenario), ('seed', seed)]
     if scenarios_file:
