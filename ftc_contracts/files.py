@@ -51,10 +51,11 @@ def check_folder(folder: Path, what: str) -> None:
         raise ConfigError(f'{what} cannot be made ({parent} is not writable)')
 
 
-def hold_file(path: Path, what: str, others: str = 'another run'):
+def hold_file(path: Path, what: str, others: str = 'another run', lock: Path | None = None):
     """Hold the file ``path`` for this process while it writes it: an exclusive lock on
-    ``<path>.lock`` beside it (made, with the folder, if need be).  The lock goes when the
-    returned open file is closed, or the process ends (a killed one included).
+    ``<path>.lock`` beside it, or on ``lock`` (made, with its folder, if need be; a folder's
+    lock beside it, so that holding it makes no folder).  The lock goes when the returned
+    open file is closed, or the process ends (a killed one included).
 
     Raises:
         ConfigError: ``'<what>: <path> cannot be written (...)'``, or ``'<what>: <path> is
@@ -62,18 +63,19 @@ def hold_file(path: Path, what: str, others: str = 'another run'):
             other.
     """
     path = Path(path)
+    lock_path = Path(lock) if lock is not None else path.with_name(path.name + '.lock')
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        lock = open(path.with_name(path.name + '.lock'), 'a')
+        lock_path.parent.mkdir(parents=True, exist_ok=True)
+        held = open(lock_path, 'a')
     except OSError as exc:
         raise ConfigError(f'{what}: {path} cannot be written ({exc})') from None
     try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
-        lock.close()
+        held.close()
         raise ConfigError(f'{what}: {path} is held by {others} on this machine; give each '
                           f'its own {what.split()[-1]}') from None
-    return lock
+    return held
 
 
 def _new_file_mode() -> int:

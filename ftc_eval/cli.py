@@ -26,7 +26,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_folder, make_folder, write_text_atomic
+from ftc_contracts.files import check_folder, hold_file, make_folder, write_text_atomic
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from sim_ros.scenario import load_scenarios
@@ -156,6 +156,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for flag, folder in (('--out', args.out), ('--cache-dir', args.cache_dir)):
             if folder is not None:
                 check_folder(folder, f'{flag} {folder}')
+        # two evaluations into one folder would mix their tables and remove each other's
+        # figures: the folder is held for the whole evaluation (a hidden lock beside it)
+        out_lock = hold_file(args.out, '--out', 'another evaluate',  # noqa: F841 - held
+                             lock=args.out.parent / f'.{args.out.name}.lock')
     except ConfigError as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2

@@ -424,6 +424,18 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, cor
 REGISTRY = {'none': NoControl, 'crashy': Crashy}
 
 
+def test_a_second_evaluation_into_the_same_folder_is_refused(tmp_path, capsys):
+    # the default --out is ./evaluation: two evaluations from one folder mixed their tables
+    # and removed each other's figures
+    from ftc_contracts.files import hold_file
+    out = tmp_path / 'evaluation'
+    with hold_file(out, '--out', 'another evaluate', lock=tmp_path / '.evaluation.lock'):
+        assert main(['--scenario', 'smoke', '--controller', 'none', '--seeds', '1', '--out',
+                     str(out), '--cache-dir', str(tmp_path / 'c'), '--no-progress']) == 2
+    assert f'--out: {out} is held by another evaluate' in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / 'c').exists()
+
+
 @pytest.mark.parametrize('args, what', [
     ((-1,), 'seed must be in [0, 2**31)'),
     ((2 ** 31,), 'seed must be in [0, 2**31)'),

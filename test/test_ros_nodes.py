@@ -520,6 +520,22 @@ def test_the_online_loop_checks_its_table_by_the_name_given_and_never_swaps_it(t
     assert capsys.readouterr().err.startswith(f'error: --out {afile} cannot be made')
 
 
+def test_two_online_loops_never_share_a_folder_nor_one_loop_a_scenario(tmp_path, capsys):
+    # they would share (and delete) each other's bags and logs, and swap their results
+    from ftc_contracts.files import hold_file
+    from ftc_ros.ros.online_learning import main
+    loop = tmp_path / 'loop'
+    with hold_file(loop / 'report.json', '--out', 'another online_learning'):
+        assert main(['--out', str(loop), '--scenario', SCENARIO]) == 2
+    assert 'is held by another online_learning' in capsys.readouterr().err
+    assert not (loop / 'iter_0').exists()
+    with pytest.raises(SystemExit):
+        main(['--out', str(tmp_path / 'twice'), '--scenario', SCENARIO, '--scenario', SCENARIO,
+              '--workers', '2'])
+    assert f'--scenario {SCENARIO} given twice' in capsys.readouterr().err
+    assert not (tmp_path / 'twice').exists()
+
+
 def test_two_learning_agents_never_share_a_save_path(context, tmp_path):
     # they would save over each other and resume from each other's table: the second is
     # refused, naming the path, and the path is free again once the first is gone

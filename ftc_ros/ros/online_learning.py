@@ -26,7 +26,7 @@ import shutil
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import make_folder
+from ftc_contracts.files import hold_file, make_folder, write_text_atomic
 from ftc_contracts.processes import pool_init
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
@@ -88,6 +88,17 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
         load_qtable(start)
     except (QTableError, FileNotFoundError) as exc:
         raise ConfigError(f'--table {exc}') from None
+    # two loops on one folder would share its bags, logs and tables
+    make_folder(out, f'--out {out}')
+    with hold_file(out / 'report.json', '--out', 'another online_learning'):
+        return _iterate(out, scenarios, seed, table, start, max_iterations, tolerance, workers,
+                        base_domain, explore, backend)
+
+
+def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None, start: Path,
+             max_iterations: int, tolerance: float, workers: int, base_domain: int | None,
+             explore: bool, backend: backends.Backend | None) -> dict:
+    current = out / 'iter_0' / 'table.npz'
     if current.exists():
         if table is not None and current.read_bytes() != start.read_bytes():
             raise ConfigError(f'--out {out}: its loop started from another table ({current}); '
@@ -111,7 +122,7 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             else:
                 with ProcessPoolExecutor(max_workers=workers, **pool_init()) as pool:
                     runs = list(pool.map(_run_one, jobs))
-            done.write_text(json.dumps(runs, indent=1))
+            write_text_atomic(done, json.dumps(runs, indent=1))
         means = {k: sum(r[k] for r in runs) / len(runs) for k in WATCHED}
         history.append(dict(iteration=i, **means, runs=runs))
         print(f'iteration {i}: ' + ', '.join(f'{k} {v:.3f}' for k, v in means.items()),
@@ -123,13 +134,13 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             nxt.parent.mkdir(parents=True, exist_ok=True)
             learnt = learn_from_bags([folder / f'bag_{sc}' for sc in scenarios], nxt,
                                      folder / 'table.npz')
-            (folder / 'learning.json').write_text(json.dumps(learnt, indent=1))
+            write_text_atomic(folder / 'learning.json', json.dumps(learnt, indent=1))
             if learnt['table_out'] is None:
                 raise RuntimeError(f'iteration {i}: nothing learnt from the bags '
                                    f'({folder / "learning.json"})')
     report = dict(scenarios=list(scenarios), seed=seed, tolerance=tolerance, explore=explore,
                   converged=converged(history, tolerance), iterations=history)
-    (out / 'report.json').write_text(json.dumps(report, indent=1))
+    write_text_atomic(out / 'report.json', json.dumps(report, indent=1))
     return report
 
 
@@ -157,6 +168,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if seed_problem(args.seed):
         p.error(f'--seed {seed_problem(args.seed)}')
     scenarios = args.scenario or list(PAPER_SCENARIOS)
+    twice = sorted({sc for sc in scenarios if scenarios.count(sc) > 1})
+    if twice:   # each run of an iteration records its own bag_<scenario>
+        p.error(f'--scenario {", ".join(twice)} given twice: each scenario is one run of an '
+                'iteration, with its own bag')
     if args.base_domain is not None and not (
             0 <= args.base_domain and args.base_domain + len(scenarios) - 1 <= MAX_DOMAIN_ID):
         p.error(f'--base-domain: the runs take ROS domains {args.base_domain} to '
