@@ -43,6 +43,13 @@ def load_cycle_model(path: Path | None = None) -> CycleModel:
     return CycleModel(alpha1=alpha1, alpha2=alpha2, lost_time_s=lost, name=CYCLE_MODEL_NAME)
 
 
+def cycle_model_file(name: str) -> Path | None:
+    """The file the cycle model ``name`` is read from (None for ``'paper'``, whose
+    coefficients are the paper's own): a run's result depends on its content."""
+    return {'calibrated': config_path(MODEL_FILE),
+            'calibrated_per_lane': config_path(PER_LANE_MODEL_FILE)}.get(name)
+
+
 def cycle_model_by_name(name: str, path: Path | None = None) -> CycleModel:
     """``'paper'``: :data:`PAPER_CYCLE_MODEL`; ``'calibrated'``: :func:`load_cycle_model`;
     ``'calibrated_per_lane'``: the model of :data:`PER_LANE_MODEL_FILE` (``path`` replaces

@@ -38,6 +38,7 @@ from pathlib import Path
 import time
 import traceback
 
+from arterial_ros.cycle_models import cycle_model_file
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import pool_init
@@ -205,12 +206,17 @@ def demand_source_digests(source) -> dict:
                 options=dataclasses.asdict(source.options))
 
 
-def common_digests(scenarios_file: Path | None = None) -> dict[str, str]:
+def common_digests(scenarios_file: Path | None = None, book=None) -> dict[str, str]:
     """Digests of the shared config files (``scenarios_file`` in place of the shipped
-    ``scenarios.yaml`` when given)."""
+    ``scenarios.yaml`` when given), and of the cycle model file where ``book``'s settings
+    read one (``cycle_model: calibrated``; the paper's model reads none, so the keys of its
+    runs stay as they were)."""
     paths = {n: config_path(n) for n in _COMMON_FILES}
     if scenarios_file is not None:
         paths['scenarios.yaml'] = Path(scenarios_file)
+    model = cycle_model_file(book.settings.cycle_model) if book is not None else None
+    if model is not None:
+        paths[model.name] = model
     return {n: file_digest(p) for n, p in paths.items() if p.is_file()}
 
 
@@ -391,7 +397,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
         check_times(*times, {s.scenario: book.get(s.scenario) for s in specs
                              if (s.duration_s, s.warmup_s) == times})
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    common = common_digests(scenarios_file)
+    common = common_digests(scenarios_file, book)
     inputs = {c: controller_inputs(c, agent_config) for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
     started = time.monotonic()
@@ -421,6 +427,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     def arrived(i: int, record: dict) -> None:
         if record.get('status') == 'ok':
             record = unchanged_inputs(record, inputs[specs[i].controller], agent_config)
+        if record.get('status') == 'ok':
+            record = unchanged_common(record, common, scenarios_file, book)
         done[i] = record
         if record.get('status') == 'ok':
             cache_write(cache_dir, record)
@@ -450,6 +458,21 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     failed = [r for r in records if r.get('status') != 'ok']
     return EvaluationResult(records, len(specs) - cached, cached, failed,
                             time.monotonic() - started)
+
+
+def unchanged_common(record: dict, common: Mapping[str, str], scenarios_file: Path | None,
+                     book) -> dict:
+    """``record``, or a failed copy of it when a shared config file (:func:`common_digests`:
+    the scenarios, demand, networks and cycle model files) changed since its key was made,
+    as :func:`unchanged_inputs` does for a controller's files (a calibration that rewrites
+    ``cycle_model.yaml`` during the evaluation)."""
+    now = common_digests(scenarios_file, book)
+    if now == common:
+        return record
+    changed = sorted(k for k in common.keys() | now.keys() if common.get(k) != now.get(k))
+    return dict(record, status='failed',
+                error=f'{", ".join(changed)} changed during the evaluation: the run is not '
+                      'cached; run the evaluation again')
 
 
 def unchanged_inputs(record: dict, inputs: Mapping[str, str],

@@ -424,6 +424,35 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, cor
 REGISTRY = {'none': NoControl, 'crashy': Crashy}
 
 
+def test_a_calibrated_cycle_model_is_part_of_the_run_key_and_checked_after_each_run(
+        tmp_path, monkeypatch):
+    # calibrate_signals rewrites config/cycle_model.yaml, which a scenario with
+    # `cycle_model: calibrated` reads: runs made with another model were cached under the
+    # same key, and later evaluations got them, with no warning
+    import dataclasses
+
+    from ftc_contracts.config import config_path
+    from ftc_eval import harness
+    book = load_scenarios()
+    calibrated = dataclasses.replace(book, settings=dataclasses.replace(
+        book.settings, cycle_model='calibrated'))
+    model = tmp_path / 'cycle_model.yaml'
+    model.write_text(config_path('cycle_model.yaml').read_text())
+    monkeypatch.setattr(harness, 'cycle_model_file',
+                        lambda name: None if name == 'paper' else model)
+    spec = RunSpec('moderate', 'none', 1)
+    common = common_digests(None, calibrated)
+    key = run_key(spec, calibrated, {}, common)
+    record = dict(status='ok', key=key, controller='none')
+    assert harness.unchanged_common(record, common, None, calibrated) is record
+    model.write_text(model.read_text() + '\n# refitted\n')
+    assert run_key(spec, calibrated, {}, common_digests(None, calibrated)) != key
+    failed = harness.unchanged_common(record, common, None, calibrated)
+    assert failed['status'] == 'failed' and 'cycle_model.yaml changed' in failed['error']
+    # the paper's model reads no file: the keys of its runs (docs/results) are unchanged
+    assert common_digests(None, book) == common_digests()
+
+
 def test_a_second_evaluation_into_the_same_folder_is_refused(tmp_path, capsys):
     # the default --out is ./evaluation: two evaluations from one folder mixed their tables
     # and removed each other's figures
