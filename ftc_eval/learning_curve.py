@@ -31,7 +31,7 @@ import numpy as np
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
-from ftc_contracts.files import make_folder, write_text_atomic
+from ftc_contracts.files import hold_file, make_folder, write_text_atomic
 from ftc_contracts.processes import pool_init
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.baselines.feedback_config import load_fallback
@@ -319,6 +319,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name in scenarios + [args.train_scenario, args.pretrain_scenario]:
             book.get(name)
         configs = {pr: preset_config(pr, args.config) for pr in (args.preset or ['coarse'])}
+        # two curves in one folder would train and evaluate over each other's tables
+        curve_lock = hold_file(args.out, '--out', 'another learning_curve',  # noqa: F841
+                               lock=args.out.parent / f'.{args.out.name}.lock')
         claim_folder(args.out, curve_inputs(
             args.config, args.scenarios_file, seed=args.seed,
             pretrain_scenario=args.pretrain_scenario,

@@ -102,6 +102,20 @@ def test_learn_from_bags_refuses_outputs_it_cannot_write_before_reading_a_bag(tm
     assert not (tmp_path / 'q.npz').exists()
 
 
+def test_learn_from_bags_refuses_a_table_that_a_training_run_holds(tmp_path, capsys):
+    # it saved over a table that train_agent or a learning agent was writing, or they
+    # over its own
+    from ftc_contracts.files import hold_file
+    from ftc_ros.ros.bag_tools import learn_main
+    bag = write_bag(tmp_path / 'bag')
+    out = tmp_path / 'q.npz'
+    with hold_file(out, '--out', 'another train_agent'):
+        assert learn_main([str(bag), '--out', str(out)]) == 2
+    assert f'--out: {out} is held by another run writing this table' in \
+        capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_analyse_bag_refuses_a_plot_folder_it_cannot_make(tmp_path, capsys):
     from ftc_ros.ros.bag_tools import analyse_main
     bag = write_bag(tmp_path / 'bag')

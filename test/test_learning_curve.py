@@ -77,6 +77,17 @@ def test_a_curve_folder_without_its_inputs_is_refused(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.requires_sumo
+def test_a_curve_folder_that_another_curve_holds_is_refused(tmp_path, capsys):
+    # two curves in one --out trained and evaluated over each other's tables
+    from ftc_contracts.files import hold_file
+    from ftc_eval.learning_curve import main
+    out = tmp_path / 'curve'
+    with hold_file(out, '--out', 'another learning_curve', lock=tmp_path / '.curve.lock'):
+        assert main(['--out', str(out), '--budgets', '0', '--no-progress']) == 2
+    assert f'--out: {out} is held by another learning_curve' in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_a_tiny_curve_trains_evaluates_and_resumes(tmp_path, capsys):
     args = ['--out', str(tmp_path), '--preset', 'coarse', '--budgets', '0', '1',
             '--train-scenario', 'smoke', '--pretrain-scenario', 'smoke',

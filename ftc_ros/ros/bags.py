@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ftc_contracts.files import hold_file
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_ros.agent.config import load_agent_config
@@ -242,7 +243,16 @@ def learn_from_bags(paths: Sequence, out_path, table_path=None, config_path=None
     Returns:
         A report: per bag the transitions used and skipped by reason (or its error), the
         totals, and the table written.
+
+    Raises:
+        ConfigError: ``out_path`` is held by a run that writes it (``train_agent``, a
+            learning agent node), which would save over this table or it over theirs.
     """
+    with hold_file(Path(out_path), '--out', 'another run writing this table'):
+        return _learn_from_bags(paths, out_path, table_path, config_path)
+
+
+def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict:
     import numpy as np
 
     config = load_agent_config(config_path)
