@@ -425,10 +425,11 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                     seed=specs[i].seed, status='failed', wall_s=None, error=error)
 
     def arrived(i: int, record: dict) -> None:
+        if record.get('status') == 'ok':   # its controller's files, then the shared ones
+            record = unchanged_files(record, inputs[specs[i].controller],
+                                     controller_inputs(record['controller'], agent_config))
         if record.get('status') == 'ok':
-            record = unchanged_inputs(record, inputs[specs[i].controller], agent_config)
-        if record.get('status') == 'ok':
-            record = unchanged_common(record, common, scenarios_file, book)
+            record = unchanged_files(record, common, common_digests(scenarios_file, book))
         done[i] = record
         if record.get('status') == 'ok':
             cache_write(cache_dir, record)
@@ -460,30 +461,14 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                             time.monotonic() - started)
 
 
-def unchanged_common(record: dict, common: Mapping[str, str], scenarios_file: Path | None,
-                     book) -> dict:
-    """``record``, or a failed copy of it when a shared config file (:func:`common_digests`:
-    the scenarios, demand, networks and cycle model files) changed since its key was made,
-    as :func:`unchanged_inputs` does for a controller's files (a calibration that rewrites
-    ``cycle_model.yaml`` during the evaluation)."""
-    now = common_digests(scenarios_file, book)
-    if now == common:
+def unchanged_files(record: dict, then: Mapping[str, str], now: Mapping[str, str]) -> dict:
+    """``record``, or a failed copy of it when the files its key was made from (``then``,
+    file name -> sha256) are no longer those (``now``): the run may have read either, so
+    it is cached under neither (a table trained over the shipped one meanwhile, or a
+    calibration that rewrites ``cycle_model.yaml``)."""
+    if now == then:
         return record
-    changed = sorted(k for k in common.keys() | now.keys() if common.get(k) != now.get(k))
-    return dict(record, status='failed',
-                error=f'{", ".join(changed)} changed during the evaluation: the run is not '
-                      'cached; run the evaluation again')
-
-
-def unchanged_inputs(record: dict, inputs: Mapping[str, str],
-                     agent_config: Path | None) -> dict:
-    """``record``, or a failed copy of it when the files its controller reads (its tables,
-    its config) are no longer those its key was made from: the run may have read either,
-    so it is cached under neither (a table trained over the shipped one meanwhile)."""
-    now = controller_inputs(record['controller'], agent_config)
-    if now == inputs:
-        return record
-    changed = sorted(k for k in inputs.keys() | now.keys() if inputs.get(k) != now.get(k))
+    changed = sorted(k for k in then.keys() | now.keys() if then.get(k) != now.get(k))
     return dict(record, status='failed',
                 error=f'{", ".join(changed)} changed during the evaluation: the run is not '
                       'cached; run the evaluation again')

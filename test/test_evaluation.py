@@ -444,10 +444,10 @@ def test_a_calibrated_cycle_model_is_part_of_the_run_key_and_checked_after_each_
     common = common_digests(None, calibrated)
     key = run_key(spec, calibrated, {}, common)
     record = dict(status='ok', key=key, controller='none')
-    assert harness.unchanged_common(record, common, None, calibrated) is record
+    assert harness.unchanged_files(record, common, common_digests(None, calibrated)) is record
     model.write_text(model.read_text() + '\n# refitted\n')
     assert run_key(spec, calibrated, {}, common_digests(None, calibrated)) != key
-    failed = harness.unchanged_common(record, common, None, calibrated)
+    failed = harness.unchanged_files(record, common, common_digests(None, calibrated))
     assert failed['status'] == 'failed' and 'cycle_model.yaml changed' in failed['error']
     # the paper's model reads no file: the keys of its runs (docs/results) are unchanged
     assert common_digests(None, book) == common_digests()
