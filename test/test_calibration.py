@@ -189,6 +189,13 @@ def test_outputs_that_cannot_be_written_are_refused_before_the_calibration_runs(
         assert main(['--quick', '--no-progress', flag, str(tmp_path)]) == 2
         err = capsys.readouterr().err
         assert err == f'error: {flag} {tmp_path}: is a folder, not a file\n'
+    # one that another calibration writes: the fit and the plot would come from two runs
+    from ftc_contracts.files import hold_file
+    model = tmp_path / 'cycle_model.yaml'
+    with hold_file(model, '--out', 'another calibrate_signals'):
+        assert main(['--quick', '--no-progress', '--out', str(model)]) == 2
+    assert f'--out: {model} is held by another calibrate_signals' in capsys.readouterr().err
+    assert not model.exists()
 
 
 # -- Real SUMO runs ------------------------------------------------------------------------
