@@ -16,6 +16,16 @@ import sys
 
 #: prctl(2) option: the signal the calling process gets when its parent exits (Linux).
 PR_SET_PDEATHSIG = 1
+#: libc on Linux (None elsewhere), loaded at import: a child between fork and exec calls
+#: it without loading anything
+LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith('linux') else None
+
+
+def die_with_parent(signum: int) -> None:
+    """Ask for ``signum`` when the process (thread) that started this one exits (Linux
+    only; a no-op elsewhere)."""
+    if LIBC is not None:
+        LIBC.prctl(PR_SET_PDEATHSIG, int(signum), 0, 0, 0)
 
 
 def worker_init(then: Callable[[], object] | None = None, parent_pid: int | None = None
@@ -24,9 +34,8 @@ def worker_init(then: Callable[[], object] | None = None, parent_pid: int | None
     started it exits (``prctl(PR_SET_PDEATHSIG)``), and exit at once if it already has
     (``parent_pid``: the pid it was started by, ``os.getpid()`` in the parent); then call
     ``then``, the pool's own initialiser, if any. Elsewhere only ``then``."""
-    if sys.platform.startswith('linux'):
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if LIBC is not None:
+        die_with_parent(signal.SIGTERM)
         if parent_pid is not None and os.getppid() != parent_pid:
             os._exit(1)     # the parent died before the request was made
     if then is not None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-import ctypes
 from dataclasses import dataclass
 import fcntl
 import json
@@ -36,6 +35,7 @@ import time
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import hold_file
+from ftc_contracts.processes import die_with_parent
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS
 from sim_ros.network import load_network_spec
@@ -125,10 +125,6 @@ class Process:
     popen: subprocess.Popen
 
 
-#: prctl(2) option: the signal a process gets when its parent dies (Linux).
-_PR_SET_PDEATHSIG = 1
-#: libc, for prctl in a node's process between fork and exec (loaded here, not there)
-_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith('linux') else None
 
 
 class Stopped(KeyboardInterrupt):
@@ -147,8 +143,7 @@ def _default_sigint() -> None:
     (SIGKILL included; Linux), so that no node is left running to join a later run."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    if _LIBC is not None:
-        _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGINT))
+    die_with_parent(signal.SIGINT)
 
 
 @contextmanager
