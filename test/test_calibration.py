@@ -167,13 +167,16 @@ def test_load_cycle_model_round_trip_and_errors(tmp_path):
 
 
 def test_the_shipped_models_load():
+    # the fits docs/SIGNALS.md reports: alpha1 = 7.6 s, alpha2 = 54.5 s (the paper's
+    # phase-5 rule), and 23.6 s, -19.2 s (phase 5 sized by its critical lane)
     model = load_cycle_model()
-    assert math.isfinite(model.alpha1) and math.isfinite(model.alpha2)
-    assert model.lost_time_s == 16.0
-    assert 40.0 <= min(180.0, max(40.0, model.raw_cycle_s(0.5))) <= 180.0
-    # the fit with phase 5 sized by its critical lane (docs/SIGNALS.md), another file
+    assert (round(model.alpha1, 1), round(model.alpha2, 1), model.lost_time_s) == \
+        (7.6, 54.5, 16.0)
+    # Tc at Y = 0.5: 7.591 ln(16 / 0.5) + 54.538 = 80.85 s (the table's 81 s)
+    assert model.raw_cycle_s(0.5) == pytest.approx(80.85, abs=0.01)
     per_lane = cycle_model_by_name('calibrated_per_lane')
-    assert per_lane.lost_time_s == 16.0 and per_lane.alpha1 != model.alpha1
+    assert (round(per_lane.alpha1, 1), round(per_lane.alpha2, 1), per_lane.lost_time_s) == \
+        (23.6, -19.2, 16.0)
     assert load_yaml(config_path('cycle_model_per_lane.yaml')).section('design').string(
         'left_phase_ratio') == 'per_lane'
     # the runs find it by the settings' name

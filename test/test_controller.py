@@ -601,3 +601,20 @@ def test_the_registry_s_agent_falls_back_as_its_config_says(tmp_path):
     ctl = load_coordinated(_fallback_config(tmp_path).path)
     assert isinstance(ctl.fallback, FeedbackController)
     assert CONTROLLERS['ql_coordinated']().config.fallback == load_agent_config().fallback
+
+
+def test_the_shipped_table_is_what_the_docs_say_and_never_acts_on_its_own():
+    # README / docs/AGENT.md, "The shipped table": the paper's bins, 20 episodes of the
+    # single-section training scenario from seed 1, 929 states, and no pair tried three
+    # times, so that the shipped deployment (deploy_min_visits: 3) never takes its choice
+    from ftc_ros.agent.config import load_agent_config, load_state_bin_presets
+    from ftc_ros.agent.qtable_io import load_qtable
+    config = load_agent_config()
+    loaded = load_qtable(config.resolved_table_path(), expected_spec=config.spec())
+    meta = loaded.metadata
+    assert config.state_bins == load_state_bin_presets()['paper']
+    assert (meta['episodes'], meta['seed'], meta['scenario']['name']) == (20, 1, 'training')
+    states = list(loaded.table.states())
+    assert len(states) == meta['convergence']['states_visited'] == 929
+    most = max(int(loaded.table.visits(s).max()) for s in states)
+    assert most < config.deploy_min_visits == 3
