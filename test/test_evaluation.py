@@ -605,3 +605,28 @@ def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corr
     for pid in alive:                  # not left to the rest of the suite
         os.kill(pid, signal.SIGKILL)
     assert not alive, f'workers {sorted(alive)} outlived their evaluation'
+
+
+def test_the_tables_and_the_bar_of_docs_results_are_those_of_the_committed_records():
+    # docs/RESULTS.md quotes `evaluate --seeds 1-10` as printed; its records are committed
+    # (docs/results). Summarised again, the 200 runs of the shipped configuration give every
+    # row of its tables, of the bar and of the T_e table, digit for digit.
+    from ftc_eval.harness import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
+    root = Path(__file__).resolve().parent.parent
+    book, common = load_scenarios(), common_digests()
+    inputs = {c: controller_inputs(c, None) for c in DEFAULT_CONTROLLERS}
+    records = []
+    for seed in range(1, 11):
+        for scenario in DEFAULT_SCENARIOS:
+            for controller in DEFAULT_CONTROLLERS:
+                hit = records_read([root / 'docs' / 'results'], run_key(
+                    RunSpec(scenario, controller, seed), book, inputs[controller], common))
+                assert hit is not None, (scenario, controller, seed)
+                records.append(hit)
+    doc = (root / 'docs' / 'RESULTS.md').read_text()
+    tables = report.markdown(report.summarise(records), descriptions={
+        s: book.get(s).description for s in DEFAULT_SCENARIOS})
+    rows = [line for line in tables.splitlines() if line.startswith('|')]
+    rows += report.bar_lines(records)[2:] + report.entry_lines(records)[2:]
+    assert len(rows) > 150
+    assert [row for row in rows if row not in doc] == []
