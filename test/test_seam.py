@@ -520,6 +520,33 @@ def test_set_speed_limit_applies_to_the_section_edges(make_sim, single_section_n
 
 
 @pytest.mark.requires_sumo
+def test_the_upstream_sign_covers_the_last_l0_metres_of_its_zone(make_sim, corridor_net):
+    # v0 over the last L0 of the zone (docs/AGENT.md, "Upstream VSL sign"): the edges from
+    # the zone's end back until they cover L0, the others at the freeway speed
+    lay = corridor_net.layout
+    sim = make_sim(corridor_net, duration_s=60, warmup_s=0)
+    with sim:
+        ls = sim._sumo
+        zone = list(lay.upstream_edges)
+        lengths = [ls.lane.getLength(f'{e}_0') for e in zone]
+        assert len(zone) >= 3
+
+        def limited():
+            return [e for e in zone if all(
+                ls.lane.getMaxSpeed(f'{e}_{ln}') == pytest.approx(60 / 3.6)
+                for ln in range(ls.edge.getLaneNumber(e)))]
+        l0 = lengths[-1] + 0.5 * lengths[-2]        # the last edge and part of the next
+        sim.set_upstream_speed_limit(60, l0)
+        assert limited() == zone[-2:]
+        for e in zone[:-2]:
+            assert ls.lane.getMaxSpeed(f'{e}_0') == pytest.approx(100 / 3.6, abs=0.01), e
+        sim.set_upstream_speed_limit(60, 0.5 * lengths[-1])
+        assert limited() == zone[-1:]
+        sim.set_upstream_speed_limit(60)                # L0 unset: the whole zone
+        assert limited() == zone
+
+
+@pytest.mark.requires_sumo
 def test_merge_lc_advice_informs_right_lane_drivers(book, make_plan, single_section_net,
                                                     tmp_path):
     """Past d_LC = 800 m before the merge the through drivers in
