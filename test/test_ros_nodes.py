@@ -146,6 +146,40 @@ def test_each_node_makes_exactly_the_topics_of_its_row_in_the_interface(context,
             node.destroy_node()
 
 
+def test_lockstep_with_an_exploring_agent_gives_its_in_process_run_every_actuator_used(
+        context, in_process):
+    # the shipped agent holds on smoke (no evidence, no incident), so the lockstep test
+    # above sends 100 km/h and nothing else: an exploring agent drives every actuator
+    # through the topics, limits, reds and merge advice, from the same exploration seed
+    import dataclasses
+
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.agent.controller import QLearningController
+    from ftc_ros.agent.qlearning import QAgent
+    from ftc_ros.agent.qtable_io import load_qtable
+    from ftc_ros.baselines.feedback_config import load_fallback
+    from sim_ros.runner import RunHooks, run_scenario
+    config = dataclasses.replace(load_agent_config(), coordinated=True)
+    table = load_qtable(config.resolved_table_path(), expected_spec=config.spec()).table
+    controller = QLearningController(QAgent(table, np.random.default_rng(11)), config,
+                                     learning=True, fallback=load_fallback(config))
+    sent = []
+    alone = run_scenario(SCENARIO, SEED, controller, hooks=RunHooks(
+        on_commands=lambda t, sections, commands: sent.append(commands)))
+    used = [c for commands in sent for c in commands.sections.values()]
+    assert any(c.speed_limit_kmh is not None and c.speed_limit_kmh < 100 for c in used)
+    assert any(c.ramp_red_s for c in used) and any(c.lc_advice for c in used)
+    nodes = [planner_node(context), agent_node(context, explore=True, exploration_seed=11),
+             sim_node(context, wait_for_subscribers=2)]
+    sim = nodes[-1]
+    run_to_end(context, nodes, sim)
+    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.result.metrics == alone.metrics           # bit for bit
+    assert [[r.speed_limit_kmh for r in c] for c in sim.result.section_log] == \
+        [[r.speed_limit_kmh for r in c] for c in alone.section_log]
+    assert sim.result.metrics != in_process.metrics      # not the holding agent's run
+
+
 class FakeAgent(Node):
     """Answers each state with a scripted command, some of them invalid."""
 
