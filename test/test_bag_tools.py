@@ -136,7 +136,10 @@ def test_a_failed_learn_leaves_the_table_file_as_it_was(tmp_path):
     assert hashlib.sha256(out.read_bytes()).hexdigest() == before
 
 
-def test_a_bag_given_twice_is_learnt_once(tmp_path, capsys):
+def test_a_bag_given_twice_is_reported_once_by_the_cli(tmp_path, capsys):
+    # the hand-made bag has no usable transition (no plans, no flows); that a recorded bag
+    # given twice gives the table of one is checked on a real bag, in test_ros_nodes.py
+    # (test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning)
     from ftc_ros.ros.bag_tools import learn_main
     from ftc_ros.ros.bags import learn_from_bags
     bag = write_bag(tmp_path / 'bag')

@@ -436,6 +436,14 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
                if s not in shipped or not np.array_equal(learnt.q_values(s),
                                                          shipped.q_values(s))]
     assert changed
+    # the same bag given twice (another path to it) is learnt once: the same table
+    twice = learn_from_bags([bag, tmp_path / '.' / 'run'], tmp_path / 'twice.npz')
+    assert [b.get('used') for b in twice['bags']] == [16, None]
+    assert twice['used'] == 16 and 'error' in twice['bags'][1]
+    again = load_qtable(tmp_path / 'twice.npz').table
+    assert sorted(again.states()) == sorted(learnt.states())
+    assert all(np.array_equal(again.q_values(s), learnt.q_values(s))
+               and np.array_equal(again.visits(s), learnt.visits(s)) for s in learnt.states())
 
 
 def test_the_subscriber_gate_opens_when_matched_or_at_the_timeout(context):
