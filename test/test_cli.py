@@ -120,14 +120,19 @@ def test_cycle_log_has_a_row_per_cycle_with_the_readings_and_commands(tmp_path, 
         if float(r['t_s']) < warmup_s:  # the agent leaves everything as it is
             assert r['upstream_speed_kmh'] == '' and r['speed_limit_1_kmh'] == ''
             continue
-        # then it commands the upstream sign and every section, on the VSL grid
-        v0 = float(r['upstream_speed_kmh'])
-        assert 60 <= v0 <= 100 and v0 % 10 == 0
+        # then it commands the upstream sign and every section: the shipped agent holds
+        # on smoke (no evidence in its table, no incident, no merge bottleneck)
+        assert float(r['upstream_speed_kmh']) == 100
         for i in sections:
-            assert 60 <= float(r[f'speed_limit_{i}_kmh']) <= 100
-            assert float(r[f'ramp_red_{i}_s']) >= 0
-            assert r[f'lc_advice_{i}'] in ('0', '1')
-    # traffic reaches the sections once the warm-up has filled them
+            assert float(r[f'speed_limit_{i}_kmh']) == 100
+            assert float(r[f'ramp_red_{i}_s']) == 0 and r[f'lc_advice_{i}'] == '0'
+    # the readings are the run's own, cycle by cycle (the same run in process)
+    from ftc_ros.registry import CONTROLLERS
+    from sim_ros.runner import run_scenario
+    alone = run_scenario('smoke', 1, CONTROLLERS['ql_coordinated']())
+    assert [r['t_s'] for r in rows] == [f'{c[0].time_s:g}' for c in alone.section_log]
+    assert [[r[f'density_{i}_veh_km'] for i in sections] for r in rows] == \
+        [[f'{s.density_veh_km:.1f}' for s in c] for c in alone.section_log]
     assert max(float(r['density_1_veh_km']) for r in rows) > 0
 
 
