@@ -350,8 +350,12 @@ def test_a_sign_kept_off_the_incident_shows_v_f_over_the_episode_and_acts_at_mer
     # over the episode the sign shows v_f and places no L0, even with the lane closed
     assert sign.step(queued, [5, 5], incident_episode=True) == (100.0, None)
     assert sign.case is BottleneckCase.NONE
-    # without the episode flag the same readings are the incident's case, with its L0
-    assert sign.step(queued, [5, 5])[1] is not None
+    # without the episode flag the same readings are the incident's case, with its L0:
+    # L_b = 1.6 km + 550 m = 2.15 km, rho_bar = 150 veh/km, bound (100 * 150 - 5487) * 60 *
+    # 2.15 / ((5487 - 60 * 60) * 100) = 6.5033 km, x 1.1
+    bound = (100 * 150 - 5487) * 60 * 2.15 / ((5487 - 60 * 60) * 100)
+    assert bound == pytest.approx(6.5033, abs=1e-4)
+    assert sign.step(queued, [5, 5])[1] == pytest.approx(1.1 * bound * 1000, rel=1e-5)
     # after it, a merge bottleneck brings the sign down as with the paper's sign
     sign.reset()
     merge = [_reading(50.0), _reading(150.0)]
