@@ -344,7 +344,11 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, cor
     assert (out / 'density_moderate.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     data = json.loads((out / 'results.json').read_text())
     tt = data['results']['moderate']['none']['travel_time_min']
-    assert tt['n'] == 2 and tt['mean'] > 0 and tt['ci95'] is not None
+    ran = json.loads((out / 'runs.json').read_text())
+    a, b = (r['metrics']['travel_time_min'] for r in ran if r['controller'] == 'none')
+    # the mean of the two runs, and t(0.975, 1) s / sqrt(2) with s = |a - b| / sqrt(2)
+    assert tt['n'] == 2 and tt['mean'] == pytest.approx((a + b) / 2)
+    assert tt['ci95'] == pytest.approx(12.7062 * abs(a - b) / 2, rel=1e-4)
     rows = list(csv.DictReader(io.StringIO((out / 'results.csv').read_text())))
     assert {r['controller'] for r in rows} == {'none', 'alinea'}
     runs = json.loads((out / 'runs.json').read_text())
