@@ -618,3 +618,34 @@ def test_the_shipped_table_is_what_the_docs_say_and_never_acts_on_its_own():
     assert len(states) == meta['convergence']['states_visited'] == 929
     most = max(int(loaded.table.visits(s).max()) for s in states)
     assert most < config.deploy_min_visits == 3
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.slow
+def test_the_shipped_agent_runs_the_feedback_law_over_an_incident_in_a_real_run(
+        corridor_net):
+    # README and docs/AGENT.md: where its table has no evidence, the shipped agent takes
+    # the feedback law's command over an incident episode (the law acts upstream of the
+    # incident's section, so on the corridor), and the incident's LC advice is on while
+    # the lane is closed: high_incident's first 15 minutes, the lane closed from minute 5
+    from sim_ros.runner import RunHooks, RunSetup, run
+    from sim_ros.scenario import IncidentSpec, load_scenarios, realise
+    book = load_scenarios()
+    scenario = dataclasses.replace(book.get('high_incident'), duration_s=900.0,
+                                   warmup_s=300.0, incident=IncidentSpec(300.0, 900.0),
+                                   cooldown_max_s=0.0)
+
+    def commands_of(name):
+        sent = {}
+        run(RunSetup(realise(scenario, 1), book, net=corridor_net), CONTROLLERS[name](),
+            RunHooks(on_commands=lambda t, sections, c: sent.__setitem__(t, c)))
+        return sent
+    agent, law = commands_of('ql_coordinated'), commands_of('feedback')
+    closed = [t for t in agent if 300.0 < t <= 900.0]
+    assert len(closed) == 20
+    assert all(agent[t].incident_lc_advice for t in closed)
+    assert [agent[t].sections for t in closed] == [law[t].sections for t in closed]
+    # the law acts there (the sections upstream of the incident get limits below 100 km/h)
+    limited = [t for t in closed if any(c.speed_limit_kmh < 100
+                                        for c in agent[t].sections.values())]
+    assert len(limited) >= 5
