@@ -259,8 +259,22 @@ def test_several_envs_run_as_a_subprocess_vector_env(book, single_section_net):
     try:
         obs, info = vec.reset(seed=3)
         assert obs.shape == (2, 9) and info['action_mask'].shape == (2, N_ACTIONS)
+        rewards = []
         for _ in range(2):
             obs, reward, terminated, truncated, info = vec.step(np.zeros(2, dtype=np.int64))
+            rewards.append(reward)
         assert reward.shape == (2,) and not truncated.any()
     finally:
         vec.close()
+    # each sub-environment is the single environment of its seed (Gymnasium seeds them
+    # 3 and 4): the same observations and rewards, step by step
+    for i, seed in enumerate((3, 4)):
+        env = SingleSectionEnv(short(book), book=book)
+        try:
+            env.reset(seed=seed)
+            for k in range(2):
+                alone, r, *_ = env.step(0)
+                assert r == rewards[k][i]
+            np.testing.assert_array_equal(alone, obs[i])
+        finally:
+            env.close()
