@@ -165,3 +165,35 @@ def test_every_console_script_answers_help_without_starting(script, tmp_path):
     assert out.returncode == 0, out.stderr
     assert 'usage' in out.stdout.lower()
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.requires_sumo
+def test_the_time_space_field_is_free_flow_in_smoke_and_slow_at_a_closed_lane(tmp_path,
+                                                                           capsys):
+    # the speed field behind every time-space diagram: about the limit in free flow, and
+    # a crawl on the incident's edge while its lane is closed under heavy demand
+    import dataclasses
+    import math
+
+    from ftc_contracts.control import NoControl
+    from sim_ros.runner import RunSetup, run
+    from sim_ros.scenario import IncidentSpec, load_scenarios, realise
+    assert main(['--scenario', 'smoke', '--time-space', str(tmp_path)]) == 0
+    png = tmp_path / 'time_space_smoke_none_s1.png'
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    book = load_scenarios()
+    free = run(RunSetup(realise(book.get('smoke'), 1), book), NoControl()).speed_field
+    late = [v for row in free.speed_kmh[2:] for v in row if not math.isnan(v)]
+    assert len(late) > 50 and 80 <= min(late) and max(late) <= 110
+    # the lane closed from minute 2.5 to 7.5 at 1.8 x the demand: a queue stands on the
+    # edge before the incident's stretch and grows back; past it the traffic is free
+    jammed = dataclasses.replace(book.get('smoke'), incident=IncidentSpec(150.0, 450.0),
+                                 demand_factors=(1.8,))
+    field = run(RunSetup(realise(jammed, 2), book), NoControl()).speed_field
+
+    def speeds(edge, minutes):
+        return [field.speed_kmh[b][field.edges.index(edge)] for b in minutes]
+    assert max(speeds('s1_mid_a', range(4, 8))) < 25          # the queue
+    assert max(speeds('s1_dec', range(5, 8))) < 40            # grown back upstream
+    assert min(speeds('s1_down', range(4, 8))) > 70           # free past the incident
+    assert min(speeds('s1_mid_a', range(1, 2))) > 80          # before the closure
