@@ -284,6 +284,41 @@ def test_queue_stops_agree_with_an_fcd_count(make_sim, single_section_net, tmp_p
 
 
 @pytest.mark.requires_sumo
+def test_section_density_is_the_vehicles_on_its_edges_per_km_from_fcd(
+        make_sim, single_section_net, tmp_path, monkeypatch):
+    # the agent's state and the feedback law's input: each cycle's density is the mean of
+    # the 5 s samples of the vehicles on the section's edges over its length, here counted
+    # independently from SUMO's FCD output
+    import xml.etree.ElementTree as ET
+    fcd = tmp_path / 'fcd.xml'
+    command = Simulation.command
+    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
+        self, binary) + ['--fcd-output', str(fcd), '--fcd-output.attributes', 'lane'])
+    p = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.4)
+    section = single_section_net.layout.sections[0]
+    readings = []
+    with p:
+        while p.time_s < 300:
+            p.advance()
+            readings.append(p.read_sections()[0])
+    samples: dict[float, int] = {}
+    for _, el in ET.iterparse(fcd):
+        if el.tag == 'timestep':
+            t = float(el.get('time'))
+            samples[t] = sum(1 for v in el.iter('vehicle')
+                             if v.get('lane').rsplit('_', 1)[0] in section.edges)
+            el.clear()
+    km = section.length_m / 1000.0
+    cycles = [c for c in range(len(readings)) if 30.0 * c + 29.5 in samples]   # all
+    # the seam samples after the step that ends at 5 s, 10 s, ...; SUMO's FCD writes a
+    # step's state under the time the step began (0.5 s earlier)
+    expected = [sum(samples[t - 0.5] for t in (30.0 * c + 5.0 * k for k in range(1, 7)))
+                / 6 / km for c in cycles]
+    assert len(cycles) == len(readings) == 10 and max(expected) > 30
+    assert [readings[c].density_veh_km for c in cycles] == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.requires_sumo
 def test_teleports_are_counted(book, single_section_net):
     settings = dataclasses.replace(book.settings, time_to_teleport_s=20.0)
     scenario = dataclasses.replace(book.get('smoke'), incident=IncidentSpec(120, 600),
