@@ -7,10 +7,10 @@ import pytest
 
 from ftc_ros.agent.config import AgentConfig, load_agent_config
 from ftc_ros.agent.mdp import DiscretisationSpec
-from ftc_ros.agent.qlearning import QTable, Transition
+from ftc_ros.agent.qlearning import QTable
 from ftc_ros.agent.qtable_io import load_qtable
 from ftc_ros.training.cli import main
-from ftc_ros.training.coordinated import EpisodeResult, train
+from ftc_ros.training.coordinated import train
 from ftc_ros.training.loop import TrainingOptions
 from ftc_ros.training.seeds import episode_seed
 from sim_ros.scenario import IncidentSpec
@@ -42,54 +42,43 @@ def test_episode_seeds_are_stable_distinct_and_31_bit():
     assert episode_seed(2, 0) != episode_seed(1, 0)
 
 
-class _Scenario:
-    network = 'single_section'
-
-
-def fake_runner(task):
-    """Deterministic stand-in for SUMO: transitions from the episode seed and the table."""
-    rng = np.random.default_rng(task.seed)
-    spec = task.table.spec
-    trs = []
-    for _ in range(5):
-        s = tuple(int(rng.integers(2)) for _ in range(spec.state_length))
-        # depends on the frozen table, as exploration would
-        a = int(np.argmax(task.table.q_values(s))) if rng.random() < 0.5 else 0
-        trs.append(Transition(s, a, float(rng.random()), s, (0, 1)))
-    return EpisodeResult(task.episode, task.seed, 1.0, False, tuple(trs), 0.0)
+@pytest.mark.requires_sumo
+def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(book,
+                                                                       single_section_net):
+    # real episodes (the shortened training scenario): 6 in one call, or 4 and then 2 more
+    # resumed from the first call's table, give the same table, bit for bit
+    cfg = dataclasses.replace(CONFIG, coordinated=False)
+    scenario = short_training(book, duration_s=180.0, incident=(90.0, 150.0, 0.5))
+    opts = TrainingOptions(6, seed=5, scenario=scenario, book=book)
+    full = train(cfg, opts)
+    assert [r.episodes_done for r in full.reports] == [2, 4, 6]
+    half = train(cfg, dataclasses.replace(opts, episodes=4))
+    rest = train(cfg, dataclasses.replace(opts, episodes=2), table=half.table.copy(),
+                 episodes_done=4)
+    assert rest.episodes_done == 6 and len(full.table) > 0
+    assert_same_table(full.table, rest.table)
+    other = train(cfg, dataclasses.replace(opts, episodes=2, seed=6))
+    first_two = train(cfg, dataclasses.replace(opts, episodes=2))
+    assert not np.array_equal(arrays(other.table)[1], arrays(first_two.table)[1])
+    with pytest.raises(ValueError, match='another gamma'):
+        train(cfg, dataclasses.replace(opts, episodes=1), table=QTable(cfg.spec(), gamma=0.5))
 
 
 @pytest.mark.requires_sumo
-def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(single_section_net):
-    cfg = dataclasses.replace(CONFIG, coordinated=False)
-    opts = TrainingOptions(6, seed=5, scenario=_Scenario(), book=object())
-    full = train(cfg, opts, runner=fake_runner)
-    assert [r.episodes_done for r in full.reports] == [2, 4, 6]
-    half = train(cfg, dataclasses.replace(opts, episodes=4), runner=fake_runner)
-    rest = train(cfg, dataclasses.replace(opts, episodes=2), table=half.table.copy(),
-                 episodes_done=4, runner=fake_runner)
-    assert rest.episodes_done == 6
-    assert_same_table(full.table, rest.table)
-    other = train(cfg, dataclasses.replace(opts, seed=6), runner=fake_runner)
-    assert not np.array_equal(arrays(other.table)[1], arrays(full.table)[1])
-    with pytest.raises(ValueError, match='another gamma'):
-        train(cfg, dataclasses.replace(opts, episodes=1), table=QTable(cfg.spec(), gamma=0.5),
-              runner=fake_runner)
-
-
-def test_save_every_saves_after_every_nth_batch_and_after_the_last(monkeypatch, tmp_path):
+def test_save_every_saves_after_every_nth_batch_and_after_the_last(book, single_section_net,
+                                                                   monkeypatch, tmp_path):
     import ftc_ros.training.coordinated as coordinated
     saved = []
     monkeypatch.setattr(coordinated, 'save_qtable',
                         lambda path, table, meta: saved.append(meta['episodes']))
     cfg = dataclasses.replace(CONFIG, coordinated=False)
-    opts = TrainingOptions(10, seed=5, scenario=_Scenario(), book=object(),
-                           out=tmp_path / 'q.npz', save_every=2)
-    monkeypatch.setattr(coordinated, 'load_network', lambda name: None)
-    every_second = train(cfg, opts, runner=fake_runner)
+    opts = TrainingOptions(10, seed=5, scenario=short_training(book, duration_s=120.0,
+                                                               incident=None),
+                           book=book, out=tmp_path / 'q.npz', save_every=2)
+    every_second = train(cfg, opts)
     assert saved == [4, 8, 10]            # batches 2 and 4, and the last (5)
     saved.clear()
-    every = train(cfg, dataclasses.replace(opts, save_every=1), runner=fake_runner)
+    every = train(cfg, dataclasses.replace(opts, save_every=1))
     assert saved == [2, 4, 6, 8, 10]
     assert_same_table(every.table, every_second.table)
     for bad in (0, -1, 1.5, True):
