@@ -349,7 +349,8 @@ def test_the_optional_junction_keys_change_the_digest_and_their_absence_does_not
     del without['incident']['lane_drop']      # the spec as it was before the keys existed
     del without['freeway']['onramp_merge']
     assert spec.digest() == hashlib.sha256(
-        json.dumps(without, sort_keys=True).encode()).hexdigest()[:16]
+        json.dumps(without, sort_keys=True).encode()).hexdigest()[:16] == 'b5d1a47c35d7e1bf'
+    # (the shipped single section's digest, which names its cached build)
     lane_drop = dataclasses.replace(spec, incident=dataclasses.replace(spec.incident,
                                                                        lane_drop='zipper'))
     merge = dataclasses.replace(spec, freeway=dataclasses.replace(spec.freeway,

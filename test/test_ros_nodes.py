@@ -233,8 +233,9 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
     # stays); 60 is cut to 80 by the +-10 km/h rule; 80 holds
     assert limits[:7] == [100.0, 90.0, 90.0, 90.0, 90.0, 80.0, 80.0]
     assert sim.rejected == 3 and sim.rate_limited == 1 and sim.failsafe_cycles == 0
-    assert "field 'speed_limit_kmh'" in sim.last_error or 'rows' in sim.last_error \
-        or 'layout' in sim.last_error
+    # the last rejected message is the one with two rows for the layout's one section
+    assert sim.last_error == ("ftc/commands/sections field 'section': sections [1, 2] do not "
+                              "match the layout's [1]")
 
 
 def feed_planner(planner, t: float) -> float:
