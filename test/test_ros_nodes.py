@@ -447,6 +447,45 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
                and np.array_equal(again.visits(s), learnt.visits(s)) for s in learnt.states())
 
 
+@pytest.mark.slow
+def test_a_recorded_exploring_run_teaches_the_table_its_own_transitions_teach(tmp_path):
+    # the bag feeds learning with what the agent saw and did: learning from the bag of an
+    # exploring bring-up gives the table that its in-process twin's recorded transitions
+    # give, applied to the same starting table, entry for entry
+    import dataclasses
+
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.agent.controller import QLearningController
+    from ftc_ros.agent.qlearning import QAgent
+    from ftc_ros.agent.qtable_io import load_qtable
+    from ftc_ros.baselines.feedback_config import load_fallback
+    from ftc_ros.ros.bags import learn_from_bags
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+    from sim_ros.runner import run_scenario
+    bag = tmp_path / 'run'
+    out = bring_up(SCENARIO, SEED, BringupOptions(record=bag, explore=True,
+                                                  exploration_seed=11, timeout_s=300))
+    assert out['failsafe_cycles'] == 0
+    report = learn_from_bags([bag], tmp_path / 'from_bag.npz')
+    config = dataclasses.replace(load_agent_config(), coordinated=True)
+
+    def shipped():
+        return load_qtable(config.resolved_table_path(), expected_spec=config.spec()).table
+    twin = QLearningController(QAgent(shipped(), np.random.default_rng(11)), config,
+                               learning=True, fallback=load_fallback(config))
+    alone = run_scenario(SCENARIO, SEED, twin)
+    assert out['trips'] == alone.metrics.vehicles
+    assert report['used'] == len(twin.transitions) > 10
+    assert len({t.action for t in twin.transitions}) > 3          # it explored
+    expected = shipped()
+    QAgent(expected, np.random.default_rng(0)).apply_transitions(twin.transitions)
+    learnt = load_qtable(tmp_path / 'from_bag.npz').table
+    assert sorted(learnt.states()) == sorted(expected.states())
+    for s in expected.states():
+        np.testing.assert_array_equal(learnt.visits(s), expected.visits(s))
+        np.testing.assert_allclose(learnt.q_values(s), expected.q_values(s), rtol=1e-12)
+
+
 def test_the_subscriber_gate_opens_when_matched_or_at_the_timeout(context):
     from std_msgs.msg import Float64MultiArray
 
