@@ -304,7 +304,10 @@ class SimNode(Node):
         self._pending_sections = self._pending_corridor = None
         if failsafe:
             self.failsafe_cycles += 1
-            self.last_error = f'no commands for t = {self.episode.time_s:g} s: fail-safe'
+            missing = [t.name for t, got in ((itf.SECTION_COMMANDS, secs),
+                                             (itf.CORRIDOR_COMMANDS, corr)) if got is None]
+            self.last_error = (f'no {" and no ".join(missing)} for t = '
+                               f'{self.episode.time_s:g} s (a cycle needs both): fail-safe')
             self.get_logger().warn(self.last_error)
             self._apply_checked(codec.failsafe_commands(
                 self.sections, self.applied, self.freeway_kmh, self.upstream_kmh))

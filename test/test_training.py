@@ -197,3 +197,16 @@ def test_a_training_run_sees_what_a_measured_run_sees(book, single_section_net):
     assert light.intersection_log == measured.intersection_log
     assert measured.metrics.completed > 0 and light.metrics.completed == 0
 
+
+
+def test_train_agent_without_out_never_trains_over_the_shipped_tables(capsys):
+    # the default output is the config's table_path, with the shipped config the shipped
+    # table: a plain `train_agent` replaced it. Only an explicit --out does now.
+    from ftc_ros.baselines.uncoordinated import DATA_DIR
+    shipped = load_agent_config().resolved_table_path()
+    before = shipped.read_bytes()
+    for extra in ([], ['--uncoordinated']):
+        assert main(['--episodes', '1', '--no-progress', *extra]) == 2
+        err = capsys.readouterr().err
+        assert '--out not given: the default is the shipped' in err and 'give --out PATH' in err
+    assert shipped.read_bytes() == before and shipped.parent == DATA_DIR

@@ -40,8 +40,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--seed', type=int, default=None, help='training seed')
     parser.add_argument('--out', type=Path, default=None,
                         help="Q-table file to write (default: --resume's file, else the agent "
-                             "config's table_path: with the shipped config the shipped "
-                             "ftc_ros/data/qtable.npz, which the run then replaces)")
+                             "config's table_path; the shipped ftc_ros/data/qtable.npz is "
+                             "replaced only when --out names it)")
     parser.add_argument('--resume', type=Path, default=None,
                         help='continue from this saved table (its seed unless --seed)')
     parser.add_argument('--scenario', default=None,
@@ -54,8 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     parser.add_argument('--uncoordinated', action='store_true',
                         help='train the three uncoordinated sub-agents (VSL, RM, LC; no '
-                        'arterial state); --out is then a folder (default ftc_ros/data) '
-                        'receiving qtable_uncoordinated_<vsl|rm|lc>.npz')
+                        'arterial state); --out is then a folder receiving '
+                        'qtable_uncoordinated_<vsl|rm|lc>.npz (ftc_ros/data, the shipped '
+                        'ones, only when --out names it)')
     backends.add_arguments(parser)
     args = parser.parse_args(argv)
     if args.seed is not None and seed_problem(args.seed):
@@ -79,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if seed is None:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
-        out = args.out or args.resume or config.resolved_table_path()
+        out = args.out or args.resume or _not_shipped(config.resolved_table_path())
         check_output_file(out, f'--out {out}')                       # before any episode
         lock = hold_file(out, '--out', 'another train_agent')
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
@@ -115,13 +116,28 @@ def _scenario(name: str | None):
     return None if name is None else load_scenarios().get(name)
 
 
+def _not_shipped(default: Path) -> Path:
+    """``default``, the output a run without ``--out`` would write, unless it is the
+    package's shipped tables (``ftc_ros/data``), which only an explicit ``--out`` replaces.
+
+    Raises:
+        ConfigError: It is: a plain ``train_agent`` would train over the shipped table.
+    """
+    if Path(default).resolve() == DATA_DIR.resolve() or \
+            Path(default).resolve().parent == DATA_DIR.resolve():
+        raise ConfigError(f'--out not given: the default is the shipped {default}, which the '
+                          f'run would replace; give --out PATH (--out {default} to replace '
+                          'it)')
+    return Path(default)
+
+
 def _main_uncoordinated(args, backend: backends.Backend) -> int:
     if args.resume is not None:
         print('train_agent: --resume is not supported with --uncoordinated', file=sys.stderr)
         return 2
     try:
         config = load_agent_config(args.config)
-        out = args.out or DATA_DIR
+        out = args.out or _not_shipped(DATA_DIR)
         make_folder(out, f'--out {out}')
         locks = [hold_file(path, '--out', 'another train_agent')
                  for path in table_paths(out).values()]
