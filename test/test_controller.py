@@ -649,3 +649,14 @@ def test_the_shipped_agent_runs_the_feedback_law_over_an_incident_in_a_real_run(
     limited = [t for t in closed if any(c.speed_limit_kmh < 100
                                         for c in agent[t].sections.values())]
     assert len(limited) >= 5
+
+
+def test_a_relative_table_path_that_is_missing_says_where_it_was_looked_for(tmp_path):
+    # a user's agent.yaml with `table_path: runs/t1.npz` is read in the package folder
+    from ftc_ros.agent.controller import load_controller
+    mine = tmp_path / 'agent.yaml'
+    mine.write_text(config_path('agent.yaml').read_text().replace(
+        'table_path: data/qtable.npz', 'table_path: runs/t1.npz'))
+    with pytest.raises(FileNotFoundError, match=r"training.table_path 'runs/t1.npz' is "
+                                                r'relative, so it is read in the package'):
+        load_controller(config_path=mine)

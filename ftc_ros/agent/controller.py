@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 import dataclasses
 import math
+from pathlib import Path
 
 from ftc_contracts.control import Commands, ControlLayout, SectionCommand
 from ftc_contracts.readings import IntersectionReading, SectionReading
@@ -374,6 +375,15 @@ def load_controller(table_path=None, config_path=None, *, coordinated: bool | No
     if coordinated is not None:
         config = dataclasses.replace(config, coordinated=coordinated)
     path = table_path or config.resolved_table_path()
-    loaded = load_qtable(path, expected_spec=config.spec())
+    try:
+        loaded = load_qtable(path, expected_spec=config.spec())
+    except FileNotFoundError as exc:
+        if table_path or Path(config.table_path).is_absolute():
+            raise
+        package = Path(__file__).resolve().parent.parent
+        raise FileNotFoundError(
+            f"{exc} (the agent config's training.table_path {config.table_path!r} is "
+            f'relative, so it is read in the package folder {package}; give an absolute '
+            'path)') from None
     return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config,
                                fallback=fallback)
