@@ -45,8 +45,12 @@ def plot_time_space(field: SpeedField, path: Path, title: str, *,
                                        ec='m', lw=1.5))
     if demand_end_min is not None:
         ax.axvline(demand_end_min, color='k', lw=0.8)
-    ax.set_xlabel('time (min); dashed: off-ramps, dotted: on-ramps, box: incident, '
-                  'line: end of demand')
+    legend = [text for text, drawn in (
+        ('dashed: off-ramps', field.marks.get('offramp')),
+        ('dotted: on-ramps', field.marks.get('onramp')),
+        ('box: incident', incident_min is not None and field.marks.get('incident')),
+        ('line: end of demand', demand_end_min is not None)) if drawn]
+    ax.set_xlabel('time (min)' + ('; ' + ', '.join(legend) if legend else ''))
     ax.set_ylabel('distance along the freeway (km)')
     ax.set_title(title)
     fig.tight_layout()

@@ -72,6 +72,19 @@ def test_a_bag_its_recorder_never_closed_says_so(tmp_path):
         read_bag(bag)
 
 
+def test_a_folder_of_bags_is_not_taken_for_a_killed_bag(tmp_path):
+    # `analyse_bag runs` (the folder the bags are in) said the recorder had been killed
+    write_bag(tmp_path / 'runs' / 'a')
+    write_bag(tmp_path / 'runs' / 'b')
+    with pytest.raises(BagError, match=r'runs: not a bag \(no metadata.yaml and no \.mcap '
+                                       r'or \.db3 file\); the bags in it: .*runs/a, .*runs/b'):
+        read_bag(tmp_path / 'runs')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match=r'empty: not a bag \(no metadata.yaml and no \.mcap '
+                                       r'or \.db3 file\)$'):
+        read_bag(tmp_path / 'empty')
+
+
 def test_states_of_other_sections_than_the_layout_are_counted_not_used(tmp_path):
     # the layout names sections 1 and 2, the states hold section 1 only: they are not this
     # layout's run, and the tools say so instead of failing on a missing section

@@ -144,8 +144,9 @@ SECTION_STATE = Topic(
         'mean_travel_time_s', 'travel_time_count', 'speed_limit_kmh', 'ramp_red_s',
         'lc_advice', 'length_m', 'offramp_queue_m', 'merge_occupancy_pct',
         'onramp_arrivals_veh_h'), 'section'),
-    'Per-section detector readings over the control cycle that ended at time_s, and the '
-    'actuator settings that were in force (simulator -> agent, planner, recorder).')
+    'Per-section detector readings over the control cycle that ended at time_s (the '
+    'density counts every mainline lane of the section: divide by lanes for veh/km/lane), '
+    'and the actuator settings that were in force (simulator -> agent, planner, recorder).')
 SECTION_REWARD = Topic(
     'ftc/sections/reward', FLOAT64_MULTI_ARRAY, STATE,
     ArrayLayout(('section', 'time_s', 'reward', 'defined'), 'section'),

@@ -28,7 +28,9 @@ from sim_ros.time_space import plot_time_space
 
 
 def learn_main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog='learn_from_bags', description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog='learn_from_bags', description='Continuous learning from recorded bags: the '
+        'Q-updates of every transition they hold, applied to a table written as a new file.')
     p.add_argument('bags', nargs='+', type=Path, help='bag folders (rosbag2, mcap or sqlite3)')
     p.add_argument('--out', type=Path, required=True, help='the new table (.npz)')
     p.add_argument('--table', type=Path, help='the table to start from (default: the '
@@ -168,7 +170,9 @@ def speed_field_of(run: BagRun) -> SpeedField | None:
 
 
 def analyse_main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog='analyse_bag', description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog='analyse_bag', description="Offline analysis of a recorded run: the paper's "
+        'metrics, and PNG plots over time with the time-space diagram of the freeway.')
     p.add_argument('bag', type=Path)
     p.add_argument('--out', type=Path, help='folder for the PNG plots (default: '
                                             '<bag>_plots)')

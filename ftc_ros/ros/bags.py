@@ -84,6 +84,11 @@ def read_bag(path) -> BagRun:
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such bag')
+    if path.is_dir() and not (path / 'metadata.yaml').exists() \
+            and not any(path.glob('*.mcap')) and not any(path.glob('*.db3')):
+        inside = sorted(str(p.parent) for p in path.glob('*/metadata.yaml'))
+        raise BagError(f'{path}: not a bag (no metadata.yaml and no .mcap or .db3 file)'
+                       + (f'; the bags in it: {", ".join(inside)}' if inside else ''))
     if path.is_dir() and not (path / 'metadata.yaml').exists():
         raise BagError(f'{path}: no metadata.yaml: the recorder never closed this bag (it '
                        'was killed, or is still recording), and rosbag2 bags cannot be '

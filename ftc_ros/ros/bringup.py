@@ -357,11 +357,15 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
-    p.add_argument('--scenario', default='high_incident')
-    p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--scenario', default='high_incident',
+                   help='a scenario of config/scenarios.yaml (default high_incident, a '
+                        'corridor run of minutes; smoke takes seconds)')
+    p.add_argument('--seed', type=int, default=1, help='default 1')
     p.add_argument('--record', type=Path, help='record every interface topic to this bag')
     p.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'))
-    p.add_argument('--controller', default='ql_coordinated')
+    p.add_argument('--controller', default='ql_coordinated',
+                   help='the agent node hosts it: none, feedback, alinea, ql_uncoordinated '
+                        'or ql_coordinated (default)')
     p.add_argument('--learning', action='store_true', help='the agent learns online')
     p.add_argument('--table', type=Path, help='Q-table for the agent (default: shipped)')
     p.add_argument('--save-path', type=Path, help="the learning agent's table")
