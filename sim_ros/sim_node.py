@@ -115,6 +115,8 @@ class SimNode(Node):
         self.incident_lc = False
         self.failsafe_cycles = self.rejected = self.rate_limited = self.stale = 0
         self.rejected_plans = 0   # signal plans refused (malformed, or not for this network)
+        #: cycles that ran on the plans in force because no plan came for them
+        self.planless_cycles = 0
         #: wall time spent waiting for plans and commands, and simulating, s
         self.wait_s = self.simulate_s = 0.0
         self.last_error = ''
@@ -195,12 +197,14 @@ class SimNode(Node):
         self._sim_stamp(arr.header.stamp)   # sim time, as every topic of the run
         st = DiagnosticStatus(name='ftc_sim', hardware_id='sumo')
         st.level = DiagnosticStatus.WARN if (self.failsafe_cycles or self.rejected
-                                             or self.rejected_plans) else DiagnosticStatus.OK
+                                             or self.rejected_plans or self.planless_cycles) \
+            else DiagnosticStatus.OK
         st.message = self.last_error or 'running'
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('time_s', self.episode.time_s), ('failsafe_cycles', self.failsafe_cycles),
             ('rejected_commands', self.rejected), ('rate_limited', self.rate_limited),
-            ('stale_commands', self.stale), ('rejected_plans', self.rejected_plans))]
+            ('stale_commands', self.stale), ('rejected_plans', self.rejected_plans),
+            ('cycles_without_plan', self.planless_cycles))]
         arr.status = [st]
         self._pubs[itf.DIAGNOSTICS.name].publish(arr)
 
@@ -347,6 +351,7 @@ class SimNode(Node):
                        density_series={str(k): v for k, v in
                                        self.result.metrics.density_series.items()})
             out['rejected_plans'] = self.rejected_plans
+            out['cycles_without_plan'] = self.planless_cycles
             try:
                 write_text_atomic(Path(self.config.result_file), json.dumps(out, indent=1))
             except OSError as exc:   # the metrics are on /ftc/metrics and in the log below
@@ -357,7 +362,7 @@ class SimNode(Node):
             'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
             '{trips:.0f} trips; {failsafe_cycles:.0f} fail-safe cycles, '
             '{rejected_commands:.0f} rejected commands'.format(**row)
-            + f'; wall {self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
+            + f', {self.planless_cycles} cycles without a signal plan; wall {self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
         self.episode.close()
         self.finished = True
 
@@ -387,6 +392,7 @@ class SimNode(Node):
                 self._resend_state()
             return
         if not have_plan:
+            self.planless_cycles += 1
             self.get_logger().warn(f'no signal plan for t = {self.episode.time_s:g} s: '
                                    'the plans in force stay')
         self._apply_plan()

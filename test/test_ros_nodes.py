@@ -353,6 +353,25 @@ def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
     assert all(c[0].speed_limit_kmh == 100.0 for c in sim.result.section_log)
 
 
+def test_a_run_whose_planner_refused_it_counts_its_cycles_without_a_plan(context):
+    # a planner started for another seed refuses the run; the simulator ran on the plans in
+    # force and said so only in warnings, its result showing nothing amiss
+    from arterial_ros.planner_node import PlannerNode
+    other = PlannerNode(context=context, parameter_overrides=params(
+        scenario=SCENARIO, seed=SEED + 1, use_sim_time=True))
+    sim = sim_node(context, command_timeout_s=0.05, startup_timeout_s=2.0,
+                   wait_for_subscribers=2)
+    nodes = [other, agent_node(context), sim]
+    ex = start(context, nodes)
+    spin_until(ex, lambda: sim.finished)
+    for n in nodes:
+        n.destroy_node()
+    assert other.refused_runs == 1
+    # every cycle after the first; the agent waits for the plan (sync_signal_plan), so its
+    # commands do not come either
+    assert sim.planless_cycles == 19 and sim.failsafe_cycles == 19
+
+
 def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
         context, tmp_path):
     from ftc_ros.agent.qtable_io import load_qtable
