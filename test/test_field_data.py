@@ -202,6 +202,12 @@ def test_missing_rows_are_gaps_and_an_interval_no_day_covers_is_an_error():
         pems_profile(no_day, single_map(), ImportOptions('07:00', '07:15'))
     with pytest.raises(MissingDataError, match=r'on-ramp 1 \(station 11\) at 07:15'):
         pems_profile(rows, single_map(), ImportOptions('07:00', '07:20'))
+    # a window far past the data (--end left at 24:00): every station's slots as one range
+    with pytest.raises(MissingDataError) as err:
+        pems_profile(rows, single_map(), ImportOptions('07:00', '24:00'))
+    assert 'on-ramp 1 (station 11) at 07:15-23:55' in str(err.value)
+    assert str(err.value).endswith('(the window is --start to --end)')
+    assert len(str(err.value)) < 600
 
 
 def test_missing_stations_are_named():

@@ -106,6 +106,21 @@ class PemsProfile:
     gaps: tuple[Gap, ...]
 
 
+def _slot_ranges(slots: list[int], start_min: int, interval_s: int) -> str:
+    """The intervals ``slots`` (indices from ``start_min``, of ``interval_s``) as clock
+    ranges: ``'07:00-07:55, 09:00'`` (each range from its first to its last slot's start)."""
+    runs: list[list[int]] = []
+    for i in slots:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+
+    def at(i: int) -> str:
+        return clock(start_min + i * interval_s // 60)
+    return ', '.join(at(r[0]) if len(r) == 1 else f'{at(r[0])}-{at(r[-1])}' for r in runs)
+
+
 def _where(stations: StationMap) -> str:
     return f'{stations.source}: ' if stations.source else ''
 
@@ -179,13 +194,14 @@ def pems_profile(samples: Iterable[StationSample], stations: StationMap,
             if flows:
                 values.append(mean_sd(flows))
             else:
-                empty.append(clock(start + i * options.interval_s // 60))
+                empty.append(i)
         if empty:
-            uncovered.append(f'{name} (station {st}) at {", ".join(empty)}')
+            uncovered.append(f'{name} (station {st}) at '
+                             f'{_slot_ranges(empty, start, options.interval_s)}')
         series[st] = tuple(values)
     if uncovered:
         raise MissingDataError(f'{_where(stations)}no day without a gap for: '
-                               f'{"; ".join(uncovered)}')
+                               f'{"; ".join(uncovered)} (the window is --start to --end)')
     ramps: dict[str, dict[int, tuple[Normal, ...]]] = {'onramp': {}, 'offramp': {}}
     for st, kind, k in stations.named():
         if kind in ramps:
