@@ -24,6 +24,14 @@ PROJECT_PACKAGES = ('ftc_contracts', 'ftc_ros', 'sim_ros', 'arterial_ros', 'ftc_
 LINKS = [(d, m) for d in ('S', 'W', 'N', 'E') for m in ('r', 't', 't', 'l')]
 
 
+def sumo_options(monkeypatch, *options: str) -> None:
+    """Run SUMO with ``options`` added to the seam's command (its own outputs, to check the
+    seam's readings against)."""
+    command = Simulation.command
+    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
+        self, binary) + list(options))
+
+
 # -- Pure ---------------------------------------------------------------------------------
 
 def test_signal_phases_by_hand():
@@ -179,10 +187,8 @@ def test_vehicles_still_waiting_to_enter_count_their_wait_in_tts_and_delay(
     # the window are still waiting to be inserted. TTS counts them (their wait), as SUMO's
     # tripinfo does for the undeparted (departDelay); they were left out before.
     ti = tmp_path / 'ti.xml'
-    command = Simulation.command
-    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
-        self, binary) + ['--tripinfo-output.write-unfinished', 'true',
-                         '--tripinfo-output.write-undeparted', 'true'])
+    sumo_options(monkeypatch, '--tripinfo-output.write-unfinished', 'true',
+                 '--tripinfo-output.write-undeparted', 'true')
     scenario = dataclasses.replace(book.get('smoke'), demand_factors=(1.8,),
                                    incident=IncidentSpec(120, 600))
     plan = realise(scenario, 1)
@@ -215,9 +221,7 @@ def test_a_vehicle_under_way_has_a_lowered_limit_counted_as_delay_as_a_finished_
     # under way took SUMO's time loss, against the limits in force, so a controller that
     # lowered them had less delay where the cohort was incomplete
     from sim_ros.runner import prepare_run
-    command = Simulation.command
-    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
-        self, binary) + ['--tripinfo-output.write-unfinished', 'true'])
+    sumo_options(monkeypatch, '--tripinfo-output.write-unfinished', 'true')
     plan = realise(dataclasses.replace(book.get('smoke'), duration_s=300.0, warmup_s=0.0), 1)
     gap = {}
     for limit in (None, 60.0):
@@ -266,9 +270,7 @@ def test_queue_stops_agree_with_an_fcd_count(make_sim, single_section_net, tmp_p
     # every vehicle's queue-style stops (at the signal, on the ramp, finished or not),
     # against a count from SUMO's FCD output
     fcd = tmp_path / 'fcd.xml'
-    command = Simulation.command
-    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
-        self, binary) + ['--fcd-output', str(fcd), '--fcd-output.attributes', 'speed'])
+    sumo_options(monkeypatch, '--fcd-output', str(fcd), '--fcd-output.attributes', 'speed')
     p = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.4)
     sim = Simulation(p.net, p.settings, p.routes_file, seed=p.seed, run_dir=p.run_dir,
                      tripinfo_file=tmp_path / 'ti.xml', track='all')
@@ -289,11 +291,8 @@ def test_section_density_is_the_vehicles_on_its_edges_per_km_from_fcd(
     # the agent's state and the feedback law's input: each cycle's density is the mean of
     # the 5 s samples of the vehicles on the section's edges over its length, here counted
     # independently from SUMO's FCD output
-    import xml.etree.ElementTree as ET
     fcd = tmp_path / 'fcd.xml'
-    command = Simulation.command
-    monkeypatch.setattr(Simulation, 'command', lambda self, binary='sumo': command(
-        self, binary) + ['--fcd-output', str(fcd), '--fcd-output.attributes', 'lane'])
+    sumo_options(monkeypatch, '--fcd-output', str(fcd), '--fcd-output.attributes', 'lane')
     p = make_sim(single_section_net, duration_s=300, warmup_s=0, factor=1.4)
     section = single_section_net.layout.sections[0]
     readings = []
