@@ -526,16 +526,18 @@ def test_metered_onramp_flow_is_bounded_by_the_meter(make_sim, single_section_ne
 
 # -- Speed limits --------------------------------------------------------------------------
 
+def lane_max_speeds(ls, edge: str) -> list[float]:
+    """The speed limit of each lane of ``edge`` in SUMO, m/s."""
+    return [ls.lane.getMaxSpeed(f'{edge}_{ln}') for ln in range(ls.edge.getLaneNumber(edge))]
+
+
 @pytest.mark.requires_sumo
 def test_set_speed_limit_applies_to_the_section_edges(make_sim, single_section_net):
     lay = single_section_net.layout
     sim = make_sim(single_section_net, duration_s=120, warmup_s=0)
     with sim:
-        ls = sim._sumo
-
         def max_speeds(edge):
-            return [ls.lane.getMaxSpeed(f'{edge}_{ln}')
-                    for ln in range(ls.edge.getLaneNumber(edge))]
+            return lane_max_speeds(sim._sumo, edge)
         sim.set_speed_limit(1, 70)
         for e in lay.sections[0].edges:
             assert max_speeds(e) == pytest.approx([70 / 3.6] * len(max_speeds(e))), e
@@ -566,9 +568,8 @@ def test_the_upstream_sign_covers_the_last_l0_metres_of_its_zone(make_sim, corri
         assert len(zone) >= 3
 
         def limited():
-            return [e for e in zone if all(
-                ls.lane.getMaxSpeed(f'{e}_{ln}') == pytest.approx(60 / 3.6)
-                for ln in range(ls.edge.getLaneNumber(e)))]
+            return [e for e in zone
+                    if lane_max_speeds(ls, e) == pytest.approx([60 / 3.6] * 5)]
         l0 = lengths[-1] + 0.5 * lengths[-2]        # the last edge and part of the next
         sim.set_upstream_speed_limit(60, l0)
         assert limited() == zone[-2:]
