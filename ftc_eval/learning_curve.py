@@ -90,11 +90,12 @@ def curve_inputs(config_file: Path | None, scenarios_file: Path | None, *, seed:
                  train_scenario: str) -> dict:
     """What a curve folder's tables and runs are made from: the evaluation's record version,
     the sha256 of every config file they read (agent.yaml or ``config_file``,
-    state_bins.yaml, scenarios.yaml or ``scenarios_file``, demand.yaml, networks.yaml, and
-    feedback.yaml when the agent falls back on the law), the
+    state_bins.yaml, scenarios.yaml or ``scenarios_file``, demand.yaml, networks.yaml, the
+    cycle model file where the settings read one, and feedback.yaml when the agent falls
+    back on the law), the
     training seed and the pre-training.  The budgets, presets and evaluation seeds are not
     in it: a resume may add to them."""
-    files = common_digests(scenarios_file)
+    files = common_digests(scenarios_file, load_scenarios(scenarios_file))
     files['agent.yaml'] = file_digest(Path(config_file) if config_file is not None
                                        else config_path('agent.yaml'))
     files['state_bins.yaml'] = file_digest(config_path('state_bins.yaml'))
