@@ -27,6 +27,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/field_data', glob('config/field_data/*.yaml')),
+        ('share/' + package_name + '/config/examples/own_corridor',
+         glob('config/examples/own_corridor/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     package_data={'ftc_ros': ['data/*.npz']},

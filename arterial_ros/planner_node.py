@@ -56,7 +56,7 @@ class PlannerNode(Node):
         self.book = load_scenarios(Path(values['scenarios_file']) if values['scenarios_file']
                                    else None)
         self.plan = realise(self.book.get(values['scenario']), values['seed'])
-        self.net = load_network(self.plan.scenario.network)
+        self.net = load_network(self.plan.scenario.network, path=self.book.networks_file)
         self.replans = 0
         #: runs refused for another scenario (their seed, demand factor, ...)
         self.refused_runs = 0

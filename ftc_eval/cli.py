@@ -115,7 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--scenarios-file', type=Path, default=None,
                    help='a scenarios.yaml to use instead of the shipped one (e.g. another '
-                        'driver model); its runs are cached under their own keys')
+                        'driver model, or a corridor of your own with its networks_file); '
+                        'its runs are cached under their own keys')
     p.add_argument('--agent-config', type=Path, default=None,
                    help='an agent.yaml for both agents instead of the shipped one (e.g. '
                         'another fallback or upstream sign); cached under its own bytes')
@@ -136,6 +137,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     controllers = list(dict.fromkeys(args.controller or DEFAULT_CONTROLLERS))
     try:   # what the runs need and where they go, before any run
         book = load_scenarios(args.scenarios_file)
+        missing = [s for s in scenarios if s not in book.scenarios]
+        if missing and not args.scenario:
+            raise ConfigError(f'{book.path}: has not the default scenarios '
+                              f'({", ".join(missing)}); give --scenario (its scenarios: '
+                              f'{", ".join(book.scenarios)})')
         check_times(args.duration_override, args.warmup_override,
                     {s: book.get(s) for s in scenarios})
         if args.section < 1:

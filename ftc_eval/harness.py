@@ -46,7 +46,6 @@ from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
 from ftc_ros.baselines.uncoordinated import table_paths
 from ftc_ros.registry import CONTROLLERS, with_agent_config
-from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import seed_problem
@@ -208,12 +207,15 @@ def demand_source_digests(source) -> dict:
 
 def common_digests(scenarios_file: Path | None = None, book=None) -> dict[str, str]:
     """Digests of the shared config files (``scenarios_file`` in place of the shipped
-    ``scenarios.yaml`` when given), and of the cycle model file where ``book``'s settings
-    read one (``cycle_model: calibrated``; the paper's model reads none, so the keys of its
-    runs stay as they were)."""
+    ``scenarios.yaml`` when given, ``book``'s networks file in place of ``networks.yaml``),
+    and of the cycle model file where ``book``'s settings read one (``cycle_model:
+    calibrated``; the paper's model reads none, so the keys of its runs stay as they
+    were)."""
     paths = {n: config_path(n) for n in _COMMON_FILES}
     if scenarios_file is not None:
         paths['scenarios.yaml'] = Path(scenarios_file)
+    if book is not None and book.networks_file is not None:
+        paths['networks.yaml'] = book.networks_file
     model = cycle_model_file(book.settings.cycle_model) if book is not None else None
     if model is not None:
         paths[model.name] = model
@@ -254,7 +256,7 @@ def execute(spec: RunSpec, key: str, registry: Mapping[str, Callable] | None = N
         book = load_scenarios(scenarios_file)
         plan = plan_for(spec, book)
         controller = registry[spec.controller]()
-        result = run(RunSetup(plan, book, net=load_network(plan.scenario.network)), controller)
+        result = run(RunSetup(plan, book), controller)
         metrics = result.metrics.as_dict()
         density = metrics.pop('density_series')
         record.update(

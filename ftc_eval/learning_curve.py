@@ -41,7 +41,6 @@ from ftc_ros.agent.qtable_io import QTableError, load_qtable, save_qtable
 from ftc_ros.training.coordinated import train
 from ftc_ros.training.loop import TrainingOptions
 from ftc_eval.harness import EVAL_VERSION, common_digests, file_digest
-from sim_ros.network import load_network
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
 
@@ -210,7 +209,7 @@ def _eval_run(job: tuple) -> dict:
         loaded = load_qtable(table_path, expected_spec=config.spec())
         controller = QLearningController(QAgent(loaded.table, np.random.default_rng(0)),
                                          config, fallback=load_fallback(config))
-    result = run(RunSetup(plan, book, net=load_network(plan.scenario.network)), controller)
+    result = run(RunSetup(plan, book), controller)
     metrics = result.metrics.as_dict()
     return {k: metrics[k] for k in KEPT}
 

@@ -65,8 +65,9 @@ PAPER_TABLE = {'moderate': 'II', 'moderate_incident': 'III', 'high': 'IV',
                'high_recurrent': 'IV', 'high_incident': 'V'}
 PAPER_NOTE = ('The paper\'s numbers (Yuan & Ioannou, Tables II-V) come from VISSIM on the '
               'real I-710 with field demand, averaged over 10 runs; ours come from SUMO 1.28 '
-              'on a synthetic corridor of the same shape with synthetic demand '
-              '(docs/CORRIDOR.md). Only the direction and rough size of the changes compare, '
+              'on a synthetic corridor of the same shape, with synthetic demand unless the '
+              'scenario\'s demand_source names field data (docs/CORRIDOR.md, '
+              'docs/FIELD_DATA.md). Only the direction and rough size of the changes compare, '
               'not the absolute values.')
 
 # Student t quantiles t_{0.975, df}, df = 1..30.
@@ -268,7 +269,14 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
             'the change of the mean against no control (negative = lower). N_v: the '
             'mainline trips counted; waiting: the vehicles still waiting to be inserted when '
             'the run ends, a queue at an entrance that no metric counts (means).\n\n'
-            + PAPER_NOTE + '\n\n' + '\n\n'.join(parts) + '\n')
+            + (PAPER_NOTE + '\n\n' if _beside_paper(summary) else '')
+            + '\n\n'.join(parts) + '\n')
+
+
+def _beside_paper(summary: Mapping) -> bool:
+    """Whether a scenario of ``summary`` has the paper's rows beside it (the note on how
+    they compare is then due; a corridor of one's own has none)."""
+    return any(scenario in PAPER for scenario in summary)
 
 
 #: The bar a controller must clear (docs/RESULTS.md): lower TTS and T_t than no control,
@@ -423,7 +431,8 @@ def json_text(summary: Mapping[str, Mapping[str, dict]], meta: Mapping) -> str:
         return o
     paper = {s: {c: dict(zip([k for k, _, _ in METRICS], v)) for c, v in rows.items()}
              for s, rows in PAPER.items()}
-    return json.dumps(clean(dict(meta=dict(meta), note=PAPER_NOTE, results=summary,
+    note = PAPER_NOTE if _beside_paper(summary) else ''
+    return json.dumps(clean(dict(meta=dict(meta), note=note, results=summary,
                                  paper=paper)), indent=1, allow_nan=False)
 
 

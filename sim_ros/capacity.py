@@ -24,7 +24,7 @@ import sys
 import tempfile
 from typing import NamedTuple
 
-from ftc_contracts.config import ConfigError
+from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import make_folder
 
 from .network import load_network
@@ -89,6 +89,10 @@ BEDS = {
     'incident': Bed(5000.0, 10500.0, 0.0, True, 'fw_up1', 'base'),
     'merge': Bed(6500.0, 10000.0, 1500.0, False, 'fw_up1', 'free'),
 }
+
+
+#: The network the beds run on unless told otherwise: the shipped training section.
+BED_NETWORK = 'single_section'
 
 
 #: Minutes for the first vehicles to reach the counting point; not part of any window.
@@ -170,14 +174,50 @@ class BedOptions:
     lc_advice: bool = False
     lane_drop: str | None = None
     onramp_merge: str | None = None
+    network: str = BED_NETWORK
+    networks_file: Path | None = None
 
 
-def _bed_network(lane_drop: str | None, onramp_merge: str | None):
-    """The single section built with ``lane_drop`` and ``onramp_merge``; None when both are
-    unset (the shipped network)."""
-    if lane_drop is None and onramp_merge is None:
+
+def bed_spec(network: str = BED_NETWORK, networks_file: Path | None = None, *,
+             incident: bool = False):
+    """The spec of a bed network: one freeway section with an on-ramp (and, for the
+    ``incident`` bed, the incident site it blocks). Errors name the network and its file."""
+    spec = load_network_spec(network, networks_file)
+    where = f'{networks_file or config_path("networks.yaml")}: networks.{network}'
+    if len(spec.sections) != 1 or not spec.sections[0].onramp:
+        raise ConfigError(f'{where}: a bed needs one freeway section with an on-ramp, got '
+                          f'{len(spec.sections)} section(s)')
+    if incident and spec.incident is None:
+        raise ConfigError(f'{where}: the incident bed needs an incident site')
+    return spec
+
+
+def bed_rate_scale(spec) -> float:
+    """The beds' mainline demands are for 5 lanes; another section scales them by its lanes
+    (so the ramp still starts below its capacity and ends above it)."""
+    return spec.freeway.lanes / 5.0
+
+
+def add_network_arguments(p: argparse.ArgumentParser) -> None:
+    """``--network`` and ``--networks-file``: the bed's network (measure_capacity,
+    measure_fd)."""
+    p.add_argument('--network', default=BED_NETWORK,
+                   help=f'the bed: a single-section network (default {BED_NETWORK}); the '
+                        'mainline demands scale with its lanes / 5')
+    p.add_argument('--networks-file', type=Path, default=None, metavar='FILE',
+                   help='the networks file of --network (default: the shipped '
+                        'config/networks.yaml; a corridor of your own: docs/CORRIDOR.md)')
+
+
+def _bed_network(lane_drop: str | None, onramp_merge: str | None,
+                 network: str = BED_NETWORK, networks_file: Path | None = None):
+    """The bed's network built with ``lane_drop`` and ``onramp_merge``; None when nothing is
+    set (the shipped single section)."""
+    if (lane_drop is None and onramp_merge is None and network == BED_NETWORK
+            and networks_file is None):
         return None
-    spec = load_network_spec('single_section')
+    spec = bed_spec(network, networks_file)
     if lane_drop is not None:
         spec = dataclasses.replace(spec, incident=dataclasses.replace(
             spec.incident, lane_drop=lane_drop))
@@ -209,14 +249,16 @@ def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResul
         settings = dataclasses.replace(settings, incident_model=dataclasses.replace(
             settings.incident_model, blockage=o.blockage))
     start, top, onramp, incident, upstream, pos = BEDS[bed]
+    scale = bed_rate_scale(bed_spec(o.network, o.networks_file, incident=bed == 'incident'))
+    start *= scale
     onramp = onramp if o.onramp_veh_h is None else o.onramp_veh_h
-    top = top if o.max_veh_h is None else o.max_veh_h
+    top = top * scale if o.max_veh_h is None else o.max_veh_h
     pos = pos if o.depart_pos is None else o.depart_pos
     if o.lane_drop is not None:
         if bed != 'incident':
             raise ValueError(f'a lane drop replaces the incident, not the {bed!r} bed')
         incident = False
-    net = _bed_network(o.lane_drop, o.onramp_merge)
+    net = _bed_network(o.lane_drop, o.onramp_merge, o.network, o.networks_file)
     flows, speeds = [], []
     for sim, sec in ramp_bed_cycles(settings, seed, o.duration_s, start_veh_h=start,
                                     max_veh_h=top, onramp_veh_h=onramp, incident=incident,
@@ -356,7 +398,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--onramp-merge', choices=ONRAMP_MERGES,
                    help='how the acceleration lane ends (default: forced, as shipped; '
                         'zipper: it joins the right lane at a SUMO zipper node)')
+    add_network_arguments(p)
     args = p.parse_args(argv)
+    try:
+        bed_spec(args.network, args.networks_file, incident='incident' in args.bed)
+    except ConfigError as exc:
+        p.error(str(exc))
     if args.lane_drop and (args.bed != ['incident'] or args.blockage or args.lc_advice
                            or args.rubbernecking_kmh is not None):
         p.error('--lane-drop takes --bed incident only, without --blockage, --lc-advice or '
@@ -382,7 +429,8 @@ def main(argv: list[str] | None = None) -> int:
                          blockage=args.blockage, lookahead_m=args.lookahead_m,
                          onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
                          depart_pos=args.depart_pos, vehicle=vehicle, lc_advice=args.lc_advice,
-                         lane_drop=args.lane_drop, onramp_merge=args.onramp_merge)
+                         lane_drop=args.lane_drop, onramp_merge=args.onramp_merge,
+                         network=args.network, networks_file=args.networks_file)
     if args.json:
         try:   # before the runs, so that none is lost to a missing folder
             make_folder(args.json.parent, f'--json {args.json}: its folder')

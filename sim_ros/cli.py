@@ -2,6 +2,7 @@
 
     run_scenario --scenario high_incident --controller none --seed 1
     build_networks            # build (or check the cache of) every configured network
+    build_networks --networks-file my_networks.yaml   # the networks of your own file
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from ftc_ros.registry import AGENTS, CONTROLLERS, with_agent_config
 from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
 from .network import NetworkBuildError, load_network, load_network_spec
+from .network.spec import network_names
 from .runner import RunHooks, RunSetup, run
 from .scenario import load_scenarios, realise
 from .sumo_seam import SimulationError, seed_problem
@@ -46,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--controller', default='none', help='freeway controller (default: none)')
     p.add_argument('--seed', type=int, action='append',
                    help='seed (repeat for several runs; default 1)')
-    p.add_argument('--scenarios-file', type=Path, help='alternative scenarios.yaml')
+    p.add_argument('--scenarios-file', type=Path,
+                   help='a scenarios.yaml of your own (with its networks_file: a corridor of '
+                        'your own; docs/CORRIDOR.md)')
     p.add_argument('--json', type=Path, help='also write the metrics to this JSON file')
     p.add_argument('--agent-config', type=Path,
                    help="ql_coordinated or ql_uncoordinated: an agent.yaml other than the "
@@ -84,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         for folder in [d for d in (args.time_space, args.cycle_log, args.sumo_log)
                        if d is not None]:
             make_folder(folder, f'{folder}: the output folder')
-        net = load_network(scenario.network)
+        net = load_network(scenario.network, path=book.networks_file)
         rows, out = [], []
         for seed in args.seed or [1]:
             plan = realise(scenario, seed)
@@ -145,13 +149,16 @@ def main(argv: list[str] | None = None) -> int:
 def build_networks_main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='build_networks',
                                 description='Build every configured SUMO network (cached).')
-    p.add_argument('names', nargs='*', default=['corridor', 'single_section',
-                                                'isolated_intersection'])
+    p.add_argument('names', nargs='*',
+                   help='the networks to build (default: every network of the file)')
+    p.add_argument('--networks-file', type=Path, default=None, metavar='FILE',
+                   help='a networks file of your own (the format of config/networks.yaml; '
+                        'default: the shipped one)')
     args = p.parse_args(argv)
     try:
-        for name in args.names:
-            built = load_network(name)
-            spec = load_network_spec(name)
+        for name in args.names or network_names(args.networks_file):
+            built = load_network(name, path=args.networks_file)
+            spec = load_network_spec(name, args.networks_file)
             print(f'{name}: {built.net_file} ({len(spec.sections)} sections, '
                   f'{spec.n_intersections} intersections)')
         return 0

@@ -22,7 +22,11 @@ import math
 from pathlib import Path
 import sys
 
-from .capacity import check_runs, ramp_bed_cycles
+from ftc_contracts.config import ConfigError
+
+from .capacity import (BED_NETWORK, add_network_arguments, bed_rate_scale, bed_spec,
+                       check_runs, ramp_bed_cycles)
+from .network import load_network
 from .scenario import load_scenarios
 
 #: bed -> (start veh/h, max veh/h, on-ramp veh/h, incident)
@@ -55,15 +59,21 @@ class FdSeries:
 
 
 def sample(bed: str, seed: int, *, duration_s: float = 2400.0,
-           ramp_veh_h_per_min: float = 250.0) -> FdSeries:
-    """Run bed ``bed`` with ``seed`` for ``duration_s`` s; its per-minute FD points."""
+           ramp_veh_h_per_min: float = 250.0, network: str = BED_NETWORK,
+           networks_file: Path | None = None) -> FdSeries:
+    """Run bed ``bed`` with ``seed`` for ``duration_s`` s on ``network`` (of
+    ``networks_file``; default the shipped single section); its per-minute FD points."""
     start, top, onramp, incident = BEDS[bed]
+    spec = bed_spec(network, networks_file, incident=incident)
+    scale = bed_rate_scale(spec)
+    net = load_network(network, path=networks_file)
     book = load_scenarios()
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     density, flow, occupancy, outflow = [], [], [], []
-    for sim, r in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start,
-                                  max_veh_h=top, onramp_veh_h=onramp, incident=incident,
-                                  ramp_veh_h_per_min=ramp_veh_h_per_min):
+    for sim, r in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start * scale,
+                                  max_veh_h=top * scale, onramp_veh_h=onramp,
+                                  incident=incident, ramp_veh_h_per_min=ramp_veh_h_per_min,
+                                  net=net):
         lanes = sim.layout.sections[0].lanes
         q_in = r.inflow_veh_h + r.onramp_flow_veh_h
         q_out = r.outflow_veh_h + r.offramp_flow_veh_h
@@ -120,7 +130,8 @@ def binned_occupancy(series: Sequence[FdSeries], width_pct: float = 2.0
     return [((b + 0.5) * width_pct, sum(v) / len(v), len(v)) for b, v in sorted(bins.items())]
 
 
-def plot(series: Sequence[FdSeries], critical: Sequence[tuple[float, float]], path: Path):
+def plot(series: Sequence[FdSeries], critical: Sequence[tuple[float, float]], path: Path,
+         network: str = BED_NETWORK):
     """Scatter of the points, the critical density marked; PNG at ``path``."""
     import matplotlib
     matplotlib.use('Agg')
@@ -133,7 +144,7 @@ def plot(series: Sequence[FdSeries], critical: Sequence[tuple[float, float]], pa
         ax.axvline(k, color='k', lw=0.8, ls='--')
     if critical:
         k = sum(c[0] for c in critical) / len(critical)
-        ax.set_title(f'Section fundamental diagram (single_section, SUMO); '
+        ax.set_title(f'Section fundamental diagram ({network}, SUMO); '
                      f'k_c = {k:.1f} veh/km/lane')
     ax.set_xlabel('section density per lane (veh/km/lane)')
     ax.set_ylabel('section flow per lane (veh/h/lane)')
@@ -151,9 +162,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--duration', type=float, default=2400.0, help='s per run')
     p.add_argument('--png', type=Path, help='write the scatter plot here')
     p.add_argument('--json', type=Path, help='write the per-minute points here')
+    add_network_arguments(p)
     args = p.parse_args(argv)
     check_runs(p, args.seeds, args.duration)
-    series = [sample(b, s, duration_s=args.duration) for b in args.bed for s in args.seeds]
+    try:
+        bed_spec(args.network, args.networks_file, incident='incident' in args.bed)
+    except ConfigError as exc:
+        p.error(str(exc))
+    series = [sample(b, s, duration_s=args.duration, network=args.network,
+                     networks_file=args.networks_file)
+              for b in args.bed for s in args.seeds]
     merge = [s for s in series if s.bed == 'merge']
     crit = [critical_point(s) for s in merge]
     occ = [critical_occupancy(s) for s in merge]
@@ -184,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'critical occupancy (mean over {len(occ)} seeds): '
               f'{sum(occ) / len(occ):.1f} %')
     if args.png:
-        plot(series, crit, args.png)
+        plot(series, crit, args.png, args.network)
     if args.json:
         args.json.write_text(json.dumps([dataclasses.asdict(s) for s in series], indent=1))
     return 0

@@ -62,7 +62,9 @@ class RunSetup:
 
     def network(self) -> BuiltNetwork:
         """The run's network (:attr:`net`, or the scenario's, built or cached)."""
-        return self.net if self.net is not None else load_network(self.plan.scenario.network)
+        if self.net is not None:
+            return self.net
+        return load_network(self.plan.scenario.network, path=self.book.networks_file)
 
     def demand_table(self) -> DemandTable:
         """The run's demand table (:attr:`demand`, the scenario's source, or the shipped
@@ -72,7 +74,8 @@ class RunSetup:
         source = self.book.demand_sources.get(self.plan.scenario.name)
         if source is None:
             return load_demand_table()
-        return load_source(source, self.plan.scenario.network).table
+        return load_source(source, self.plan.scenario.network,
+                           networks_file=self.book.networks_file).table
 
 
 @dataclass(frozen=True)

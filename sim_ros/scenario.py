@@ -7,7 +7,9 @@ incidents are met. Per run, :func:`realise` turns a scenario and a seed into a
 chance), so that the same seed always gives the same run. A scenario may take its demand
 from field data (``demand_source``, :mod:`sim_ros.field_data`) instead of
 ``config/demand.yaml``; the book keeps those sources apart from the :class:`Scenario` values
-(:attr:`ScenarioBook.demand_sources`).
+(:attr:`ScenarioBook.demand_sources`). A book may take its networks from its own file
+(``networks_file``, :attr:`ScenarioBook.networks_file`) instead of ``config/networks.yaml``:
+a user's own corridor, with no shipped file edited (docs/CORRIDOR.md, "Your own corridor").
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import numpy as np
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 
 from .field_data.table import DemandSource, read_demand_source
+from .network.spec import network_names
 
 
 @dataclass(frozen=True)
@@ -271,6 +274,9 @@ class ScenarioBook:
     #: scenario name -> where its demand comes from (scenarios without one use
     #: ``config/demand.yaml``)
     demand_sources: dict[str, DemandSource] = field(default_factory=dict)
+    #: the networks file the scenarios' networks come from (absolute); None: the shipped
+    #: ``config/networks.yaml``
+    networks_file: Path | None = None
 
     def get(self, name: str) -> Scenario:
         if name not in self.scenarios:
@@ -283,14 +289,27 @@ def load_scenarios(path: str | Path | None = None) -> ScenarioBook:
     """Read ``scenarios.yaml``; errors name the file and key."""
     path = Path(path) if path is not None else config_path('scenarios.yaml')
     top = load_yaml(path)
-    top.reject_unknown({'simulation', 'vehicle', 'incident_model', 'scenarios'})
+    top.reject_unknown({'simulation', 'vehicle', 'incident_model', 'scenarios',
+                        'networks_file'})
     settings = _read_settings(top)
     scen = top.section('scenarios')
     book = {name: _read_scenario(name, scen.section(name)) for name in scen.keys()}
     sources = {name: read_demand_source(scen.section(name).section('demand_source'),
                                         path.parent)
                for name in scen.keys() if 'demand_source' in scen.section(name)}
-    return ScenarioBook(str(path), settings, book, sources)
+    networks_file = None
+    if 'networks_file' in top:
+        networks_file = (path.parent / top.string('networks_file')).resolve()
+        if not networks_file.is_file():
+            raise top.error(f'no such file: {networks_file}', 'networks_file')
+    known = network_names(networks_file)
+    for name, scenario in book.items():
+        if scenario.network not in known:
+            raise scen.section(name).error(
+                f'unknown network {scenario.network!r} in '
+                f'{networks_file or config_path("networks.yaml")}; known: {", ".join(known)}',
+                'network')
+    return ScenarioBook(str(path), settings, book, sources, networks_file)
 
 
 def realise(scenario: Scenario, seed: int) -> RunPlan:

@@ -162,7 +162,7 @@ class ControlLoop:
         self.book = book
         self.config = config
         self.spec = config.spec()
-        self.net = load_network(scenario.network)
+        self.net = load_network(scenario.network, path=self.book.networks_file)
         #: the sections, upstream first (``sim_ros.network`` layout)
         self.sections = tuple(self.net.layout.sections)
         self._choice = _CallerChoice(self.spec)

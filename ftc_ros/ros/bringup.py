@@ -182,7 +182,7 @@ def uses_planner(scenario: str, scenarios_file: Path | None) -> bool:
     book = load_scenarios(scenarios_file)
     sc = book.get(scenario)
     return (book.settings.signal_control == 'planner'
-            and load_network_spec(sc.network).n_intersections > 0)
+            and load_network_spec(sc.network, book.networks_file).n_intersections > 0)
 
 
 def stop(processes: Sequence[Process], grace_s: float = 15.0) -> None:
@@ -279,7 +279,8 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
     result_file = log_dir / 'result.json'
     common = [('scenario', scenario), ('seed', seed)]
     if scenarios_file:
-        common.append(('scenarios_file', str(scenarios_file)))
+        # absolute: a node's own folder need not be this one
+        common.append(('scenarios_file', str(Path(scenarios_file).resolve())))
     agent = [('controller', o.controller), ('learning', o.learning), ('explore', o.explore),
              ('exploration_seed', o.exploration_seed)]
     if o.table:
@@ -369,7 +370,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--learning', action='store_true', help='the agent learns online')
     p.add_argument('--table', type=Path, help='Q-table for the agent (default: shipped)')
     p.add_argument('--save-path', type=Path, help="the learning agent's table")
-    p.add_argument('--scenarios-file', type=Path)
+    p.add_argument('--scenarios-file', type=Path,
+                   help='a scenarios.yaml of your own (with its networks_file: a corridor of '
+                        'your own; docs/CORRIDOR.md)')
     p.add_argument('--timeout', type=float, default=3600.0, help='wall s (default 3600)')
     p.add_argument('--log-dir', type=Path, help="folder for the nodes' logs")
     p.add_argument('--no-respawn', action='store_true',

@@ -84,7 +84,7 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
     plan = realise(task.scenario, task.seed)
     agent = QAgent(task.table, exploration_rng(task.seed))
     controller = QLearningController(agent, task.config, learning=True, learn_online=False)
-    run(RunSetup(plan, book, net=load_network(plan.scenario.network), measure=False),
+    run(RunSetup(plan, book, measure=False),
         controller)
     return EpisodeResult(episode=task.episode, seed=task.seed,
                          demand_factor=plan.demand_factor, incident=plan.incident is not None,
@@ -157,7 +157,8 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
             or table.spec != config.spec():
         raise ValueError('the table to resume was learnt with another gamma, tolerance or '
                          'discretisation than the config gives')
-    load_network(scenario.network)  # build (or check) the cache once, before the workers
+    # build (or check) the cache once, before the workers
+    load_network(scenario.network, path=book.networks_file)
     agent = QAgent(table, np.random.default_rng(seed))  # the learner never draws
     started = time.monotonic()
     reports: list[BatchReport] = []

@@ -58,7 +58,7 @@ def run_sub_episode(task: SubEpisodeTask) -> SubEpisodeResult:
     agents = {k: QAgent(task.tables[k], exploration_rng(task.seed, n))
               for n, k in enumerate(SUB_AGENTS)}
     controller = UncoordinatedController(agents, task.config, learning=True)
-    run(RunSetup(plan, book, net=load_network(plan.scenario.network), measure=False),
+    run(RunSetup(plan, book, measure=False),
         controller)
     return SubEpisodeResult(task.episode, task.seed, plan.demand_factor,
                             plan.incident is not None,
@@ -86,7 +86,7 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
         tables = {k: QTable(config.spec(), config.gamma, config.tolerance) for k in SUB_AGENTS}
     tables = dict(tables)
     learners = {k: QAgent(t, np.random.default_rng(seed)) for k, t in tables.items()}
-    load_network(scenario.network)
+    load_network(scenario.network, path=book.networks_file)
     started = time.monotonic()
     rewards_per_batch: list[float | None] = []
     metadata: dict = {}

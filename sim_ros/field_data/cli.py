@@ -34,6 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--mapping', type=Path, help='station map (YAML) of the PeMS files')
     p.add_argument('--counts', type=Path, help='turning-count CSV')
     p.add_argument('--network', help='network (default: the station map\'s, else corridor)')
+    p.add_argument('--networks-file', type=Path, default=None, metavar='FILE',
+                   help='the networks file of --network (default: the shipped '
+                        'config/networks.yaml; a corridor of your own: docs/CORRIDOR.md)')
     p.add_argument('--base', type=Path, default=None,
                    help='table for what the field data do not give (default: the shipped '
                         'demand.yaml)')
@@ -53,9 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
         check_output_file(args.out, f'--out {args.out}')
-        stations = load_station_map(args.mapping) if args.mapping is not None else None
+        stations = (load_station_map(args.mapping, networks_file=args.networks_file)
+                    if args.mapping is not None else None)
         network = args.network or (stations.network if stations else 'corridor')
-        found = field_demand(load_demand_table(args.base), load_network_spec(network),
+        found = field_demand(load_demand_table(args.base),
+                             load_network_spec(network, args.networks_file),
                              pems=args.pems, stations=stations, counts=args.counts,
                              options=options, source=str(args.out))
     except (ConfigError, ValueError) as exc:

@@ -260,15 +260,16 @@ def element_name(kind: str, section: int) -> str:
     return f'{"on" if kind == "onramp" else "off"}-ramp {section}'
 
 
-def load_station_map(path: str | Path, spec: NetworkSpec | None = None) -> StationMap:
+def load_station_map(path: str | Path, spec: NetworkSpec | None = None,
+                     networks_file: str | Path | None = None) -> StationMap:
     """Read a station map and check it against its network (``spec``, default the one it
-    names in ``config/networks.yaml``): every section listed once, each of its on-ramp and
+    names in ``networks_file``, or in the shipped ``config/networks.yaml``): every section listed once, each of its on-ramp and
     off-ramp named (a station id, or ``null``: not counted), none where the network has no
     such ramp, no station twice. Errors name the file and key."""
     top = load_yaml(path)
     top.reject_unknown({'network', 'description', 'mainline_entry', 'sections'})
     network = top.string('network')
-    spec = spec if spec is not None else load_network_spec(network)
+    spec = spec if spec is not None else load_network_spec(network, networks_file)
     if not spec.sections:
         raise top.error(f'network {network!r} has no freeway', 'network')
     ramps: dict[str, dict[int, int | None]] = {'onramp': {}, 'offramp': {}}

@@ -177,11 +177,13 @@ def read_demand_source(s: Section, folder: Path) -> DemandSource:
                         counts=path('counts'), base=path('base'), options=options)
 
 
-def load_source(source: DemandSource, network: str) -> FieldDemand:
-    """The demand table of ``source`` for network ``network`` (read now)."""
+def load_source(source: DemandSource, network: str,
+                networks_file: Path | None = None) -> FieldDemand:
+    """The demand table of ``source`` for network ``network`` of ``networks_file`` (None:
+    the shipped ``networks.yaml``), read now."""
     if source.file is not None:
         return FieldDemand(load_demand_table(source.file))
-    spec = load_network_spec(network)
+    spec = load_network_spec(network, networks_file)
     stations = (load_station_map(source.mapping, spec) if source.mapping is not None
                 else None)
     base = load_demand_table(source.base)

@@ -165,8 +165,15 @@ def _read_arterial(s: Section) -> ArterialSpec:
     return spec
 
 
+def network_names(path: str | Path | None = None) -> list[str]:
+    """The names of the networks in ``path`` (None: the shipped ``networks.yaml``)."""
+    path = Path(path) if path is not None else config_path('networks.yaml')
+    return list(load_yaml(path).section('networks').keys())
+
+
 def load_network_spec(name: str, path: str | Path | None = None) -> NetworkSpec:
-    """Read network ``name`` from ``networks.yaml``; errors name the file and key."""
+    """Read network ``name`` from ``networks.yaml`` (or ``path``); errors name the file and
+    key."""
     path = Path(path) if path is not None else config_path('networks.yaml')
     top = load_yaml(path)
     nets = top.section('networks')

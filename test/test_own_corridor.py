@@ -1,0 +1,181 @@
+"""A corridor of one's own: a scenarios file that names its networks file and its demand.
+
+The example of ``config/examples/own_corridor`` (a 4-lane freeway with 3 sections beside 4
+intersections) runs with every command that takes ``--scenarios-file``, and no shipped file
+is edited (docs/CORRIDOR.md, "Your own corridor").
+"""
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import yaml
+
+from ftc_contracts.config import ConfigError, config_path
+from ftc_eval.harness import common_digests, file_digest
+from ftc_eval.report import PAPER_NOTE, markdown, summarise
+from ftc_ros.registry import CONTROLLERS
+from sim_ros.cli import build_networks_main, main as run_scenario_main
+from sim_ros.network import load_network, load_network_spec
+from sim_ros.runner import RunSetup, run
+from sim_ros.scenario import load_scenarios, realise
+
+EXAMPLE = config_path('examples/own_corridor/scenarios.yaml')
+NETWORKS = EXAMPLE.parent / 'networks.yaml'
+
+
+def test_the_example_keeps_the_shipped_simulation_vehicle_and_incident_model():
+    ours = yaml.safe_load(EXAMPLE.read_text())
+    shipped = yaml.safe_load(config_path('scenarios.yaml').read_text())
+    for block in ('simulation', 'vehicle', 'incident_model'):
+        assert ours[block] == shipped[block], block
+
+
+def test_a_scenarios_file_takes_its_networks_from_the_file_it_names():
+    book = load_scenarios(EXAMPLE)
+    assert book.networks_file == NETWORKS.resolve()
+    assert load_scenarios().networks_file is None
+    spec = load_network_spec(book.get('peak').network, book.networks_file)
+    assert (len(spec.sections), spec.n_intersections, spec.freeway.lanes) == (3, 4, 4)
+    assert [s.onramp for s in spec.sections] == [True, True, False]
+    # the run key hashes the book's networks file in place of the shipped one
+    digests = common_digests(EXAMPLE, book)
+    assert digests['networks.yaml'] == file_digest(NETWORKS)
+    assert digests['networks.yaml'] != common_digests()['networks.yaml']
+
+
+def _example_copy(tmp_path, **changes):
+    folder = tmp_path / 'mine'
+    shutil.copytree(EXAMPLE.parent, folder)
+    data = yaml.safe_load((folder / 'scenarios.yaml').read_text())
+    for key, value in changes.items():
+        if key == 'network':
+            data['scenarios']['quick']['network'] = value
+        else:
+            data[key] = value
+    path = folder / 'scenarios.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_a_missing_networks_file_or_an_unknown_network_names_the_file_and_key(tmp_path):
+    path = _example_copy(tmp_path, networks_file='nope.yaml')
+    with pytest.raises(ConfigError) as e:
+        load_scenarios(path)
+    assert f'{path}: networks_file: no such file' in str(e.value)
+    assert str(path.parent / 'nope.yaml') in str(e.value)
+    path = _example_copy(tmp_path / 'b', network='corridor')
+    with pytest.raises(ConfigError) as e:
+        load_scenarios(path)
+    text = str(e.value)
+    assert f'{path}: scenarios.quick.network: unknown network' in text
+    assert "unknown network 'corridor'" in text and str(path.parent / 'networks.yaml') in text
+    assert 'known: three_sections' in text
+
+
+def test_build_networks_builds_the_networks_of_a_file_of_ones_own(capsys):
+    assert build_networks_main(['--networks-file', str(NETWORKS)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith('three_sections: ') and '(3 sections, 4 intersections)' in out
+    assert build_networks_main(['--networks-file', str(NETWORKS), 'corridor']) == 2
+    assert "unknown network 'corridor'" in capsys.readouterr().err
+
+
+@pytest.mark.requires_sumo
+def test_a_run_of_the_example_has_its_sections_lanes_and_demand(tmp_path, capsys):
+    book = load_scenarios(EXAMPLE)
+    plan = realise(book.get('quick'), 2)
+    setup = RunSetup(plan, book)
+    net = setup.network()
+    assert len(net.layout.sections) == 3
+    assert {s.lanes for s in net.layout.sections} == {4}
+    table = setup.demand_table()
+    assert table.offramp_mean_veh_h == (400, 420, 450)
+    assert table.freeway_input == (5200, 200) and sorted(table.intersections) == [1, 2, 3, 4]
+    result = run(setup, CONTROLLERS['feedback']())
+    assert [len(cycle) for cycle in result.section_log] == [3] * len(result.section_log)
+    assert result.metrics.vehicles > 0 and result.metrics.travel_time_min > 0
+    # the command line gives the same run
+    out = tmp_path / 'run.json'
+    assert run_scenario_main(['--scenarios-file', str(EXAMPLE), '--scenario', 'quick',
+                              '--controller', 'feedback', '--seed', '2',
+                              '--json', str(out)]) == 0
+    printed = json.loads(out.read_text())
+    assert printed[0]['travel_time_min'] == result.metrics.travel_time_min
+    # its tables have no paper rows, nor the note on how they compare
+    records = [dict(scenario='quick', controller='feedback', seed=2, ok=True,
+                    metrics=result.metrics.as_dict())]
+    assert PAPER_NOTE not in markdown(summarise(records))
+
+
+def test_evaluate_without_scenarios_on_a_file_of_ones_own_says_to_give_them(tmp_path,
+                                                                             capsys):
+    from ftc_eval.cli import main
+    assert main(['--scenarios-file', str(EXAMPLE), '--seeds', '1',
+                 '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert 'has not the default scenarios' in err and 'give --scenario' in err
+    assert 'peak, peak_incident, quick' in err
+    assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.slow
+@pytest.mark.requires_sumo
+def test_the_example_runs_through_the_ros_nodes_as_in_process(tmp_path):
+    pytest.importorskip('rclpy')
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+    book = load_scenarios(EXAMPLE)
+    alone = run(RunSetup(realise(book.get('quick'), 1), book), CONTROLLERS['feedback']())
+    out = bring_up('quick', 1, BringupOptions(controller='feedback', scenarios_file=EXAMPLE,
+                                              log_dir=tmp_path / 'logs', timeout_s=300))
+    assert all(code == 0 for code in out['return_codes'].values()), out
+    assert out['failsafe_cycles'] == 0
+    assert (out['travel_time_min'], out['trips']) == (alone.metrics.travel_time_min,
+                                                      alone.metrics.vehicles)
+    assert load_network('three_sections', path=NETWORKS).net_file.is_file()
+
+
+def test_import_demand_reads_the_network_of_a_file_of_ones_own(tmp_path, capsys):
+    from datetime import datetime, timedelta
+    from sim_ros.demand import load_demand_table
+    from sim_ros.field_data.cli import main as import_demand
+    from sim_ros.field_data.turning_counts import TurningCount, write_turning_counts
+    day = datetime(2019, 4, 2)
+    counts = [TurningCount(k, d, m, day + timedelta(hours=7, minutes=15 * i), 30 + k)
+              for k in range(1, 5) for d in 'ESWN' for m in 'ltr' for i in range(4)]
+    csv = tmp_path / 'counts.csv'
+    write_turning_counts(csv, counts)
+    out = tmp_path / 'demand.yaml'
+    args = ['--counts', str(csv), '--network', 'three_sections', '--base',
+            str(EXAMPLE.parent / 'demand.yaml'), '--start', '07:00', '--end', '08:00',
+            '--out', str(out)]
+    assert import_demand(args) == 2       # not a network of the shipped file
+    assert "unknown network 'three_sections'" in capsys.readouterr().err
+    assert import_demand(args + ['--networks-file', str(NETWORKS)]) == 0
+    table = load_demand_table(out)
+    assert sorted(table.intersections) == [1, 2, 3, 4]
+    assert table.intersections[4]['N']['t'][0] == pytest.approx(34 * 4)   # 15-min counts
+    assert table.offramp_mean_veh_h == (400, 420, 450)     # the base table's
+
+
+def test_the_beds_refuse_a_network_that_is_not_one_section_naming_it(capsys):
+    from sim_ros.capacity import main as measure_capacity
+    from sim_ros.fundamental_diagram import main as measure_fd
+    for command in (measure_capacity, measure_fd):
+        with pytest.raises(SystemExit) as done:
+            command(['--network', 'three_sections', '--networks-file', str(NETWORKS)])
+        assert done.value.code == 2
+        err = capsys.readouterr().err
+        assert f'{NETWORKS}: networks.three_sections: a bed needs one freeway section' in err
+
+
+@pytest.mark.requires_sumo
+def test_the_fundamental_diagram_of_ones_own_section_is_measured_on_its_lanes():
+    from sim_ros.fundamental_diagram import critical_point, sample
+    ours = sample('merge', 1, duration_s=1800, network='one_section', networks_file=NETWORKS)
+    assert ours.lanes == 4
+    density, flow = critical_point(ours)
+    # a 4-lane section of the shipped geometry: its critical point is the shipped section's
+    # order (docs/BASELINES.md: 26.6-29.6 veh/km/lane at 2,023-2,062 veh/h/lane)
+    assert 20 < density < 35 and 1700 < flow < 2300
