@@ -44,6 +44,7 @@ from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import pool_init
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
+from ftc_ros.baselines.feedback_config import law_constants
 from ftc_ros.baselines.uncoordinated import table_paths
 from ftc_ros.registry import CONTROLLERS, with_agent_config
 from sim_ros.runner import RunSetup, run
@@ -138,6 +139,14 @@ def file_digest(path: Path) -> str:
     return h.hexdigest()
 
 
+def law_constants_digest(agent_config: Path | None = None) -> str:
+    """The sha256 of the constants the feedback laws read from ``config/agent.yaml`` (or
+    ``agent_config``): the bottleneck capacities, the capacity drop, the free-flow speed and
+    the fundamental diagram (``ftc_ros.baselines.feedback_config``)."""
+    values = law_constants(load_agent_config(agent_config))
+    return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+
+
 def controller_inputs(name: str, agent_config: Path | None = None) -> dict[str, str]:
     """Files a controller reads, as {file name: sha256}: its tables or its config.
 
@@ -145,7 +154,10 @@ def controller_inputs(name: str, agent_config: Path | None = None) -> dict[str, 
     bytes under the name ``agent.yaml``, so they are the shipped file's runs when the bytes
     are the same)."""
     if name in ('feedback', 'alinea'):
-        return {'feedback.yaml': file_digest(config_path('feedback.yaml'))}
+        # the laws read C_b, eps0, v_f, w and rho_j from agent.yaml: its values, not its
+        # bytes (an edit to the agents' part of the file leaves the laws' runs as they are)
+        return {'feedback.yaml': file_digest(config_path('feedback.yaml')),
+                'agent.yaml (the laws\' constants)': law_constants_digest()}
     if not name.startswith('ql_'):
         return {}
     agent_path = Path(agent_config) if agent_config is not None else config_path('agent.yaml')

@@ -77,6 +77,21 @@ def test_an_agent_that_falls_back_on_the_law_keys_its_runs_on_feedback_yaml(monk
     assert 'feedback.yaml' not in harness.controller_inputs('none')
 
 
+def test_the_laws_runs_are_keyed_on_the_constants_they_read_from_agent_yaml(tmp_path):
+    # the feedback law and ALINEA read C_b, eps0, v_f, w and rho_j from agent.yaml: a change
+    # there must move their keys (it did not: their runs were keyed on feedback.yaml alone),
+    # a change to the agents' part of the file must not
+    from helpers import agent_yaml
+    from ftc_eval import harness
+    shipped = harness.law_constants_digest()
+    for name in ('feedback', 'alinea'):
+        assert harness.controller_inputs(name)["agent.yaml (the laws' constants)"] == shipped
+    drop = agent_yaml(tmp_path / 'drop.yaml', agent=dict(capacity_drop_factor=0.08))
+    gamma = agent_yaml(tmp_path / 'gamma.yaml', agent=dict(gamma=0.5))
+    assert harness.law_constants_digest(drop) != shipped
+    assert harness.law_constants_digest(gamma) == shipped
+
+
 def test_an_agent_config_variant_keys_both_agents_on_its_bytes_under_agent_yaml(tmp_path):
     from ftc_contracts.config import config_path
     from ftc_eval import harness

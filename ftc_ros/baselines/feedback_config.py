@@ -19,7 +19,7 @@ from ftc_ros.agent.config import AgentConfig, load_agent_config
 from ftc_ros.baselines.feedback import (KM_PER_MILE, AlineaController, FeedbackConfig,
                                        FeedbackController)
 
-__all__ = ['ConfigError', 'load_fallback', 'load_feedback_config']
+__all__ = ['ConfigError', 'law_constants', 'load_fallback', 'load_feedback_config']
 
 
 def _read(top: Section) -> dict:
@@ -61,7 +61,7 @@ def _read(top: Section) -> dict:
     return values
 
 
-def _from_agent(agent: AgentConfig) -> dict:
+def law_constants(agent: AgentConfig) -> dict:
     """The bottleneck and fundamental-diagram parameters of ``config/agent.yaml``."""
     return dict(capacity_no_incident_veh_h=agent.capacity_no_incident_veh_h,
                 capacity_incident_veh_h=agent.capacity_incident_veh_h,
@@ -83,7 +83,7 @@ def load_feedback_config(path: str | Path | None = None, *,
     values = _read(load_yaml(path))
     agent = load_agent_config(agent_path)
     try:
-        return FeedbackConfig(**values, **_from_agent(agent))
+        return FeedbackConfig(**values, **law_constants(agent))
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise
