@@ -6,6 +6,7 @@ ftc_agent:
     controller: ql_coordinated  # ql_coordinated, or any controller run_scenario knows
     table_path: ''              # empty: the table of config/agent.yaml (the shipped one)
     agent_config: ''            # empty: the shipped config/agent.yaml
+    feedback_config: ''         # empty: the shipped config/feedback.yaml
     learning: false             # explore and learn online
     explore: false              # explore without learning (learn from the bag afterwards)
     save_path: ''               # learning table; empty: ~/.ros/ftc_ros/qtable_online.npz

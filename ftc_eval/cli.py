@@ -118,8 +118,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'driver model, or a corridor of your own with its networks_file); '
                         'its runs are cached under their own keys')
     p.add_argument('--agent-config', type=Path, default=None,
-                   help='an agent.yaml for both agents instead of the shipped one (e.g. '
-                        'another fallback or upstream sign); cached under its own bytes')
+                   help='an agent.yaml instead of the shipped one, for both agents (e.g. '
+                        'another fallback or upstream sign) and the C_b, eps0, v_f, w and '
+                        'rho_j the feedback laws read from it; cached under its own bytes')
+    p.add_argument('--feedback-config', type=Path, default=None,
+                   help='a feedback.yaml instead of the shipped one, for feedback, alinea '
+                        'and the law the agents fall back on; cached under its own bytes')
     backends.add_arguments(p)
     args = p.parse_args(argv)
     command = 'evaluate ' + shlex.join(argv if argv is not None else sys.argv[1:])
@@ -173,7 +177,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
                           use_cache=not args.no_cache, progress=not args.no_progress,
                           scenarios_file=args.scenarios_file, backend=backend,
-                          agent_config=args.agent_config, records=args.records)
+                          agent_config=args.agent_config,
+                          feedback_config=args.feedback_config, records=args.records)
     except (EvaluationError, backends.BackendError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2

@@ -46,7 +46,7 @@ from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
 from ftc_ros.baselines.feedback_config import law_constants
 from ftc_ros.baselines.uncoordinated import table_paths
-from ftc_ros.registry import CONTROLLERS, with_agent_config
+from ftc_ros.registry import CONTROLLERS, with_configs
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import seed_problem
@@ -147,26 +147,29 @@ def law_constants_digest(agent_config: Path | None = None) -> str:
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
 
-def controller_inputs(name: str, agent_config: Path | None = None) -> dict[str, str]:
+def controller_inputs(name: str, agent_config: Path | None = None,
+                      feedback_config: Path | None = None) -> dict[str, str]:
     """Files a controller reads, as {file name: sha256}: its tables or its config.
 
-    ``agent_config`` stands for ``config/agent.yaml`` (the agents' runs are keyed on its
-    bytes under the name ``agent.yaml``, so they are the shipped file's runs when the bytes
-    are the same)."""
+    ``agent_config`` and ``feedback_config`` stand for ``config/agent.yaml`` and
+    ``config/feedback.yaml`` (:func:`ftc_ros.registry.with_configs`); each is keyed under
+    the shipped file's name, so a copy with the same bytes gives the shipped file's runs. The
+    feedback laws are keyed on the constants they read from the agent config, not on its
+    bytes (an edit to the agents' part of it leaves the laws' runs as they are)."""
+    law_path = Path(feedback_config) if feedback_config is not None \
+        else config_path('feedback.yaml')
     if name in ('feedback', 'alinea'):
-        # the laws read C_b, eps0, v_f, w and rho_j from agent.yaml: its values, not its
-        # bytes (an edit to the agents' part of the file leaves the laws' runs as they are)
-        return {'feedback.yaml': file_digest(config_path('feedback.yaml')),
-                'agent.yaml (the laws\' constants)': law_constants_digest()}
+        return {'feedback.yaml': file_digest(law_path),
+                'agent.yaml (the laws\' constants)': law_constants_digest(agent_config)}
     if not name.startswith('ql_'):
         return {}
     agent_path = Path(agent_config) if agent_config is not None else config_path('agent.yaml')
     config = load_agent_config(agent_config)
     paths = [config.resolved_table_path()] if name == 'ql_coordinated' \
         else list(table_paths().values())
-    if config.fallback != 'none':
-        paths.append(config_path('feedback.yaml'))  # the law it falls back on
     digests = {p.name: file_digest(p) for p in paths if p.is_file()}
+    if config.fallback != 'none' and law_path.is_file():   # the law it falls back on
+        digests['feedback.yaml'] = file_digest(law_path)
     if agent_path.is_file():
         digests['agent.yaml'] = file_digest(agent_path)
     return dict(sorted(digests.items()))
@@ -365,6 +368,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
              scenarios_file: Path | None = None,
              backend: Backend | None = None,
              agent_config: Path | None = None,
+             feedback_config: Path | None = None,
              records: Sequence[Path] = ()) -> EvaluationResult:
     """Run ``specs`` (cache first), ``workers`` processes; never raises for a failed run.
 
@@ -381,10 +385,13 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
             driver model, scenarios); it is part of every run's key.
         backend: Where the runs go (:class:`ftc_ros.backends.Backend`); None: local
             processes.
-        agent_config: An ``agent.yaml`` for both agents instead of the shipped one (a
-            variant: another fallback, another upstream sign); part of their runs' keys.
-            With ``registry`` left None, the agents are built from it
-            (:func:`ftc_ros.registry.with_agent_config`).
+        agent_config: An ``agent.yaml`` instead of the shipped one, for both agents (a
+            variant: another fallback, another upstream sign) and the constants the
+            feedback laws read from it (another corridor's C_b); part of their runs' keys.
+        feedback_config: A ``feedback.yaml`` instead of the shipped one, for the feedback
+            law, ALINEA and the law the agents fall back on; part of their runs' keys.
+            With ``registry`` left None, the controllers are built from these two
+            (:func:`ftc_ros.registry.with_configs`).
         records: Read-only folders of records, read after ``cache_dir``
             (:func:`records_read`); a run found there is not run again, and nothing is
             written to them.
@@ -401,7 +408,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
             raise EvaluationError(f'--records {folder}: not a folder')
     try:
         if registry is None:
-            registry = CONTROLLERS if agent_config is None else with_agent_config(agent_config)
+            registry = with_configs(agent_config, feedback_config)
         book = load_scenarios(scenarios_file)
     except ConfigError as exc:
         raise EvaluationError(str(exc)) from exc
@@ -412,7 +419,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                              if (s.duration_s, s.warmup_s) == times})
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     common = common_digests(scenarios_file, book)
-    inputs = {c: controller_inputs(c, agent_config) for c in {s.controller for s in specs}}
+    inputs = {c: controller_inputs(c, agent_config, feedback_config)
+              for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
     started = time.monotonic()
     done: dict[int, dict] = {}
@@ -441,7 +449,8 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     def arrived(i: int, record: dict) -> None:
         if record.get('status') == 'ok':   # its controller's files, then the shared ones
             record = unchanged_files(record, inputs[specs[i].controller],
-                                     controller_inputs(record['controller'], agent_config))
+                                     controller_inputs(record['controller'], agent_config,
+                                                       feedback_config))
         if record.get('status') == 'ok':
             record = unchanged_files(record, common, common_digests(scenarios_file, book))
         done[i] = record

@@ -1,8 +1,9 @@
 """The freeway controllers by name, for the commands, the evaluation and the agent node.
 
 Each entry is a factory called once before a run starts: ``feedback`` and ``alinea`` read
-``config/feedback.yaml``, the Q-learning ones their shipped tables (docs/BASELINES.md,
-docs/AGENT.md). A new controller is registered here.
+``config/feedback.yaml`` (and C_b, eps0, v_f, w, rho_j from ``config/agent.yaml``), the
+Q-learning ones their shipped tables (docs/BASELINES.md, docs/AGENT.md);
+:func:`with_configs` gives them other config files. A new controller is registered here.
 """
 from __future__ import annotations
 
@@ -18,15 +19,16 @@ from .baselines.feedback_config import load_fallback, load_feedback_config
 from .baselines.uncoordinated import load_uncoordinated
 
 
-def load_coordinated(config_path=None) -> QLearningController:
+def load_coordinated(config_path=None, feedback_path=None) -> QLearningController:
     """The coordinated agent of ``config/agent.yaml`` (or ``config_path``) with its table,
-    and the feedback law to fall back on where ``agent.fallback`` says so.
+    and the feedback law of ``config/feedback.yaml`` (or ``feedback_path``) to fall back on
+    where ``agent.fallback`` says so.
 
     Raises:
         QTableError: The table is missing, corrupt, or made for another state spec.
         ConfigError: A malformed agent or feedback config.
     """
-    fallback = load_fallback(load_agent_config(config_path))
+    fallback = load_fallback(load_agent_config(config_path), feedback_path)
     return load_controller(config_path=config_path, coordinated=True, fallback=fallback)
 
 
@@ -34,12 +36,12 @@ def _ql_coordinated() -> Controller:
     return load_coordinated()
 
 
-def _feedback() -> Controller:
-    return FeedbackController(load_feedback_config())
+def _feedback(feedback_path=None, agent_path=None) -> Controller:
+    return FeedbackController(load_feedback_config(feedback_path, agent_path=agent_path))
 
 
-def _alinea() -> Controller:
-    return AlineaController(load_feedback_config())
+def _alinea(feedback_path=None, agent_path=None) -> Controller:
+    return AlineaController(load_feedback_config(feedback_path, agent_path=agent_path))
 
 
 #: Controller factories by name.
@@ -47,18 +49,34 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     'none': NoControl, 'feedback': _feedback, 'ql_uncoordinated': load_uncoordinated,
     'ql_coordinated': _ql_coordinated, 'alinea': _alinea}
 
-#: The controllers that an agent config (``--agent-config``) applies to.
+#: The Q-learning agents.
 AGENTS = ('ql_coordinated', 'ql_uncoordinated')
+#: The controllers that read config files (``--agent-config``, ``--feedback-config``): all
+#: but ``none``.
+CONFIGURED = ('feedback', 'alinea', *AGENTS)
 
 
-def with_agent_config(agent_config) -> dict[str, Callable[[], Controller]]:
-    """:data:`CONTROLLERS` with both agents read from ``agent_config`` (a path) instead of
-    ``config/agent.yaml`` (picklable factories, for worker processes).
+def with_configs(agent_config=None, feedback_config=None
+                 ) -> dict[str, Callable[[], Controller]]:
+    """:data:`CONTROLLERS` with their config files replaced (paths; None: the shipped one),
+    as picklable factories for worker processes:
+
+    * ``agent_config`` for ``config/agent.yaml``: both agents, and the constants the
+      feedback laws read from it (C_b, eps0, v_f, w, rho_j);
+    * ``feedback_config`` for ``config/feedback.yaml``: the feedback law, ALINEA and the law
+      the agents fall back on.
 
     Raises:
-        ConfigError: A malformed agent config.
+        ConfigError: A malformed agent or feedback config (read here, before any run).
     """
-    config = load_agent_config(agent_config)
-    return dict(CONTROLLERS, ql_coordinated=functools.partial(load_coordinated,
-                                                              str(agent_config)),
-                ql_uncoordinated=functools.partial(load_uncoordinated, None, config))
+    if agent_config is None and feedback_config is None:
+        return dict(CONTROLLERS)
+    agent = None if agent_config is None else str(agent_config)
+    law = None if feedback_config is None else str(feedback_config)
+    config = load_agent_config(agent)
+    load_feedback_config(law, agent_path=agent)
+    return dict(CONTROLLERS,
+                feedback=functools.partial(_feedback, law, agent),
+                alinea=functools.partial(_alinea, law, agent),
+                ql_coordinated=functools.partial(load_coordinated, agent, law),
+                ql_uncoordinated=functools.partial(load_uncoordinated, None, config, law))

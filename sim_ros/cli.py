@@ -14,7 +14,7 @@ import time
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_output_file, make_folder, write_text_atomic
-from ftc_ros.registry import AGENTS, CONTROLLERS, with_agent_config
+from ftc_ros.registry import CONFIGURED, CONTROLLERS, with_configs
 
 from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
@@ -53,8 +53,12 @@ def main(argv: list[str] | None = None) -> int:
                         'your own; docs/CORRIDOR.md)')
     p.add_argument('--json', type=Path, help='also write the metrics to this JSON file')
     p.add_argument('--agent-config', type=Path,
-                   help="ql_coordinated or ql_uncoordinated: an agent.yaml other than the "
-                        "shipped one (e.g. another upstream_vsl speed range)")
+                   help='an agent.yaml other than the shipped one: the agents\' (e.g. '
+                        'another upstream_vsl speed range), and the C_b, eps0, v_f, w and '
+                        'rho_j the feedback laws read from it')
+    p.add_argument('--feedback-config', type=Path,
+                   help='a feedback.yaml other than the shipped one: feedback\'s, alinea\'s '
+                        'and the law the agents fall back on (docs/BASELINES.md)')
     p.add_argument('--time-space', type=Path, metavar='DIR',
                    help='write the time-space diagram of each run (PNG) into DIR')
     p.add_argument('--cycle-log', type=Path, metavar='DIR',
@@ -73,12 +77,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.controller not in CONTROLLERS:
             raise ConfigError(f'--controller: unknown controller {args.controller!r}; '
                               f'known: {", ".join(CONTROLLERS)}')
-        if args.agent_config is not None and args.controller not in AGENTS:
-            raise ConfigError(f'--agent-config applies to the agents ({", ".join(AGENTS)}), '
-                              f'not to --controller {args.controller}')
+        for flag, value in (('--agent-config', args.agent_config),
+                            ('--feedback-config', args.feedback_config)):
+            if value is not None and args.controller not in CONFIGURED:
+                raise ConfigError(f'{flag} applies to {", ".join(CONFIGURED)}, not to '
+                                  f'--controller {args.controller}')
         try:
-            controllers = (CONTROLLERS if args.agent_config is None
-                           else with_agent_config(args.agent_config))
+            controllers = with_configs(args.agent_config, args.feedback_config)
             controller = controllers[args.controller]()
         except (ValueError, FileNotFoundError) as exc:  # a missing or mismatched Q-table
             raise ConfigError(f'--controller {args.controller}: {exc}') from exc

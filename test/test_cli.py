@@ -38,11 +38,24 @@ def test_broken_scenarios_file(tmp_path, capsys):
     assert f'{path}: scenarios.smoke: unknown key' in err and 'duraton_s' in err
 
 
-def test_an_agent_config_is_refused_for_a_controller_that_is_no_agent(capsys):
-    assert main(['--scenario', 'smoke', '--agent-config', str(config_path('agent.yaml'))]) == 2
-    assert capsys.readouterr().err == ('error: --agent-config applies to the agents '
-                                       '(ql_coordinated, ql_uncoordinated), not to '
+@pytest.mark.parametrize('flag, name', [('--agent-config', 'agent.yaml'),
+                                        ('--feedback-config', 'feedback.yaml')])
+def test_a_config_file_is_refused_for_no_control(capsys, flag, name):
+    assert main(['--scenario', 'smoke', flag, str(config_path(name))]) == 2
+    assert capsys.readouterr().err == (f'error: {flag} applies to feedback, alinea, '
+                                       'ql_coordinated, ql_uncoordinated, not to '
                                        '--controller none\n')
+
+
+def test_a_feedback_config_of_ones_own_runs_the_law_with_it(tmp_path, capsys):
+    shipped = config_path('feedback.yaml').read_text(encoding='utf-8')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(shipped.replace('critical_density_veh_km_lane: 28.1',
+                                   'critical_density_veh_km_lane: nope'), encoding='utf-8')
+    assert main(['--scenario', 'smoke', '--controller', 'feedback',
+                 '--feedback-config', str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and 'critical_density_veh_km_lane' in err
 
 
 @pytest.mark.parametrize('controller', ['none', 'ql_uncoordinated'])

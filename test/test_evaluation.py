@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from ftc_contracts.config import ConfigError
 from ftc_contracts.control import NoControl
 from helpers import Crashy, paper_agent_yaml
 from ftc_eval import report
@@ -106,11 +107,45 @@ def test_an_agent_config_variant_keys_both_agents_on_its_bytes_under_agent_yaml(
         varied = harness.controller_inputs(name, other)
         assert varied['agent.yaml'] != plain['agent.yaml'] and 'feedback.yaml' not in varied
     assert harness.controller_inputs('feedback', other) == harness.controller_inputs('feedback')
-    registry = harness.with_agent_config(other)
+    registry = harness.with_configs(other)
     assert registry['ql_coordinated']().fallback is None
     assert registry['ql_uncoordinated']().fallback is None
-    assert harness.with_agent_config(same)['ql_coordinated']().fallback is not None
+    assert harness.with_configs(same)['ql_coordinated']().fallback is not None
     assert registry['none'] is harness.CONTROLLERS['none']
+
+
+def test_a_feedback_config_variant_keys_and_drives_the_laws_and_the_agents_fallback(
+        tmp_path):
+    from ftc_contracts.config import config_path
+    from ftc_eval import harness
+    from helpers import agent_yaml
+    shipped = config_path('feedback.yaml').read_text(encoding='utf-8')
+    same, other = tmp_path / 'same.yaml', tmp_path / 'other.yaml'
+    same.write_text(shipped, encoding='utf-8')
+    other.write_text(shipped.replace('critical_density_veh_km_lane: 28.1',
+                                     'critical_density_veh_km_lane: 25.5'), encoding='utf-8')
+    for name in ('feedback', 'alinea', 'ql_coordinated', 'ql_uncoordinated'):
+        plain = harness.controller_inputs(name)
+        assert harness.controller_inputs(name, None, same) == plain  # the shipped runs
+        varied = harness.controller_inputs(name, None, other)
+        assert varied['feedback.yaml'] != plain['feedback.yaml']
+        assert {k: v for k, v in varied.items() if k != 'feedback.yaml'} == \
+            {k: v for k, v in plain.items() if k != 'feedback.yaml'}
+    registry = harness.with_configs(None, other)
+    assert registry['feedback']().config.critical_density_veh_km_lane == 25.5
+    assert registry['alinea']().config.critical_density_veh_km_lane == 25.5
+    assert registry['ql_coordinated']().fallback.config.critical_density_veh_km_lane == 25.5
+    assert registry['ql_uncoordinated']().fallback.config.critical_density_veh_km_lane == 25.5
+    assert harness.CONTROLLERS['feedback']().config.critical_density_veh_km_lane == 28.1
+    # the laws read the capacity drop of the agent config they are given
+    drop = agent_yaml(tmp_path / 'drop.yaml', agent=dict(capacity_drop_factor=0.08))
+    assert harness.with_configs(drop)['feedback']().config.capacity_drop_factor == 0.08
+    assert harness.controller_inputs('feedback', drop) != harness.controller_inputs('feedback')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(shipped.replace('critical_density_veh_km_lane: 28.1',
+                                   'critical_density_veh_km_lane: -1'), encoding='utf-8')
+    with pytest.raises(ConfigError, match=str(bad)):
+        harness.with_configs(None, bad)
 
 
 def test_a_broken_agent_config_variant_is_refused_before_any_run(tmp_path, capsys):

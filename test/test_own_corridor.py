@@ -179,3 +179,16 @@ def test_the_fundamental_diagram_of_ones_own_section_is_measured_on_its_lanes():
     # a 4-lane section of the shipped geometry: its critical point is the shipped section's
     # order (docs/BASELINES.md: 26.6-29.6 veh/km/lane at 2,023-2,062 veh/h/lane)
     assert 20 < density < 35 and 1700 < flow < 2300
+
+
+@pytest.mark.requires_sumo
+def test_train_agent_learns_on_the_single_section_of_ones_own_file(tmp_path, capsys):
+    from ftc_ros.agent.qtable_io import load_qtable
+    from ftc_ros.training.cli import main as train_agent
+    out = tmp_path / 'q.npz'
+    assert train_agent(['--scenarios-file', str(EXAMPLE), '--episodes', '1', '--workers', '1',
+                        '--out', str(out), '--no-progress']) == 0
+    assert 'train_agent: 1 episodes' in capsys.readouterr().out
+    loaded = load_qtable(out)
+    assert loaded.metadata['episodes'] == 1 and len(list(loaded.table.states())) > 0
+    assert 'one_section' in str(loaded.metadata.get('scenario'))

@@ -777,6 +777,28 @@ def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
     assert sim.result.metrics == expected
 
 
+def test_the_agent_node_runs_a_law_with_the_feedback_config_it_is_given(context, tmp_path):
+    from ftc_contracts.config import config_path
+    from ftc_ros.registry import CONTROLLERS, with_configs
+    from sim_ros.runner import run_scenario
+    other = tmp_path / 'feedback.yaml'       # a set-point at which ALINEA meters on smoke
+    other.write_text(config_path('feedback.yaml').read_text(encoding='utf-8').replace(
+        'occupancy_setpoint_percent: 14.3', 'occupancy_setpoint_percent: 3.0'),
+        encoding='utf-8')
+    expected = run_scenario(SCENARIO, SEED, with_configs(None, other)['alinea']()).metrics
+    assert expected != run_scenario(SCENARIO, SEED, CONTROLLERS['alinea']()).metrics
+    nodes = [planner_node(context),
+             agent_node(context, controller='alinea', feedback_config=str(other)),
+             sim_node(context, wait_for_subscribers=2)]
+    sim = nodes[-1]
+    ex = start(context, nodes)
+    spin_until(ex, lambda: sim.finished)
+    for n in nodes:
+        n.destroy_node()
+    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.result.metrics == expected
+
+
 def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):
     nodes = [planner_node(context), agent_node(context),
              sim_node(context, mode='free_running', real_time_factor=100.0)]

@@ -178,9 +178,11 @@ class UncoordinatedController:
                 Transition(prev_state, prev_actions[kind], r, state, available[kind]))
 
 
-def load_uncoordinated(directory: Path | None = None,
-                       config: AgentConfig | None = None) -> UncoordinatedController:
-    """A greedy controller from the three saved tables in ``directory`` (default: shipped).
+def load_uncoordinated(directory: Path | None = None, config: AgentConfig | None = None,
+                       feedback_path: Path | str | None = None) -> UncoordinatedController:
+    """A greedy controller from the three saved tables in ``directory`` (default: shipped),
+    with ``config`` (default: ``config/agent.yaml``) and the law to fall back on from
+    ``feedback_path`` (default: ``config/feedback.yaml``).
 
     Raises:
         FileNotFoundError: A table file is missing (the message names it).
@@ -195,4 +197,5 @@ def load_uncoordinated(directory: Path | None = None,
                                     "--uncoordinated')")
         loaded = load_qtable(path, expected_spec=config.spec())
         agents[kind] = QAgent(loaded.table, np.random.default_rng(0))
-    return UncoordinatedController(agents, config, fallback=load_fallback(config))
+    return UncoordinatedController(agents, config,
+                                   fallback=load_fallback(config, feedback_path))

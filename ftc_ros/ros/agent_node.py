@@ -32,7 +32,7 @@ from ..agent.controller import QLearningController, section_reward
 from ..agent.qlearning import QAgent
 from ..agent.qtable_io import QTableError, load_qtable, save_qtable
 from ..baselines.feedback_config import load_fallback
-from ..registry import CONTROLLERS
+from ..registry import CONTROLLERS, with_configs
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
 DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
@@ -43,7 +43,10 @@ PARAMETERS = (
                                      "agent, can learn), or any other name run_scenario "
                                      "knows (e.g. feedback, alinea, ql_uncoordinated)."),
     ('table_path', '', 'Q-table to load; empty: the table of agent.yaml (the shipped one).'),
-    ('agent_config', '', 'agent.yaml to read; empty: the shipped one.'),
+    ('agent_config', '', 'agent.yaml to read (the agents\', and the C_b, eps0, v_f, w and '
+                     'rho_j of the feedback laws); empty: the shipped one.'),
+    ('feedback_config', '', 'feedback.yaml to read (feedback, alinea, and the law the '
+                        'agents fall back on); empty: the shipped one.'),
     ('learning', False, 'Explore and update the table online (Q-learning controllers).'),
     ('explore', False, 'Explore (epsilon-greedy) without updating the table (learn from '
                        'the recorded bag afterwards).'),
@@ -64,6 +67,7 @@ class AgentNodeConfig:
     controller: str
     table_path: str
     agent_config: str
+    feedback_config: str
     learning: bool
     explore: bool
     save_path: str
@@ -108,14 +112,16 @@ def build_controller(c: AgentNodeConfig):
         agent = QAgent(table, np.random.default_rng(c.exploration_seed))
         return QLearningController(agent, config, learning=c.learning or c.explore,
                                    learn_online=c.learning,
-                                   fallback=load_fallback(config)), path
+                                   fallback=load_fallback(config, c.feedback_config or None)
+                                   ), path
     if c.learning or c.explore:
         raise ValueError(f'controller {c.controller!r} does not learn; set learning and '
                          'explore false')
     if c.controller not in CONTROLLERS:
         raise ValueError(f"parameter 'controller': unknown controller {c.controller!r}; "
                          f"known: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[c.controller](), None
+    controllers = with_configs(c.agent_config or None, c.feedback_config or None)
+    return controllers[c.controller](), None
 
 
 def reward_rows(readings: list[SectionReading], config: AgentConfig) -> list[dict]:

@@ -37,7 +37,7 @@ from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
-from ftc_ros.registry import CONTROLLERS
+from ftc_ros.registry import CONTROLLERS, with_configs
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
@@ -212,6 +212,8 @@ class BringupOptions:
         exploration_seed: Seed of the agent's exploration generator.
         table: Q-table for the agent; None: the shipped one.
         save_path: Where a learning agent saves its table.
+        agent_config: An ``agent.yaml`` for the agent node other than the shipped one.
+        feedback_config: A ``feedback.yaml`` for the agent node other than the shipped one.
         scenarios_file: A ``scenarios.yaml`` other than the shipped one.
         timeout_s: Wall-clock limit of the run, s.
         log_dir: Folder of the nodes' logs; None: a temporary folder.
@@ -229,6 +231,8 @@ class BringupOptions:
     exploration_seed: int = 0
     table: Path | None = None
     save_path: Path | None = None
+    agent_config: Path | None = None
+    feedback_config: Path | None = None
     scenarios_file: Path | None = None
     timeout_s: float = 3600.0
     log_dir: Path | None = None
@@ -264,6 +268,7 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
             load_qtable(o.table)
         except (QTableError, FileNotFoundError) as exc:
             raise ConfigError(f'--table {exc}') from None
+    with_configs(o.agent_config, o.feedback_config)   # a malformed one: before any node
     own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
     result_file = log_dir / 'result.json'
@@ -287,6 +292,9 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
         agent.append(('table_path', str(o.table)))
     if o.save_path:
         agent.append(('save_path', str(o.save_path)))
+    for name, value in (('agent_config', o.agent_config), ('feedback_config', o.feedback_config)):
+        if value:
+            agent.append((name, str(Path(value).resolve())))
     # each node holds its answers until every listener of its topics has matched (a
     # subscriber that matches late loses what was published before)
     recorders = 1 if record else 0
@@ -370,6 +378,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--learning', action='store_true', help='the agent learns online')
     p.add_argument('--table', type=Path, help='Q-table for the agent (default: shipped)')
     p.add_argument('--save-path', type=Path, help="the learning agent's table")
+    p.add_argument('--agent-config', type=Path,
+                   help='an agent.yaml for the agent node (default: shipped)')
+    p.add_argument('--feedback-config', type=Path,
+                   help='a feedback.yaml for the agent node (default: shipped)')
     p.add_argument('--scenarios-file', type=Path,
                    help='a scenarios.yaml of your own (with its networks_file: a corridor of '
                         'your own; docs/CORRIDOR.md)')
@@ -383,6 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = bring_up(args.scenario, args.seed, BringupOptions(
             record=args.record, storage=args.storage, controller=args.controller,
             learning=args.learning, table=args.table, save_path=args.save_path,
+            agent_config=args.agent_config, feedback_config=args.feedback_config,
             scenarios_file=args.scenarios_file, timeout_s=args.timeout, log_dir=args.log_dir,
             respawn=() if args.no_respawn else BringupOptions.respawn))
     except (ConfigError, RuntimeError) as exc:

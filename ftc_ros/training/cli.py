@@ -48,6 +48,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="training scenario of scenarios.yaml (default: the config's "
                              "training.scenario, the single section; corridor_training "
                              "learns on the corridor, every section updating the one table)")
+    parser.add_argument('--scenarios-file', type=Path, default=None,
+                        help='a scenarios.yaml of your own to take --scenario from (with its '
+                             'networks_file: a corridor of your own; docs/CORRIDOR.md)')
     parser.add_argument('--save-every', type=int, default=1, metavar='N',
                         help='save the table after every N batches and after the last '
                              '(default 1; a killed run resumes from the last save)')
@@ -83,11 +86,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = args.out or args.resume or _not_shipped(config.resolved_table_path())
         check_output_file(out, f'--out {out}')                       # before any episode
         lock = hold_file(out, '--out', 'another train_agent')
+        book = load_scenarios(args.scenarios_file)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress,
-                                  scenario=_scenario(args.scenario), backend=backend,
-                                  save_every=args.save_every)
+                                  scenario=book.get(args.scenario or config.scenario),
+                                  book=book, backend=backend, save_every=args.save_every)
         with lock:
             result = train(config, options, table=table, episodes_done=done, prior=prior)
     except (ConfigError, QTableError, FileNotFoundError, ValueError,
@@ -109,11 +113,6 @@ def _given(value: int | None, default: int) -> int:
     """A command-line count, the config's where it is not given (0 stays 0, and
     ``TrainingOptions`` refuses it)."""
     return default if value is None else value
-
-
-def _scenario(name: str | None):
-    """The scenario ``--scenario`` names (None: the config's)."""
-    return None if name is None else load_scenarios().get(name)
 
 
 def _not_shipped(default: Path) -> Path:
@@ -142,10 +141,12 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         locks = [hold_file(path, '--out', 'another train_agent')
                  for path in table_paths(out).values()]
         seed = config.seed if args.seed is None else int(args.seed)
+        book = load_scenarios(args.scenarios_file)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress, backend=backend,
-                                  save_every=args.save_every)
+                                  scenario=book.get(args.scenario or config.scenario),
+                                  book=book, save_every=args.save_every)
         with contextlib.ExitStack() as held:
             for lock in locks:
                 held.enter_context(lock)

@@ -6,6 +6,7 @@
 #
 #   run_scenario --scenarios-file config/examples/own_corridor/scenarios.yaml \
 #       --scenario quick --controller feedback
+#   train_agent --scenarios-file config/examples/own_corridor/scenarios.yaml --out q.npz
 #   evaluate --scenarios-file config/examples/own_corridor/scenarios.yaml \
 #       --scenario peak --scenario peak_incident --controller none \
 #       --controller feedback --controller alinea --seeds 1-3
@@ -105,3 +106,13 @@ scenarios:
     demand_factor: 1.0
     duration_s: 600
     warmup_s: 120
+  training:
+    description: Offline training episode on the example's single section (train_agent
+      --scenarios-file this file); an incident with probability 0.2 after the warm-up,
+      the demand level drawn per episode.
+    network: one_section
+    demand_source: {file: demand.yaml}
+    demand_factor: [0.8, 1.0, 1.2, 1.4, 1.6]
+    duration_s: 1800
+    warmup_s: 300
+    incident: {start_s: 300, end_s: 1500, probability: 0.2}
