@@ -29,6 +29,7 @@ from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_folder, hold_file, make_folder, write_text_atomic
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
+from ftc_ros.registry import add_config_arguments
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import SEED_LIMIT
 
@@ -117,13 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help='a scenarios.yaml to use instead of the shipped one (e.g. another '
                         'driver model, or a corridor of your own with its networks_file); '
                         'its runs are cached under their own keys')
-    p.add_argument('--agent-config', type=Path, default=None,
-                   help='an agent.yaml instead of the shipped one, for both agents (e.g. '
-                        'another fallback or upstream sign) and the C_b, eps0, v_f, w and '
-                        'rho_j the feedback laws read from it; cached under its own bytes')
-    p.add_argument('--feedback-config', type=Path, default=None,
-                   help='a feedback.yaml instead of the shipped one, for feedback, alinea '
-                        'and the law the agents fall back on; cached under its own bytes')
+    add_config_arguments(p, '; cached under its own bytes')
     backends.add_arguments(p)
     args = p.parse_args(argv)
     command = 'evaluate ' + shlex.join(argv if argv is not None else sys.argv[1:])

@@ -7,8 +7,10 @@ Q-learning ones their shipped tables (docs/BASELINES.md, docs/AGENT.md);
 """
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
 import functools
+from pathlib import Path
 
 from ftc_contracts.control import Controller, NoControl
 
@@ -80,3 +82,15 @@ def with_configs(agent_config=None, feedback_config=None
                 alinea=functools.partial(_alinea, law, agent),
                 ql_coordinated=functools.partial(load_coordinated, agent, law),
                 ql_uncoordinated=functools.partial(load_uncoordinated, None, config, law))
+
+
+def add_config_arguments(parser: argparse.ArgumentParser, note: str = '') -> None:
+    """``--agent-config`` and ``--feedback-config``, the files :func:`with_configs` takes
+    (``note`` ends each help text, e.g. how the runs are cached)."""
+    parser.add_argument('--agent-config', type=Path, default=None,
+                        help='an agent.yaml instead of the shipped one: the agents\' (e.g. '
+                             'another fallback or upstream sign), and the C_b, eps0, v_f, w '
+                             f'and rho_j the feedback laws read from it{note}')
+    parser.add_argument('--feedback-config', type=Path, default=None,
+                        help='a feedback.yaml instead of the shipped one: feedback\'s, '
+                             f'alinea\'s and the law the agents fall back on{note}')

@@ -14,7 +14,7 @@ import time
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_output_file, make_folder, write_text_atomic
-from ftc_ros.registry import CONFIGURED, CONTROLLERS, with_configs
+from ftc_ros.registry import CONFIGURED, CONTROLLERS, add_config_arguments, with_configs
 
 from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
@@ -52,13 +52,7 @@ def main(argv: list[str] | None = None) -> int:
                    help='a scenarios.yaml of your own (with its networks_file: a corridor of '
                         'your own; docs/CORRIDOR.md)')
     p.add_argument('--json', type=Path, help='also write the metrics to this JSON file')
-    p.add_argument('--agent-config', type=Path,
-                   help='an agent.yaml other than the shipped one: the agents\' (e.g. '
-                        'another upstream_vsl speed range), and the C_b, eps0, v_f, w and '
-                        'rho_j the feedback laws read from it')
-    p.add_argument('--feedback-config', type=Path,
-                   help='a feedback.yaml other than the shipped one: feedback\'s, alinea\'s '
-                        'and the law the agents fall back on (docs/BASELINES.md)')
+    add_config_arguments(p)
     p.add_argument('--time-space', type=Path, metavar='DIR',
                    help='write the time-space diagram of each run (PNG) into DIR')
     p.add_argument('--cycle-log', type=Path, metavar='DIR',

@@ -766,7 +766,13 @@ def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
     from ftc_ros.registry import CONTROLLERS
     from sim_ros.runner import run_scenario
     expected = run_scenario(SCENARIO, SEED, CONTROLLERS[name]()).metrics
-    nodes = [planner_node(context), agent_node(context, controller=name),
+    assert hosted_run(context, controller=name) == expected
+
+
+def hosted_run(context, **agent):
+    """The metrics of the smoke run with the agent node on parameters ``agent``, in
+    lockstep with the planner and the simulator (no fail-safe cycle, no rejected command)."""
+    nodes = [planner_node(context), agent_node(context, **agent),
              sim_node(context, wait_for_subscribers=2)]
     sim = nodes[-1]
     ex = start(context, nodes)
@@ -774,7 +780,7 @@ def test_the_agent_node_hosts_the_baselines_in_lockstep(context, name):
     for n in nodes:
         n.destroy_node()
     assert sim.failsafe_cycles == 0 and sim.rejected == 0
-    assert sim.result.metrics == expected
+    return sim.result.metrics
 
 
 def test_the_agent_node_runs_a_law_with_the_feedback_config_it_is_given(context, tmp_path):
@@ -787,16 +793,7 @@ def test_the_agent_node_runs_a_law_with_the_feedback_config_it_is_given(context,
         encoding='utf-8')
     expected = run_scenario(SCENARIO, SEED, with_configs(None, other)['alinea']()).metrics
     assert expected != run_scenario(SCENARIO, SEED, CONTROLLERS['alinea']()).metrics
-    nodes = [planner_node(context),
-             agent_node(context, controller='alinea', feedback_config=str(other)),
-             sim_node(context, wait_for_subscribers=2)]
-    sim = nodes[-1]
-    ex = start(context, nodes)
-    spin_until(ex, lambda: sim.finished)
-    for n in nodes:
-        n.destroy_node()
-    assert sim.failsafe_cycles == 0 and sim.rejected == 0
-    assert sim.result.metrics == expected
+    assert hosted_run(context, controller='alinea', feedback_config=str(other)) == expected
 
 
 def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):

@@ -37,7 +37,7 @@ from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
-from ftc_ros.registry import CONTROLLERS, with_configs
+from ftc_ros.registry import CONTROLLERS, add_config_arguments, with_configs
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
@@ -378,10 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--learning', action='store_true', help='the agent learns online')
     p.add_argument('--table', type=Path, help='Q-table for the agent (default: shipped)')
     p.add_argument('--save-path', type=Path, help="the learning agent's table")
-    p.add_argument('--agent-config', type=Path,
-                   help='an agent.yaml for the agent node (default: shipped)')
-    p.add_argument('--feedback-config', type=Path,
-                   help='a feedback.yaml for the agent node (default: shipped)')
+    add_config_arguments(p, ' (the agent node\'s)')
     p.add_argument('--scenarios-file', type=Path,
                    help='a scenarios.yaml of your own (with its networks_file: a corridor of '
                         'your own; docs/CORRIDOR.md)')
