@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 from pathlib import Path
 import sys
@@ -24,6 +25,17 @@ from .runner import RunHooks, RunSetup, run
 from .scenario import load_scenarios, realise
 from .sumo_seam import SimulationError, seed_problem
 from .time_space import plot_time_space
+
+
+def run_label(scenario: str, controller: str, *configs: Path | None) -> str:
+    """``scenario_controller``, and for each config file given its name and the start of its
+    sha256 (``A-1f2e3d4c``): the output files of runs on other configs never share a name."""
+    parts = [scenario, controller]
+    for path in configs:
+        if path is not None:
+            digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:8]
+            parts.append(f'{Path(path).stem}-{digest}')
+    return '_'.join(parts)
 
 
 def _progress_bar(total: float, label: str):
@@ -88,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
                        if d is not None]:
             make_folder(folder, f'{folder}: the output folder')
         net = load_network(scenario.network, path=book.networks_file)
+        label = run_label(scenario.name, args.controller, args.agent_config,
+                          args.feedback_config)
         rows, out = [], []
         for seed in args.seed or [1]:
             plan = realise(scenario, seed)
@@ -95,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             log = None
             if args.sumo_log is not None:
-                log = args.sumo_log / f'sumo_{scenario.name}_{args.controller}_s{seed}.log'
+                log = args.sumo_log / f'sumo_{label}_s{seed}.log'
             cycles = CycleLog() if args.cycle_log is not None else None
             result = run(RunSetup(plan, book, net=net, sumo_log_file=log), controller,
                          RunHooks(progress=update,
@@ -117,12 +131,12 @@ def main(argv: list[str] | None = None) -> int:
                   f'{result.pending_at_end} waiting to enter at the end', file=sys.stderr)
             if cycles is not None:
                 csv_path = cycles.write_csv(
-                    args.cycle_log / f'cycles_{scenario.name}_{args.controller}_s{seed}.csv')
+                    args.cycle_log / f'cycles_{label}_s{seed}.csv')
                 print(f'# control cycles: {csv_path}', file=sys.stderr)
             if args.time_space is not None:
                 png = plot_time_space(
                     result.speed_field,
-                    args.time_space / f'time_space_{scenario.name}_{args.controller}_s{seed}.png',
+                    args.time_space / f'time_space_{label}_s{seed}.png',
                     f'{scenario.name}, {args.controller}, seed {seed}',
                     incident_min=(plan.incident.start_s / 60, plan.incident.end_s / 60)
                     if plan.incident else None, demand_end_min=scenario.duration_s / 60)

@@ -1,5 +1,6 @@
 """The run_scenario and build_networks command lines."""
 import csv
+import hashlib
 import json
 
 import pytest
@@ -210,3 +211,18 @@ def test_the_time_space_field_is_free_flow_in_smoke_and_slow_at_a_closed_lane(tm
     assert max(speeds('s1_dec', range(5, 8))) < 40            # grown back upstream
     assert min(speeds('s1_down', range(4, 8))) > 70           # free past the incident
     assert min(speeds('s1_mid_a', range(1, 2))) > 80          # before the closure
+
+
+def test_runs_on_other_config_files_write_outputs_of_their_own_names(tmp_path):
+    shipped = config_path('feedback.yaml').read_text(encoding='utf-8')
+    low = tmp_path / 'low.yaml'
+    low.write_text(shipped.replace('occupancy_setpoint_percent: 14.3',
+                                   'occupancy_setpoint_percent: 3.0'), encoding='utf-8')
+    logs = tmp_path / 'cycles'
+    for extra in ([], ['--feedback-config', str(low)]):
+        assert main(['--scenario', 'smoke', '--controller', 'alinea', '--seed', '3',
+                     '--cycle-log', str(logs)] + extra) == 0
+    digest = hashlib.sha256(low.read_bytes()).hexdigest()[:8]
+    names = sorted(p.name for p in logs.iterdir())
+    assert names == [f'cycles_smoke_alinea_low-{digest}_s3.csv', 'cycles_smoke_alinea_s3.csv']
+    assert (logs / names[0]).read_text() != (logs / names[1]).read_text()   # it metered
