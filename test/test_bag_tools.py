@@ -163,3 +163,14 @@ def test_a_bag_given_twice_is_reported_once_by_the_cli(tmp_path, capsys):
     learn_main([str(bag), str(bag), '--out', str(tmp_path / 'q.npz')])
     captured = capsys.readouterr()   # a bag's error on stderr, the report on stdout
     assert 'given more than once' in captured.err and 'ERROR' not in captured.out
+
+
+def test_analyse_bag_puts_its_plots_beside_the_bag_folder_given_a_file_in_it(tmp_path):
+    from ftc_ros.ros.bag_tools import default_plot_folder
+    bag = write_bag(tmp_path / 'run')
+    storage = next(p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
+    assert default_plot_folder(bag) == tmp_path / 'run_plots'
+    assert default_plot_folder(storage) == tmp_path / 'run_plots'
+    alone = tmp_path / 'alone.mcap'
+    alone.write_bytes(storage.read_bytes())           # a storage file with no bag folder
+    assert default_plot_folder(alone) == tmp_path / 'alone.mcap_plots'

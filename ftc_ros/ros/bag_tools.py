@@ -169,15 +169,24 @@ def speed_field_of(run: BagRun) -> SpeedField | None:
                       tuple(first[e]['length_m'] for e in edges), bin_s, speeds)
 
 
+def default_plot_folder(bag: Path) -> Path:
+    """``<bag>_plots`` beside the bag folder, also when ``bag`` names a storage file inside it
+    (``run/run_0.mcap`` gives ``run_plots``, not a folder inside the bag)."""
+    bag = Path(bag)
+    if bag.is_file() and (bag.parent / 'metadata.yaml').is_file():
+        bag = bag.parent
+    return bag.with_name(bag.name + '_plots')
+
+
 def analyse_main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog='analyse_bag', description="Offline analysis of a recorded run: the paper's "
         'metrics, and PNG plots over time with the time-space diagram of the freeway.')
     p.add_argument('bag', type=Path)
     p.add_argument('--out', type=Path, help='folder for the PNG plots (default: '
-                                            '<bag>_plots)')
+                                            '<bag>_plots beside the bag folder)')
     args = p.parse_args(argv)
-    out = args.out or args.bag.with_name(args.bag.name + '_plots')
+    out = args.out or default_plot_folder(args.bag)
     try:
         run = read_bag(args.bag)
     except BagError as exc:
