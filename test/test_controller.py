@@ -651,12 +651,24 @@ def test_the_shipped_agent_runs_the_feedback_law_over_an_incident_in_a_real_run(
     assert len(limited) >= 5
 
 
-def test_a_relative_table_path_that_is_missing_says_where_it_was_looked_for(tmp_path):
+def test_a_relative_table_path_that_is_missing_says_where_it_was_looked_for(tmp_path,
+                                                                          capsys):
     # a user's agent.yaml with `table_path: runs/t1.npz` is read in the package folder
     from ftc_ros.agent.controller import load_controller
     mine = tmp_path / 'agent.yaml'
     mine.write_text(config_path('agent.yaml').read_text().replace(
         'table_path: data/qtable.npz', 'table_path: runs/t1.npz'))
-    with pytest.raises(FileNotFoundError, match=r"training.table_path 'runs/t1.npz' is "
-                                                r'relative, so it is read in the package'):
+    says = r"training.table_path 'runs/t1.npz' is relative, so it is read in the package"
+    with pytest.raises(FileNotFoundError, match=says):
         load_controller(config_path=mine)
+    # every reader of the config's table says so: learn_from_bags, inspect_table, the node
+    from ftc_ros.ros.bags import learn_from_bags
+    with pytest.raises(FileNotFoundError, match=says):
+        learn_from_bags([tmp_path / 'nobag'], tmp_path / 'q.npz', config_path=mine)
+    from ftc_ros.training.cli import inspect_main
+    assert inspect_main(['--config', str(mine)]) == 2
+    assert 'relative, so it is read in the package' in capsys.readouterr().err
+    from ftc_ros.ros.agent_node import AgentNodeConfig, PARAMETERS, build_controller
+    node = AgentNodeConfig(**dict({k: v for k, v, _ in PARAMETERS}, agent_config=str(mine)))
+    with pytest.raises(FileNotFoundError, match=says):
+        build_controller(node)

@@ -374,9 +374,24 @@ def load_controller(table_path=None, config_path=None, *, coordinated: bool | No
     config = load_agent_config(config_path)
     if coordinated is not None:
         config = dataclasses.replace(config, coordinated=coordinated)
+    loaded = load_config_table(config, table_path)
+    return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config,
+                               fallback=fallback)
+
+
+def load_config_table(config: AgentConfig, table_path=None, *, check_spec: bool = True):
+    """The Q-table ``table_path``, or the agent config's (``training.table_path``, a relative
+    one read in the package folder), checked against the config's state spec unless
+    ``check_spec`` is False.
+
+    Raises:
+        FileNotFoundError: No such file; for the config's relative path, the message says
+            where it was read.
+        QTableError: The table is corrupt or made for another state spec.
+    """
     path = table_path or config.resolved_table_path()
     try:
-        loaded = load_qtable(path, expected_spec=config.spec())
+        return load_qtable(path, expected_spec=config.spec() if check_spec else None)
     except FileNotFoundError as exc:
         if table_path or Path(config.table_path).is_absolute():
             raise
@@ -385,5 +400,3 @@ def load_controller(table_path=None, config_path=None, *, coordinated: bool | No
             f"{exc} (the agent config's training.table_path {config.table_path!r} is "
             f'relative, so it is read in the package folder {package}; give an absolute '
             'path)') from None
-    return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config,
-                               fallback=fallback)

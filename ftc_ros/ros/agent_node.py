@@ -28,9 +28,9 @@ from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers
                                     subscribe, usage)
 
 from ..agent.config import AgentConfig, load_agent_config
-from ..agent.controller import QLearningController, section_reward
+from ..agent.controller import QLearningController, load_config_table, section_reward
 from ..agent.qlearning import QAgent
-from ..agent.qtable_io import QTableError, load_qtable, save_qtable
+from ..agent.qtable_io import QTableError, save_qtable
 from ..baselines.feedback_config import load_fallback
 from ..registry import CONTROLLERS, with_configs
 
@@ -105,10 +105,11 @@ def build_controller(c: AgentNodeConfig):
     if c.controller in QL_CONTROLLERS:
         config = dataclasses.replace(load_agent_config(c.agent_config or None),
                                      coordinated=True)
-        path = Path(c.table_path) if c.table_path else config.resolved_table_path()
+        path = Path(c.table_path) if c.table_path else None
         if c.learning and c.resolved_save_path().exists():
             path = c.resolved_save_path()  # resume from the last saved table
-        table = load_qtable(path, expected_spec=config.spec()).table
+        table = load_config_table(config, path).table
+        path = path or config.resolved_table_path()
         agent = QAgent(table, np.random.default_rng(c.exploration_seed))
         return QLearningController(agent, config, learning=c.learning or c.explore,
                                    learn_online=c.learning,

@@ -19,10 +19,10 @@ from ftc_contracts.files import hold_file
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_ros.agent.config import load_agent_config
-from ftc_ros.agent.controller import build_observation, section_reward
+from ftc_ros.agent.controller import build_observation, load_config_table, section_reward
 from ftc_ros.agent.mdp import ObservationError, action_index, available_actions
 from ftc_ros.agent.qlearning import QAgent, Transition
-from ftc_ros.agent.qtable_io import load_qtable, save_qtable
+from ftc_ros.agent.qtable_io import save_qtable
 
 
 class BagError(ValueError):
@@ -261,8 +261,8 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
     import numpy as np
 
     config = load_agent_config(config_path)
+    loaded = load_config_table(config, Path(table_path) if table_path else None)
     src = Path(table_path) if table_path else config.resolved_table_path()
-    loaded = load_qtable(src, expected_spec=config.spec())
     agent = QAgent(loaded.table, np.random.default_rng(0))
     report = dict(table_in=str(src), bags=[], used=0, skipped=0)
     seen = set()

@@ -22,6 +22,7 @@ from sim_ros.sumo_seam import seed_problem
 
 from .. import backends
 from ..agent.config import load_agent_config
+from ..agent.controller import load_config_table
 from ..agent.qtable_io import QTableError, load_qtable
 from ..agent.table_report import format_summary, summarise
 from ..baselines.uncoordinated import DATA_DIR, table_paths
@@ -178,8 +179,9 @@ def inspect_main(argv: Sequence[str] | None = None) -> int:
                         help='agent.yaml whose table_path is the default (default shipped)')
     args = parser.parse_args(argv)
     try:
-        path = args.table or load_agent_config(args.config).resolved_table_path()
-        loaded = load_qtable(path)
+        config = load_agent_config(args.config)
+        loaded = load_config_table(config, args.table, check_spec=False)
+        path = args.table or config.resolved_table_path()
     except (ConfigError, QTableError, FileNotFoundError) as exc:
         print(f'inspect_table: {exc}', file=sys.stderr)
         return 2
