@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
+import re
 
 import numpy as np
 
@@ -156,7 +158,7 @@ def _read_vehicle(s: Section) -> VehicleModel:
         sigma=s.number('sigma', min=0, max=1), tau=s.number('tau', min=0.1),
         length=s.number('length', min=1), min_gap=s.number('min_gap', min=0),
         action_step_length_s=s.number('action_step_length_s', min=0.1, max=2),
-        speed_factor=s.string('speed_factor'), emission_class=s.string('emission_class'),
+        speed_factor=_speed_factor(s), emission_class=s.string('emission_class'),
         lane_change_model=s.string('lane_change_model', choices=('LC2013',)),
         lc_strategic=s.number('lc_strategic', min=0),
         lc_cooperative=s.number('lc_cooperative', min=0, max=1),
@@ -167,6 +169,39 @@ def _read_vehicle(s: Section) -> VehicleModel:
         if 'startup_delay_s' in s else None,
         queue_memory=_read_queue_memory(s.section('queue_memory'))
         if 'queue_memory' in s else None)
+
+
+#: ``vehicle.speed_factor``: SUMO's ``speedFactor``, a number or a normal distribution
+#: ``norm(mean,dev)`` / ``normc(mean,dev,min,max)`` (mean, min, max > 0; dev >= 0).
+_SPEED_FACTOR_FORMS = {'norm': 2, 'normc': 4}
+
+
+def _speed_factor(s: Section) -> str:
+    """``vehicle.speed_factor``, checked (SUMO reads a malformed one without a word)."""
+    raw = s.raw('speed_factor')
+    text = repr(float(raw)) if isinstance(raw, (int, float)) and not isinstance(raw, bool) \
+        else s.string('speed_factor')
+    compact = text.replace(' ', '')
+    usage = ("expected a number > 0, 'norm(mean,dev)' or 'normc(mean,dev,min,max)' "
+             f"(SUMO's speedFactor), got {text!r}")
+    try:
+        value = float(compact)
+    except ValueError:
+        value = None
+    if value is not None:
+        if not (math.isfinite(value) and value > 0):
+            raise s.error(usage, 'speed_factor')
+        return text
+    m = re.fullmatch(r'(normc?)\((.*)\)', compact)
+    try:
+        params = [float(x) for x in m.group(2).split(',')] if m else []
+    except ValueError:
+        params = []
+    if not m or len(params) != _SPEED_FACTOR_FORMS[m.group(1)] \
+            or not all(math.isfinite(x) for x in params) or params[0] <= 0 or params[1] < 0 \
+            or (len(params) == 4 and not 0 < params[2] <= params[0] <= params[3]):
+        raise s.error(usage, 'speed_factor')
+    return text
 
 
 def check_vehicle_fields(base: VehicleModel, changes: dict, what: str) -> None:

@@ -61,3 +61,25 @@ def test_corridor_scenarios_are_40_minutes_with_10_minute_warmup(book):
     for name in ('moderate', 'moderate_incident', 'high', 'high_recurrent', 'high_incident'):
         sc = book.get(name)
         assert (sc.network, sc.duration_s, sc.warmup_s) == ('corridor', 2400, 600)
+
+
+@pytest.mark.parametrize('value, ok', [
+    ('"normc(1,0.1,0.2,2)"', True), ('"norm(1, 0.1)"', True), ('1.1', True), ('"0.9"', True),
+    ('"normc(1,0.1"', False), ('"normc(1,0.1,2,0.2)"', False), ('"norm(1,-0.1)"', False),
+    ('"lognorm(1,2)"', False), ('"abc"', False), ('0', False), ('"nan"', False),
+    ('true', False)])
+def test_a_speed_factor_sumo_would_misread_is_refused_naming_the_key(tmp_path, value, ok):
+    # SUMO reads 'normc(1,0.1' without a word, and runs on something else
+    from ftc_contracts.config import ConfigError, config_path
+    from sim_ros.scenario import check_vehicle_fields, load_scenarios
+    path = tmp_path / 'scenarios.yaml'
+    path.write_text(config_path('scenarios.yaml').read_text().replace(
+        'speed_factor: "normc(1,0.1,0.2,2)"', f'speed_factor: {value}'))
+    if ok:
+        load_scenarios(path)
+        return
+    with pytest.raises(ConfigError, match=f'{path}: vehicle.speed_factor: '):
+        load_scenarios(path)
+    base = load_scenarios().settings.vehicle
+    with pytest.raises(ConfigError, match='--vehicle: vehicle.speed_factor: '):
+        check_vehicle_fields(base, {'speed_factor': value.strip('"')}, '--vehicle')
