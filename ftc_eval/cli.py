@@ -138,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         book = load_scenarios(args.scenarios_file)
         missing = [s for s in scenarios if s not in book.scenarios]
         if missing and not args.scenario:
-            raise ConfigError(f'{book.path}: has not the default scenarios '
+            raise ConfigError(f'{book.path}: does not have the default scenarios '
                               f'({", ".join(missing)}); give --scenario (its scenarios: '
                               f'{", ".join(book.scenarios)})')
         check_times(args.duration_override, args.warmup_override,

@@ -47,6 +47,8 @@ from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
 from ftc_ros.baselines.feedback_config import law_constants
 from ftc_ros.baselines.uncoordinated import table_paths
 from ftc_ros.registry import CONTROLLERS, with_configs
+from sim_ros.demand import check_table_covers
+from sim_ros.network.spec import load_network_spec
 from sim_ros.runner import RunSetup, run
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import seed_problem
@@ -237,13 +239,27 @@ def common_digests(scenarios_file: Path | None = None, book=None) -> dict[str, s
     return {n: file_digest(p) for n, p in paths.items() if p.is_file()}
 
 
+def source_files(book, scenario: str) -> dict[str, str]:
+    """The files of ``scenario``'s demand source (a demand file, field data), as {path:
+    sha256}; {} for the shipped demand table (in :func:`common_digests`)."""
+    source = book.demand_sources.get(scenario)
+    if source is None:
+        return {}
+    files = [source.file, *source.pems, source.mapping, source.counts, source.base]
+    return {str(p): file_digest(p) if p.is_file() else 'missing' for p in files
+            if p is not None}
+
+
 def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
                  registry: Mapping[str, Callable]) -> None:
     """Raise :class:`EvaluationError` for an unknown scenario/controller or a factory that
     fails (a missing Q-table, a bad config), before any run."""
     for name in scenarios:
         try:
-            book.get(name)
+            scenario = book.get(name)
+            # its demand against its network: a missing row, a flow for a ramp it has not
+            check_table_covers(RunSetup(realise(scenario, 1), book).demand_table(),
+                               load_network_spec(scenario.network, book.networks_file))
         except (KeyError, ValueError) as exc:
             raise EvaluationError(f'--scenario {name}: {exc}') from exc
     for name in controllers:
@@ -419,6 +435,7 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                              if (s.duration_s, s.warmup_s) == times})
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     common = common_digests(scenarios_file, book)
+    sources = {name: source_files(book, name) for name in {s.scenario for s in specs}}
     inputs = {c: controller_inputs(c, agent_config, feedback_config)
               for c in {s.controller for s in specs}}
     keys = [run_key(s, book, inputs[s.controller], common) for s in specs]
@@ -453,6 +470,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
                                                        feedback_config))
         if record.get('status') == 'ok':
             record = unchanged_files(record, common, common_digests(scenarios_file, book))
+        if record.get('status') == 'ok':     # a scenario's own demand file or field data
+            record = unchanged_files(record, sources[specs[i].scenario],
+                                     source_files(book, specs[i].scenario))
         done[i] = record
         if record.get('status') == 'ok':
             cache_write(cache_dir, record)

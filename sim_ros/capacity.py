@@ -178,7 +178,6 @@ class BedOptions:
     networks_file: Path | None = None
 
 
-
 def bed_spec(network: str = BED_NETWORK, networks_file: Path | None = None, *,
              incident: bool = False):
     """The spec of a bed network: one freeway section with an on-ramp (and, for the

@@ -498,6 +498,15 @@ def check_table_covers(table: DemandTable, spec: NetworkSpec) -> None:
                               f'section {i}')
         if i not in table.terminals:
             raise ConfigError(f'{table.source}: ramp_terminal: no entry for intersection {i}')
+        given = table.terminals[i]
+        for point in ('eastbound', 'westbound'):
+            if not s.onramp and 'onramp' in given.get(point, {}):
+                raise ConfigError(f'{table.source}: ramp_terminal: intersection {i}: '
+                                  f'{point}.onramp: section {i} has no on-ramp in network '
+                                  f'{spec.name!r} (its flow would vanish)')
+        if not s.offramp and given.get('offramp'):
+            raise ConfigError(f'{table.source}: ramp_terminal: intersection {i}: offramp: '
+                              f'section {i} has no off-ramp in network {spec.name!r}')
     if table.profile is not None:
         for ramp, series in (('onramp', table.profile.onramps),
                              ('offramp', table.profile.offramps)):

@@ -24,7 +24,7 @@ import numpy as np
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 
 from .field_data.table import DemandSource, read_demand_source
-from .network.spec import network_names
+from .network.spec import load_network_spec, network_names
 
 
 @dataclass(frozen=True)
@@ -344,6 +344,13 @@ def load_scenarios(path: str | Path | None = None) -> ScenarioBook:
                 f'unknown network {scenario.network!r} in '
                 f'{networks_file or config_path("networks.yaml")}; known: {", ".join(known)}',
                 'network')
+        if networks_file is not None and name not in sources:
+            raise scen.section(name).error(
+                'a scenario on a networks file of its own needs a demand_source (the shipped '
+                "demand.yaml is the shipped corridor's); e.g. demand_source: {file: "
+                'demand.yaml}')
+    for network in {scenario.network for scenario in book.values()}:
+        load_network_spec(network, networks_file)     # its errors now, not in every run
     return ScenarioBook(str(path), settings, book, sources, networks_file)
 
 

@@ -57,6 +57,16 @@ def test_a_feedback_config_of_ones_own_runs_the_law_with_it(tmp_path, capsys):
                  '--feedback-config', str(bad)]) == 2
     err = capsys.readouterr().err
     assert str(bad) in err and 'critical_density_veh_km_lane' in err
+    low = tmp_path / 'low.yaml'        # a set-point at which ALINEA meters on smoke
+    low.write_text(shipped.replace('occupancy_setpoint_percent: 14.3',
+                                   'occupancy_setpoint_percent: 3.0'), encoding='utf-8')
+    metrics = {}
+    for name, extra in (('shipped', []), ('low', ['--feedback-config', str(low)])):
+        out = tmp_path / f'{name}.json'
+        assert main(['--scenario', 'smoke', '--controller', 'alinea', '--seed', '3',
+                     '--json', str(out)] + extra) == 0
+        metrics[name] = json.loads(out.read_text())[0]
+    assert metrics['shipped']['onramp_queue_m'] == 0.0 < metrics['low']['onramp_queue_m']
 
 
 @pytest.mark.parametrize('controller', ['none', 'ql_uncoordinated'])

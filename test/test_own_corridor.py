@@ -74,6 +74,40 @@ def test_a_missing_networks_file_or_an_unknown_network_names_the_file_and_key(tm
     assert 'known: three_sections' in text
 
 
+def test_a_corridor_of_ones_own_is_checked_when_read_not_in_every_run(tmp_path):
+    # a scenario with no demand_source would run on the shipped corridor's demand
+    path = _example_copy(tmp_path / 'a')
+    data = yaml.safe_load(path.read_text())
+    del data['scenarios']['quick']['demand_source']
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(ConfigError, match=f'{path}: scenarios.quick: a scenario on a '
+                                          'networks file of its own needs a demand_source'):
+        load_scenarios(path)
+    # a network that cannot be built is refused when the scenarios file is read
+    path = _example_copy(tmp_path / 'b')
+    networks = path.parent / 'networks.yaml'
+    networks.write_text(networks.read_text().replace('[1300, 1700, 1500]', '[1300]'))
+    with pytest.raises(ConfigError, match=f'{networks}: networks.three_sections.sections: 3 '
+                                          'sections need at least 3 intersections \(got 2\)'):
+        load_scenarios(path)
+
+
+def test_evaluate_refuses_demand_that_does_not_fit_the_network_before_any_run(tmp_path):
+    # an on-ramp flow at intersection 3, whose section has no on-ramp: it would vanish
+    from ftc_eval.harness import EvaluationError, RunSpec, evaluate
+    path = _example_copy(tmp_path)
+    demand = path.parent / 'demand.yaml'
+    demand.write_text(demand.read_text().replace(
+        '{intersection: 3, eastbound: {east: [240, 30]},',
+        '{intersection: 3, eastbound: {onramp: [300, 30], east: [240, 30]},'))
+    with pytest.raises(EvaluationError, match=r'--scenario quick: .*demand.yaml: '
+                                              r'ramp_terminal: intersection 3: '
+                                              r'eastbound.onramp: section 3 has no on-ramp'):
+        evaluate([RunSpec('quick', 'none', 1)], cache_dir=tmp_path / 'cache',
+                 scenarios_file=path)
+    assert not (tmp_path / 'cache').exists() or not any((tmp_path / 'cache').iterdir())
+
+
 def test_build_networks_builds_the_networks_of_a_file_of_ones_own(capsys):
     assert build_networks_main(['--networks-file', str(NETWORKS)]) == 0
     out = capsys.readouterr().out
@@ -104,9 +138,12 @@ def test_a_run_of_the_example_has_its_sections_lanes_and_demand(tmp_path, capsys
     printed = json.loads(out.read_text())
     assert printed[0]['travel_time_min'] == result.metrics.travel_time_min
     # its tables have no paper rows, nor the note on how they compare
-    records = [dict(scenario='quick', controller='feedback', seed=2, ok=True,
+    records = [dict(scenario='quick', controller='feedback', seed=2, status='ok',
                     metrics=result.metrics.as_dict())]
-    assert PAPER_NOTE not in markdown(summarise(records))
+    tables = markdown(summarise(records))
+    assert '### quick' in tables and PAPER_NOTE not in tables and 'Paper, Table' not in tables
+    named = markdown(summarise([dict(records[0], scenario='high_incident')]))
+    assert PAPER_NOTE in named and 'Paper, Table V' in named
 
 
 def test_evaluate_without_scenarios_on_a_file_of_ones_own_says_to_give_them(tmp_path,
@@ -115,7 +152,7 @@ def test_evaluate_without_scenarios_on_a_file_of_ones_own_says_to_give_them(tmp_
     assert main(['--scenarios-file', str(EXAMPLE), '--seeds', '1',
                  '--out', str(tmp_path / 'out')]) == 2
     err = capsys.readouterr().err
-    assert 'has not the default scenarios' in err and 'give --scenario' in err
+    assert 'does not have the default scenarios' in err and 'give --scenario' in err
     assert 'peak, peak_incident, quick' in err
     assert not (tmp_path / 'out').exists()
 
@@ -146,12 +183,15 @@ def test_import_demand_reads_the_network_of_a_file_of_ones_own(tmp_path, capsys)
               for k in range(1, 5) for d in 'ESWN' for m in 'ltr' for i in range(4)]
     csv = tmp_path / 'counts.csv'
     write_turning_counts(csv, counts)
-    out = tmp_path / 'demand.yaml'
+    out = tmp_path / 'imported.yaml'
     args = ['--counts', str(csv), '--network', 'three_sections', '--base',
             str(EXAMPLE.parent / 'demand.yaml'), '--start', '07:00', '--end', '08:00',
             '--out', str(out)]
     assert import_demand(args) == 2       # not a network of the shipped file
     assert "unknown network 'three_sections'" in capsys.readouterr().err
+    no_base = [a for a in args if a != '--base' and not a.endswith('demand.yaml')]
+    assert import_demand(no_base + ['--networks-file', str(NETWORKS)]) == 2
+    assert '--networks-file: give --base' in capsys.readouterr().err
     assert import_demand(args + ['--networks-file', str(NETWORKS)]) == 0
     table = load_demand_table(out)
     assert sorted(table.intersections) == [1, 2, 3, 4]
@@ -192,3 +232,24 @@ def test_train_agent_learns_on_the_single_section_of_ones_own_file(tmp_path, cap
     loaded = load_qtable(out)
     assert loaded.metadata['episodes'] == 1 and len(list(loaded.table.states())) > 0
     assert 'one_section' in str(loaded.metadata.get('scenario'))
+
+
+@pytest.mark.requires_sumo
+def test_a_demand_file_edited_during_an_evaluation_leaves_the_later_runs_uncached(tmp_path):
+    from ftc_eval.harness import RunSpec, evaluate
+    path = _example_copy(tmp_path)
+    demand = path.parent / 'demand.yaml'
+    edited = []
+
+    def edit(record):
+        if not edited:
+            demand.write_text(demand.read_text().replace('[5200, 200]', '[5600, 200]'))
+            edited.append(record['seed'])
+    specs = [RunSpec('quick', 'none', seed, duration_s=240, warmup_s=60) for seed in (1, 2)]
+    result = evaluate(specs, cache_dir=tmp_path / 'cache', scenarios_file=path,
+                      on_record=edit)
+    first, second = sorted(result.records, key=lambda r: r['seed'] != edited[0])
+    assert first['status'] == 'ok'
+    assert second['status'] == 'failed' and 'demand.yaml changed during the evaluation' in \
+        second['error']
+    assert len(list((tmp_path / 'cache').glob('*.json'))) == 1

@@ -54,6 +54,10 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.networks_file is not None and args.base is None:
+            raise ConfigError('--networks-file: give --base, the demand file of your own '
+                              "corridor (the shipped demand.yaml is the shipped corridor's, "
+                              'and would fill what the field data do not give)')
         options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
         check_output_file(args.out, f'--out {args.out}')
         stations = (load_station_map(args.mapping, networks_file=args.networks_file)

@@ -263,9 +263,10 @@ def element_name(kind: str, section: int) -> str:
 def load_station_map(path: str | Path, spec: NetworkSpec | None = None,
                      networks_file: str | Path | None = None) -> StationMap:
     """Read a station map and check it against its network (``spec``, default the one it
-    names in ``networks_file``, or in the shipped ``config/networks.yaml``): every section listed once, each of its on-ramp and
-    off-ramp named (a station id, or ``null``: not counted), none where the network has no
-    such ramp, no station twice. Errors name the file and key."""
+    names in ``networks_file``, or in the shipped ``config/networks.yaml``): every section
+    listed once, each of its on-ramp and off-ramp named (a station id, or ``null``: not
+    counted), none where the network has no such ramp, no station twice. Errors name the
+    file and key."""
     top = load_yaml(path)
     top.reject_unknown({'network', 'description', 'mainline_entry', 'sections'})
     network = top.string('network')
