@@ -176,6 +176,7 @@ class BedOptions:
     onramp_merge: str | None = None
     network: str = BED_NETWORK
     networks_file: Path | None = None
+    scenarios_file: Path | None = None
 
 
 def bed_spec(network: str = BED_NETWORK, networks_file: Path | None = None, *,
@@ -207,6 +208,9 @@ def add_network_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--networks-file', type=Path, default=None, metavar='FILE',
                    help='the networks file of --network (default: the shipped '
                         'config/networks.yaml; a corridor of your own: docs/CORRIDOR.md)')
+    p.add_argument('--scenarios-file', type=Path, default=None, metavar='FILE',
+                   help='a scenarios.yaml whose driver model, incident model and step the '
+                        'beds use (default: the shipped one)')
 
 
 def _bed_network(lane_drop: str | None, onramp_merge: str | None,
@@ -230,7 +234,7 @@ def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResul
     """Run bed ``bed`` with ``seed`` and ``options``: its pre-queue capacity, discharge and
     capacity drop."""
     o = options
-    book = load_scenarios()
+    book = load_scenarios(o.scenarios_file)
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     vehicle = dict(o.vehicle or {})
     if o.queue_memory is not None:
@@ -401,6 +405,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         bed_spec(args.network, args.networks_file, incident='incident' in args.bed)
+        load_scenarios(args.scenarios_file)
     except ConfigError as exc:
         p.error(str(exc))
     if args.lane_drop and (args.bed != ['incident'] or args.blockage or args.lc_advice
@@ -429,7 +434,8 @@ def main(argv: list[str] | None = None) -> int:
                          onramp_veh_h=args.onramp_veh_h, max_veh_h=args.max_veh_h,
                          depart_pos=args.depart_pos, vehicle=vehicle, lc_advice=args.lc_advice,
                          lane_drop=args.lane_drop, onramp_merge=args.onramp_merge,
-                         network=args.network, networks_file=args.networks_file)
+                         network=args.network, networks_file=args.networks_file,
+                         scenarios_file=args.scenarios_file)
     if args.json:
         try:   # before the runs, so that none is lost to a missing folder
             make_folder(args.json.parent, f'--json {args.json}: its folder')

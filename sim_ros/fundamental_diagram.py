@@ -60,14 +60,16 @@ class FdSeries:
 
 def sample(bed: str, seed: int, *, duration_s: float = 2400.0,
            ramp_veh_h_per_min: float = 250.0, network: str = BED_NETWORK,
-           networks_file: Path | None = None) -> FdSeries:
+           networks_file: Path | None = None,
+           scenarios_file: Path | None = None) -> FdSeries:
     """Run bed ``bed`` with ``seed`` for ``duration_s`` s on ``network`` (of
-    ``networks_file``; default the shipped single section); its per-minute FD points."""
+    ``networks_file``; default the shipped single section), with the driver model of
+    ``scenarios_file`` (default the shipped one); its per-minute FD points."""
     start, top, onramp, incident = BEDS[bed]
     spec = bed_spec(network, networks_file, incident=incident)
     scale = bed_rate_scale(spec)
     net = load_network(network, path=networks_file)
-    book = load_scenarios()
+    book = load_scenarios(scenarios_file)
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     density, flow, occupancy, outflow = [], [], [], []
     for sim, r in ramp_bed_cycles(settings, seed, duration_s, start_veh_h=start * scale,
@@ -167,10 +169,11 @@ def main(argv: list[str] | None = None) -> int:
     check_runs(p, args.seeds, args.duration)
     try:
         bed_spec(args.network, args.networks_file, incident='incident' in args.bed)
+        load_scenarios(args.scenarios_file)
     except ConfigError as exc:
         p.error(str(exc))
     series = [sample(b, s, duration_s=args.duration, network=args.network,
-                     networks_file=args.networks_file)
+                     networks_file=args.networks_file, scenarios_file=args.scenarios_file)
               for b in args.bed for s in args.seeds]
     merge = [s for s in series if s.bed == 'merge']
     crit = [critical_point(s) for s in merge]

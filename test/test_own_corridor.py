@@ -253,3 +253,40 @@ def test_a_demand_file_edited_during_an_evaluation_leaves_the_later_runs_uncache
     assert second['status'] == 'failed' and 'demand.yaml changed during the evaluation' in \
         second['error']
     assert len(list((tmp_path / 'cache').glob('*.json'))) == 1
+
+
+@pytest.mark.requires_sumo
+def test_the_beds_drive_with_the_driver_model_of_the_scenarios_file_given(tmp_path):
+    from sim_ros.fundamental_diagram import sample
+    calm = tmp_path / 'scenarios.yaml'
+    calm.write_text(config_path('scenarios.yaml').read_text().replace('  sigma: 0.5',
+                                                                       '  sigma: 0.2'))
+    shipped = sample('merge', 1, duration_s=600)
+    assert sample('merge', 1, duration_s=600, scenarios_file=config_path('scenarios.yaml')) \
+        == shipped
+    assert sample('merge', 1, duration_s=600, scenarios_file=calm).flow_veh_h_lane != \
+        shipped.flow_veh_h_lane
+
+
+def test_the_examples_controller_configs_differ_from_the_shipped_in_the_measured_values():
+    def without(data, *paths):
+        for path in paths:
+            *head, last = path.split('.')
+            node = data
+            for key in head:
+                node = node[key]
+            del node[last]
+        return data
+    agent_keys = ('agent.bottleneck_capacity_veh_h', 'agent.capacity_drop_factor')
+    law_keys = ('feedback.critical_density_veh_km_lane',
+                'feedback.alinea.occupancy_setpoint_percent')
+    for name, keys in (('agent.yaml', agent_keys), ('feedback.yaml', law_keys)):
+        ours = yaml.safe_load((EXAMPLE.parent / name).read_text())
+        shipped = yaml.safe_load(config_path(name).read_text())
+        assert without(ours, *keys) == without(shipped, *keys), name
+    from ftc_ros.registry import with_configs
+    law = with_configs(EXAMPLE.parent / 'agent.yaml', EXAMPLE.parent / 'feedback.yaml')
+    config = law['feedback']().config
+    assert (config.critical_density_veh_km_lane, config.occupancy_setpoint_percent,
+            config.capacity_no_incident_veh_h, config.capacity_incident_veh_h,
+            config.capacity_drop_factor) == (25.8, 12.9, 7600, 4900, 0.09)

@@ -5,11 +5,19 @@
 # so). Run it with any command that takes --scenarios-file:
 #
 #   run_scenario --scenarios-file config/examples/own_corridor/scenarios.yaml \
-#       --scenario quick --controller feedback
-#   train_agent --scenarios-file config/examples/own_corridor/scenarios.yaml --out q.npz
+#       --scenario quick --controller feedback \
+#       --agent-config config/examples/own_corridor/agent.yaml \
+#       --feedback-config config/examples/own_corridor/feedback.yaml
+#   train_agent --scenarios-file config/examples/own_corridor/scenarios.yaml \
+#       --config config/examples/own_corridor/agent.yaml --out q.npz
 #   evaluate --scenarios-file config/examples/own_corridor/scenarios.yaml \
+#       --agent-config config/examples/own_corridor/agent.yaml \
+#       --feedback-config config/examples/own_corridor/feedback.yaml \
 #       --scenario peak --scenario peak_incident --controller none \
 #       --controller feedback --controller alinea --seeds 1-3
+#
+# agent.yaml and feedback.yaml beside this file hold the controllers' constants measured on
+# the example's section (docs/CORRIDOR.md, "Your own corridor").
 #
 # Relative paths are read from this file's folder.
 networks_file: networks.yaml
