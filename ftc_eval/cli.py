@@ -30,6 +30,7 @@ from ftc_contracts.files import check_folder, hold_file, make_folder, write_text
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.registry import add_config_arguments
+from sim_ros.network.spec import load_network_spec
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import SEED_LIMIT
 
@@ -90,6 +91,13 @@ def git_revision() -> str:
         return 'unknown'
 
 
+def plotted_section(book, scenario: str) -> int:
+    """The section a scenario's density plot shows by default: its network's incident
+    section, else section 1."""
+    spec = load_network_spec(book.get(scenario).network, book.networks_file)
+    return spec.incident.section if spec.incident is not None else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='evaluate', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', action='append',
@@ -112,7 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help='simulated duration per run, s (short test runs)')
     p.add_argument('--warmup-override', type=float, default=None,
                    help='warm-up per run, s (short test runs)')
-    p.add_argument('--section', type=int, default=4, help='section of the density plots')
+    p.add_argument('--section', type=int, default=None,
+                   help="section of the density plots (default: the network's incident "
+                        'section, 4 on the corridor; else 1)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--scenarios-file', type=Path, default=None,
                    help='a scenarios.yaml to use instead of the shipped one (e.g. another '
@@ -143,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                               f'{", ".join(book.scenarios)})')
         check_times(args.duration_override, args.warmup_override,
                     {s: book.get(s) for s in scenarios})
-        if args.section < 1:
+        if args.section is not None and args.section < 1:
             raise ConfigError(f'--section must be >= 1, got {args.section}')
     except (ConfigError, EvaluationError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
@@ -189,14 +199,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 wall_s=round(result.wall_s, 1), seeds=seeds, scenarios=scenarios,
                 controllers=controllers, duration_override_s=args.duration_override,
                 warmup_override_s=args.warmup_override,
-                scenarios_file=None if args.scenarios_file is None else str(args.scenarios_file))
+                scenarios_file=None if args.scenarios_file is None else str(args.scenarios_file),
+                agent_config=None if args.agent_config is None else str(args.agent_config),
+                feedback_config=None if args.feedback_config is None
+                else str(args.feedback_config))
     head = (f'Command: `{meta["command"]}` at revision {meta["revision"]} ({started}); '
             f'{len(specs)} runs ({result.ran} run now, {result.cached} from the cache, '
             f'{len(result.failed)} failed), {args.workers} worker(s)'
             f'{" on " + backend.describe() if backend.is_ray else ""}, '
             f'{result.wall_s:.0f} s wall.\n\n')
-    text = head + report.markdown(summary, descriptions=descriptions)
-    bar = report.bar_lines(result.records)
+    # a corridor of one's own is not the paper's, whatever its scenarios are called
+    paper = book.networks_file is None
+    text = head + report.markdown(summary, descriptions=descriptions, paper=paper)
+    bar = report.bar_lines(result.records) if paper else []
     if bar:
         text += '\n' + '\n'.join(bar) + '\n'
         text += '\n' + '\n'.join(report.entry_lines(result.records)) + '\n'
@@ -207,14 +222,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:   # the runs are in the cache whatever happens here
         make_folder(args.out, f'--out {args.out}')
         for name, content in (('results.md', text), ('results.csv', report.csv_text(summary)),
-                              ('results.json', report.json_text(summary, meta)),
+                              ('results.json', report.json_text(summary, meta, paper=paper)),
                               ('runs.json', json.dumps(result.records, indent=None))):
             write_text_atomic(args.out / name, content)   # whole, whoever reads it meanwhile
         figures = []
         for scenario in scenarios:
             path = plots.density_plot(result.records, scenario,
                                       args.out / f'density_{scenario}.png',
-                                      section=args.section, agent_config=agent_config)
+                                      section=args.section or plotted_section(book, scenario),
+                                      agent_config=agent_config)
             if path is not None:
                 figures.append(path)
         if summary:
@@ -228,9 +244,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'evaluate: removed {len(stale)} figure(s) of an earlier evaluation in '
                   f'{args.out}', file=sys.stderr)
         missing = [s for s in scenarios if args.out / f'density_{s}.png' not in figures]
-        if missing:
-            print(f'evaluate: no density plot of section {args.section} for '
-                  f'{", ".join(missing)}: no run there has that section', file=sys.stderr)
+        for s in missing:
+            print(f'evaluate: no density plot of section '
+                  f'{args.section or plotted_section(book, s)} for {s}: no run there has that '
+                  'section', file=sys.stderr)
     except (ConfigError, OSError) as exc:
         print(f'evaluate: --out {args.out}: the results could not be written ({exc}); '
               'the runs are cached', file=sys.stderr)

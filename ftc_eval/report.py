@@ -226,8 +226,10 @@ def _paired_lines(rows: Mapping[str, dict], columns: tuple = METRICS) -> list[st
 
 
 def markdown(summary: Mapping[str, Mapping[str, dict]], *,
-             descriptions: Mapping[str, str] | None = None) -> str:
-    """One Markdown section per scenario: ours (mean ± 95 % CI (% vs none)), then the paper's."""
+             descriptions: Mapping[str, str] | None = None, paper: bool = True) -> str:
+    """One Markdown section per scenario: ours (mean ± 95 % CI (% vs none)), then the
+    paper's where the scenario is one of the paper's (``paper`` False: never, e.g. on a
+    corridor of one's own whose scenarios take the paper's names)."""
     parts = []
     for scenario, rows in summary.items():
         title = f'### {scenario}'
@@ -254,14 +256,14 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
                      for k, _, d in TOTALS]
             lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
         lines += _paired_lines(rows, TOTALS)
-        paper = PAPER.get(scenario)
-        if paper:
+        rows_of_paper = PAPER.get(scenario) if paper else None
+        if rows_of_paper:
             lines += ['', f'Paper, Table {PAPER_TABLE[scenario]} (VISSIM, I-710, 10 runs; '
                       '% computed from its printed means; for reference only):', '',
                       '| controller | ' + ' | '.join(t for _, t, _ in METRICS) + ' |',
                       '|---|' + '---:|' * len(METRICS)]
-            base = paper['none']
-            for controller, vals in paper.items():
+            base = rows_of_paper['none']
+            for controller, vals in rows_of_paper.items():
                 lines.append(f'| {controller} | ' + ' | '.join(
                     _paper_cell(v, b, controller) for v, b in zip(vals, base)) + ' |')
         parts.append('\n'.join(lines))
@@ -269,7 +271,7 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
             'the change of the mean against no control (negative = lower). N_v: the '
             'mainline trips counted; waiting: the vehicles still waiting to be inserted when '
             'the run ends, a queue at an entrance that no metric counts (means).\n\n'
-            + (PAPER_NOTE + '\n\n' if _beside_paper(summary) else '')
+            + (PAPER_NOTE + '\n\n' if paper and _beside_paper(summary) else '')
             + '\n\n'.join(parts) + '\n')
 
 
@@ -419,8 +421,11 @@ def _num(x: float) -> str:
     return '' if not math.isfinite(x) else f'{x:.6g}'
 
 
-def json_text(summary: Mapping[str, Mapping[str, dict]], meta: Mapping) -> str:
-    """JSON: {meta, note, results (NaN as null), paper}."""
+def json_text(summary: Mapping[str, Mapping[str, dict]], meta: Mapping, *,
+              paper: bool = True) -> str:
+    """JSON: {meta, note, results (NaN as null), paper}: the note and the paper's tables
+    where a scenario shown is one of the paper's ('' and {} with ``paper`` False, or none
+    of them the paper's)."""
     def clean(o):
         if isinstance(o, float):
             return o if math.isfinite(o) else None
@@ -429,11 +434,11 @@ def json_text(summary: Mapping[str, Mapping[str, dict]], meta: Mapping) -> str:
         if isinstance(o, (list, tuple)):
             return [clean(v) for v in o]
         return o
-    paper = {s: {c: dict(zip([k for k, _, _ in METRICS], v)) for c, v in rows.items()}
-             for s, rows in PAPER.items()}
-    note = PAPER_NOTE if _beside_paper(summary) else ''
-    return json.dumps(clean(dict(meta=dict(meta), note=note, results=summary,
-                                 paper=paper)), indent=1, allow_nan=False)
+    beside = paper and _beside_paper(summary)
+    tables = {s: {c: dict(zip([k for k, _, _ in METRICS], v)) for c, v in rows.items()}
+              for s, rows in PAPER.items()} if beside else {}
+    return json.dumps(clean(dict(meta=dict(meta), note=PAPER_NOTE if beside else '',
+                                 results=summary, paper=tables)), indent=1, allow_nan=False)
 
 
 def failures_markdown(failed: Sequence[dict]) -> str:

@@ -290,3 +290,29 @@ def test_the_examples_controller_configs_differ_from_the_shipped_in_the_measured
     assert (config.critical_density_veh_km_lane, config.occupancy_setpoint_percent,
             config.capacity_no_incident_veh_h, config.capacity_incident_veh_h,
             config.capacity_drop_factor) == (25.8, 12.9, 7600, 4900, 0.09)
+
+
+@pytest.mark.requires_sumo
+def test_a_corridor_of_ones_own_is_never_set_beside_the_papers_tables(tmp_path, capsys):
+    # its scenario may be called high_incident: it is still not the paper's I-710
+    from ftc_eval.cli import main
+    path = tmp_path / 'mine' / 'scenarios.yaml'
+    shutil.copytree(EXAMPLE.parent, path.parent)
+    data = yaml.safe_load(path.read_text())
+    data['scenarios'] = {'high_incident': dict(data['scenarios']['peak_incident'],
+                                               duration_s=300, warmup_s=60,
+                                               incident={'start_s': 60, 'end_s': 240})}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / 'out'
+    assert main(['--scenarios-file', str(path), '--scenario', 'high_incident',
+                 '--controller', 'none', '--seeds', '1', '--cache-dir', str(tmp_path / 'c'),
+                 '--agent-config', str(path.parent / 'agent.yaml'),
+                 '--out', str(out), '--no-progress']) == 0
+    text = (out / 'results.md').read_text()
+    assert '### high_incident' in text and 'Paper, Table' not in text
+    assert PAPER_NOTE not in text and 'The bar for' not in text
+    saved = json.loads((out / 'results.json').read_text())
+    assert saved['paper'] == {} and saved['note'] == ''
+    assert saved['meta']['agent_config'] == str(path.parent / 'agent.yaml')
+    assert (out / 'density_high_incident.png').is_file()   # of section 2, its incident's
+    assert 'no density plot' not in capsys.readouterr().err
