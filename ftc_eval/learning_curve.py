@@ -86,12 +86,12 @@ def preset_config(preset: str, config_path: Path | None = None,
 
 def curve_inputs(config_file: Path | None, scenarios_file: Path | None, *, seed: int,
                  pretrain_scenario: str, pretrain_episodes: int,
-                 train_scenario: str) -> dict:
+                 train_scenario: str, feedback_file: Path | None = None) -> dict:
     """What a curve folder's tables and runs are made from: the evaluation's record version,
     the sha256 of every config file they read (agent.yaml or ``config_file``,
     state_bins.yaml, scenarios.yaml or ``scenarios_file``, demand.yaml, networks.yaml, the
-    cycle model file where the settings read one, and feedback.yaml when the agent falls
-    back on the law), the
+    cycle model file where the settings read one, and feedback.yaml or ``feedback_file``
+    when the agent falls back on the law), the
     training seed and the pre-training.  The budgets, presets and evaluation seeds are not
     in it: a resume may add to them."""
     files = common_digests(scenarios_file, load_scenarios(scenarios_file))
@@ -99,7 +99,8 @@ def curve_inputs(config_file: Path | None, scenarios_file: Path | None, *, seed:
                                        else config_path('agent.yaml'))
     files['state_bins.yaml'] = file_digest(config_path('state_bins.yaml'))
     if load_agent_config(config_file).fallback != 'none':
-        files['feedback.yaml'] = file_digest(config_path('feedback.yaml'))
+        files['feedback.yaml'] = file_digest(Path(feedback_file) if feedback_file is not None
+                                             else config_path('feedback.yaml'))
     return dict(version=EVAL_VERSION, files=dict(sorted(files.items())), seed=int(seed),
                 pretrain_scenario=pretrain_scenario, pretrain_episodes=int(pretrain_episodes),
                 train_scenario=train_scenario)
@@ -200,7 +201,7 @@ def train_budgets(config: AgentConfig, folder: Path, budgets: Sequence[int], *, 
 
 def _eval_run(job: tuple) -> dict:
     """One greedy evaluation run (a picklable top-level function for the workers)."""
-    scenario, seed, table_path, config, scenarios_file = job
+    scenario, seed, table_path, config, scenarios_file, feedback_file = job
     book = load_scenarios(scenarios_file)
     plan = realise(book.get(scenario), seed)
     if table_path is None:
@@ -208,7 +209,7 @@ def _eval_run(job: tuple) -> dict:
     else:
         loaded = load_qtable(table_path, expected_spec=config.spec())
         controller = QLearningController(QAgent(loaded.table, np.random.default_rng(0)),
-                                         config, fallback=load_fallback(config))
+                                         config, fallback=load_fallback(config, feedback_file))
     result = run(RunSetup(plan, book), controller)
     metrics = result.metrics.as_dict()
     return {k: metrics[k] for k in KEPT}
@@ -305,6 +306,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--workers', type=int, default=2, help='processes, one SUMO each')
     p.add_argument('--config', type=Path, default=None, help='agent.yaml (default shipped)')
     p.add_argument('--scenarios-file', type=Path, default=None)
+    p.add_argument('--feedback-config', type=Path, default=None,
+                   help='feedback.yaml of the law the agent falls back on (default shipped)')
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
     if any(b < 0 for b in args.budgets) or args.pretrain_episodes < 0 or args.workers < 1:
@@ -325,7 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         claim_folder(args.out, curve_inputs(
             args.config, args.scenarios_file, seed=args.seed,
             pretrain_scenario=args.pretrain_scenario,
-            pretrain_episodes=args.pretrain_episodes, train_scenario=args.train_scenario))
+            pretrain_episodes=args.pretrain_episodes, train_scenario=args.train_scenario,
+            feedback_file=args.feedback_config))
         points, jobs, tables = [], {}, {}
         for pr, config in configs.items():
             tables[pr] = train_budgets(
@@ -337,11 +341,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         runs = args.out / 'runs'
         for sc in scenarios:
             for s in seeds:
-                jobs[runs / f'none_{sc}_s{s}.json'] = (sc, s, None, None, args.scenarios_file)
+                jobs[runs / f'none_{sc}_s{s}.json'] = (sc, s, None, None, args.scenarios_file,
+                                                       None)
                 for pr, by_budget in tables.items():
                     for b, path in by_budget.items():
                         jobs[runs / f'{pr}_b{b}_{sc}_s{s}.json'] = (
-                            sc, s, path, configs[pr], args.scenarios_file)
+                            sc, s, path, configs[pr], args.scenarios_file,
+                            args.feedback_config)
         records = evaluate_tables(jobs, args.workers)
     except (ConfigError, QTableError, FileNotFoundError, ValueError) as exc:
         print(f'learning_curve: {exc}', file=sys.stderr)

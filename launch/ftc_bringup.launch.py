@@ -1,6 +1,9 @@
 """ROS 2 launch file: the simulator, the signal planner and the agent (and the recorder).
 
     ros2 launch ftc_ros ftc_bringup.launch.py scenario:=moderate seed:=3 record:=true
+    ros2 launch ftc_ros ftc_bringup.launch.py scenarios_file:=/path/mine/scenarios.yaml \
+        scenario:=peak agent_config:=/path/mine/agent.yaml \
+        feedback_config:=/path/mine/feedback.yaml controller:=feedback
 
 Needs a ROS 2 Jazzy install with ``launch_ros`` (not available as PyPI wheels; without it
 use the ``bringup`` console script, which starts the same nodes as processes).  Parameter
@@ -31,7 +34,9 @@ def generate_launch_description():
     scenario = LaunchConfiguration('scenario')
     seed = LaunchConfiguration('seed')
     record = LaunchConfiguration('record')
-    common = {'scenario': scenario, 'seed': seed}
+    # empty: the shipped files (a corridor of one's own: docs/CORRIDOR.md)
+    common = {'scenario': scenario, 'seed': seed,
+              'scenarios_file': LaunchConfiguration('scenarios_file')}
     # every node holds its first answers until the listeners of its topics have matched:
     # the section state has the planner and the agent (and the recorder), the plan the
     # simulator and the agent, the commands the simulator
@@ -43,6 +48,10 @@ def generate_launch_description():
         DeclareLaunchArgument('seed', default_value='1'),
         DeclareLaunchArgument('record', default_value='false'),
         DeclareLaunchArgument('learning', default_value='false'),
+        DeclareLaunchArgument('controller', default_value='ql_coordinated'),
+        DeclareLaunchArgument('scenarios_file', default_value=''),
+        DeclareLaunchArgument('agent_config', default_value=''),
+        DeclareLaunchArgument('feedback_config', default_value=''),
         Node(package='ftc_ros', executable='recorder', name='ftc_recorder', output='screen',
              parameters=[os.path.join(config, 'recorder_node.yaml')],
              condition=IfCondition(record)),
@@ -55,6 +64,9 @@ def generate_launch_description():
              respawn=True, respawn_delay=1.0,
              parameters=[os.path.join(config, 'agent_node.yaml'),
                          {'learning': LaunchConfiguration('learning'),
+                          'controller': LaunchConfiguration('controller'),
+                          'agent_config': LaunchConfiguration('agent_config'),
+                          'feedback_config': LaunchConfiguration('feedback_config'),
                           'wait_for_subscribers': listeners(1, record)}]),
         sim,
         RegisterEventHandler(OnProcessExit(target_action=sim,

@@ -118,3 +118,17 @@ def test_a_tiny_curve_trains_evaluates_and_resumes(tmp_path, capsys):
     assert main(args + ['--seed', '2']) == 2
     assert 'changed: seed' in capsys.readouterr().err
     assert {p: p.stat().st_mtime_ns for p in stamp} == stamp
+
+
+def test_the_curves_inputs_hold_the_feedback_config_its_agent_falls_back_on(tmp_path):
+    from ftc_contracts.config import config_path
+    from ftc_eval.harness import file_digest
+    args = dict(seed=1, pretrain_scenario='training', pretrain_episodes=0,
+                train_scenario='corridor_training')
+    mine = tmp_path / 'feedback.yaml'
+    mine.write_text(config_path('feedback.yaml').read_text().replace(
+        'occupancy_setpoint_percent: 14.3', 'occupancy_setpoint_percent: 12.9'))
+    shipped = curve_inputs(None, None, **args)['files']
+    given = curve_inputs(None, None, feedback_file=mine, **args)['files']
+    assert shipped['feedback.yaml'] == file_digest(config_path('feedback.yaml'))
+    assert given['feedback.yaml'] == file_digest(mine) != shipped['feedback.yaml']

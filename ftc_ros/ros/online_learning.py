@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -41,7 +42,7 @@ WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
 
 
 def _run_one(job: tuple) -> dict:
-    scenario, seed, table, bag, logs, domain, explore, exploration_seed = job
+    scenario, seed, table, bag, logs, domain, explore, exploration_seed, scenarios_file = job
     if domain is None:   # bring-up takes a domain no other run on the machine holds
         os.environ.pop('ROS_DOMAIN_ID', None)
     else:
@@ -51,7 +52,8 @@ def _run_one(job: tuple) -> dict:
         shutil.rmtree(bag)
     out = bring_up(scenario, seed, BringupOptions(record=bag, table=table, log_dir=logs,
                                                   explore=explore,
-                                                  exploration_seed=exploration_seed))
+                                                  exploration_seed=exploration_seed,
+                                                  scenarios_file=scenarios_file))
     return {k: out[k] for k in ('scenario', 'seed', *WATCHED, 'stops', 'co2_g_veh_km',
                                 'trips', 'failsafe_cycles', 'rejected_commands')}
 
@@ -79,9 +81,11 @@ def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool
 
 def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             max_iterations: int, tolerance: float, workers: int, base_domain: int | None,
-            explore: bool = True, backend: backends.Backend | None = None) -> dict:
+            explore: bool = True, backend: backends.Backend | None = None,
+            scenarios_file: Path | None = None) -> dict:
     """Run the loop (see the module docstring); returns the report.  ``backend``: where an
-    iteration's runs go (None: local processes)."""
+    iteration's runs go (None: local processes); ``scenarios_file``: a scenarios.yaml other
+    than the shipped one (a corridor of one's own)."""
     current = out / 'iter_0' / 'table.npz'
     start = Path(table) if table is not None else load_agent_config().resolved_table_path()
     try:   # the user's table, by its own name, before anything is copied
@@ -92,13 +96,21 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
     make_folder(out, f'--out {out}')
     with hold_file(out / 'report.json', '--out', 'another online_learning'):
         return _iterate(out, scenarios, seed, table, start, max_iterations, tolerance, workers,
-                        base_domain, explore, backend)
+                        base_domain, explore, backend, scenarios_file)
 
 
 def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None, start: Path,
              max_iterations: int, tolerance: float, workers: int, base_domain: int | None,
-             explore: bool, backend: backends.Backend | None) -> dict:
+             explore: bool, backend: backends.Backend | None,
+             scenarios_file: Path | None = None) -> dict:
     current = out / 'iter_0' / 'table.npz'
+    book = out / 'scenarios.sha256'    # a loop resumes on the scenarios it started with
+    digest = hashlib.sha256(Path(scenarios_file).read_bytes()).hexdigest() \
+        if scenarios_file is not None else 'shipped'
+    if book.exists() and book.read_text().strip() != digest:
+        raise ConfigError(f'--out {out}: its loop ran on another scenarios file; give the same '
+                          '--scenarios-file to resume it, or another --out')
+    write_text_atomic(book, digest + '\n')
     if current.exists():
         if table is not None and current.read_bytes() != start.read_bytes():
             raise ConfigError(f'--out {out}: its loop started from another table ({current}); '
@@ -114,7 +126,8 @@ def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             runs = json.loads(done.read_text())
         else:
             jobs = [(sc, seed, folder / 'table.npz', folder / f'bag_{sc}', folder / f'log_{sc}',
-                     None if base_domain is None else base_domain + j, explore, 1000 * i + j)
+                     None if base_domain is None else base_domain + j, explore, 1000 * i + j,
+                     None if scenarios_file is None else Path(scenarios_file).resolve())
                     for j, sc in enumerate(scenarios)]
             if backend is not None and backend.is_ray:
                 with backends.ray_tasks(backend, workers, fresh_process=True) as remote:
@@ -150,6 +163,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--scenario', action='append', help='repeat; default: the paper\'s 4')
     p.add_argument('--seed', type=int, default=1)
     p.add_argument('--table', type=Path, help='starting table (default: the shipped one)')
+    p.add_argument('--scenarios-file', type=Path, default=None,
+                   help='a scenarios.yaml of your own (a corridor of your own: '
+                        'docs/CORRIDOR.md); a loop resumes only on the one it started with')
     p.add_argument('--max-iterations', type=int, default=10)
     p.add_argument('--tolerance', type=float, default=0.01)
     p.add_argument('--workers', type=int, default=1)
@@ -178,12 +194,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f'{args.base_domain + len(scenarios) - 1}; they must lie in 0-{MAX_DOMAIN_ID}')
     try:
         backend = backends.from_arguments(args)
-        book = load_scenarios()
+        book = load_scenarios(args.scenarios_file)
         for sc in scenarios:
             book.get(sc)
         report = iterate(args.out, scenarios, args.seed, args.table, args.max_iterations,
                          args.tolerance, args.workers, args.base_domain,
-                         explore=not args.greedy, backend=backend)
+                         explore=not args.greedy, backend=backend,
+                         scenarios_file=args.scenarios_file)
     except (ConfigError, RuntimeError, FileNotFoundError) as exc:   # BackendError too
         print(f'error: {exc}', file=sys.stderr)
         return 2

@@ -86,12 +86,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         seed = config.seed if seed is None else int(seed)
         out = args.out or args.resume or _not_shipped(config.resolved_table_path())
         check_output_file(out, f'--out {out}')                       # before any episode
-        lock = hold_file(out, '--out', 'another train_agent')
         book = load_scenarios(args.scenarios_file)
+        scenario = book.get(args.scenario or config.scenario)
+        lock = hold_file(out, '--out', 'another train_agent')
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
-                                  progress=not args.no_progress,
-                                  scenario=book.get(args.scenario or config.scenario),
+                                  progress=not args.no_progress, scenario=scenario,
                                   book=book, backend=backend, save_every=args.save_every)
         with lock:
             result = train(config, options, table=table, episodes_done=done, prior=prior)
@@ -137,17 +137,17 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         return 2
     try:
         config = load_agent_config(args.config)
+        book = load_scenarios(args.scenarios_file)
+        scenario = book.get(args.scenario or config.scenario)
         out = args.out or _not_shipped(DATA_DIR)
         make_folder(out, f'--out {out}')
         locks = [hold_file(path, '--out', 'another train_agent')
                  for path in table_paths(out).values()]
         seed = config.seed if args.seed is None else int(args.seed)
-        book = load_scenarios(args.scenarios_file)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress, backend=backend,
-                                  scenario=book.get(args.scenario or config.scenario),
-                                  book=book, save_every=args.save_every)
+                                  scenario=scenario, book=book, save_every=args.save_every)
         with contextlib.ExitStack() as held:
             for lock in locks:
                 held.enter_context(lock)
