@@ -307,7 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--config', type=Path, default=None, help='agent.yaml (default shipped)')
     p.add_argument('--scenarios-file', type=Path, default=None)
     p.add_argument('--feedback-config', type=Path, default=None,
-                   help='feedback.yaml of the law the agent falls back on (default shipped)')
+                   help='feedback.yaml of the law the agent falls back on (default '
+                        'shipped; unused where agent.fallback is none)')
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
     if any(b < 0 for b in args.budgets) or args.pretrain_episodes < 0 or args.workers < 1:
@@ -322,6 +323,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name in scenarios + [args.train_scenario, args.pretrain_scenario]:
             book.get(name)
         configs = {pr: preset_config(pr, args.config) for pr in (args.preset or ['coarse'])}
+        for config in configs.values():   # a malformed law before the training, not after
+            load_fallback(config, args.feedback_config)
         # two curves in one folder would train and evaluate over each other's tables
         curve_lock = hold_file(args.out, '--out', 'another learning_curve',  # noqa: F841
                                lock=args.out.parent / f'.{args.out.name}.lock')

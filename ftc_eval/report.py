@@ -392,23 +392,24 @@ def entry_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> 
     return lines
 
 
-def csv_text(summary: Mapping[str, Mapping[str, dict]]) -> str:
+def csv_text(summary: Mapping[str, Mapping[str, dict]], *, paper: bool = True) -> str:
     """Long CSV: scenario, controller, metric, mean, ci95, n, pct_vs_none, paired_diff and
-    paired_ci95 (against none, per seed; empty for none), paper, paper_pct."""
+    paired_ci95 (against none, per seed; empty for none), paper, paper_pct (empty with
+    ``paper`` False, as on a corridor of one's own)."""
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(['scenario', 'controller', 'metric', 'mean', 'ci95', 'n', 'pct_vs_none',
                 'paired_diff_vs_none', 'paired_ci95', 'paper', 'paper_pct_vs_none'])
     for scenario, rows in summary.items():
-        paper = PAPER.get(scenario, {})
+        theirs = PAPER.get(scenario, {}) if paper else {}
         for controller, row in rows.items():
             for j, (key, _, _) in enumerate(METRICS + EXTRA + TOTALS):
                 st = row[key]
-                pv = paper.get(controller)
+                pv = theirs.get(controller)
                 pval = pv[j] if pv and j < len(METRICS) else ''
                 ppct = ''
-                if pv and j < len(METRICS) and paper['none'][j]:
-                    ppct = f'{100 * (pv[j] - paper["none"][j]) / paper["none"][j]:.2f}'
+                if pv and j < len(METRICS) and theirs['none'][j]:
+                    ppct = f'{100 * (pv[j] - theirs["none"][j]) / theirs["none"][j]:.2f}'
                 pair = st.get('paired_vs_none') if controller != 'none' else None
                 w.writerow([scenario, controller, key, _num(st['mean']), _num(st['ci95']),
                             st['n'], _num(st['pct_vs_none']),

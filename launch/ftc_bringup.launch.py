@@ -56,12 +56,13 @@ def generate_launch_description():
              parameters=[os.path.join(config, 'recorder_node.yaml')],
              condition=IfCondition(record)),
         # the agent and the planner come back if they die; the simulator steps fail-safe
+        # (at most 3 times each, as bringup: a node that cannot start fails the run)
         Node(package='ftc_ros', executable='signal_planner', name='ftc_signal_planner',
              output='screen', parameters=[os.path.join(config, 'planner_node.yaml'), common,
                                           {'wait_for_subscribers': listeners(2, record)}],
-             respawn=True, respawn_delay=1.0),
+             respawn=True, respawn_delay=1.0, respawn_max_retries=3),
         Node(package='ftc_ros', executable='agent', name='ftc_agent', output='screen',
-             respawn=True, respawn_delay=1.0,
+             respawn=True, respawn_delay=1.0, respawn_max_retries=3,
              parameters=[os.path.join(config, 'agent_node.yaml'),
                          {'learning': LaunchConfiguration('learning'),
                           'controller': LaunchConfiguration('controller'),

@@ -181,9 +181,11 @@ def _speed_factor(s: Section) -> str:
     raw = s.raw('speed_factor')
     text = repr(float(raw)) if isinstance(raw, (int, float)) and not isinstance(raw, bool) \
         else s.string('speed_factor')
-    compact = text.replace(' ', '')
     usage = ("expected a number > 0, 'norm(mean,dev)' or 'normc(mean,dev,min,max)' "
-             f"(SUMO's speedFactor), got {text!r}")
+             f"(SUMO's speedFactor; spaces only inside the brackets), got {text!r}")
+    if text != text.strip() or ' ' in text.split('(')[0]:   # SUMO refuses them
+        raise s.error(usage, 'speed_factor')
+    compact = text.replace(' ', '')
     try:
         value = float(compact)
     except ValueError:
@@ -349,6 +351,12 @@ def load_scenarios(path: str | Path | None = None) -> ScenarioBook:
                 'a scenario on a networks file of its own needs a demand_source (the shipped '
                 "demand.yaml is the shipped corridor's); e.g. demand_source: {file: "
                 'demand.yaml}')
+        source = sources.get(name)
+        if networks_file is not None and source.file is None and source.base is None:
+            raise scen.section(name).section('demand_source').error(
+                "field data on a networks file of its own need a base (the shipped "
+                "demand.yaml is the shipped corridor's, and would fill what the field data "
+                'do not give); e.g. base: demand.yaml')
     for network in {scenario.network for scenario in book.values()}:
         load_network_spec(network, networks_file)     # its errors now, not in every run
     return ScenarioBook(str(path), settings, book, sources, networks_file)

@@ -6,6 +6,7 @@ is edited (docs/CORRIDOR.md, "Your own corridor").
 """
 from __future__ import annotations
 
+import csv
 import json
 import shutil
 
@@ -89,6 +90,17 @@ def test_a_corridor_of_ones_own_is_checked_when_read_not_in_every_run(tmp_path):
     networks.write_text(networks.read_text().replace('[1300, 1700, 1500]', '[1300]'))
     with pytest.raises(ConfigError, match=f'{networks}: networks.three_sections.sections: 3 '
                                           'sections need at least 3 intersections \(got 2\)'):
+        load_scenarios(path)
+
+
+def test_field_data_on_a_networks_file_of_ones_own_need_their_base(tmp_path):
+    path = _example_copy(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data['scenarios']['quick']['demand_source'] = {'counts': 'counts.csv',
+                                                   'start_time': '07:00', 'end_time': '08:00'}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(ConfigError, match=f'{path}: scenarios.quick.demand_source: field data '
+                                          'on a networks file of its own need a base'):
         load_scenarios(path)
 
 
@@ -313,6 +325,8 @@ def test_a_corridor_of_ones_own_is_never_set_beside_the_papers_tables(tmp_path, 
     assert PAPER_NOTE not in text and 'The bar for' not in text
     saved = json.loads((out / 'results.json').read_text())
     assert saved['paper'] == {} and saved['note'] == ''
+    rows = list(csv.DictReader((out / 'results.csv').open()))
+    assert rows and all(r['paper'] == '' and r['paper_pct_vs_none'] == '' for r in rows)
     assert saved['meta']['agent_config'] == str(path.parent / 'agent.yaml')
     assert (out / 'density_high_incident.png').is_file()   # of section 2, its incident's
     assert 'no density plot' not in capsys.readouterr().err

@@ -669,7 +669,7 @@ def test_the_online_loop_leaves_each_run_its_own_domain_unless_given_one(tmp_pat
     monkeypatch.setenv('ROS_DOMAIN_ID', '7')
     for domain in (None, 42):
         online_learning._run_one((SCENARIO, SEED, None, tmp_path / 'bag', tmp_path / 'logs',
-                                  domain, False, 0, None))
+                                  domain, False, 0, None, None, None))
     assert seen == [None, '42']
 
 
@@ -748,7 +748,8 @@ def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
     t1 = load_qtable(tmp_path / 'iter_1' / 'table.npz').table
     assert sum(int(t1.visits(s).sum()) for s in t1.states()) == \
         sum(int(t0.visits(s).sum()) for s in t0.states()) + 16
-    assert (tmp_path / 'scenarios.sha256').read_text() == 'shipped\n'
+    assert json_load(tmp_path / 'inputs.json') == dict.fromkeys(
+        ('--scenarios-file', '--agent-config', '--feedback-config'), 'shipped')
     stamp = (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns
     again = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
                     workers=1, base_domain=1)
@@ -757,15 +758,21 @@ def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
         report['iterations'][1]['travel_time_min']
 
 
-def test_an_online_loop_resumes_only_on_the_scenarios_file_it_started_with(tmp_path):
+def test_an_online_loop_resumes_only_on_the_config_files_it_started_with(tmp_path):
     from ftc_contracts.config import ConfigError, config_path
     from ftc_ros.ros.online_learning import iterate
-    (tmp_path / 'scenarios.sha256').write_text('shipped\n')   # a loop of the shipped file
+    import json
+    shipped = dict.fromkeys(('--scenarios-file', '--agent-config', '--feedback-config'),
+                            'shipped')
+    (tmp_path / 'inputs.json').write_text(json.dumps(shipped))   # a loop of the shipped files
     mine = config_path('examples/own_corridor/scenarios.yaml')
-    with pytest.raises(ConfigError, match='its loop ran on another scenarios file'):
+    with pytest.raises(ConfigError, match='its loop ran on another --scenarios-file, '
+                                          '--agent-config;'):
         iterate(tmp_path, ['quick'], 1, None, max_iterations=1, tolerance=0.01, workers=1,
-                base_domain=None, scenarios_file=mine)
+                base_domain=None, scenarios_file=mine,
+                agent_config=mine.parent / 'agent.yaml')
     assert not (tmp_path / 'iter_0' / 'runs.json').exists()
+    assert json.loads((tmp_path / 'inputs.json').read_text()) == shipped
 
 
 def json_load(path):

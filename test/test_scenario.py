@@ -67,7 +67,8 @@ def test_corridor_scenarios_are_40_minutes_with_10_minute_warmup(book):
     ('"normc(1,0.1,0.2,2)"', True), ('"norm(1, 0.1)"', True), ('1.1', True), ('"0.9"', True),
     ('"normc(1,0.1"', False), ('"normc(1,0.1,2,0.2)"', False), ('"norm(1,-0.1)"', False),
     ('"lognorm(1,2)"', False), ('"abc"', False), ('0', False), ('"nan"', False),
-    ('true', False)])
+    ('true', False), ('"norm (1,0.1)"', False), ('" norm(1,0.1)"', False), ('"1 .1"', False),
+    ('"normc(1,0.1,0.2,2) "', False)])
 def test_a_speed_factor_sumo_would_misread_is_refused_naming_the_key(tmp_path, value, ok):
     # SUMO reads 'normc(1,0.1' without a word, and runs on something else
     from ftc_contracts.config import ConfigError, config_path

@@ -33,6 +33,7 @@ from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.ros.bags import learn_from_bags
+from ftc_ros.registry import add_config_arguments, with_configs
 from ftc_ros.ros.bringup import BringupOptions, bring_up
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
@@ -42,7 +43,8 @@ WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
 
 
 def _run_one(job: tuple) -> dict:
-    scenario, seed, table, bag, logs, domain, explore, exploration_seed, scenarios_file = job
+    (scenario, seed, table, bag, logs, domain, explore, exploration_seed, scenarios_file,
+     agent_config, feedback_config) = job
     if domain is None:   # bring-up takes a domain no other run on the machine holds
         os.environ.pop('ROS_DOMAIN_ID', None)
     else:
@@ -53,7 +55,9 @@ def _run_one(job: tuple) -> dict:
     out = bring_up(scenario, seed, BringupOptions(record=bag, table=table, log_dir=logs,
                                                   explore=explore,
                                                   exploration_seed=exploration_seed,
-                                                  scenarios_file=scenarios_file))
+                                                  scenarios_file=scenarios_file,
+                                                  agent_config=agent_config,
+                                                  feedback_config=feedback_config))
     return {k: out[k] for k in ('scenario', 'seed', *WATCHED, 'stops', 'co2_g_veh_km',
                                 'trips', 'failsafe_cycles', 'rejected_commands')}
 
@@ -82,12 +86,15 @@ def converged(history: Sequence[dict], tolerance: float, pairs: int = 2) -> bool
 def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
             max_iterations: int, tolerance: float, workers: int, base_domain: int | None,
             explore: bool = True, backend: backends.Backend | None = None,
-            scenarios_file: Path | None = None) -> dict:
+            scenarios_file: Path | None = None, agent_config: Path | None = None,
+            feedback_config: Path | None = None) -> dict:
     """Run the loop (see the module docstring); returns the report.  ``backend``: where an
-    iteration's runs go (None: local processes); ``scenarios_file``: a scenarios.yaml other
-    than the shipped one (a corridor of one's own)."""
+    iteration's runs go (None: local processes); ``scenarios_file``, ``agent_config`` and
+    ``feedback_config``: config files other than the shipped ones (a corridor of one's own),
+    for the runs and the learning."""
     current = out / 'iter_0' / 'table.npz'
-    start = Path(table) if table is not None else load_agent_config().resolved_table_path()
+    start = Path(table) if table is not None \
+        else load_agent_config(agent_config).resolved_table_path()
     try:   # the user's table, by its own name, before anything is copied
         load_qtable(start)
     except (QTableError, FileNotFoundError) as exc:
@@ -96,21 +103,28 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
     make_folder(out, f'--out {out}')
     with hold_file(out / 'report.json', '--out', 'another online_learning'):
         return _iterate(out, scenarios, seed, table, start, max_iterations, tolerance, workers,
-                        base_domain, explore, backend, scenarios_file)
+                        base_domain, explore, backend,
+                        (scenarios_file, agent_config, feedback_config))
 
 
 def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None, start: Path,
              max_iterations: int, tolerance: float, workers: int, base_domain: int | None,
              explore: bool, backend: backends.Backend | None,
-             scenarios_file: Path | None = None) -> dict:
+             configs: tuple = (None, None, None)) -> dict:
     current = out / 'iter_0' / 'table.npz'
-    book = out / 'scenarios.sha256'    # a loop resumes on the scenarios it started with
-    digest = hashlib.sha256(Path(scenarios_file).read_bytes()).hexdigest() \
-        if scenarios_file is not None else 'shipped'
-    if book.exists() and book.read_text().strip() != digest:
-        raise ConfigError(f'--out {out}: its loop ran on another scenarios file; give the same '
-                          '--scenarios-file to resume it, or another --out')
-    write_text_atomic(book, digest + '\n')
+    configs = tuple(None if c is None else Path(c).resolve() for c in configs)
+    scenarios_file, agent_config, feedback_config = configs
+    held = out / 'inputs.json'     # a loop resumes on the config files it started with
+    inputs = {flag: 'shipped' if c is None else hashlib.sha256(c.read_bytes()).hexdigest()
+              for flag, c in zip(('--scenarios-file', '--agent-config', '--feedback-config'),
+                                 configs)}
+    if held.exists():
+        before = json.loads(held.read_text())
+        changed = [flag for flag in inputs if before.get(flag) != inputs[flag]]
+        if changed:
+            raise ConfigError(f'--out {out}: its loop ran on another {", ".join(changed)}; '
+                              'give the same to resume it, or another --out')
+    write_text_atomic(held, json.dumps(inputs, indent=1))
     if current.exists():
         if table is not None and current.read_bytes() != start.read_bytes():
             raise ConfigError(f'--out {out}: its loop started from another table ({current}); '
@@ -127,7 +141,7 @@ def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
         else:
             jobs = [(sc, seed, folder / 'table.npz', folder / f'bag_{sc}', folder / f'log_{sc}',
                      None if base_domain is None else base_domain + j, explore, 1000 * i + j,
-                     None if scenarios_file is None else Path(scenarios_file).resolve())
+                     scenarios_file, agent_config, feedback_config)
                     for j, sc in enumerate(scenarios)]
             if backend is not None and backend.is_ray:
                 with backends.ray_tasks(backend, workers, fresh_process=True) as remote:
@@ -146,7 +160,7 @@ def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
         if not nxt.exists():
             nxt.parent.mkdir(parents=True, exist_ok=True)
             learnt = learn_from_bags([folder / f'bag_{sc}' for sc in scenarios], nxt,
-                                     folder / 'table.npz')
+                                     folder / 'table.npz', agent_config)
             write_text_atomic(folder / 'learning.json', json.dumps(learnt, indent=1))
             if learnt['table_out'] is None:
                 raise RuntimeError(f'iteration {i}: nothing learnt from the bags '
@@ -166,6 +180,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--scenarios-file', type=Path, default=None,
                    help='a scenarios.yaml of your own (a corridor of your own: '
                         'docs/CORRIDOR.md); a loop resumes only on the one it started with')
+    add_config_arguments(p, '; a loop resumes only on the one it started with')
     p.add_argument('--max-iterations', type=int, default=10)
     p.add_argument('--tolerance', type=float, default=0.01)
     p.add_argument('--workers', type=int, default=1)
@@ -195,12 +210,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         backend = backends.from_arguments(args)
         book = load_scenarios(args.scenarios_file)
+        missing = [sc for sc in scenarios if sc not in book.scenarios]
+        if missing and not args.scenario:
+            raise ConfigError(f'{book.path}: does not have the default scenarios '
+                              f'({", ".join(missing)}); give --scenario (its scenarios: '
+                              f'{", ".join(book.scenarios)})')
         for sc in scenarios:
             book.get(sc)
+        with_configs(args.agent_config, args.feedback_config)   # a malformed one: now
         report = iterate(args.out, scenarios, args.seed, args.table, args.max_iterations,
                          args.tolerance, args.workers, args.base_domain,
                          explore=not args.greedy, backend=backend,
-                         scenarios_file=args.scenarios_file)
+                         scenarios_file=args.scenarios_file, agent_config=args.agent_config,
+                         feedback_config=args.feedback_config)
     except (ConfigError, RuntimeError, FileNotFoundError) as exc:   # BackendError too
         print(f'error: {exc}', file=sys.stderr)
         return 2
