@@ -39,7 +39,7 @@ def _parser() -> argparse.ArgumentParser:
                         'config/networks.yaml; a corridor of your own: docs/CORRIDOR.md)')
     p.add_argument('--base', type=Path, default=None,
                    help='table for what the field data do not give (default: the shipped '
-                        'demand.yaml)')
+                        'demand.yaml; required with --networks-file)')
     d = ImportOptions()
     p.add_argument('--start', default=d.start_time, help='window start, HH:MM (run time 0)')
     p.add_argument('--end', default=d.end_time, help='window end, HH:MM')
