@@ -146,11 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     controllers = list(dict.fromkeys(args.controller or DEFAULT_CONTROLLERS))
     try:   # what the runs need and where they go, before any run
         book = load_scenarios(args.scenarios_file)
-        missing = [s for s in scenarios if s not in book.scenarios]
-        if missing and not args.scenario:
-            raise ConfigError(f'{book.path}: does not have the default scenarios '
-                              f'({", ".join(missing)}); give --scenario (its scenarios: '
-                              f'{", ".join(book.scenarios)})')
+        book.check_names(scenarios, defaulted=not args.scenario)
         check_times(args.duration_override, args.warmup_override,
                     {s: book.get(s) for s in scenarios})
         if args.section is not None and args.section < 1:

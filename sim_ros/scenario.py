@@ -315,6 +315,21 @@ class ScenarioBook:
     #: ``config/networks.yaml``
     networks_file: Path | None = None
 
+    def check_names(self, names, *, defaulted: bool = False) -> None:
+        """Refuse a name that is not one of :attr:`scenarios`; ``defaulted``: the names are
+        a command's defaults (no ``--scenario`` given), and the message says to give one.
+
+        Raises:
+            ConfigError: Naming this file, the missing names and the known ones.
+        """
+        missing = [n for n in names if n not in self.scenarios]
+        if missing and defaulted:
+            raise ConfigError(f'{self.path}: does not have the default scenarios '
+                              f'({", ".join(missing)}); give --scenario (its scenarios: '
+                              f'{", ".join(self.scenarios)})')
+        for name in missing:
+            self.get(name)
+
     def get(self, name: str) -> Scenario:
         if name not in self.scenarios:
             raise ConfigError(f'{self.path}: scenarios: unknown scenario {name!r}; known: '

@@ -210,13 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         backend = backends.from_arguments(args)
         book = load_scenarios(args.scenarios_file)
-        missing = [sc for sc in scenarios if sc not in book.scenarios]
-        if missing and not args.scenario:
-            raise ConfigError(f'{book.path}: does not have the default scenarios '
-                              f'({", ".join(missing)}); give --scenario (its scenarios: '
-                              f'{", ".join(book.scenarios)})')
-        for sc in scenarios:
-            book.get(sc)
+        book.check_names(scenarios, defaulted=not args.scenario)
         with_configs(args.agent_config, args.feedback_config)   # a malformed one: now
         report = iterate(args.out, scenarios, args.seed, args.table, args.max_iterations,
                          args.tolerance, args.workers, args.base_domain,
