@@ -244,6 +244,8 @@ def test_train_agent_learns_on_the_single_section_of_ones_own_file(tmp_path, cap
     loaded = load_qtable(out)
     assert loaded.metadata['episodes'] == 1 and len(list(loaded.table.states())) > 0
     assert 'one_section' in str(loaded.metadata.get('scenario'))
+    assert loaded.metadata['scenarios_file'] == str(EXAMPLE)
+    assert loaded.metadata['networks_file'] == str(NETWORKS.resolve())
 
 
 @pytest.mark.requires_sumo

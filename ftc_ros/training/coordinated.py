@@ -24,7 +24,7 @@ from ..agent.config import AgentConfig
 from ..agent.controller import QLearningController
 from ..agent.qlearning import QAgent, QTable, Transition
 from ..agent.qtable_io import save_qtable
-from .loop import TrainingOptions, episode_batches
+from .loop import TrainingOptions, book_files, episode_batches
 from .seeds import episode_seed, exploration_rng
 
 
@@ -183,7 +183,7 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
         reports.append(BatchReport(done, mean_reward, len(batch), conv,
                                    tuple(float(r.wall_s) for r in results)))
         metadata = _metadata(config, seed, done, options.episodes, scenario, reports, conv,
-                             time.monotonic() - started, prior or {})
+                             time.monotonic() - started, prior or {}, book)
         if options.saves_after(number, done == last):
             save_qtable(out, table, metadata)
         postfix.update(reward=f'{mean_reward:.3f}', converged=f'{conv["share_converged"]:.1%}')
@@ -192,14 +192,16 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
 
 def _metadata(config: AgentConfig, seed: int, done: int, budget: int, scenario,
               reports: Sequence[BatchReport], conv: dict, wall_s: float,
-              prior: Mapping) -> dict:
+              prior: Mapping, book=None) -> dict:
     """The table's training metadata; ``wall_s`` is this run's, ``prior`` the resumed
-    table's metadata (its wall time and per-batch lists are continued)."""
+    table's metadata (its wall time and per-batch lists are continued), ``book`` the scenario
+    book the episodes came from (its file and networks file are named)."""
     return dict(
         trainer='ftc_ros.training.coordinated', seed=int(seed), episodes=int(done),
         budget=dict(episodes_this_run=int(budget), batch_episodes=config.batch_episodes),
         scenario=dataclasses.asdict(scenario) if dataclasses.is_dataclass(scenario)
         else str(scenario),
+        **book_files(book),
         convergence=conv,
         mean_reward_last_batch=_nan_to_none(reports[-1].mean_reward),
         mean_reward_per_batch=list(prior.get('mean_reward_per_batch', []))

@@ -106,3 +106,12 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
                 bar.update(len(tasks))
                 if postfix is not None:
                     bar.set_postfix(**postfix())
+
+
+def book_files(book) -> dict:
+    """The files a scenario book was read from, for a table's metadata: its scenarios file
+    and its networks file (None: the shipped one); {} without a book."""
+    if book is None:
+        return {}
+    return dict(scenarios_file=str(book.path),
+                networks_file=None if book.networks_file is None else str(book.networks_file))

@@ -21,7 +21,7 @@ from ..agent.config import AgentConfig
 from ..agent.qlearning import QAgent, QTable, Transition
 from ..agent.qtable_io import save_qtable
 from ..baselines.uncoordinated import SUB_AGENTS, UncoordinatedController, table_paths
-from .loop import TrainingOptions, episode_batches
+from .loop import TrainingOptions, book_files, episode_batches
 from .seeds import episode_seed, exploration_rng
 
 
@@ -115,6 +115,7 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
                         batch_episodes=config.batch_episodes),
             scenario=dataclasses.asdict(scenario) if dataclasses.is_dataclass(scenario)
             else str(scenario),
+            **book_files(book),
             mean_reward_per_batch=rewards_per_batch,
             wall_time_s=float(prior_wall_s + time.monotonic() - started),
             agent=dict(gamma=config.gamma, free_flow_speed_kmh=config.free_flow_speed_kmh,
