@@ -84,13 +84,21 @@ def with_configs(agent_config=None, feedback_config=None
                 ql_uncoordinated=functools.partial(load_uncoordinated, None, config, law))
 
 
+def _config_file(text: str) -> Path:
+    """A config file argument: one that exists (a missing one is named with its option)."""
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f'{text}: no such file')
+    return path
+
+
 def add_config_arguments(parser: argparse.ArgumentParser, note: str = '') -> None:
     """``--agent-config`` and ``--feedback-config``, the files :func:`with_configs` takes
     (``note`` ends each help text, e.g. how the runs are cached)."""
-    parser.add_argument('--agent-config', type=Path, default=None,
+    parser.add_argument('--agent-config', type=_config_file, default=None,
                         help='an agent.yaml instead of the shipped one: the agents\' (e.g. '
                              'another fallback or upstream sign), and the C_b, eps0, v_f, w '
                              f'and rho_j the feedback laws read from it{note}')
-    parser.add_argument('--feedback-config', type=Path, default=None,
+    parser.add_argument('--feedback-config', type=_config_file, default=None,
                         help='a feedback.yaml instead of the shipped one: feedback\'s, '
                              f'alinea\'s and the law the agents fall back on{note}')

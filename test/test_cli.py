@@ -48,6 +48,16 @@ def test_a_config_file_is_refused_for_no_control(capsys, flag, name):
                                        '--controller none\n')
 
 
+def test_a_missing_config_file_is_named_with_its_option(tmp_path, capsys):
+    for flag in ('--agent-config', '--feedback-config'):
+        with pytest.raises(SystemExit) as done:
+            main(['--scenario', 'smoke', '--controller', 'feedback', flag,
+                  str(tmp_path / 'nope.yaml')])
+        assert done.value.code == 2
+        assert f'argument {flag}: {tmp_path / "nope.yaml"}: no such file' in \
+            capsys.readouterr().err
+
+
 def test_a_feedback_config_of_ones_own_runs_the_law_with_it(tmp_path, capsys):
     shipped = config_path('feedback.yaml').read_text(encoding='utf-8')
     bad = tmp_path / 'bad.yaml'
