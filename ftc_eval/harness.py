@@ -217,8 +217,7 @@ def run_key(spec: RunSpec, book, inputs: Mapping[str, str],
 def demand_source_digests(source) -> dict:
     """A scenario's field-data demand source (``sim_ros.field_data``) as data for the config
     hash: the sha256 of each of its files and its import options."""
-    files = [source.file, *source.pems, source.mapping, source.counts, source.base]
-    return dict(files=[file_digest(p) if p is not None else None for p in files],
+    return dict(files=[file_digest(p) if p is not None else None for p in source.paths()],
                 options=dataclasses.asdict(source.options))
 
 
@@ -245,8 +244,7 @@ def source_files(book, scenario: str) -> dict[str, str]:
     source = book.demand_sources.get(scenario)
     if source is None:
         return {}
-    files = [source.file, *source.pems, source.mapping, source.counts, source.base]
-    return {str(p): file_digest(p) if p.is_file() else 'missing' for p in files
+    return {str(p): file_digest(p) if p.is_file() else 'missing' for p in source.paths()
             if p is not None}
 
 

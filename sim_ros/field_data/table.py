@@ -136,6 +136,11 @@ class DemandSource:
     base: Path | None = None
     options: ImportOptions = field(default_factory=ImportOptions)
 
+    def paths(self) -> list[Path | None]:
+        """Every file slot of the source, in a fixed order (None: not given): the demand
+        file, the PeMS files, the station map, the counts, the base table."""
+        return [self.file, *self.pems, self.mapping, self.counts, self.base]
+
 
 _OPTION_KEYS = {'start_time', 'end_time', 'interval_s', 'min_observed_pct'}
 
