@@ -158,7 +158,7 @@ def _read_vehicle(s: Section) -> VehicleModel:
         sigma=s.number('sigma', min=0, max=1), tau=s.number('tau', min=0.1),
         length=s.number('length', min=1), min_gap=s.number('min_gap', min=0),
         action_step_length_s=s.number('action_step_length_s', min=0.1, max=2),
-        speed_factor=_speed_factor(s), emission_class=s.string('emission_class'),
+        speed_factor=_speed_factor(s), emission_class=_emission_class(s),
         lane_change_model=s.string('lane_change_model', choices=('LC2013',)),
         lc_strategic=s.number('lc_strategic', min=0),
         lc_cooperative=s.number('lc_cooperative', min=0, max=1),
@@ -169,6 +169,25 @@ def _read_vehicle(s: Section) -> VehicleModel:
         if 'startup_delay_s' in s else None,
         queue_memory=_read_queue_memory(s.section('queue_memory'))
         if 'queue_memory' in s else None)
+
+
+#: SUMO's emission models (``emissionClass`` is ``<model>/<class>``, or a model alone for
+#: ``Zero``, ``Energy`` and ``MMPEVEM``); the names are case-sensitive
+_EMISSION_MODELS = ('HBEFA2', 'HBEFA3', 'HBEFA4', 'PHEMlight', 'PHEMlight5', 'MMPEVEM',
+                    'Energy', 'Zero')
+
+
+def _emission_class(s: Section) -> str:
+    """``vehicle.emission_class``, its model checked (SUMO refuses an unknown class at its
+    start, naming the class but not the key; the class within the model is left to it)."""
+    text = s.string('emission_class')
+    model, slash, name = text.partition('/')
+    alone = ('Zero', 'zero', 'Energy', 'MMPEVEM')   # models SUMO takes without a class
+    if not (model in _EMISSION_MODELS and name) and not (text in alone and not slash):
+        raise s.error(f"expected '<model>/<class>' with the model one of "
+                      f"{', '.join(_EMISSION_MODELS)} (SUMO's emissionClass, "
+                      f"case-sensitive), got {text!r}", 'emission_class')
+    return text
 
 
 #: ``vehicle.speed_factor``: SUMO's ``speedFactor``, a number or a normal distribution

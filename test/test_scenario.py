@@ -84,3 +84,22 @@ def test_a_speed_factor_sumo_would_misread_is_refused_naming_the_key(tmp_path, v
     base = load_scenarios().settings.vehicle
     with pytest.raises(ConfigError, match='--vehicle: vehicle.speed_factor: '):
         check_vehicle_fields(base, {'speed_factor': value.strip('"')}, '--vehicle')
+
+
+@pytest.mark.parametrize('value, ok', [
+    ('HBEFA4/PC_petrol_Euro-4', True), ('HBEFA3/PC_G_EU4', True), ('Zero', True),
+    ('Energy', True), ('hbefa4/PC_petrol_Euro-4', False), ('HBEFA/PC_G_EU4', False),
+    ('HBEFA4/', False), ('HBEFA4', False), ('PC_petrol_Euro-4', False)])
+def test_an_emission_class_of_no_sumo_model_is_refused_naming_the_key(tmp_path, value, ok):
+    from ftc_contracts.config import ConfigError, config_path
+    from sim_ros.scenario import load_scenarios
+    path = tmp_path / 'scenarios.yaml'
+    text = config_path('scenarios.yaml').read_text()
+    assert 'emission_class: HBEFA4/PC_petrol_Euro-4' in text
+    path.write_text(text.replace('emission_class: HBEFA4/PC_petrol_Euro-4',
+                                 f'emission_class: {value}'))
+    if ok:
+        assert load_scenarios(path).settings.vehicle.emission_class == value
+        return
+    with pytest.raises(ConfigError, match=f'{path}: vehicle.emission_class: .*HBEFA4'):
+        load_scenarios(path)
