@@ -138,8 +138,9 @@ class Section:
                              f'expected some of {", ".join(sorted(allowed))}')
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a mapping with a key given twice (YAML forbids it;
+class _UniqueKeyLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):
+    """PyYAML's safe loader (on libyaml where PyYAML has it: a scenarios file reads about
+    4 times faster) that refuses a mapping with a key given twice (YAML forbids it;
     PyYAML would keep the last value and hide the first).  A key may still override what a
     merge key (``<<: *anchor``) brings in."""
 
