@@ -1,0 +1,99 @@
+"""The launch file against the nodes it starts, read as source (there are no ``launch`` /
+``launch_ros`` wheels here, so it cannot be run): every node it names is a console script,
+every parameter it passes and every key of the parameter files it loads is one that node
+declares, each file's node key is the node's name, and every launch argument it reads is
+declared."""
+import ast
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH = ROOT / 'launch' / 'ftc_bringup.launch.py'
+
+
+def _console_scripts() -> dict[str, str]:
+    """console script -> module, from setup.py."""
+    text = (ROOT / 'setup.py').read_text()
+    return dict(re.findall(r"'(\w+) = ([\w.]+):\w+'", text))
+
+
+def _kw(call: ast.Call, name: str):
+    return next((k.value for k in call.keywords if k.arg == name), None)
+
+
+def _dict_keys(node: ast.AST, names: dict[str, ast.AST]) -> set[str]:
+    if isinstance(node, ast.Name):
+        node = names[node.id]
+    assert isinstance(node, ast.Dict), ast.dump(node)
+    return {k.value for k in node.keys}
+
+
+def _launch_nodes():
+    """(executable, node name, parameter names passed, parameter files) per Node(...)."""
+    tree = ast.parse(LAUNCH.read_text())
+    names = {t.id: a.value for a in ast.walk(tree) if isinstance(a, ast.Assign)
+             for t in a.targets if isinstance(t, ast.Name)}
+    nodes = []
+    for call in ast.walk(tree):
+        if not (isinstance(call, ast.Call) and getattr(call.func, 'id', None) == 'Node'):
+            continue
+        passed, files = set(), []
+        for item in _kw(call, 'parameters').elts:
+            if isinstance(item, ast.Call):          # os.path.join(config, 'x.yaml')
+                files.append(item.args[-1].value)
+            else:
+                passed |= _dict_keys(item, names)
+        nodes.append((_kw(call, 'executable').value, _kw(call, 'name').value, passed, files))
+    return tree, nodes
+
+
+def test_the_launch_file_starts_the_four_nodes():
+    _, nodes = _launch_nodes()
+    assert sorted(n[0] for n in nodes) == ['agent', 'recorder', 'signal_planner', 'sim']
+
+
+@pytest.mark.parametrize('executable', ['agent', 'recorder', 'signal_planner', 'sim'])
+def test_every_parameter_it_gives_a_node_is_one_the_node_declares(executable):
+    _, nodes = _launch_nodes()
+    _, name, passed, files = next(n for n in nodes if n[0] == executable)
+    module = importlib.import_module(_console_scripts()[executable])
+    declared = {p[0] for p in module.PARAMETERS} | {'use_sim_time'}
+    assert passed <= declared, sorted(passed - declared)
+    assert files, 'the node gets its shipped parameter file'
+    for file in files:
+        path = ROOT / 'config' / file
+        data = yaml.safe_load(path.read_text())
+        assert list(data) == [name], f'{file}: its node key is the launch name {name!r}'
+        keys = set(data[name]['ros__parameters'])
+        assert keys <= declared, f'{file}: {sorted(keys - declared)}'
+
+
+def test_every_launch_argument_it_reads_is_declared():
+    tree, _ = _launch_nodes()
+    calls = [c for c in ast.walk(tree) if isinstance(c, ast.Call)]
+    read = {c.args[0].value for c in calls if getattr(c.func, 'id', None) == 'LaunchConfiguration'}
+    declared = {c.args[0].value for c in calls
+                if getattr(c.func, 'id', None) == 'DeclareLaunchArgument'}
+    assert read == declared, (sorted(read - declared), sorted(declared - read))
+    # the defaults the launch file gives match the nodes' own
+    defaults = {c.args[0].value: _kw(c, 'default_value').value for c in calls
+                if getattr(c.func, 'id', None) == 'DeclareLaunchArgument'}
+    from ftc_ros.ros.agent_node import PARAMETERS as AGENT
+    from sim_ros.sim_node import PARAMETERS as SIM
+    node_defaults = {p[0]: p[1] for p in SIM + AGENT}
+    for arg in ('scenario', 'seed', 'scenarios_file', 'agent_config', 'feedback_config',
+                'controller', 'learning'):
+        default = node_defaults[arg]
+        shown = str(default).lower() if isinstance(default, bool) else str(default)
+        assert defaults[arg] == shown, (arg, defaults[arg], default)
+
+
+def test_setup_installs_the_launch_file_and_the_parameter_files():
+    text = (ROOT / 'setup.py').read_text()
+    assert "glob('launch/*.launch.py')" in text and "glob('config/*.yaml')" in text
+    _, nodes = _launch_nodes()
+    assert all((ROOT / 'config' / f).is_file() for n in nodes for f in n[3])
