@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 import fcntl
+import json
+import math
 import os
 from pathlib import Path
 import tempfile
@@ -121,6 +123,21 @@ def write_text_atomic(path: Path, text: str, *, fsync: bool = False) -> None:
     """Write ``text`` to ``path`` whole (:func:`atomic_file`)."""
     with atomic_file(path, 'w', fsync=fsync) as f:
         f.write(text)
+
+
+def json_text(obj, indent: int | None = 1) -> str:
+    """``obj`` as standard JSON: a NaN or infinite float (a metric with no value, e.g. T_t
+    of a run in which no trip finished) is written ``null``, which every JSON reader takes
+    (Python's ``NaN`` is not JSON)."""
+    def clean(o):
+        if isinstance(o, float):
+            return o if math.isfinite(o) else None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        return o
+    return json.dumps(clean(obj), indent=indent, allow_nan=False)
 
 
 def check_output_file(path: Path, what: str) -> Path:

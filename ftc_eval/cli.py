@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import json
 from pathlib import Path
 import shlex
 import subprocess
@@ -26,7 +25,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_folder, hold_file, make_folder, write_text_atomic
+from ftc_contracts.files import check_folder, hold_file, json_text, make_folder, write_text_atomic
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.registry import add_config_arguments
@@ -219,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         make_folder(args.out, f'--out {args.out}')
         for name, content in (('results.md', text), ('results.csv', report.csv_text(summary, paper=paper)),
                               ('results.json', report.json_text(summary, meta, paper=paper)),
-                              ('runs.json', json.dumps(result.records, indent=None))):
+                              ('runs.json', json_text(result.records, indent=None))):
             write_text_atomic(args.out / name, content)   # whole, whoever reads it meanwhile
         figures = []
         for scenario in scenarios:

@@ -17,8 +17,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 import csv
 import io
-import json
 import math
+
+from ftc_contracts import files
 
 #: (record key, column title, decimals)
 METRICS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),
@@ -427,19 +428,11 @@ def json_text(summary: Mapping[str, Mapping[str, dict]], meta: Mapping, *,
     """JSON: {meta, note, results (NaN as null), paper}: the note and the paper's tables
     where a scenario shown is one of the paper's ('' and {} with ``paper`` False, or none
     of them the paper's)."""
-    def clean(o):
-        if isinstance(o, float):
-            return o if math.isfinite(o) else None
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [clean(v) for v in o]
-        return o
     beside = paper and _beside_paper(summary)
     tables = {s: {c: dict(zip([k for k, _, _ in METRICS], v)) for c, v in rows.items()}
               for s, rows in PAPER.items()} if beside else {}
-    return json.dumps(clean(dict(meta=dict(meta), note=PAPER_NOTE if beside else '',
-                                 results=summary, paper=tables)), indent=1, allow_nan=False)
+    return files.json_text(dict(meta=dict(meta), note=PAPER_NOTE if beside else '',
+                                results=summary, paper=tables))
 
 
 def failures_markdown(failed: Sequence[dict]) -> str:

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 from pathlib import Path
 import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, make_folder, write_text_atomic
+from ftc_contracts.files import check_output_file, json_text, make_folder, write_text_atomic
 from ftc_ros.registry import CONFIGURED, CONTROLLERS, add_config_arguments, with_configs
 
 from .cycle_log import CycleLog
@@ -149,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         print(format_table(rows, TOTAL_COLUMNS))
         if args.json:
             try:
-                write_text_atomic(args.json, json.dumps(out, indent=1))
+                write_text_atomic(args.json, json_text(out))
             except OSError as exc:     # the tables above are printed
                 print(f'error: --json {args.json}: {exc}', file=sys.stderr)
                 return 1

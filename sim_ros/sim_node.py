@@ -14,7 +14,6 @@ See docs/INTERFACES.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import json
 import math
 from pathlib import Path
 import tempfile
@@ -23,7 +22,7 @@ import time
 from rclpy.node import Node
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import make_folder, write_text_atomic
+from ftc_contracts.files import json_text, make_folder, write_text_atomic
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_node,
@@ -346,14 +345,15 @@ class SimNode(Node):
         self._publish_rows(itf.METRICS, [row])
         self._publish_diagnostics()
         if self.config.result_file:
-            out = dict(row, scenario=self.plan.scenario.name, seed=self.plan.seed,
+            out = dict(codec.metrics_from_row(row), scenario=self.plan.scenario.name,
+                       seed=self.plan.seed,
                        wall_simulating_s=self.simulate_s, wall_waiting_s=self.wait_s,
                        density_series={str(k): v for k, v in
                                        self.result.metrics.density_series.items()})
             out['rejected_plans'] = self.rejected_plans
             out['cycles_without_plan'] = self.planless_cycles
             try:
-                write_text_atomic(Path(self.config.result_file), json.dumps(out, indent=1))
+                write_text_atomic(Path(self.config.result_file), json_text(out))
             except OSError as exc:   # the metrics are on /ftc/metrics and in the log below
                 self.get_logger().error(f"parameter 'result_file': cannot write "
                                         f'{self.config.result_file} ({exc})')
@@ -361,7 +361,7 @@ class SimNode(Node):
             'done: T_t {travel_time_min:.2f} min, stops {stops:.2f}, E {co2_g_veh_km:.1f} '
             'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
             '{trips:.0f} trips; {failsafe_cycles:.0f} fail-safe cycles, '
-            '{rejected_commands:.0f} rejected commands'.format(**row)
+            '{rejected_commands:.0f} rejected commands'.format(**codec.metrics_from_row(row))
             + f', {self.planless_cycles} cycles without a signal plan; wall {self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
         self.episode.close()
         self.finished = True

@@ -1018,3 +1018,37 @@ def test_the_recorder_stamps_on_sim_time_unless_told_otherwise(context, tmp_path
     assert wall.get_parameter('use_sim_time').value is False
     for n in (plain, wall):
         n.destroy_node()
+
+
+def test_a_run_in_which_no_trip_finishes_publishes_and_records_its_metrics_as_no_value(
+        context, tmp_path):
+    # 5 minutes with a 2-minute warm-up on the example corridor: no mainline trip of the
+    # window has left when the run ends, so T_t, stops and E have no value (NaN in process)
+    import json
+    import math
+    from ftc_contracts.config import config_path
+    from ftc_ros.ros.bags import read_bag
+    from ftc_ros.ros.recorder_node import RecorderNode
+    from sim_ros.sim_node import SimNode
+    example = config_path('examples') / 'own_corridor'
+    for name in ('networks.yaml', 'demand.yaml'):
+        shutil.copy(example / name, tmp_path / name)
+    text = (example / 'scenarios.yaml').read_text()
+    assert text.count('duration_s: 600\n    warmup_s: 120') == 1
+    (tmp_path / 'scenarios.yaml').write_text(
+        text.replace('duration_s: 600\n    warmup_s: 120', 'duration_s: 300\n    warmup_s: 120'))
+    bag, result = tmp_path / 'bag', tmp_path / 'result.json'
+    recorder = RecorderNode(context=context, parameter_overrides=params(
+        bag_path=str(bag), use_sim_time=True))
+    sim = SimNode(context=context, parameter_overrides=params(
+        scenario='quick', seed=1, scenarios_file=str(tmp_path / 'scenarios.yaml'),
+        command_timeout_s=0.05, startup_timeout_s=2.0, result_file=str(result)))
+    run_to_end(context, [recorder, sim], sim)
+    m = sim.result.metrics
+    assert m.vehicles == 0 and math.isnan(m.travel_time_min) and math.isnan(m.stops)
+    written = json.loads(result.read_text())      # standard JSON: null, not NaN
+    assert (written['travel_time_min'], written['stops'], written['trips']) == (None, None, 0)
+    assert written['arterial_queue_m'] == pytest.approx(m.arterial_queue_m)
+    recorded = read_bag(bag).metrics
+    assert math.isnan(recorded['travel_time_min']) and math.isnan(recorded['co2_g_veh_km'])
+    assert recorded['trips'] == 0 and recorded['onramp_queue_m'] == m.onramp_queue_m

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+import math
 
 from . import interfaces as itf
 from ..control import (RM_RED_S, SPEED_LIMIT_MIN_KMH, SPEED_LIMIT_STEP_KMH, Commands,
@@ -344,9 +345,27 @@ def failsafe_commands(sections: Sequence[SectionInfo], current: Mapping[int, Act
     return check_commands(rows, corridor, sections, current, freeway_speed_kmh, upstream_kmh)
 
 
+#: :data:`interfaces.METRICS`'s value of a metric that has none (T_t, stops and E of a run
+#: in which no mainline trip was counted; w_o and w_a with no cycle to average): every
+#: metric is >= 0, and a topic carries no NaN
+NO_VALUE = -1.0
+#: the fields of :data:`interfaces.METRICS` that can have no value
+_METRIC_FIELDS = ('travel_time_min', 'stops', 'co2_g_veh_km', 'onramp_queue_m',
+                  'arterial_queue_m')
+
+
 def metrics_row(metrics, failsafe_cycles: int, rejected: int) -> dict[str, float]:
-    """The row of :data:`interfaces.METRICS` of a ``RunMetrics``."""
-    return dict(travel_time_min=metrics.travel_time_min, stops=metrics.stops,
-                co2_g_veh_km=metrics.co2_g_per_veh_km, onramp_queue_m=metrics.onramp_queue_m,
-                arterial_queue_m=metrics.arterial_queue_m, trips=metrics.vehicles,
-                failsafe_cycles=failsafe_cycles, rejected_commands=rejected)
+    """The row of :data:`interfaces.METRICS` of a ``RunMetrics`` (a NaN metric as
+    :data:`NO_VALUE`)."""
+    row = dict(travel_time_min=metrics.travel_time_min, stops=metrics.stops,
+               co2_g_veh_km=metrics.co2_g_per_veh_km, onramp_queue_m=metrics.onramp_queue_m,
+               arterial_queue_m=metrics.arterial_queue_m, trips=metrics.vehicles,
+               failsafe_cycles=failsafe_cycles, rejected_commands=rejected)
+    return {k: NO_VALUE if k in _METRIC_FIELDS and not math.isfinite(v) else v
+            for k, v in row.items()}
+
+
+def metrics_from_row(row: Mapping[str, float]) -> dict[str, float]:
+    """A decoded :data:`interfaces.METRICS` row with :data:`NO_VALUE` back as NaN."""
+    return {k: math.nan if k in _METRIC_FIELDS and v == NO_VALUE else v
+            for k, v in row.items()}

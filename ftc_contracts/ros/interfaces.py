@@ -201,7 +201,9 @@ METRICS = Topic(
     'ftc/metrics', FLOAT64_MULTI_ARRAY, LATCHED,
     ArrayLayout(('travel_time_min', 'stops', 'co2_g_veh_km', 'onramp_queue_m',
                  'arterial_queue_m', 'trips', 'failsafe_cycles', 'rejected_commands')),
-    "The paper's metrics of the finished run (simulator -> recorder).")
+    "The paper's metrics of the finished run (simulator -> recorder); -1 for a metric "
+    'with no value (T_t, stops and E when no mainline trip was counted, trips 0; w_o and '
+    'w_a with no cycle in the window).')
 FREEWAY_SPEEDS = Topic(
     'ftc/freeway/speeds', FLOAT64_MULTI_ARRAY, STATE,
     ArrayLayout(('edge', 'bin_start_s', 'start_m', 'length_m', 'speed_kmh'), 'edge'),

@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import json
 import math
 from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, make_folder, write_text_atomic
+from ftc_contracts.files import check_output_file, json_text, make_folder, write_text_atomic
 from ftc_ros.agent.qtable_io import QTableError
 from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
@@ -56,7 +55,7 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
           f"{report['table_out'] or 'not written (nothing to learn)'}")
     if args.json:
         try:
-            write_text_atomic(args.json, json.dumps(report, indent=1))
+            write_text_atomic(args.json, json_text(report))
         except OSError as exc:     # the table is written and the report printed
             print(f'error: --json {args.json}: {exc}', file=sys.stderr)
             return 1

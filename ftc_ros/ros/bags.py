@@ -115,7 +115,7 @@ def read_bag(path) -> BagRun:
             elif topic is itf.SCENARIO:
                 scenario = codec.scenario_from_row(rows[0])
             elif topic is itf.METRICS:
-                metrics = rows[0]
+                metrics = codec.metrics_from_row(rows[0])
             elif topic is itf.SECTION_STATE and rows:
                 readings, acts = codec.readings_from_rows(rows)
                 c = cycle(readings[0].time_s)

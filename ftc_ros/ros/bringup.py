@@ -353,7 +353,9 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
         # the recorder last, so that it has everything the others sent
         stop([p for p in processes if p.name != 'recorder'])
         stop([p for p in processes if p.name == 'recorder'])
-    out = json.loads(result_file.read_text())
+    # a metric with no value (no trip counted) is null in the file: NaN here, as in-process
+    out = {k: math.nan if v is None else v
+           for k, v in json.loads(result_file.read_text()).items()}
     out['return_codes'] = {p.name: p.popen.returncode for p in processes}
     out['respawns'] = respawns
     out['ros_domain_id'] = int(domain)
