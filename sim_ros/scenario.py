@@ -391,8 +391,14 @@ def load_scenarios(path: str | Path | None = None) -> ScenarioBook:
                 "field data on a networks file of its own need a base (the shipped "
                 "demand.yaml is the shipped corridor's, and would fill what the field data "
                 'do not give); e.g. base: demand.yaml')
-    for network in {scenario.network for scenario in book.values()}:
-        load_network_spec(network, networks_file)     # its errors now, not in every run
+    # each network's errors now, not in every run
+    specs = {network: load_network_spec(network, networks_file)
+             for network in {scenario.network for scenario in book.values()}}
+    for name, scenario in book.items():
+        if scenario.incident is not None and specs[scenario.network].incident is None:
+            raise scen.section(name).error(
+                f'network {scenario.network!r} has no incident site (its incident: key in '
+                f'{networks_file or config_path("networks.yaml")})', 'incident')
     return ScenarioBook(str(path), settings, book, sources, networks_file)
 
 

@@ -332,3 +332,16 @@ def test_a_corridor_of_ones_own_is_never_set_beside_the_papers_tables(tmp_path, 
     assert saved['meta']['agent_config'] == str(path.parent / 'agent.yaml')
     assert (out / 'density_high_incident.png').is_file()   # of section 2, its incident's
     assert 'no density plot' not in capsys.readouterr().err
+
+
+def test_an_incident_on_a_network_with_no_incident_site_is_refused_when_read(tmp_path):
+    # it failed only when the run reached the incident's start
+    for name in ('scenarios.yaml', 'demand.yaml'):
+        shutil.copy(EXAMPLE.parent / name, tmp_path / name)
+    nets = (EXAMPLE.parent / 'networks.yaml').read_text()
+    lines = [line for line in nets.splitlines() if 'incident: {section: 2' in line]
+    assert len(lines) == 1
+    (tmp_path / 'networks.yaml').write_text(nets.replace(lines[0] + '\n', ''))
+    with pytest.raises(ConfigError, match=r"scenarios\.peak_incident\.incident: network "
+                                          r"'three_sections' has no incident site"):
+        load_scenarios(tmp_path / 'scenarios.yaml')
