@@ -513,3 +513,26 @@ def test_a_corridor_run_follows_a_pems_day(tmp_path, corridor_net):
     assert not any(t >= 600 for t in entered)
     mainline = [p for p in result.passages if p.kind == 'mainline']
     assert mainline and all(p.vehicle.startswith('mainline.') for p in mainline)
+
+
+def test_the_command_writes_over_no_input_and_no_file_it_did_not_write(tmp_path, capsys):
+    pems, mapping = corridor_day(tmp_path, [2400, 7200])
+    base = tmp_path / 'base.yaml'
+    base.write_text((CONFIG_DIR / 'demand.yaml').read_text())
+    args = ['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
+            '--end', '07:10']
+    for given in (base, mapping, pems):
+        kept = given.read_bytes()
+        assert import_demand(args + ['--base', str(base), '--out', str(given)]) == 2
+        assert capsys.readouterr().err == \
+            f'error: --out {given}: is one of the inputs ({given})\n'
+        assert given.read_bytes() == kept
+    mine = tmp_path / 'scenarios.yaml'
+    mine.write_text('scenarios: {}\n')
+    assert import_demand(args + ['--out', str(mine)]) == 2
+    assert 'exists and was not written by import_demand' in capsys.readouterr().err
+    assert mine.read_text() == 'scenarios: {}\n'
+    out = tmp_path / 'demand.yaml'   # a re-import writes over its own earlier file
+    assert import_demand(args + ['--out', str(out)]) == 0
+    assert import_demand(args + ['--end', '07:05', '--out', str(out)]) == 0
+    assert load_demand_table(out).profile.freeway_input == ((2400, 0),)

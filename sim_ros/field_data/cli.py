@@ -51,6 +51,28 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the first line of every demand file import_demand writes (after '# ')
+WRITTEN_BY = 'Demand written by import_demand from field data (docs/FIELD_DATA.md).'
+
+
+def _check_out(args) -> None:
+    """``--out`` is none of the inputs, and no file but one this command wrote before (a
+    re-import): a scenarios file, a base table or a hand-made demand file stays."""
+    out = args.out.resolve()
+    inputs = [*args.pems, args.mapping, args.counts, args.networks_file, args.base]
+    for given in filter(None, inputs):
+        if given.resolve() == out:
+            raise ConfigError(f'--out {args.out}: is one of the inputs ({given})')
+    if out.is_file():
+        try:
+            first = out.open(encoding='utf-8', errors='replace').readline()
+        except OSError as exc:
+            raise ConfigError(f'--out {args.out}: cannot be read ({exc})') from exc
+        if first.strip() != f'# {WRITTEN_BY}':
+            raise ConfigError(f'--out {args.out}: exists and was not written by import_demand '
+                              '(it is kept: give another file, or remove it first)')
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -59,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
                               "corridor (the shipped demand.yaml is the shipped corridor's, "
                               'and would fill what the field data do not give)')
         options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
+        _check_out(args)
         check_output_file(args.out, f'--out {args.out}')
         stations = (load_station_map(args.mapping, networks_file=args.networks_file)
                     if args.mapping is not None else None)
@@ -71,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     table = found.table
-    header = ['Demand written by import_demand from field data (docs/FIELD_DATA.md).',
+    header = [WRITTEN_BY,
               f'network: {network}; base tables: {args.base or "the shipped demand.yaml"}']
     if args.pems:
         header += [f'PeMS: {", ".join(map(str, args.pems))}', f'stations: {args.mapping}',
