@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from dataclasses import dataclass
-import json
 import math
 from pathlib import Path
 import shutil
@@ -25,7 +24,7 @@ import tempfile
 from typing import NamedTuple
 
 from ftc_contracts.config import ConfigError, config_path
-from ftc_contracts.files import make_folder
+from ftc_contracts.files import json_text, make_folder, write_text_atomic
 
 from .network import load_network
 from .network.build import build_network
@@ -315,15 +314,15 @@ MIN_DURATION_S = 60.0
 
 
 def check_runs(parser: argparse.ArgumentParser, seeds: list[int], duration_s: float,
-               **positive: float | None) -> None:
+               *, min_duration_s: float = MIN_DURATION_S, **positive: float | None) -> None:
     """Refuse (a parser error naming the option) seeds outside SUMO's range, a duration
-    below :data:`MIN_DURATION_S` or not finite, and any of ``positive`` (option name with
+    below ``min_duration_s`` (s) or not finite, and any of ``positive`` (option name with
     ``_`` for ``-`` -> value; None: not given) that is not a finite number > 0."""
     for s in seeds:
         if seed_problem(s):
             parser.error(f'--seeds {seed_problem(s)}')
-    if not (math.isfinite(duration_s) and duration_s >= MIN_DURATION_S):
-        parser.error(f'--duration must be a number of seconds >= {MIN_DURATION_S:g}, got '
+    if not (math.isfinite(duration_s) and duration_s >= min_duration_s):
+        parser.error(f'--duration must be a number of seconds >= {min_duration_s:g}, got '
                      f'{duration_s}')
     for name, value in positive.items():
         if value is not None and not (math.isfinite(value) and value > 0):
@@ -445,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
     cmd = 'measure_capacity ' + ' '.join(argv if argv is not None else sys.argv[1:])
     print(markdown(results, cmd.strip()))
     if args.json:
-        args.json.write_text(json.dumps([dataclasses.asdict(r) for r in results], indent=1))
+        write_text_atomic(args.json, json_text([dataclasses.asdict(r) for r in results]))
     return 0
 
 

@@ -17,12 +17,12 @@ import argparse
 from collections.abc import Sequence
 import dataclasses
 from dataclasses import dataclass
-import json
 import math
 from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import check_output_file, json_text, write_text_atomic
 
 from .capacity import (BED_NETWORK, add_network_arguments, bed_rate_scale, bed_spec,
                        check_runs, ramp_bed_cycles)
@@ -166,8 +166,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--json', type=Path, help='write the per-minute points here')
     add_network_arguments(p)
     args = p.parse_args(argv)
-    check_runs(p, args.seeds, args.duration)
+    # the first FILL_MIN minutes fill the bed; the best WINDOW_MIN-min flow needs as many more
+    check_runs(p, args.seeds, args.duration, min_duration_s=60.0 * (FILL_MIN + WINDOW_MIN))
     try:
+        for option, path in (('--json', args.json), ('--png', args.png)):
+            if path is not None:   # before the runs, so that none is lost to a missing folder
+                check_output_file(path, f'{option} {path}')
         bed_spec(args.network, args.networks_file, incident='incident' in args.bed)
         load_scenarios(args.scenarios_file)
     except ConfigError as exc:
@@ -207,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.png:
         plot(series, crit, args.png, args.network)
     if args.json:
-        args.json.write_text(json.dumps([dataclasses.asdict(s) for s in series], indent=1))
+        write_text_atomic(args.json, json_text([dataclasses.asdict(s) for s in series]))
     return 0
 
 

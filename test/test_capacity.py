@@ -36,7 +36,10 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
     (main, ['--onramp-veh-h', '-1'], '--onramp-veh-h must be a number >= 0'),
     (main, ['--vehicle', 'accel=-1'], '--vehicle: vehicle.accel: -1.0 is below the minimum'),
     (main, ['--vehicle', 'sigma=2'], '--vehicle: vehicle.sigma: 2.0 is above the maximum'),
-    (fd_main, ['--duration', '-5'], '--duration must be a number of seconds >= 60'),
+    (fd_main, ['--duration', '-5'], '--duration must be a number of seconds >= 480'),
+    # 5 points after the 3 filling minutes: the best 5-min flow needs 8 (it failed after
+    # the runs)
+    (fd_main, ['--duration', '300'], '--duration must be a number of seconds >= 480'),
     (fd_main, ['--seeds', '2147483648'], "--seeds must be in [0, 2**31)")])
 def test_run_options_no_run_could_use_are_refused_by_name(tool, args, says, capsys):
     # they failed inside the run (an UnboundLocalError, SUMO's vType parser) or never ended
