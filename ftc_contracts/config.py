@@ -90,7 +90,17 @@ class Section:
     def check_number(self, value: Any, name: str, *, min: float | None = None,
                      max: float | None = None, integer: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f'expected a number, got {value!r}', name)
+            hint = ''
+            if isinstance(value, str):
+                try:
+                    if not math.isfinite(float(value)):
+                        raise ValueError(value)
+                    hint = (' (YAML reads an exponent without a point and a sign as text: '
+                            'write 1.0e+9, not 1e9)' if 'e' in value.lower()
+                            else ' (a number in quotes is text)')
+                except ValueError:
+                    pass
+            raise self.error(f'expected a number, got {value!r}{hint}', name)
         if not math.isfinite(value):
             raise self.error(f'expected a finite number, got {value!r}', name)
         if integer and int(value) != value:

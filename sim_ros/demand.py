@@ -77,8 +77,14 @@ class DemandTable:
     profile: DemandProfile | None = None
 
 
+#: the largest flow a demand file may give, veh/h: ten lanes at 3,000 veh/h/lane, beyond
+#: what any entry, ramp or movement carries (a typo of a few zeros is refused by name, not
+#: met by SUMO inserting without end)
+MAX_FLOW_VEH_H = 30_000.0
+
+
 def _normal(s: Section, name: str) -> Normal:
-    mu, sd = s.numbers(name, length=2, min=0)
+    mu, sd = s.numbers(name, length=2, min=0, max=MAX_FLOW_VEH_H)
     return (mu, sd)
 
 
@@ -90,7 +96,7 @@ def _series(s: Section, name: str) -> tuple[Normal, ...]:
     for i, pair in enumerate(value):
         if not isinstance(pair, list) or len(pair) != 2:
             raise s.error(f'expected [mean, sd], got {pair!r}', f'{name}[{i}]')
-        out.append(tuple(s.check_number(v, f'{name}[{i}][{j}]', min=0)
+        out.append(tuple(s.check_number(v, f'{name}[{i}][{j}]', min=0, max=MAX_FLOW_VEH_H)
                          for j, v in enumerate(pair)))
     return tuple(out)
 
@@ -126,6 +132,8 @@ def load_demand_table(path: str | Path | None = None) -> DemandTable:
     terminals: dict[int, dict[str, dict[str, Normal]]] = {}
     for t in top.sections('ramp_terminal'):
         k = t.integer('intersection', min=1)
+        if k in terminals:   # the later row would replace the first without a word
+            raise t.error(f'intersection {k} given twice', 'intersection')
         t.reject_unknown({'intersection'} | set(TERMINAL_OPTIONS))
         points = {}
         for point, options in TERMINAL_OPTIONS.items():
@@ -136,6 +144,8 @@ def load_demand_table(path: str | Path | None = None) -> DemandTable:
     inters: dict[int, dict[str, dict[str, Normal]]] = {}
     for row in top.sections('intersections'):
         k = row.integer('intersection', min=1)
+        if k in inters:
+            raise row.error(f'intersection {k} given twice', 'intersection')
         row.reject_unknown({'intersection'} | set(APPROACHES))
         inters[k] = {}
         for d in APPROACHES:
@@ -143,7 +153,8 @@ def load_demand_table(path: str | Path | None = None) -> DemandTable:
             a.reject_unknown(set(MOVEMENTS))
             inters[k][d] = {m: _normal(a, m) for m in MOVEMENTS}
     return DemandTable(freeway_input=_normal(fw, 'input_veh_h'),
-                       offramp_mean_veh_h=tuple(fw.numbers('offramp_mean_veh_h', min=0)),
+                       offramp_mean_veh_h=tuple(fw.numbers('offramp_mean_veh_h', min=0,
+                                                           max=MAX_FLOW_VEH_H)),
                        terminals=terminals, intersections=inters, source=str(path),
                        profile=_read_profile(top.section('profile')) if 'profile' in top
                        else None)

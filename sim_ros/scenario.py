@@ -298,8 +298,9 @@ def _read_scenario(name: str, s: Section) -> Scenario:
     s.reject_unknown({'description', 'network', 'demand_factor', 'duration_s', 'warmup_s',
                       'incident', 'cooldown_max_s', 'demand_source'})
     raw = s.raw('demand_factor')
-    factors = (tuple(s.numbers('demand_factor', min=0)) if isinstance(raw, list)
-               else (s.number('demand_factor', min=0),))
+    # the paper's levels are 1 and 1.4; 5 is far past any corridor's capacity
+    factors = (tuple(s.numbers('demand_factor', min=0, max=5)) if isinstance(raw, list)
+               else (s.number('demand_factor', min=0, max=5),))
     if not factors:
         raise s.error('needs at least one value', 'demand_factor')
     duration = s.number('duration_s', min=1)

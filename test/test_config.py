@@ -160,7 +160,17 @@ CASES = [
      'expected a list of numbers'),
     ('demand.yaml', 'ramp_terminal[0].eastbound.onramp', [275, 'x'],
      'ramp_terminal[0].eastbound.onramp[1]', "expected a number, got 'x'"),
+    ('demand.yaml', 'freeway.input_veh_h', ['1e9', 200], 'freeway.input_veh_h[0]',
+     "got '1e9' (YAML reads an exponent without a point and a sign as text"),
     # out of range
+    ('demand.yaml', 'freeway.input_veh_h', [1.0e9, 200], 'freeway.input_veh_h[0]',
+     'above the maximum 30000'),
+    ('demand.yaml', 'intersections[2].S.t', [5.4e5, 10], 'intersections[2].S.t[0]',
+     'above the maximum 30000'),
+    ('demand.yaml', 'freeway.offramp_mean_veh_h', [1e6] * 6, 'freeway.offramp_mean_veh_h[0]',
+     'above the maximum 30000'),
+    ('scenarios.yaml', 'scenarios.high.demand_factor', 40, 'scenarios.high.demand_factor',
+     'above the maximum 5'),
     ('scenarios.yaml', 'simulation.step_length_s', 5, 'simulation.step_length_s',
      '5 is above the maximum 1.0'),
     ('scenarios.yaml', 'simulation.control_period_s', 30.2, 'simulation.control_period_s',
@@ -288,6 +298,18 @@ def test_demand_table_that_misses_an_intersection_is_refused(tmp_path):
                                                     'intersection 7')):
         check_table_covers(table, load_network_spec('corridor'))   # ... not for 7 signals
 
+
+
+@pytest.mark.parametrize('rows', ['intersections', 'ramp_terminal'])
+def test_a_demand_row_given_twice_is_refused(tmp_path, rows):
+    # the later row replaced the first without a word
+    data = shipped('demand.yaml')
+    data[rows].append(dict(data[rows][0]))
+    path = write(tmp_path, 'demand.yaml', data)
+    n = len(data[rows]) - 1
+    with pytest.raises(ConfigError, match=re.escape(f'{path}: {rows}[{n}].intersection: '
+                                                    'intersection 1 given twice')):
+        load_demand_table(path)
 
 # -- Section, directly ------------------------------------------------------------------
 
