@@ -174,3 +174,26 @@ def test_analyse_bag_puts_its_plots_beside_the_bag_folder_given_a_file_in_it(tmp
     alone = tmp_path / 'alone.mcap'
     alone.write_bytes(storage.read_bytes())           # a storage file with no bag folder
     assert default_plot_folder(alone) == tmp_path / 'alone.mcap_plots'
+
+
+def test_a_bag_with_fewer_messages_than_its_metadata_lists_is_reported_damaged(tmp_path,
+                                                                              capsys):
+    # a damaged chunk can end rosbags' reading early without an error: the counts in
+    # metadata.yaml are what the recorder wrote, and the tools compare them
+    from ftc_ros.ros.bag_tools import analyse_main, learn_main
+    bag = write_bag(tmp_path / 'bag', cycles=4)
+    assert read_bag(bag).unread == {} and read_bag(bag).damage() == ''
+    meta = bag / 'metadata.yaml'
+    text = meta.read_text()
+    assert text.count('message_count: 4\n') == 1   # the section state's, in its topic entry
+    meta.write_text(text.replace('message_count: 4\n', 'message_count: 6\n'))
+    run = read_bag(bag)
+    assert [c.time_s for c in run.cycles] == [30.0, 60.0, 90.0, 120.0]   # what was read
+    assert run.unread == {'/' + itf.SECTION_STATE.name: (4, 6)}
+    assert run.damage() == (f'{bag}: damaged: fewer messages could be read than its '
+                            f'metadata lists: /{itf.SECTION_STATE.name} 4 of 6')
+    assert analyse_main([str(bag), '--out', str(tmp_path / 'plots')]) == 1
+    assert f'{bag}: damaged: ' in capsys.readouterr().err
+    assert (tmp_path / 'plots' / 'density.png').is_file()      # the analysis is still made
+    assert learn_main([str(bag), '--out', str(tmp_path / 'q.npz')]) == 2   # none to learn
+    assert f'{bag}: damaged: ' in capsys.readouterr().err

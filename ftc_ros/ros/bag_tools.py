@@ -51,6 +51,8 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
             continue
         why = ', '.join(f'{n} {r}' for r, n in sorted(b['skipped'].items())) or 'none'
         print(f"{b['bag']}: {b['used']} transitions used; skipped: {why}")
+        if 'damaged' in b:
+            print(f"{b['damaged']}; the transitions above are of what was read", file=sys.stderr)
     print(f"total: {report['used']} used, {report['skipped']} skipped; table "
           f"{report['table_out'] or 'not written (nothing to learn)'}")
     if args.json:
@@ -61,7 +63,7 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
             return 1
     if report['used'] == 0:
         return 2
-    return 1 if any('error' in b for b in report['bags']) else 0
+    return 1 if any('error' in b or 'damaged' in b for b in report['bags']) else 0
 
 
 def queue_check(run: BagRun) -> tuple[float, float]:
@@ -201,6 +203,8 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
     print(f'{run.path}: {states} control cycles, {len(run.sections)} sections'
           + (f', seed {sc.seed}, {sc.duration_s / 60:g} min, warm-up {sc.warmup_s / 60:g} min'
              if sc else ''))
+    if run.unread:   # what was read is analysed below, and the exit status says so
+        print(f'{run.damage()}; what follows is of what was read', file=sys.stderr)
     if run.bad_messages:
         print(f'messages that did not decode: {dict(run.bad_messages)}')
     if run.filled_plans:
@@ -221,4 +225,4 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
     print(f'recomputed from the recorded state: w_o {w_o:.1f} m, w_a {w_a:.1f} m')
     for path in plot_run(run, out):
         print(f'wrote {path}')
-    return 0
+    return 1 if run.unread else 0

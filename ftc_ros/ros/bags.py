@@ -58,15 +58,34 @@ class BagRun:
     filled_plans: int = 0
     #: the freeway's speed field, the FREEWAY_SPEEDS rows in bag order
     speed_rows: list = field(default_factory=list)
+    #: topic -> (messages read, messages listed) where fewer could be read than the bag's
+    #: metadata lists (a damaged bag); empty when every message was read
+    unread: dict[str, tuple[int, int]] = field(default_factory=dict)
+
+    def damage(self) -> str:
+        """'' for a whole bag, else one line on what could not be read."""
+        if not self.unread:
+            return ''
+        return (f'{self.path}: damaged: fewer messages could be read than its metadata '
+                'lists: ' + ', '.join(f'{t} {r} of {n}'
+                                      for t, (r, n) in sorted(self.unread.items())))
 
 
-def _open_messages(path: Path):
-    """Yield (topic, message) in bag order, deserialised with the bag's own definitions."""
+def _open_messages(path: Path, counts: dict | None = None):
+    """Yield (topic, message) in bag order, deserialised with the bag's own definitions.
+
+    ``counts`` (if given) gets, per interface topic, [messages read, messages the bag's
+    metadata lists]: a damaged chunk can end the reading early without an error."""
     from rosbags.highlevel import AnyReader
     try:
         with AnyReader([path]) as reader:
             conns = [c for c in reader.connections if itf.topic_of(c.topic) is not None]
+            if counts is not None:
+                for c in conns:
+                    counts.setdefault(c.topic, [0, 0])[1] += c.msgcount
             for conn, _stamp, raw in reader.messages(connections=conns):
+                if counts is not None:
+                    counts[conn.topic][0] += 1
                 yield conn.topic, reader.deserialize(raw, conn.msgtype)
     except BagError:
         raise
@@ -103,7 +122,8 @@ def read_bag(path) -> BagRun:
     def cycle(t: float) -> Cycle:
         return cycles.setdefault(t, Cycle(t))
 
-    for name, msg in _open_messages(path):
+    counts: dict[str, list[int]] = {}
+    for name, msg in _open_messages(path, counts):
         topic = itf.topic_of(name)
         topics[topic.name] += 1   # by interface name, whatever the namespace
         if topic.layout is None:
@@ -150,8 +170,9 @@ def read_bag(path) -> BagRun:
                        f'sections {want}')
     ordered = [cycles[t] for t in sorted(cycles)]
     filled = fill_missing_plans(ordered)
+    unread = {name: (r, n) for name, (r, n) in counts.items() if r < n}
     return BagRun(path, sections, scenario, ordered, metrics, bad, dict(topics), filled,
-                  speed_rows)
+                  speed_rows, unread)
 
 
 def fill_missing_plans(cycles: Sequence[Cycle]) -> int:
@@ -283,6 +304,8 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
         agent.apply_transitions(transitions)
         entry.update(used=len(transitions), skipped=dict(skipped),
                      bad_messages=dict(run.bad_messages), filled_plans=run.filled_plans)
+        if run.unread:   # learnt from the cycles read, their gaps skipped; said
+            entry['damaged'] = run.damage()
         report['used'] += len(transitions)
         report['skipped'] += sum(skipped.values())
         report['bags'].append(entry)
