@@ -289,7 +289,8 @@ def plot_curve(points: Sequence[CurvePoint], path: Path) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog='learning_curve', description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog='learning_curve', description=__doc__.splitlines()[0],
+                                allow_abbrev=False)   # --scenario is not --scenarios-file
     p.add_argument('--out', type=Path, required=True, help='folder of the tables and runs')
     p.add_argument('--preset', action='append',
                    help='state-bin preset of config/state_bins.yaml (repeat; default coarse)')

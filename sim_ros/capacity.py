@@ -358,7 +358,8 @@ def vehicle_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog='measure_capacity', description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog='measure_capacity', description=__doc__.splitlines()[0],
+                                allow_abbrev=False)   # --scenario is not --scenarios-file
     p.add_argument('--seeds', type=int, nargs='+', default=[1, 2, 3])
     p.add_argument('--bed', nargs='+', choices=sorted(BEDS), default=sorted(BEDS))
     p.add_argument('--duration', type=float, default=3600.0, help='s per run')

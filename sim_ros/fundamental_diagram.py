@@ -158,7 +158,8 @@ def plot(series: Sequence[FdSeries], critical: Sequence[tuple[float, float]], pa
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog='measure_fd', description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog='measure_fd', description=__doc__.splitlines()[0],
+                                allow_abbrev=False)   # --scenario is not --scenarios-file
     p.add_argument('--seeds', type=int, nargs='+', default=[1])
     p.add_argument('--bed', nargs='+', choices=sorted(BEDS), default=['merge', 'incident'])
     p.add_argument('--duration', type=float, default=2400.0, help='s per run')

@@ -40,7 +40,10 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
     # 5 points after the 3 filling minutes: the best 5-min flow needs 8 (it failed after
     # the runs)
     (fd_main, ['--duration', '300'], '--duration must be a number of seconds >= 480'),
-    (fd_main, ['--seeds', '2147483648'], "--seeds must be in [0, 2**31)")])
+    (fd_main, ['--seeds', '2147483648'], "--seeds must be in [0, 2**31)"),
+    # argparse took --scenario for an abbreviation of --scenarios-file
+    (fd_main, ['--scenario', 'quick'], 'unrecognized arguments: --scenario quick'),
+    (main, ['--scenario', 'quick'], 'unrecognized arguments: --scenario quick')])
 def test_run_options_no_run_could_use_are_refused_by_name(tool, args, says, capsys):
     # they failed inside the run (an UnboundLocalError, SUMO's vType parser) or never ended
     with pytest.raises(SystemExit) as exc:

@@ -122,6 +122,11 @@ def test_discharge_measured_in_sumo():
 def test_cli_names_a_bad_option(capsys):
     assert main(['--through-green', '0']) == 2
     assert 'greens and demand must be positive' in capsys.readouterr().err
+    for argv, says in ((['--seeds', '-1'], "--seeds must be in [0, 2**31) (SUMO's seeds)"),
+                       (['--scenario', 'x'], 'unrecognized arguments: --scenario x')):
+        with pytest.raises(SystemExit) as exc:   # not taken for --scenarios-file
+            main(argv)
+        assert exc.value.code == 2 and says in capsys.readouterr().err
 
 
 def test_cycle_lost_time_and_webster():

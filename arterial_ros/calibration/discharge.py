@@ -50,7 +50,7 @@ from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import load_network
 from sim_ros.scenario import SimulationSettings, load_scenarios
 from sim_ros.sumo_seam import (Simulation, SimulationError, labelled_signal_phases,
-                               read_stop_line_crossings)
+                               read_stop_line_crossings, seed_problem)
 
 #: The plan phase that serves the east-west through movements (``PHASE_MOVEMENTS``).
 THROUGH_PHASE = 4
@@ -277,7 +277,7 @@ def format_measure(m: DischargeMeasure, label: str = '') -> str:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog='measure_discharge',
+        prog='measure_discharge', allow_abbrev=False,   # --scenario is not --scenarios-file
         description='Saturation headway, start-up lost time and the yellow used of the '
                     'calibration intersection\'s through lanes, measured in SUMO as the HCM '
                     'measures them (docs/SIGNALS.md, "Queue discharge").')
@@ -301,7 +301,11 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """``measure_discharge``: measure each seed, print the measures."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    for seed in args.seeds:   # named now, not by the run's own check
+        if seed_problem(seed):
+            parser.error(f'--seeds {seed_problem(seed)}')
     try:
         settings = load_scenarios(args.scenarios_file).settings \
             if args.scenarios_file is not None else load_scenarios().settings
