@@ -142,8 +142,8 @@ def test_what_cannot_be_recovered_is_one_error_line(tmp_path, capsys):
     sqlite.mkdir()
     (sqlite / 'sq_0.db3').write_bytes(b'')
     cases = [([str(tmp_path / 'none')], 'no such bag'),
-             ([str(tmp_path / 'junk')], 'not an MCAP file'),
-             ([str(sqlite)], 'a sqlite3 bag'),
+             ([str(tmp_path / 'junk')], f"{tmp_path / 'junk' / 'junk.mcap'}: not an MCAP file"),
+             ([str(sqlite)], 'a sqlite3 bag, which recover_bag cannot read'),
              ([str(early)], 'no complete message'),
              ([str(early), '--out', str(tmp_path / 'junk')], 'exists; a bag is never '
                                                             'overwritten')]

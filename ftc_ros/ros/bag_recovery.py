@@ -232,8 +232,10 @@ def mcap_file_of(bag: Path) -> Path:
     files = sorted(bag.glob('*.mcap'))
     if not files:
         if any(bag.glob('*.db3')):
-            raise RecoveryError(f'{bag}: a sqlite3 bag; rosbags commits its messages only '
-                                'when the bag is closed, so an unclosed one holds none')
+            raise RecoveryError(f'{bag}: a sqlite3 bag, which recover_bag cannot read: '
+                                'only MCAP bags are recovered (rosbags commits a sqlite3 '
+                                "bag's messages only when it closes the bag, so an unclosed "
+                                'one holds none)')
         raise RecoveryError(f'{bag}: no .mcap file in the folder')
     if len(files) > 1:
         raise RecoveryError(f'{bag}: {len(files)} .mcap files; give the one to recover')
@@ -259,7 +261,10 @@ def recover_bag(bag, out) -> Recovered:
         raise RecoveryError(f'{source}: no complete message to recover (the file holds '
                             f'{len(data)} bytes: {_CHUNKS})')
     scan = _Scan(memoryview(data))
-    used, stopped = scan.run()
+    try:
+        used, stopped = scan.run()
+    except RecoveryError as exc:
+        raise RecoveryError(f'{source}: {exc}') from None
     if not scan.messages:
         raise RecoveryError(f'{source}: no complete message to recover (the scan stopped '
                             f'at {stopped}: {_CHUNKS})')
