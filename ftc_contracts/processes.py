@@ -38,8 +38,33 @@ def worker_init(then: Callable[[], object] | None = None, parent_pid: int | None
         die_with_parent(signal.SIGTERM)
         if parent_pid is not None and os.getppid() != parent_pid:
             os._exit(1)     # the parent died before the request was made
+    # Ctrl-C reaches the workers with their parent: they end at once and without a
+    # traceback each (the parent says it was interrupted, once); a worker of a process
+    # that ignores SIGINT (a background job) ignores it too
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, _exit_interrupted)
     if then is not None:
         then()
+
+
+def _exit_interrupted(signum, _frame) -> None:
+    os._exit(128 + signum)
+
+
+def stops_on_ctrl_c(prog: str, note: str = ''):
+    """Decorator of a console script's ``main``: Ctrl-C (KeyboardInterrupt) ends it with
+    one line on stderr (``'<prog>: interrupted<note>'``) and exit status 130 (128 +
+    SIGINT), not a traceback; what it had saved stays."""
+    def wrap(main: Callable[..., int]) -> Callable[..., int]:
+        def run(*args, **kwargs) -> int:
+            try:
+                return main(*args, **kwargs)
+            except KeyboardInterrupt:
+                print(f'{prog}: interrupted{note}', file=sys.stderr)
+                return 128 + signal.SIGINT
+        run.__name__, run.__doc__, run.__wrapped__ = main.__name__, main.__doc__, main
+        return run
+    return wrap
 
 
 def pool_init(then: Callable[[], object] | None = None) -> dict:

@@ -26,6 +26,7 @@ import time
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_folder, hold_file, json_text, make_folder, write_text_atomic
+from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.registry import add_config_arguments
@@ -97,6 +98,7 @@ def plotted_section(book, scenario: str) -> int:
     return spec.incident.section if spec.incident is not None else 1
 
 
+@stops_on_ctrl_c('evaluate', '; the runs that had finished are cached, and the same command goes on from them')
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='evaluate', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', action='append',

@@ -32,7 +32,7 @@ import numpy as np
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
 from ftc_contracts.files import hold_file, make_folder, write_text_atomic
-from ftc_contracts.processes import pool_init
+from ftc_contracts.processes import pool_init, stops_on_ctrl_c
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.baselines.feedback_config import load_fallback
 from ftc_ros.agent.controller import QLearningController
@@ -288,6 +288,7 @@ def plot_curve(points: Sequence[CurvePoint], path: Path) -> Path:
     return path
 
 
+@stops_on_ctrl_c('learning_curve')
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='learning_curve', description=__doc__.splitlines()[0],
                                 allow_abbrev=False)   # --scenario is not --scenarios-file

@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import json_text, make_folder, write_text_atomic
+from ftc_contracts.processes import stops_on_ctrl_c
 
 from .network import load_network
 from .network.build import build_network
@@ -357,6 +358,7 @@ def vehicle_overrides(items: list[str], parser: argparse.ArgumentParser) -> dict
     return out
 
 
+@stops_on_ctrl_c('measure_capacity')
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='measure_capacity', description=__doc__.splitlines()[0],
                                 allow_abbrev=False)   # --scenario is not --scenarios-file

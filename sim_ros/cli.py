@@ -14,6 +14,7 @@ import time
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_output_file, json_text, make_folder, write_text_atomic
+from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros.registry import CONFIGURED, CONTROLLERS, add_config_arguments, with_configs
 
 from .cycle_log import CycleLog
@@ -52,6 +53,7 @@ def _progress_bar(total: float, label: str):
     return bar, update
 
 
+@stops_on_ctrl_c('run_scenario')
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='run_scenario', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='high_incident',

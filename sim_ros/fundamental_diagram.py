@@ -23,6 +23,7 @@ import sys
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_output_file, json_text, write_text_atomic
+from ftc_contracts.processes import stops_on_ctrl_c
 
 from .capacity import (BED_NETWORK, add_network_arguments, bed_rate_scale, bed_spec,
                        check_runs, ramp_bed_cycles)
@@ -157,6 +158,7 @@ def plot(series: Sequence[FdSeries], critical: Sequence[tuple[float, float]], pa
     plt.close(fig)
 
 
+@stops_on_ctrl_c('measure_fd')
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='measure_fd', description=__doc__.splitlines()[0],
                                 allow_abbrev=False)   # --scenario is not --scenarios-file

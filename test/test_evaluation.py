@@ -661,6 +661,46 @@ def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corr
     assert not alive, f'workers {sorted(alive)} outlived their evaluation'
 
 
+
+@pytest.mark.requires_sumo
+@pytest.mark.skipif(not Path('/proc/self/stat').exists(), reason='needs Linux /proc')
+def test_ctrl_c_ends_an_evaluation_and_its_workers_with_one_line(tmp_path, corridor_net):
+    # the terminal signals the whole process group: the parent and each worker printed a
+    # KeyboardInterrupt traceback
+    import signal
+    import subprocess
+    import sys
+    import time
+    evaluate = Path(sys.executable).with_name('evaluate')
+    proc = subprocess.Popen([str(evaluate), '--scenario', 'moderate', '--controller', 'none',
+                             '--seeds', '1-2', '--workers', '2', '--no-cache', '--no-progress',
+                             '--out', str(tmp_path / 'out'), '--cache-dir', str(tmp_path / 'c')],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while len(_children(proc.pid)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert len(_children(proc.pid)) >= 2, 'the workers never started'
+    time.sleep(2.0)                    # the workers in their runs
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert 'Traceback' not in err and err.strip().splitlines()[-1] == (
+        'evaluate: interrupted; the runs that had finished are cached, and the same command '
+        'goes on from them')
+
+
+def test_a_console_script_stopped_by_ctrl_c_says_so_in_one_line(capsys):
+    from ftc_contracts.processes import stops_on_ctrl_c
+
+    @stops_on_ctrl_c('tool', '; its table is saved')
+    def main(argv=None):
+        """The tool."""
+        raise KeyboardInterrupt
+    assert main([]) == 130 and main.__doc__ == 'The tool.'
+    assert capsys.readouterr().err == 'tool: interrupted; its table is saved\n'
+
+
 def test_the_tables_and_the_bar_of_docs_results_are_those_of_the_committed_records():
     # docs/RESULTS.md quotes `evaluate --seeds 1-10` as printed; its records are committed
     # (docs/results). Summarised again, the 200 runs of the shipped configuration give every

@@ -17,6 +17,7 @@ import sys
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import check_output_file, hold_file, make_folder
+from ftc_contracts.processes import stops_on_ctrl_c
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
 
@@ -31,6 +32,7 @@ from .loop import TrainingOptions
 from .uncoordinated import train_uncoordinated
 
 
+@stops_on_ctrl_c('train_agent')
 def main(argv: Sequence[str] | None = None) -> int:
     """``train_agent``: offline training; defaults from ``config/agent.yaml``."""
     parser = argparse.ArgumentParser(prog='train_agent', description=__doc__.splitlines()[0])
