@@ -247,8 +247,12 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
             cells += [_fmt(row[key]['mean'], 0) for key, _, _ in EXTRA]
             lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
         lines += _paired_lines(rows)
+        unfinished = any(row['unfinished']['mean'] > 0 for row in rows.values())
         lines += ['', 'Every vehicle of the measurement window counted (the complete cohort; '
-                  'TTS and delay in veh-h):', '',
+                  'TTS and delay in veh-h' + (
+                      "; a vehicle unfinished when the run ended, in the network or waiting "
+                      "to enter, counts until the run's end: a longer cooldown_max_s lets "
+                      'each finish its trip' if unfinished else '') + '):', '',
                   '| controller | seeds | ' + ' | '.join(t for _, t, _ in TOTALS) + ' |',
                   '|---|---:|' + '---:|' * len(TOTALS)]
         for controller, row in rows.items():

@@ -271,6 +271,19 @@ def test_no_percentage_against_a_reference_that_shows_as_zero():
     assert report.shown_pct(w_a, s['high']['none']['arterial_queue_m'], 1) == 0.0
 
 
+
+def test_the_cohort_table_says_how_an_unfinished_vehicle_counts_when_there_is_one():
+    heading = 'Every vehicle of the measurement window counted'
+    recs = [_record('quick', 'none', 1, 12.0)]
+    recs[0]['metrics'].update(tts_veh_h=100.0, unfinished=0)
+    line = next(x for x in report.markdown(report.summarise(recs)).splitlines()
+                if x.startswith(heading))
+    assert line.endswith('(the complete cohort; TTS and delay in veh-h):')
+    recs[0]['metrics']['unfinished'] = 807      # a run that ended before they left
+    line = next(x for x in report.markdown(report.summarise(recs)).splitlines()
+                if x.startswith(heading))
+    assert "counts until the run's end: a longer cooldown_max_s lets each finish" in line
+
 def test_summary_tables_csv_json():
     recs = [_record('high', 'none', 1, 12.0), _record('high', 'none', 2, 14.0),
             _record('high', 'feedback', 1, 11.0), _record('high', 'feedback', 2, 12.0),
