@@ -672,3 +672,16 @@ def test_a_relative_table_path_that_is_missing_says_where_it_was_looked_for(tmp_
     node = AgentNodeConfig(**dict({k: v for k, v, _ in PARAMETERS}, agent_config=str(mine)))
     with pytest.raises(FileNotFoundError, match=says):
         build_controller(node)
+
+
+def test_train_agent_says_when_workers_outnumber_a_batch(capsys):
+    # a batch's episodes run on one frozen table: 64 workers ran 4 episodes at a time, silently
+    from ftc_ros.agent.config import load_agent_config
+    from ftc_ros.training.cli import _warn_idle_workers
+    config = load_agent_config()
+    _warn_idle_workers(config.batch_episodes, config, None)
+    assert capsys.readouterr().err == ''
+    _warn_idle_workers(64, config, None)
+    err = capsys.readouterr().err
+    assert err.startswith(f'train_agent: --workers 64: at most training.batch_episodes = '
+                          f'{config.batch_episodes} episodes run at once') and err.count('\n') == 1

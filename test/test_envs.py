@@ -202,7 +202,13 @@ def test_a_second_simulation_in_the_process_is_refused(book, single_section_net,
     with pytest.raises(SumoBusyError, match=ONE_SUMO):
         train(load_agent_config(), TrainingOptions(1, 9, scenario=scenario, book=book))
     first.step(0)               # the first one still runs
+    with pytest.raises(RuntimeError, match=ONE_SUMO):
+        other.reset()           # refused again: neither refusal used up an episode
     first.close()
+    _, info = other.reset()
+    assert info['episode_seed'] == episode_seed(1, 0)
+    assert other.render() is None and corridor.render() is None   # Gymnasium's convention
+    other.close()
     second = envs(parallel_env, short(book, 'corridor_training', incident=None), book=book)
     second.reset(seed=1)
     second.close()

@@ -16,9 +16,10 @@ Units: time s, speed km/h, flows veh/h, density veh/km, queue m.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import numbers
+from typing import Any
 import warnings
 
 import numpy as np
@@ -135,6 +136,19 @@ class EpisodeSeeds:
             return _seed("options['episode_seed']", options['episode_seed'], SEED_LIMIT)
         self.episode += 1
         return episode_seed(self.training_seed, self.episode - 1)
+
+    def start(self, start: Callable[[int], Any], seed: int | None = None,
+              options: Mapping | None = None) -> Any:
+        """``start(self.next(seed, options))``; a start that raises (another simulation of
+        the process is running) leaves the episode to come the same: the reset after it
+        runs the episode this one would have (a training seed given stays given)."""
+        drawn = self.next(seed, options)
+        try:
+            return start(drawn)
+        except BaseException:
+            if not (options and options.get('episode_seed') is not None):
+                self.episode -= 1
+            raise
 
 
 def _seed(name: str, value, limit: int | None = None) -> int:

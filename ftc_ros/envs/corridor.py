@@ -83,7 +83,7 @@ class CorridorEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """Start an episode and run its warm-up; every agent's observation and info."""
-        steps = self._loop.start(self._seeds.next(seed, options))
+        steps = self._seeds.start(self._loop.start, seed, options)
         self.agents = list(self.possible_agents)
         loop = self._loop
         return ({self._names[s.index]: encode(s, loop.spec, self.observation_kind)
@@ -120,6 +120,11 @@ class CorridorEnv(ParallelEnv):
         if done:
             self.agents = []
         return (obs, rewards, dict.fromkeys(names, False), dict.fromkeys(names, done), infos)
+
+    def render(self) -> None:
+        """Nothing to render (``render_mode`` is None): None, as Gymnasium's convention has
+        it for an env without a render mode."""
+        return None
 
     def close(self) -> None:
         """Stop SUMO and free this process's simulation for another environment."""

@@ -13,8 +13,9 @@ MDP (docs/AGENT.md, docs/ENVS.md):
   ``Discrete(48)``; ``info['action_mask']`` marks the available ones (32 at a VSL bound,
   3 or 2 without an on-ramp);
 * reward: R in [0, 1] of the cycle after the action (``controller.section_reward``);
-* an episode ends (``truncated``) with the scenario's demand period, and its cool-down
-  where it has one; it never ``terminates``.
+* an episode ends (``truncated``) with the scenario's demand period or, where the
+  scenario has a cool-down, once no vehicle waits to enter (at most ``cooldown_max_s``
+  later); it never ``terminates`` (docs/ENVS.md, "End").
 """
 from __future__ import annotations
 
@@ -89,7 +90,7 @@ class SingleSectionEnv(gym.Env):
         super().reset(seed=seed)
         if seed is None and self._seeds.training_seed is None:
             seed = int(self.np_random.integers(SEED_LIMIT))   # unseeded: Gymnasium's entropy
-        (first,) = self._loop.start(self._seeds.next(seed, options))
+        (first,) = self._seeds.start(self._loop.start, seed, options)
         return (encode(first, self._loop.spec, self.observation_kind),
                 reset_info(first, self._loop.time_s, self._loop.plan))
 
@@ -106,6 +107,11 @@ class SingleSectionEnv(gym.Env):
         reward = 0.0 if now.reward is None else float(now.reward)
         return (encode(now, self._loop.spec, self.observation_kind), reward, False,
                 bool(self._loop.done), step_info(now, self._loop.time_s, self._loop.plan.seed))
+
+    def render(self) -> None:
+        """Nothing to render (``render_mode`` is None): None, as Gymnasium's convention has
+        it for an env without a render mode."""
+        return None
 
     def close(self) -> None:
         """Stop SUMO and free this process's simulation for another environment."""

@@ -3,7 +3,8 @@
     train_agent --episodes N --workers 2 --seed S --out PATH [--resume PATH]
     train_agent --scenario corridor_training --resume PATH --episodes N
     train_agent --uncoordinated --episodes N --out FOLDER
-    train_agent --episodes N --workers 64 --backend ray --address HEAD:6379   # on a Ray cluster
+    train_agent --episodes N --workers 64 --backend ray --address HEAD:6379 --config A.yaml
+        # on a Ray cluster; A.yaml: training.batch_episodes 64 (a batch runs at once)
     inspect_table [--table PATH]      # what a table holds, by density bin
 """
 from __future__ import annotations
@@ -30,6 +31,17 @@ from ..baselines.uncoordinated import DATA_DIR, table_paths
 from .coordinated import train
 from .loop import TrainingOptions
 from .uncoordinated import train_uncoordinated
+
+
+def _warn_idle_workers(workers: int, config, config_file) -> None:
+    """A batch's episodes run on one frozen copy of the table: more workers than
+    ``training.batch_episodes`` wait (say so, once)."""
+    if workers > config.batch_episodes:
+        print(f'train_agent: --workers {workers}: at most training.batch_episodes = '
+              f'{config.batch_episodes} episodes run at once '
+              f'({config_file or "config/agent.yaml"}); the other workers wait. A copy of '
+              'agent.yaml with a larger batch_episodes (--config) uses them; a seed then '
+              'gives another table', file=sys.stderr)
 
 
 @stops_on_ctrl_c('train_agent')
@@ -91,6 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario or config.scenario)
         lock = hold_file(out, '--out', 'another train_agent')
+        _warn_idle_workers(_given(args.workers, config.workers), config, args.config)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress, scenario=scenario,
