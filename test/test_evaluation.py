@@ -630,21 +630,18 @@ def _children(pid: int) -> set[int]:
     return out
 
 
-@pytest.mark.requires_sumo
-@pytest.mark.skipif(not Path('/proc/self/stat').exists(), reason='needs Linux /proc')
-def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corridor_net):
-    # `kill PID`, `timeout` or a scheduler signals the parent alone: its workers must not
-    # simulate on (they did: each ran its corridor run to the end, a minute or more, on
-    # cores thought free)
-    import signal
+def _evaluation_in_its_runs(tmp_path, **popen):
+    """An ``evaluate`` of 2 corridor runs on 2 workers, started, its workers in their runs:
+    (the process, its workers' pids)."""
     import subprocess
     import sys
+    import time
     evaluate = Path(sys.executable).with_name('evaluate')
+    popen.setdefault('stderr', subprocess.DEVNULL)
     proc = subprocess.Popen([str(evaluate), '--scenario', 'moderate', '--controller', 'none',
                              '--seeds', '1-2', '--workers', '2', '--no-cache', '--no-progress',
                              '--out', str(tmp_path / 'out'), '--cache-dir', str(tmp_path / 'c')],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    import time
+                            stdout=subprocess.DEVNULL, **popen)
     deadline = time.monotonic() + 60
     workers: set[int] = set()
     while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
@@ -652,6 +649,18 @@ def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corr
         workers = _children(proc.pid)
     assert len(workers) >= 2, 'the workers never started'
     time.sleep(2.0)                    # the workers in their runs
+    return proc, workers
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.skipif(not Path('/proc/self/stat').exists(), reason='needs Linux /proc')
+def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corridor_net):
+    # `kill PID`, `timeout` or a scheduler signals the parent alone: its workers must not
+    # simulate on (they did: each ran its corridor run to the end, a minute or more, on
+    # cores thought free)
+    import signal
+    import time
+    proc, workers = _evaluation_in_its_runs(tmp_path)
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=30)
 
@@ -674,7 +683,6 @@ def test_an_evaluation_killed_by_sigterm_leaves_no_worker_running(tmp_path, corr
     assert not alive, f'workers {sorted(alive)} outlived their evaluation'
 
 
-
 @pytest.mark.requires_sumo
 @pytest.mark.skipif(not Path('/proc/self/stat').exists(), reason='needs Linux /proc')
 def test_ctrl_c_ends_an_evaluation_and_its_workers_with_one_line(tmp_path, corridor_net):
@@ -682,19 +690,8 @@ def test_ctrl_c_ends_an_evaluation_and_its_workers_with_one_line(tmp_path, corri
     # KeyboardInterrupt traceback
     import signal
     import subprocess
-    import sys
-    import time
-    evaluate = Path(sys.executable).with_name('evaluate')
-    proc = subprocess.Popen([str(evaluate), '--scenario', 'moderate', '--controller', 'none',
-                             '--seeds', '1-2', '--workers', '2', '--no-cache', '--no-progress',
-                             '--out', str(tmp_path / 'out'), '--cache-dir', str(tmp_path / 'c')],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    deadline = time.monotonic() + 60
-    while len(_children(proc.pid)) < 2 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-    assert len(_children(proc.pid)) >= 2, 'the workers never started'
-    time.sleep(2.0)                    # the workers in their runs
+    proc, _ = _evaluation_in_its_runs(tmp_path, stderr=subprocess.PIPE, text=True,
+                                      start_new_session=True)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
