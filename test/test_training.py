@@ -205,7 +205,8 @@ def test_train_agent_without_out_never_trains_over_the_shipped_tables(capsys):
     from ftc_ros.baselines.uncoordinated import DATA_DIR
     shipped = load_agent_config().resolved_table_path()
     before = shipped.read_bytes()
-    for extra in ([], ['--uncoordinated']):
+    # nor does a resume from the shipped table write over it
+    for extra in ([], ['--uncoordinated'], ['--resume', str(shipped)]):
         assert main(['--episodes', '1', '--no-progress', *extra]) == 2
         err = capsys.readouterr().err
         assert '--out not given: the default is the shipped' in err and 'give --out PATH' in err

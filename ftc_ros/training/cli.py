@@ -98,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if seed is None:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
-        out = args.out or args.resume or _not_shipped(config.resolved_table_path())
+        out = args.out or _not_shipped(args.resume or config.resolved_table_path())
         check_output_file(out, f'--out {out}')                       # before any episode
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario or config.scenario)
@@ -140,9 +140,9 @@ def _not_shipped(default: Path) -> Path:
     """
     if Path(default).resolve() == DATA_DIR.resolve() or \
             Path(default).resolve().parent == DATA_DIR.resolve():
-        raise ConfigError(f'--out not given: the default is the shipped {default}, which the '
-                          f'run would replace; give --out PATH (--out {default} to replace '
-                          'it)')
+        raise ConfigError(f'--out not given: the default is the shipped {default} (the '
+                          "--resume file, else the config's table_path), which the run would "
+                          f'replace; give --out PATH (--out {default} to replace it)')
     return Path(default)
 
 
