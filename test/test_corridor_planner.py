@@ -90,3 +90,23 @@ class _NoControl:
         from ftc_contracts.control import Commands
         assert len(signals) == 1 and 1 <= signals[0].plan.dominant_phase <= 5
         return Commands()
+
+
+@pytest.mark.parametrize('rule, factor, ys, cycles', [
+    ('per_lane', 1.0, (0.53, 0.64), (120, 160)), ('paper', 1.0, (0.51, 0.58), (120, 140)),
+    ('per_lane', 1.4, (0.74, 0.90), (180, 180))])
+def test_the_corridors_first_plans_are_those_docs_corridor_states(corridor_net, rule, factor,
+                                                                   ys, cycles):
+    # docs/CORRIDOR.md, "Signals": the plans from the table's mean demands, with the paper's
+    # cycle model, at the moderate and the high level
+    from arterial_ros.cycle_models import cycle_model_by_name
+    from arterial_ros.planner import PlannerConfig
+    from sim_ros.demand import load_demand_table
+    from sim_ros.signal_control import build_planner
+    config = PlannerConfig(cycle_model=cycle_model_by_name('paper'), left_phase=rule)
+    plans = [s.plan for s in build_planner(corridor_net, load_demand_table(), factor,
+                                           config).state]
+    assert len(plans) == 7
+    assert (round(min(p.y_total for p in plans), 2), round(max(p.y_total for p in plans), 2)) \
+        == ys
+    assert (min(p.cycle_s for p in plans), max(p.cycle_s for p in plans)) == cycles
