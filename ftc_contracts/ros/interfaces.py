@@ -150,7 +150,8 @@ SECTION_STATE = Topic(
 SECTION_REWARD = Topic(
     'ftc/sections/reward', FLOAT64_MULTI_ARRAY, STATE,
     ArrayLayout(('section', 'time_s', 'reward', 'defined'), 'section'),
-    "Per-section reward R in [0, 1] of the paper for the cycle that ended at time_s; "
+    "Per-section reward R of the paper (in [0, 1] with its clip at 0, the default) for the "
+    "cycle that ended at time_s; "
     'defined = 0 (reward 0) when the section had no demand (agent -> recorder).')
 INTERSECTION_STATE = Topic(
     'ftc/intersections/state', FLOAT64_MULTI_ARRAY, STATE, ArrayLayout(
