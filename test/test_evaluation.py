@@ -690,8 +690,11 @@ def test_ctrl_c_ends_an_evaluation_and_its_workers_with_one_line(tmp_path, corri
     # KeyboardInterrupt traceback
     import signal
     import subprocess
-    proc, _ = _evaluation_in_its_runs(tmp_path, stderr=subprocess.PIPE, text=True,
-                                      start_new_session=True)
+    # as from a terminal: SIGINT at its default (a suite run as a background job ignores
+    # it, and a process that inherits that ignores Ctrl-C, as it should)
+    proc, _ = _evaluation_in_its_runs(
+        tmp_path, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
