@@ -89,7 +89,7 @@ def test_a_corridor_of_ones_own_is_checked_when_read_not_in_every_run(tmp_path):
     networks = path.parent / 'networks.yaml'
     networks.write_text(networks.read_text().replace('[1300, 1700, 1500]', '[1300]'))
     with pytest.raises(ConfigError, match=f'{networks}: networks.three_sections.sections: 3 '
-                                          'sections need at least 3 intersections \(got 2\)'):
+                                          r'sections need at least 3 intersections \(got 2\)'):
         load_scenarios(path)
 
 
