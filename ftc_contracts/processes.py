@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import ctypes
+import functools
 import os
 import signal
 import sys
@@ -56,13 +57,13 @@ def stops_on_ctrl_c(prog: str, note: str = ''):
     one line on stderr (``'<prog>: interrupted<note>'``) and exit status 130 (128 +
     SIGINT), not a traceback; what it had saved stays."""
     def wrap(main: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(main)
         def run(*args, **kwargs) -> int:
             try:
                 return main(*args, **kwargs)
             except KeyboardInterrupt:
                 print(f'{prog}: interrupted{note}', file=sys.stderr)
                 return 128 + signal.SIGINT
-        run.__name__, run.__doc__, run.__wrapped__ = main.__name__, main.__doc__, main
         return run
     return wrap
 

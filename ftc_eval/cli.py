@@ -98,7 +98,8 @@ def plotted_section(book, scenario: str) -> int:
     return spec.incident.section if spec.incident is not None else 1
 
 
-@stops_on_ctrl_c('evaluate', '; the runs that had finished are cached, and the same command goes on from them')
+@stops_on_ctrl_c('evaluate', '; the runs that had finished are cached, and the same command '
+                             'goes on from them')
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='evaluate', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', action='append',
