@@ -332,12 +332,23 @@ def test_a_malformed_command_after_a_valid_one_of_the_cycle_does_not_replace_it(
     sim._on_sections(broken)
     assert sim.rejected == 1
     assert sim._pending_sections[0]['speed_limit_kmh'] == 90.0
+    # nor does one that decodes but is out of range (it did: the check came at the cycle's
+    # end, and the valid command was lost), for either topic
+    sim._on_sections(itf.SECTION_COMMANDS.layout.to_msg([dict(rows[0], speed_limit_kmh=200.0)]))
+    assert sim.rejected == 2 and "'speed_limit_kmh'" in sim.last_error
+    assert sim._pending_sections[0]['speed_limit_kmh'] == 90.0
+    corridor = dict(time_s=t, upstream_speed_limit_kmh=100.0, upstream_zone_length_m=0.0,
+                    incident_lc_advice=0.0)
+    sim._on_corridor(itf.CORRIDOR_COMMANDS.layout.to_msg([corridor]))
+    sim._on_corridor(itf.CORRIDOR_COMMANDS.layout.to_msg(
+        [dict(corridor, upstream_speed_limit_kmh=20.0)]))
+    assert sim.rejected == 3 and sim._pending_corridor == corridor
     # rows of two cycles in one message: rejected, naming the field
     mixed = itf.SECTION_COMMANDS.layout.to_msg(rows + [dict(rows[0], section=2.0,
                                                             time_s=t - 30.0)])
     sim._pending_sections = None
     sim._on_sections(mixed)
-    assert sim.rejected == 2 and "field 'time_s': rows of several cycles" in sim.last_error
+    assert sim.rejected == 4 and "field 'time_s': rows of several cycles" in sim.last_error
     sim.destroy_node()
 
 

@@ -330,10 +330,10 @@ def check_commands(section_rows: Sequence[Mapping[str, float]], corridor: Mappin
     return CheckedCommands(commands, applied, up, inc, tuple(notes))
 
 
-def failsafe_commands(sections: Sequence[SectionInfo], current: Mapping[int, Actuators],
-                      freeway_speed_kmh: float, upstream_kmh: float) -> CheckedCommands:
-    """The fail-safe: no VSL (limits back toward the freeway speed, +-10 km/h per cycle),
-    meters off, LC advice off, upstream limit released."""
+def _failsafe_rows(sections: Sequence[SectionInfo], current: Mapping[int, Actuators],
+                   freeway_speed_kmh: float, upstream_kmh: float
+                   ) -> tuple[list[dict[str, float]], dict[str, float]]:
+    """The fail-safe's (section rows, corridor row)."""
     rows = [dict(section=s.index, time_s=0.0,
                  speed_limit_kmh=rate_limited_kmh(
                      current.get(s.index, Actuators(freeway_speed_kmh)).speed_limit_kmh,
@@ -342,7 +342,32 @@ def failsafe_commands(sections: Sequence[SectionInfo], current: Mapping[int, Act
     corridor = dict(time_s=0.0,
                     upstream_speed_limit_kmh=rate_limited_kmh(upstream_kmh, freeway_speed_kmh),
                     upstream_zone_length_m=0.0, incident_lc_advice=0.0)
+    return rows, corridor
+
+
+def failsafe_commands(sections: Sequence[SectionInfo], current: Mapping[int, Actuators],
+                      freeway_speed_kmh: float, upstream_kmh: float) -> CheckedCommands:
+    """The fail-safe: no VSL (limits back toward the freeway speed, +-10 km/h per cycle),
+    meters off, LC advice off, upstream limit released."""
+    rows, corridor = _failsafe_rows(sections, current, freeway_speed_kmh, upstream_kmh)
     return check_commands(rows, corridor, sections, current, freeway_speed_kmh, upstream_kmh)
+
+
+def check_half(section_rows: Sequence[Mapping[str, float]] | None,
+               corridor: Mapping[str, float] | None, sections: Sequence[SectionInfo],
+               current: Mapping[int, Actuators], freeway_speed_kmh: float,
+               upstream_kmh: float) -> None:
+    """Check one of a cycle's two command messages on its own, as it arrives: the section
+    rows (``corridor`` None) or the corridor row (``section_rows`` None), the other half
+    taken from the fail-safe, which always passes.
+
+    Raises:
+        InterfaceError: As :func:`check_commands`, for the half given.
+    """
+    rows, row = _failsafe_rows(sections, current, freeway_speed_kmh, upstream_kmh)
+    check_commands(rows if section_rows is None else section_rows,
+                   row if corridor is None else corridor, sections, current,
+                   freeway_speed_kmh, upstream_kmh)
 
 
 #: :data:`interfaces.METRICS`'s value of a metric that has none (T_t, stops and E of a run
