@@ -579,6 +579,9 @@ AGENT, SIM, RECORDER = 'ftc_ros.ros.agent_node', 'sim_ros.sim_node', 'ftc_ros.ro
      "parameter 'result_file': /dev/null/r.json: its folder cannot be made"),
     (SIM, ['-p', 'scenario:=smoke', '-p', 'seed:=-3'],
      "parameter 'seed' must be in [0, 2**31)"),
+    # rclpy's own check of use_sim_time's type ended in a traceback, exit status 1
+    (SIM, ['-p', 'scenario:=smoke', '-p', 'use_sim_time:=1'],
+     "Trying to set parameter 'use_sim_time' to '1' of type 'INTEGER', expecting type 'BOOL'"),
 ])
 def test_a_node_refuses_bad_parameters_with_one_line_naming_them(module, args, says):
     # a typo, a value of the wrong type or range, a params file rcl cannot read, a path

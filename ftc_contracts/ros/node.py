@@ -109,6 +109,7 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
     from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.exceptions import InvalidParameterTypeException
     stop = threading.Event()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -122,8 +123,8 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         node = factory()
         (spin or spin_until_stopped)(node, stop)
         return 0
-    except (ParameterError, *errors) as exc:
-        print(f'error: {exc}', flush=True)
+    except (ParameterError, InvalidParameterTypeException, *errors) as exc:
+        print(f'error: {exc}', flush=True)   # rclpy's type check: use_sim_time:=1
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
