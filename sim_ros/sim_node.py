@@ -121,7 +121,8 @@ class SimNode(Node):
         self.last_error = ''
         self.finished = False
         self.result = None
-        self._planned_at: float | None = None
+        #: the last plan message dealt with, (planned_at, states): its re-sends are skipped
+        self._plan_seen: tuple | None = None
         self._pending_plan = None
         self._pending_sections = self._pending_corridor = None
         self._started = False
@@ -291,8 +292,9 @@ class SimNode(Node):
             return
         planned_at, states = self._pending_plan
         self._pending_plan = None
-        if planned_at == self._planned_at:
+        if (planned_at, states) == self._plan_seen:   # a re-send: applied or refused once
             return
+        self._plan_seen = (planned_at, states)
         sim = self.episode.sim
         try:   # every intersection's plan checked before any is applied
             for st in states:
@@ -303,11 +305,9 @@ class SimNode(Node):
             self.rejected_plans += 1
             self.get_logger().error(f'signal plan not applied: {self.last_error}; the '
                                     'plans in force stay')
-            self._planned_at = planned_at   # refused once, not again every cycle
             return
         for st in states:
             sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
-        self._planned_at = planned_at
 
     def _apply_checked(self, checked: codec.CheckedCommands) -> None:
         apply_commands(self.episode.sim, checked.commands)

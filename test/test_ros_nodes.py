@@ -315,6 +315,21 @@ def test_a_bad_signal_plan_is_refused_whole_and_the_plans_in_force_stay(context,
     sim.episode.sim.advance()
     assert sim.rejected_plans == 1 and says in sim.last_error
     assert sim.episode.sim.signal_program(1) == before
+    now = sim.episode.time_s   # the plans of this cycle, as the planner re-sends them
+
+    def sent(planned_at, bad):
+        fresh = [dict(r, planned_at_s=planned_at, time_s=now) for r in planner._last_rows]
+        sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(make(fresh) if bad else fresh))
+        assert sim._pending_plan is not None
+        sim._apply_plan()
+    sent(5.0, bad=True)                                     # the bad plan re-sent
+    assert sim.rejected_plans == 1                          # refused once, not every cycle
+    # a bad plan under the planned_at of one already applied is checked all the same (it
+    # was dropped unchecked, uncounted)
+    sent(0.0, bad=False)
+    assert sim.rejected_plans == 1
+    sent(0.0, bad=True)
+    assert sim.rejected_plans == 2 and says in sim.last_error
     for n in (planner, sim):
         n.destroy_node()
 
