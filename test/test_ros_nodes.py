@@ -609,6 +609,15 @@ def test_a_node_refuses_bad_parameters_with_one_line_naming_them(module, args, s
     assert says in done.stdout and 'Traceback' not in done.stdout + done.stderr
 
 
+
+def test_a_nodes_parameters_are_read_only_once_it_runs(context):
+    # read once at start: a `ros2 param set` was reported successful and did nothing
+    sim = sim_node(context)
+    result, = sim.set_parameters([Parameter('command_timeout_s', value=1.0)])
+    assert not result.successful and 'read-only' in result.reason
+    assert sim.get_parameter('command_timeout_s').value == 10.0
+    sim.destroy_node()
+
 def test_the_online_loop_refuses_a_count_below_1_before_making_any_folder(tmp_path, capsys):
     from ftc_ros.ros.online_learning import main
     for flag in ('--workers', '--max-iterations'):

@@ -33,7 +33,10 @@ def declare(node, parameters: Iterable[Parameter]) -> dict:
     values = {}
     for name, default, description in parameters:
         try:
-            node.declare_parameter(name, default, ParameterDescriptor(description=description))
+            # read-only: the nodes read them once, at start; a `ros2 param set` later would
+            # be taken and do nothing, so it is refused (restart the node to change one)
+            node.declare_parameter(name, default, ParameterDescriptor(description=description,
+                                                                      read_only=True))
         except ParameterException as exc:
             raise ParameterError(f'parameter {name!r}: {exc}') from None
         values[name] = node.get_parameter(name).value
