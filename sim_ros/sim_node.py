@@ -77,8 +77,9 @@ PARAMETERS = (
                          "'free_running'."),
     ('command_timeout_s', 10.0, 'Lockstep: wall seconds to wait for commands before the '
                                 'fail-safe.'),
-    ('startup_timeout_s', 60.0, 'Lockstep: wall seconds to wait for the first plan, the '
-                                'subscribers and the first commands.'),
+    ('startup_timeout_s', 60.0, 'Lockstep: wall seconds to wait, before the first cycle, '
+                                'for the first plan and the subscribers (the commands of '
+                                'every cycle, the first included: command_timeout_s).'),
     ('resend_period_s', 1.0, 'Lockstep: re-send the state this often (wall s) while '
                              'waiting.'),
     ('real_time_factor', 1.0, 'Free running: simulated seconds per wall second; 0 = as '
@@ -195,7 +196,7 @@ class SimNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
         self._sim_stamp(arr.header.stamp)   # sim time, as every topic of the run
-        st = DiagnosticStatus(name='ftc_sim', hardware_id='sumo')
+        st = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id='sumo')
         st.level = DiagnosticStatus.WARN if (self.failsafe_cycles or self.rejected
                                              or self.rejected_plans or self.planless_cycles) \
             else DiagnosticStatus.OK
