@@ -334,6 +334,22 @@ def test_a_bad_signal_plan_is_refused_whole_and_the_plans_in_force_stay(context,
         n.destroy_node()
 
 
+
+def test_the_agent_ignores_a_plan_without_the_intersections_beside_its_sections(context):
+    # it took one, then failed its cycle ("no signal state for intersection 1"): fail-safe
+    from ftc_contracts.ros import codec
+    planner, agent = planner_node(context), agent_node(context)
+    agent.sections = codec.sections_from_rows([dict(
+        section=1.0, length_m=1600.0, lanes=5.0, has_onramp=1.0, has_offramp=1.0,
+        intersection=1.0)])
+    agent._on_plan(itf.SIGNAL_PLAN.layout.to_msg([dict(r, intersection=2.0)
+                                                  for r in planner._last_rows]))
+    assert agent._plans == {}
+    agent._on_plan(itf.SIGNAL_PLAN.layout.to_msg([dict(r) for r in planner._last_rows]))
+    assert [st.index for st in agent._plans[0.0]] == [1]
+    for n in (planner, agent):
+        n.destroy_node()
+
 def test_a_malformed_command_after_a_valid_one_of_the_cycle_does_not_replace_it(context):
     # a second publisher's broken message is rejected and counted; the valid command that
     # came first for the cycle is the one that applies

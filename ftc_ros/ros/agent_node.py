@@ -232,6 +232,13 @@ class AgentNode(Node):
         if plan is None:
             return
         t, _, states = plan
+        if self.sections is not None:   # a plan without an intersection the agent needs
+            missing = sorted({s.intersection for s in self.sections}
+                             - {st.index for st in states})
+            if missing:             # would fail its cycle: the plan held stays
+                self.get_logger().error(f'ignored: {itf.SIGNAL_PLAN.name}: no plan for '
+                                        f'intersection(s) {missing} beside the sections')
+                return
         self._plans[t] = states
         for old in [k for k in self._plans if k < t]:
             del self._plans[old]
