@@ -247,30 +247,31 @@ class SimNode(Node):
         return None
 
     def _on_sections(self, msg) -> None:
-        rows = self._checked(self._received(itf.SECTION_COMMANDS, msg), None)
+        rows = self._received(itf.SECTION_COMMANDS, msg)
+        if rows is not None and rows is not REJECTED and not self._passes(rows, None):
+            rows = REJECTED
         if rows is not None and not _keeps(self._pending_sections, rows):
             self._pending_sections = rows
 
     def _on_corridor(self, msg) -> None:
         rows = self._received(itf.CORRIDOR_COMMANDS, msg)
-        if rows is not None and rows is not REJECTED:
-            rows = rows if self._checked(None, rows[0]) is not REJECTED else REJECTED
+        if rows is not None and rows is not REJECTED and not self._passes(None, rows[0]):
+            rows = REJECTED
         if rows is not None and not _keeps(self._pending_corridor, rows):
             self._pending_corridor = rows if rows is REJECTED else rows[0]
 
-    def _checked(self, section_rows, corridor):
-        """The message's rows, or REJECTED (logged, counted) when they fail the range and
-        layout checks on their own: a command out of range that comes after a valid one of
-        the cycle does not replace it, as a malformed one does not."""
-        if section_rows is REJECTED or (section_rows is None and corridor is None):
-            return section_rows
+    def _passes(self, section_rows, corridor) -> bool:
+        """True when one command message passes the range and layout checks on its own
+        (:func:`codec.check_half`); else it is rejected (logged, counted), so that a
+        command out of range after a valid one of the cycle does not replace it, as a
+        malformed one does not."""
         try:
             codec.check_half(section_rows, corridor, self.sections, self.applied,
                              self.freeway_kmh, self.upstream_kmh)
         except itf.InterfaceError as exc:
             self._reject(str(exc))
-            return REJECTED
-        return section_rows if corridor is None else corridor
+            return False
+        return True
 
     def _on_plan(self, msg) -> None:
         if self.finished:
