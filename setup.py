@@ -61,6 +61,7 @@ setup(
             'online_learning = ftc_ros.ros.online_learning:main',
             'evaluate = ftc_eval.cli:main',
             'learning_curve = ftc_eval.learning_curve:main',
+            'compare_records = ftc_eval.compare_records:main',
         ],
     },
 )

@@ -298,7 +298,8 @@ def execute(spec: RunSpec, key: str, registry: Mapping[str, Callable] | None = N
             warmup_s_used=plan.scenario.warmup_s, duration_s_used=plan.scenario.duration_s,
             end_s=result.end_s, peak_vehicles=result.peak_vehicles,
             pending_at_end=result.pending_at_end,
-            speed_field=result.speed_field.as_dict() if result.speed_field else None)
+            speed_field=result.speed_field.as_dict() if result.speed_field else None,
+            queue_series=result.queue_series)
     except Exception as exc:  # noqa: BLE001 - a failed run is reported, not raised
         record.update(status='failed', error=f'{type(exc).__name__}: {exc}',
                       traceback=traceback.format_exc(limit=8))

@@ -177,6 +177,28 @@ def density_series(readings: Iterable[list[SectionReading]]
     return out
 
 
+def queue_series(section_log: Iterable[list[SectionReading]],
+                 intersection_log: Iterable[list[IntersectionReading]],
+                 onramp_sections: set[int]) -> dict:
+    """The queues w_o and w_a average, per control cycle, for a record: ``onramp`` maps each
+    on-ramp's section index (str) to [(cycle end s, mean queue over the cycle m)];
+    ``approach`` maps ``'<k><d>'`` (intersection k, approach d of N/S/E/W) to the same.
+    Any window's w_o and w_a can be taken from it without running again."""
+    onramp: dict[str, list[list[float]]] = {}
+    approach: dict[str, list[list[float]]] = {}
+    for cycle in section_log:
+        for r in cycle:
+            if r.index in onramp_sections:
+                onramp.setdefault(str(r.index), []).append(
+                    [float(r.time_s), round(float(r.onramp_queue_m), 3)])
+    for cycle in intersection_log:
+        for r in cycle:
+            for d, q in r.queue_m.items():
+                approach.setdefault(f'{r.index}{d}', []).append(
+                    [float(r.time_s), round(float(q), 3)])
+    return dict(onramp=onramp, approach=approach)
+
+
 def run_metrics(trips: list[Trip], section_log: list[list[SectionReading]],
                 intersection_log: list[list[IntersectionReading]], cohort: Cohort,
                 onramp_sections: set[int]) -> RunMetrics:

@@ -25,7 +25,7 @@ from ftc_contracts.readings import IntersectionReading, SectionReading
 from .demand import (DemandTable, build_routes, check_table_covers, draw_demand, draw_profile,
                      load_demand_table, write_profile_routes, write_routes)
 from .field_data.table import load_source
-from .metrics import Cohort, RunMetrics, run_metrics
+from .metrics import Cohort, RunMetrics, queue_series, run_metrics
 from .network import BuiltNetwork, load_network
 from .scenario import RunPlan, ScenarioBook, load_scenarios, realise
 from .signal_control import SignalControl, build_planner
@@ -120,6 +120,8 @@ class RunResult:
     #: mean speed per freeway edge per minute (the time-space diagram)
     speed_field: SpeedField | None = None
     end_s: float = 0.0              #: when the run ended, s
+    #: the on-ramp and approach queues per control cycle (:func:`sim_ros.metrics.queue_series`)
+    queue_series: dict = field(default_factory=dict)
 
 
 def apply_commands(sim: Simulation, commands: Commands) -> None:
@@ -284,7 +286,8 @@ class Episode:
                               cohort, onramps)
         return RunResult(self.plan, controller, metrics, self.section_log,
                          self.intersection_log, sim.peak_vehicles, pending,
-                         list(signal_log or []), passages, sim.speed_field(), sim.time_s)
+                         list(signal_log or []), passages, sim.speed_field(), sim.time_s,
+                         queue_series(self.section_log, self.intersection_log, onramps))
 
 
 def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -> RunResult:

@@ -418,6 +418,15 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, cor
     assert sorted((r['controller'], r['seed']) for r in runs) == [
         ('alinea', 1), ('alinea', 2), ('none', 1), ('none', 2)]
     assert all(r['status'] == 'ok' and '4' in r['density_series'] for r in runs)
+    for r in runs:     # the record's queue series give its w_o and w_a (after the warm-up)
+        after = lambda s: [q for t, q in s if t > r['warmup_s_used']]   # noqa: E731
+        ramps = [after(s) for s in r['queue_series']['onramp'].values()]
+        approaches = [after(s) for s in r['queue_series']['approach'].values()]
+        assert len(ramps) == 5 and len(approaches) == 28
+        assert r['metrics']['onramp_queue_m'] == pytest.approx(
+            sum(sum(q) / len(q) for q in ramps) / len(ramps), abs=1e-3)
+        assert r['metrics']['arterial_queue_m'] == pytest.approx(
+            sum(sum(q) / len(q) for q in approaches) / len(approaches), abs=1e-3)
     assert len(list(cache.glob('*.json'))) == 4
     umask = os.umask(0o022)
     os.umask(umask)

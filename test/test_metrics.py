@@ -5,7 +5,8 @@ import pytest
 
 from ftc_contracts.readings import IntersectionReading, SectionReading
 from sim_ros.metrics import (Cohort, RunMetrics, arterial_queue_m, cohort_totals, density_series,
-                             format_table, onramp_queue_m, run_metrics, trip_metrics)
+                             format_table, onramp_queue_m, queue_series, run_metrics,
+                             trip_metrics)
 from sim_ros.sumo_seam import Passage, Trip
 
 INF = math.inf
@@ -124,6 +125,23 @@ def test_arterial_queue_by_hand():
     assert arterial_queue_m(readings, 30.0) == pytest.approx(17.5)
     assert math.isnan(arterial_queue_m(readings, 90.0))
     assert math.isnan(arterial_queue_m([], 0.0))
+
+
+def test_queue_series_holds_what_w_o_and_w_a_average():
+    sections = [[section(1, 30, queue=10.25), section(2, 30, queue=999)],
+                [section(1, 60, queue=20.0004), section(2, 60, queue=999)]]
+    inters = [[inter(1, 30, 100, 0, 0, 5)], [inter(1, 60, 10, 20, 30, 40)]]
+    series = queue_series(sections, inters, {1})
+    # only the sections with an on-ramp; queues to the millimetre, times as they came
+    assert series['onramp'] == {'1': [[30.0, 10.25], [60.0, 20.0]]}
+    assert sorted(series['approach']) == ['1E', '1N', '1S', '1W']
+    assert series['approach']['1N'] == [[30.0, 5.0], [60.0, 40.0]]
+    # w_o and w_a over the cycles after t = 30, from the series alone
+    assert onramp_queue_m(sections, 30.0, {1}) == pytest.approx(
+        series['onramp']['1'][1][1], abs=1e-3)
+    assert arterial_queue_m(inters, 30.0) == pytest.approx(
+        sum(v[1][1] for v in series['approach'].values()) / 4)
+    assert queue_series([], [], {1}) == dict(onramp={}, approach={})
 
 
 def test_density_series_and_run_metrics():
