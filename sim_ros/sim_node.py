@@ -120,6 +120,8 @@ class SimNode(Node):
         #: wall time spent waiting for plans and commands, and simulating, s
         self.wait_s = self.simulate_s = 0.0
         self.last_error = ''
+        #: the fault counters of the last /diagnostics status (WARN while they grow)
+        self._faults_reported = (0, 0, 0, 0)
         self.finished = False
         self.result = None
         #: the last plan message dealt with, (planned_at, states): its re-sends are skipped
@@ -197,10 +199,10 @@ class SimNode(Node):
         arr = DiagnosticArray()
         self._sim_stamp(arr.header.stamp)   # sim time, as every topic of the run
         st = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id='sumo')
-        st.level = DiagnosticStatus.WARN if (self.failsafe_cycles or self.rejected
-                                             or self.rejected_plans or self.planless_cycles) \
-            else DiagnosticStatus.OK
-        st.message = self.last_error or 'running'
+        faults = (self.failsafe_cycles, self.rejected, self.rejected_plans, self.planless_cycles)
+        warn, st.message = health(self._faults_reported, faults, self.last_error)
+        self._faults_reported = faults
+        st.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('time_s', self.episode.time_s), ('failsafe_cycles', self.failsafe_cycles),
             ('rejected_commands', self.rejected), ('rate_limited', self.rate_limited),
@@ -432,6 +434,17 @@ class SimNode(Node):
         if not self.finished:
             self.episode.close()
         return super().destroy_node()
+
+
+def health(before: tuple[int, ...], now: tuple[int, ...], last_error: str) -> tuple[bool, str]:
+    """(warn, message) of the simulator's /diagnostics status, from its fault counters
+    (fail-safe cycles, rejected commands, rejected plans, cycles without a plan) at the last
+    status and now: WARN with the last error while a counter grew since the last status
+    (the cycle in which it happened), OK again once a cycle passes without a fault, its
+    message then naming the last error the counters keep."""
+    if now != before:
+        return True, last_error or 'running'
+    return False, f'running (last fault: {last_error})' if last_error else 'running'
 
 
 def _keeps(pending, received) -> bool:

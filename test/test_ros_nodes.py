@@ -222,12 +222,24 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
     script = [('ok', 90.0), ('ok', float('nan')), ('ok', 130.0), ('rows2', 80.0),
               ('ok', 60.0), ('ok', 80.0)]
     fake = FakeAgent(script, context=context)
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    levels = []          # (sim time s, WARN or OK) of every /diagnostics status
+    fake.create_subscription(
+        DiagnosticArray, itf.DIAGNOSTICS.name,
+        lambda m: levels.append((m.header.stamp.sec, 'WARN' if m.status[0].level
+                                 == DiagnosticStatus.WARN else 'OK')),
+        itf.qos_profile(itf.DIAGNOSTICS))
     sim = sim_node(context, wait_for_subscribers=2, command_timeout_s=5.0)
     nodes = [planner_node(context), fake, sim]
     ex = start(context, nodes)
     spin_until(ex, lambda: sim.finished)
+    spin_until(ex, lambda: len(levels) > len(sim.result.section_log), timeout_s=5.0)
     for n in nodes:
         n.destroy_node()
+    # WARN in the status after each cycle whose command was refused, OK again after
+    by_time = dict(levels)
+    assert [by_time[t] for t in sorted(by_time)][:6] == ['OK', 'OK', 'WARN', 'WARN', 'WARN',
+                                                         'OK']
     limits = [c[0].speed_limit_kmh for c in sim.result.section_log]
     # cycle 1 runs before any command; then 90; NaN, 130 and two rows are rejected (90
     # stays); 60 is cut to 80 by the +-10 km/h rule; 80 holds
@@ -236,6 +248,15 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
     # the last rejected message is the one with two rows for the layout's one section
     assert sim.last_error == ("ftc/commands/sections field 'section': sections [1, 2] do not "
                               "match the layout's [1]")
+
+
+def test_diagnostics_warn_for_the_cycle_of_a_fault_and_clear_after_one_without():
+    from sim_ros.sim_node import health
+    assert health((0, 0, 0, 0), (0, 0, 0, 0), '') == (False, 'running')
+    assert health((0, 0, 0, 0), (0, 1, 0, 0), 'bad command') == (True, 'bad command')
+    assert health((0, 1, 0, 0), (0, 1, 0, 0), 'bad command') == (
+        False, 'running (last fault: bad command)')
+    assert health((0, 1, 0, 0), (1, 1, 0, 0), 'no command') == (True, 'no command')
 
 
 def feed_planner(planner, t: float) -> float:

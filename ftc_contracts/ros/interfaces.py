@@ -213,7 +213,10 @@ FREEWAY_SPEEDS = Topic(
     'along the freeway: the time-space diagram (simulator -> recorder).')
 CLOCK_TOPIC = Topic('/clock', CLOCK, CLOCK_QOS, None, 'Simulation time (simulator only).')
 DIAGNOSTICS = Topic('/diagnostics', DIAGNOSTIC_ARRAY, STATE, None,
-                    'Simulator health: fail-safe cycles, rejected commands, last error.')
+                    'Simulator health: WARN (with the error) for a cycle in which a command '
+                    'or plan was refused or the fail-safe ran, OK once a cycle passes without '
+                    'one; the counts since the start (fail-safe cycles, rejected commands and '
+                    'plans, cycles without a plan) as values.')
 
 #: Every topic of the interface, in documentation order; the recorder records them all.
 TOPICS: tuple[Topic, ...] = (CLOCK_TOPIC, LAYOUT, SCENARIO, SECTION_STATE, SECTION_REWARD,
