@@ -2,8 +2,9 @@
 second run writing the same file, never sees half)."""
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 import fcntl
 import json
 import math
@@ -140,9 +141,43 @@ def json_text(obj, indent: int | None = 1) -> str:
     return json.dumps(clean(obj), indent=indent, allow_nan=False)
 
 
-def check_output_file(path: Path, what: str) -> Path:
+@dataclass(frozen=True)
+class FileKind:
+    """What an existing output file must be for a run to replace it: a run's JSON replaces
+    an earlier JSON, never the YAML file it was given as an input by mistake."""
+
+    name: str                             #: as the refusal says it, e.g. 'a JSON file'
+    test: Callable[[Path], bool]          #: whether the existing file is one
+
+
+def _head(path: Path, n: int = 4096) -> bytes:
+    with open(path, 'rb') as f:
+        return f.read(n)
+
+
+def _is_json(path: Path) -> bool:
+    try:
+        json.loads(path.read_text(encoding='utf-8'))
+    except (UnicodeDecodeError, ValueError):
+        return False
+    return True
+
+
+JSON_FILE = FileKind('a JSON file', _is_json)
+PNG_FILE = FileKind('a PNG image', lambda p: _head(p, 8) == b'\x89PNG\r\n\x1a\n')
+NPZ_FILE = FileKind('a Q-table (.npz)', lambda p: _head(p, 4) == b'PK\x03\x04')
+
+
+def written_by(command: str) -> FileKind:
+    """A text file that says near its top that ``command`` wrote it."""
+    return FileKind(f'a file written by {command}',
+                    lambda p: f'Written by {command}'.encode() in _head(p, 1024))
+
+
+def check_output_file(path: Path, what: str, replaces: FileKind | None = None) -> Path:
     """Make sure a run can write the file ``path`` at its end, before it starts: ``path`` is
-    not a folder, and its folder exists (made if need be) and takes a new file.
+    not a folder, and its folder exists (made if need be) and takes a new file; with
+    ``replaces``, a file already there is replaced only if it is of that kind.
 
     Raises:
         ConfigError: ``'<what>: ...'``, ``what`` naming the option and the path.
@@ -150,6 +185,14 @@ def check_output_file(path: Path, what: str) -> Path:
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f'{what}: is a folder, not a file')
+    if replaces is not None and path.is_file():
+        try:
+            kept = not replaces.test(path)
+        except OSError as exc:
+            raise ConfigError(f'{what}: cannot be read ({exc})') from exc
+        if kept:
+            raise ConfigError(f'{what}: exists and is not {replaces.name} (it is kept: give '
+                              'another file, or remove it first)')
     make_folder(path.parent, f'{what}: its folder')
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}-', suffix='.tmp')

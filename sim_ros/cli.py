@@ -13,7 +13,8 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, json_text, make_folder, write_text_atomic
+from ftc_contracts.files import (JSON_FILE, check_output_file, json_text, make_folder,
+                                 write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros.registry import CONFIGURED, CONTROLLERS, add_config_arguments, with_configs
 
@@ -96,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f'--controller {args.controller}: {exc}') from exc
         # before any run, so that no run's output is lost to a missing folder
         if args.json:
-            check_output_file(args.json, f'--json {args.json}')
+            check_output_file(args.json, f'--json {args.json}', JSON_FILE)
         for folder in [d for d in (args.time_space, args.cycle_log, args.sumo_log)
                        if d is not None]:
             make_folder(folder, f'{folder}: the output folder')

@@ -22,7 +22,8 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, json_text, write_text_atomic
+from ftc_contracts.files import (JSON_FILE, PNG_FILE, check_output_file, json_text,
+                                 write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
 
 from .capacity import (BED_NETWORK, add_network_arguments, bed_rate_scale, bed_spec,
@@ -172,9 +173,10 @@ def main(argv: list[str] | None = None) -> int:
     # the first FILL_MIN minutes fill the bed; the best WINDOW_MIN-min flow needs as many more
     check_runs(p, args.seeds, args.duration, min_duration_s=60.0 * (FILL_MIN + WINDOW_MIN))
     try:
-        for option, path in (('--json', args.json), ('--png', args.png)):
+        for option, path, kind in (('--json', args.json, JSON_FILE),
+                                   ('--png', args.png, PNG_FILE)):
             if path is not None:   # before the runs, so that none is lost to a missing folder
-                check_output_file(path, f'{option} {path}')
+                check_output_file(path, f'{option} {path}', kind)
         bed_spec(args.network, args.networks_file, incident='incident' in args.bed)
         load_scenarios(args.scenarios_file)
     except ConfigError as exc:

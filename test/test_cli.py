@@ -246,3 +246,13 @@ def test_runs_on_other_config_files_write_outputs_of_their_own_names(tmp_path):
     names = sorted(p.name for p in logs.iterdir())
     assert names == [f'cycles_smoke_alinea_low-{digest}_s3.csv', 'cycles_smoke_alinea_s3.csv']
     assert (logs / names[0]).read_text() != (logs / names[1]).read_text()   # it metered
+
+
+def test_run_scenario_never_writes_its_json_over_a_file_that_is_not_json(tmp_path, capsys):
+    from sim_ros.cli import main
+    demand = tmp_path / 'demand.yaml'
+    demand.write_text('freeway: {}\n')
+    assert main(['--scenario', 'smoke', '--json', str(demand)]) == 2
+    assert (f'--json {demand}: exists and is not a JSON file (it is kept'
+            in capsys.readouterr().err)
+    assert demand.read_text() == 'freeway: {}\n'

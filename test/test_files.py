@@ -28,3 +28,24 @@ def test_json_text_writes_a_metric_with_no_value_as_null_which_any_json_reader_t
     text = json_text({'T_t': math.nan, 'rows': [1.5, math.inf, {'w_o': -math.inf}], 'n': 0})
     assert 'NaN' not in text and 'Infinity' not in text
     assert json.loads(text) == {'T_t': None, 'rows': [1.5, None, {'w_o': None}], 'n': 0}
+
+
+def test_an_output_replaces_only_a_file_of_its_kind(tmp_path):
+    from ftc_contracts.config import ConfigError
+    from ftc_contracts.files import (JSON_FILE, NPZ_FILE, PNG_FILE, check_output_file,
+                                     written_by)
+    yaml_file = tmp_path / 'demand.yaml'
+    yaml_file.write_text('freeway:\n  input_veh_h: [6000]\n')
+    for kind in (JSON_FILE, PNG_FILE, NPZ_FILE, written_by('calibrate_signals')):
+        with pytest.raises(ConfigError) as refused:
+            check_output_file(yaml_file, f'--x {yaml_file}', kind)
+        assert str(refused.value).startswith(f'--x {yaml_file}: exists and is not {kind.name} '
+                                             '(it is kept')
+    assert yaml_file.read_text() == 'freeway:\n  input_veh_h: [6000]\n'
+    (tmp_path / 'm.json').write_text('[{"seed": 1}]')
+    (tmp_path / 'p.png').write_bytes(b'\x89PNG\r\n\x1a\n rest')
+    (tmp_path / 'c.yaml').write_text('# model\n# Written by calibrate_signals (x)\nalpha1: 1\n')
+    for name, kind in (('m.json', JSON_FILE), ('p.png', PNG_FILE), ('new.json', JSON_FILE),
+                       ('c.yaml', written_by('calibrate_signals'))):
+        assert check_output_file(tmp_path / name, name, kind) == tmp_path / name
+    assert check_output_file(yaml_file, 'no kind') == yaml_file   # without one: as before

@@ -1,6 +1,7 @@
 """Tests of ftc_ros.training.coordinated: batching and seeds (pure), short real SUMO trainings."""
 import contextlib
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -211,3 +212,25 @@ def test_train_agent_without_out_never_trains_over_the_shipped_tables(capsys):
         err = capsys.readouterr().err
         assert '--out not given: the default is the shipped' in err and 'give --out PATH' in err
     assert shipped.read_bytes() == before and shipped.parent == DATA_DIR
+
+
+def test_train_agent_never_writes_its_table_over_its_config_and_says_what_it_replaces(
+        tmp_path, capsys):
+    from ftc_ros.agent.qtable_io import save_qtable
+    from ftc_ros.training.cli import _warn_replaced
+    config = tmp_path / 'agent.yaml'
+    config.write_bytes((Path(__file__).resolve().parents[1] / 'config' / 'agent.yaml')
+                       .read_bytes())
+    before = config.read_bytes()
+    assert main(['--episodes', '1', '--no-progress', '--config', str(config),
+                 '--out', str(config)]) == 2
+    assert f'--out {config}: exists and is not a Q-table (.npz)' in capsys.readouterr().err
+    assert config.read_bytes() == before
+    table = tmp_path / 'q.npz'
+    save_qtable(table, QTable(load_agent_config().spec()), metadata=dict(episodes=40))
+    _warn_replaced(table, None)
+    assert (f'--out {table}: the run replaces its table of 40 episodes when it ends '
+            f'(--resume {table} goes on training it instead)') in capsys.readouterr().err
+    _warn_replaced(table, table)                        # resumed in place: nothing to say
+    _warn_replaced(tmp_path / 'new.npz', None)
+    assert capsys.readouterr().err == ''

@@ -29,7 +29,7 @@ from arterial_ros.calibration.report import (REPO_ROOT, calibrate, format_summar
                                              write_cycle_model)
 from arterial_ros.calibration_design import BASE_CYCLE_S, CYCLE_OPTIONS_S, CalibrationInputError
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, hold_file
+from ftc_contracts.files import PNG_FILE, check_output_file, hold_file, written_by
 from sim_ros.network import NetworkBuildError
 from sim_ros.sumo_seam import SimulationError
 
@@ -113,9 +113,10 @@ def main(argv: list[str] | None = None) -> int:
             raise CalibrationInputError(f'--workers must be >= 1, got {args.workers}')
         settings = settings_from_args(args)
         held = []    # another calibration writing them would mix its fit and plot with ours
-        for flag, path in (('--out', out), ('--plot', plot)):
+        for flag, path, kind in (('--out', out, written_by('calibrate_signals')),
+                                 ('--plot', plot, PNG_FILE)):
             if path is not None:           # before the calibration's runs, not after them
-                check_output_file(path, f'{flag} {path}')
+                check_output_file(path, f'{flag} {path}', kind)
                 held.append(hold_file(path, flag, 'another calibrate_signals'))
         result = calibrate(settings, workers=args.workers,
                            progress=not args.no_progress,

@@ -18,7 +18,8 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, json_text, make_folder, write_text_atomic
+from ftc_contracts.files import (JSON_FILE, NPZ_FILE, check_output_file, json_text, make_folder,
+                                 write_text_atomic)
 from ftc_ros.agent.qtable_io import QTableError
 from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
@@ -38,9 +39,9 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--json', type=Path, help='also write the report here')
     args = p.parse_args(argv)
     try:   # the outputs' places first, so that no bag is read for nothing
-        for flag, path in (('--out', args.out), ('--json', args.json)):
+        for flag, path, kind in (('--out', args.out, NPZ_FILE), ('--json', args.json, JSON_FILE)):
             if path is not None:
-                check_output_file(path, f'{flag} {path}')
+                check_output_file(path, f'{flag} {path}', kind)
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)
     except (QTableError, FileNotFoundError, ConfigError) as exc:
         print(f'error: {exc}', file=sys.stderr)

@@ -17,7 +17,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_output_file, hold_file, make_folder
+from ftc_contracts.files import NPZ_FILE, check_output_file, hold_file, make_folder
 from ftc_contracts.processes import stops_on_ctrl_c
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
@@ -99,7 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed = loaded.metadata.get('seed')
         seed = config.seed if seed is None else int(seed)
         out = args.out or _not_shipped(args.resume or config.resolved_table_path())
-        check_output_file(out, f'--out {out}')                       # before any episode
+        check_output_file(out, f'--out {out}', NPZ_FILE)             # before any episode
+        _warn_replaced(out, args.resume)
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario or config.scenario)
         lock = hold_file(out, '--out', 'another train_agent')
@@ -129,6 +130,20 @@ def _given(value: int | None, default: int) -> int:
     """A command-line count, the config's where it is not given (0 stays 0, and
     ``TrainingOptions`` refuses it)."""
     return default if value is None else value
+
+
+def _warn_replaced(out: Path, resume: Path | None) -> None:
+    """Say, before the first episode, that the run's end replaces the table at ``out`` (the
+    old one stays until then: an interrupted run leaves it)."""
+    if not Path(out).is_file() or (resume is not None and Path(resume).resolve()
+                                   == Path(out).resolve()):
+        return
+    try:
+        episodes = f"its table of {load_qtable(out).metadata.get('episodes', '?')} episodes"
+    except (QTableError, OSError, ValueError):
+        episodes = 'the file there'
+    print(f'train_agent: --out {out}: the run replaces {episodes} when it ends '
+          f'(--resume {out} goes on training it instead)', file=sys.stderr)
 
 
 def _not_shipped(default: Path) -> Path:
