@@ -124,8 +124,10 @@ class SimNode(Node):
         self._faults_reported = (0, 0, 0, 0)
         self.finished = False
         self.result = None
-        #: the last plan message dealt with, (planned_at, states): its re-sends are skipped
-        self._plan_seen: tuple | None = None
+        #: the last plan applied and the last refused, (planned_at, states): re-sends of
+        #: either are neither applied again nor counted again
+        self._plan_applied: tuple | None = None
+        self._plan_refused: tuple | None = None
         self._pending_plan = None
         self._pending_sections = self._pending_corridor = None
         self._started = False
@@ -288,20 +290,22 @@ class SimNode(Node):
             return
         if self.config.mode == 'lockstep' and abs(t - self.episode.time_s) > 1e-6:
             return
-        self._pending_plan = (planned_at, states)
+        plan = (planned_at, states)
+        if plan not in (self._plan_applied, self._plan_refused) and not self._plan_passes(plan):
+            self._plan_refused = plan       # counted once: its re-sends are not checked again
+        if plan == self._plan_refused:      # a plan came for the cycle: those in force stay,
+            if self._pending_plan is None:  # and a valid one of the cycle is kept
+                self._pending_plan = REJECTED
+            return
+        self._pending_plan = plan
 
-    # -- applying -----------------------------------------------------------------------
-    def _apply_plan(self) -> None:
-        if self._pending_plan is None:
-            return
-        planned_at, states = self._pending_plan
-        self._pending_plan = None
-        if (planned_at, states) == self._plan_seen:   # a re-send: applied or refused once
-            return
-        self._plan_seen = (planned_at, states)
+    def _plan_passes(self, plan) -> bool:
+        """True when every intersection's plan of a plan message passes the simulator's
+        checks; else the message is refused whole (logged, counted), on arrival, so that a
+        bad plan after a valid one of the cycle does not replace it."""
         sim = self.episode.sim
-        try:   # every intersection's plan checked before any is applied
-            for st in states:
+        try:
+            for st in plan[1]:
                 sim.check_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s),
                                       min_green_s=sim.settings.min_green_s)
         except ValueError as exc:
@@ -309,9 +313,17 @@ class SimNode(Node):
             self.rejected_plans += 1
             self.get_logger().error(f'signal plan not applied: {self.last_error}; the '
                                     'plans in force stay')
+            return False
+        return True
+
+    # -- applying -----------------------------------------------------------------------
+    def _apply_plan(self) -> None:
+        plan, self._pending_plan = self._pending_plan, None
+        if plan is None or plan is REJECTED or plan == self._plan_applied:   # or a re-send
             return
-        for st in states:
-            sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
+        self._plan_applied = plan
+        for st in plan[1]:
+            self.episode.sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
 
     def _apply_checked(self, checked: codec.CheckedCommands) -> None:
         apply_commands(self.episode.sim, checked.commands)

@@ -351,6 +351,15 @@ def test_a_bad_signal_plan_is_refused_whole_and_the_plans_in_force_stay(context,
     assert sim.rejected_plans == 1
     sent(0.0, bad=True)
     assert sim.rejected_plans == 2 and says in sim.last_error
+    # a bad plan after a valid new one of the same cycle (another publisher's) is refused
+    # on arrival and the valid one applied (it took the valid one's place, unchecked)
+    fresh = [dict(r, planned_at_s=7.0, time_s=now) for r in planner._last_rows]
+    sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(fresh))
+    sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(make([dict(r, planned_at_s=8.0)
+                                                     for r in fresh])))
+    assert sim.rejected_plans == 3
+    sim._apply_plan()
+    assert sim._plan_applied[0] == 7.0
     for n in (planner, sim):
         n.destroy_node()
 
