@@ -5,3 +5,4 @@ ftc_recorder:
     use_sim_time: true
     bag_path: ''                # empty: ftc_bag_<date>_<time> in the working directory
     storage: mcap               # mcap | sqlite3
+    flush_period_s: 1.0         # wall s between writes to the file: what a killed recorder loses at most

@@ -14,6 +14,7 @@ pytest.importorskip('rclpy')
 
 from ftc_ros.ros.bag_recovery import RecoveryError, main, recover_bag  # noqa: E402
 from ftc_ros.ros.bags import BagError, read_bag  # noqa: E402
+from ftc_contracts.ros import interfaces as itf  # noqa: E402
 
 HERE = Path(__file__).parent
 SECTIONS = tuple(range(1, 7))
@@ -169,3 +170,53 @@ def test_the_command_writes_beside_the_bag_by_default(killed, tmp_path, capsys, 
     monkeypatch.chdir(bag)
     assert main(['.']) == 0                                    # '.': beside it too
     assert read_bag(tmp_path / 'run1_recovered').cycles
+
+
+RECORDER_KILLED = '''
+import os, signal, sys, time
+import rclpy
+from rclpy.parameter import Parameter
+from ftc_contracts.ros import interfaces as itf
+from ftc_ros.ros.recorder_node import RecorderNode
+rclpy.init()
+rec = RecorderNode(parameter_overrides=[Parameter('bag_path', value=sys.argv[1]),
+                                        Parameter('flush_period_s', value=0.2),
+                                        Parameter('use_sim_time', value=False)])
+pub_node = rclpy.create_node('fake_sim')
+pub = pub_node.create_publisher(itf.message_class(itf.SECTION_STATE), itf.SECTION_STATE.name,
+                                itf.qos_profile(itf.SECTION_STATE))
+ex = rclpy.executors.SingleThreadedExecutor()
+ex.add_node(rec); ex.add_node(pub_node)
+row = dict.fromkeys(itf.SECTION_STATE.layout.fields, 0.0)
+end = time.monotonic() + 10.0
+while rec.counts[itf.SECTION_STATE.name] < 5 and time.monotonic() < end:
+    pub.publish(itf.SECTION_STATE.layout.to_msg([dict(row, section=1.0)]))
+    ex.spin_once(timeout_sec=0.05)
+stop = time.monotonic() + 1.0          # five flush periods, then killed as by SIGKILL
+while time.monotonic() < stop:
+    ex.spin_once(timeout_sec=0.05)
+print(rec.counts[itf.SECTION_STATE.name], flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+'''
+
+
+def test_a_recorder_killed_mid_run_loses_at_most_its_flush_period(tmp_path):
+    # the bag of a whole run is smaller than rosbags' 1 MiB chunk: without the recorder's
+    # periodic flush a SIGKILL left a file of 0 bytes
+    bag = tmp_path / 'bag'
+    proc = subprocess.run([sys.executable, '-c', RECORDER_KILLED, str(bag)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -9, proc.stderr
+    recorded = int(proc.stdout.split()[-1])
+    assert recorded >= 5 and not (bag / 'metadata.yaml').exists()
+    r = recover_bag(bag, tmp_path / 'new')
+    # every message the recorder had taken more than a flush period before the kill
+    assert r.topics == {'/ftc/sections/state': recorded}
+    from rosbags.rosbag2 import Reader
+    with Reader(tmp_path / 'new') as reader:    # each topic with the QoS it is offered at
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    assert len(qos) == len(itf.TOPICS)
+    assert [(q.depth, q.durability.name, q.reliability.name)
+            for q in qos['/ftc/sections/state']] == [(10, 'VOLATILE', 'RELIABLE')]
+    assert [(q.depth, q.durability.name) for q in qos['/ftc/layout']] == [(1, 'TRANSIENT_LOCAL')]
+    assert [q.reliability.name for q in qos['/clock']] == ['BEST_EFFORT']

@@ -68,8 +68,27 @@ def test_a_bag_its_recorder_never_closed_says_so(tmp_path):
     # a killed recorder leaves its storage file without metadata.yaml
     bag = write_bag(tmp_path / 'bag')
     (bag / 'metadata.yaml').unlink()
-    with pytest.raises(BagError, match='no metadata.yaml: the recorder never closed this bag'):
+    with pytest.raises(BagError, match='no metadata.yaml: the recorder never closed this bag'
+                                       f'.*; `recover_bag {bag}` writes what it holds'):
         read_bag(bag)
+    # a sqlite3 bag: recover_bag does not read it, so the message does not send one there
+    sq = tmp_path / 'sq'
+    sq.mkdir()
+    (sq / 'sq_0.db3').write_bytes(b'')
+    with pytest.raises(BagError, match='its messages are in its .db3 file, which recover_bag '
+                                       'cannot read'):
+        read_bag(sq)
+
+
+def test_a_closed_bag_whose_mcap_file_was_cut_short_points_to_recover_bag(tmp_path):
+    bag = write_bag(tmp_path / 'bag')
+    (mcap,) = bag.glob('*.mcap')
+    mcap.write_bytes(mcap.read_bytes()[:-40])            # into the summary's end
+    with pytest.raises(BagError) as err:
+        read_bag(bag)
+    assert str(err.value).startswith(f'{bag}: cannot read the bag')
+    assert str(err.value).endswith(f'; `recover_bag {bag}` writes its complete records to a '
+                                   'new bag')
 
 
 def test_a_folder_of_bags_is_not_taken_for_a_killed_bag(tmp_path):

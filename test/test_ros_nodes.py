@@ -1091,6 +1091,33 @@ def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     assert 'respawn 1 of 3' in (logs / 'agent.log').read_text()
 
 
+def test_a_killed_recorder_leaves_the_run_its_result_and_a_bag_to_recover(tmp_path):
+    """kill -9 of the recorder mid-run: the run goes on to its result (it stopped there),
+    bringup says so, and recover_bag gets the cycles recorded up to a second before."""
+    import os
+    import signal
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ftc_ros.ros.bag_recovery import recover_bag
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+
+    logs, bag = tmp_path / 'logs', tmp_path / 'bag'
+    with ThreadPoolExecutor(1) as pool:
+        run = pool.submit(bring_up, SCENARIO, SEED, BringupOptions(
+            log_dir=logs, timeout_s=600, controller='none', record=bag))
+        wait_until_running(logs, run.done)
+        time.sleep(2.0)                                  # a few cycles and flushes in
+        (pid,) = children_of(os.getpid(), b'ftc_ros.ros.recorder_node')
+        os.kill(pid, signal.SIGKILL)
+        out = run.result(timeout=600)
+    assert out['recorder_exited'] == -9 and out['return_codes']['sim'] == 0
+    from sim_ros.runner import run_scenario
+    alone = run_scenario(SCENARIO, SEED).metrics
+    assert (out['travel_time_min'], out['trips']) == (alone.travel_time_min, alone.vehicles)
+    r = recover_bag(bag, tmp_path / 'recovered')
+    assert r.topics.get('/ftc/layout') == 1 and r.topics.get('/ftc/sections/state', 0) >= 1
+
+
 def test_the_recorder_stamps_on_sim_time_unless_told_otherwise(context, tmp_path):
     # without the params file its stamps were wall time, where the bag's are sim time
     from ftc_ros.ros.recorder_node import RecorderNode

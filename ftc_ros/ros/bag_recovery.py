@@ -2,20 +2,20 @@
 
     recover_bag BAG [--out NEW_BAG]
 
-A rosbag2 MCAP writer (the recorder's, through ``rosbags``; ``ros2 bag record``'s alike)
-writes its messages to the file in chunks (``rosbags``: about 1 MiB each) as they fill, but
-the file's summary and the bag's ``metadata.yaml`` only when it is closed.  A recorder
+A rosbag2 MCAP writer writes its messages to the file in chunks (``rosbags``: about 1 MiB
+each, as they fill; the recorder closes one every ``flush_period_s``, 1 s by default; ``ros2
+bag record`` alike), but the file's summary and the bag's ``metadata.yaml`` only when it is
+closed.  A recorder
 killed with SIGKILL (or by the kernel's out-of-memory killer, or a power cut) so leaves a
 bag that no rosbag2 reader opens, though every chunk it finished is on disk.  This tool
 scans the file's records in order (the MCAP format: https://mcap.dev/spec), keeps every
 complete chunk, schema, channel and message up to the first record that is cut short or
 damaged, and writes them, unchanged (the same CDR bytes and log times, each topic with its
 offered QoS), to a new bag, closed and complete; the message definitions of the ROS 2
-Jazzy types are Jazzy's, those of other types the bag's own.  The damaged bag is only read.  What the writer still held in memory
-(the last chunk, at most about 1 MiB of messages) is lost.
+Jazzy types are Jazzy's, those of other types the bag's own.  The damaged bag is only
+read.  What the writer still held in memory (the recorder's last second) is lost.
 
-sqlite3 bags cannot be recovered this way: ``rosbags`` commits their messages only when
-the bag is closed, so a killed writer's database holds none.
+sqlite3 bags are not recovered: this tool reads MCAP files.
 """
 from __future__ import annotations
 
@@ -32,8 +32,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END =
     0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x0F)
 
 
-_CHUNKS = ('rosbags writes messages in chunks of about 1 MiB, so a recorder killed before '
-           'its first chunk leaves none')
+_CHUNKS = ('a writer killed before it wrote its first chunk leaves none: the recorder writes '
+           'one every flush_period_s, rosbags alone every 1 MiB or so')
 
 
 class RecoveryError(ValueError):
@@ -233,9 +233,7 @@ def mcap_file_of(bag: Path) -> Path:
     if not files:
         if any(bag.glob('*.db3')):
             raise RecoveryError(f'{bag}: a sqlite3 bag, which recover_bag cannot read: '
-                                'only MCAP bags are recovered (rosbags commits a sqlite3 '
-                                "bag's messages only when it closes the bag, so an unclosed "
-                                'one holds none)')
+                                'only MCAP bags are recovered')
         raise RecoveryError(f'{bag}: no .mcap file in the folder')
     if len(files) > 1:
         raise RecoveryError(f'{bag}: {len(files)} .mcap files; give the one to recover')

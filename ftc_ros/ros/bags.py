@@ -91,7 +91,10 @@ def _open_messages(path: Path, counts: dict | None = None):
         raise
     except Exception as exc:  # rosbags raises many types for a damaged bag
         what = ' '.join(str(exc).split())   # one line (a YAML error spans several)
-        raise BagError(f'{path}: cannot read the bag ({type(exc).__name__}: {what})') from exc
+        mcap = Path(path).is_dir() and any(Path(path).glob('*.mcap'))
+        raise BagError(f'{path}: cannot read the bag ({type(exc).__name__}: {what})'
+                       + (f'; `recover_bag {path}` writes its complete records to a new bag'
+                          if mcap else '')) from exc
 
 
 def read_bag(path) -> BagRun:
@@ -109,10 +112,13 @@ def read_bag(path) -> BagRun:
         raise BagError(f'{path}: not a bag (no metadata.yaml and no .mcap or .db3 file)'
                        + (f'; the bags in it: {", ".join(inside)}' if inside else ''))
     if path.is_dir() and not (path / 'metadata.yaml').exists():
+        remedy = (f'`recover_bag {path}` writes what it holds to a new bag'
+                  if any(path.glob('*.mcap')) else
+                  'its messages are in its .db3 file, which recover_bag cannot read (it '
+                  'recovers MCAP bags only)')
         raise BagError(f'{path}: no metadata.yaml: the recorder never closed this bag (it '
                        'was killed, or is still recording), and rosbag2 bags cannot be '
-                       f'read without it; `recover_bag {path}` writes what it holds to a '
-                       'new bag')
+                       f'read without it; {remedy}')
     sections, scenario, metrics = None, None, None
     cycles: dict[float, Cycle] = {}
     bad: Counter = Counter()

@@ -307,6 +307,7 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
                     ('wait_for_subscribers', len(order))]
     processes: list[Process] = []
     respawns: dict[str, int] = {}
+    recorder_lost: dict[str, int] = {}   # the recorder's exit status, if it died in the run
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     overrides_of = dict(order + [('sim', sim)])
@@ -324,9 +325,15 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
         end = time.monotonic() + o.timeout_s
         while sim_p.poll() is None:
             for p in processes[:-1]:
-                if p.popen.poll() is None:
+                if p.popen.poll() is None or p.name in recorder_lost:
                     continue
                 log = log_dir / f'{p.name}.log'
+                if p.name == 'recorder':   # the run needs it no more once it started: the
+                    recorder_lost[p.name] = p.popen.returncode   # run goes on, its bag kept
+                    with open(log, 'a') as f:
+                        f.write(f'\n[bringup] recorder exited with {p.popen.returncode}; '
+                                'the run goes on unrecorded\n')
+                    continue
                 if p.name in o.respawn and respawns.get(p.name, 0) < o.max_respawns:
                     respawns[p.name] = respawns.get(p.name, 0) + 1
                     if p.name == 'agent' and o.learning and o.save_path \
@@ -358,8 +365,9 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
            for k, v in json.loads(result_file.read_text()).items()}
     out['return_codes'] = {p.name: p.popen.returncode for p in processes}
     out['respawns'] = respawns
+    out['recorder_exited'] = recorder_lost.get('recorder')
     out['ros_domain_id'] = int(domain)
-    if own_logs:   # a temporary folder of ours, and the run went well: nothing to keep
+    if own_logs and not recorder_lost:   # a temporary folder of ours, the run went well
         shutil.rmtree(log_dir, ignore_errors=True)
     else:
         out['log_dir'] = str(log_dir)
@@ -411,6 +419,11 @@ def main(argv: Sequence[str] | None = None) -> int:
           + ''.join(f'; {name} respawned {n}x' for name, n in out['respawns'].items()))
     if args.record:
         print(f'bag: {args.record}')
+    if out['recorder_exited'] is not None:
+        print(f"error: the recorder exited with {out['recorder_exited']} during the run, "
+              f'which went on unrecorded: {args.record} is not closed (`recover_bag '
+              f'{args.record}` writes what it holds to a new bag)', file=sys.stderr)
+        return 1
     return 0
 
 

@@ -7,8 +7,12 @@ every topic of :data:`ftc_contracts.ros.interfaces.TOPICS` as serialized CDR (``
 with each topic's own QoS) and writes the bytes unchanged, with the message definitions
 embedded, to a rosbag2 bag (MCAP by default, or sqlite3), version 9: ``ros2 bag info``,
 Foxglove and PlotJuggler open it.  Timestamps are the node clock (the simulator's
-``/clock`` under ``use_sim_time``), ns.  The bag is closed (and so complete) when the node
-shuts down.
+``/clock`` under ``use_sim_time``), ns.  Each topic's connection carries the QoS its
+publishers offer (``offered_qos_profiles``), so a replay offers the latched topics latched.
+The bag is closed (and so complete) when the node shuts down; until then, every
+``flush_period_s`` of wall time the messages held in memory go to the file (MCAP: the
+chunk is closed and the file flushed; sqlite3: a commit), so a recorder killed with SIGKILL
+loses at most that long of messages (``recover_bag`` makes an MCAP bag of the rest).
 """
 from __future__ import annotations
 
@@ -26,7 +30,34 @@ PARAMETERS = (
     ('bag_path', '', 'Bag folder to create (must not exist); empty: '
                      'ftc_bag_<date>_<time> in the working directory.'),
     ('storage', 'mcap', "Storage plugin: 'mcap' or 'sqlite3'."),
+    ('flush_period_s', 1.0, 'Wall time between writes of the messages held in memory to the '
+                            'bag file, s (what a killed recorder loses at most); 0: only '
+                            'when the bag is closed.'),
 )
+
+
+def offered_qos(topic: itf.Topic) -> list:
+    """The topic's QoS (:func:`itf.qos_profile`, the publishers') as rosbags writes it."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    profile = itf.qos_profile(topic)
+    unset = QosTime(0, 0)          # rmw's "unspecified": the middleware's default
+    return [Qos(QosHistory(int(profile.history)), int(profile.depth),
+                QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+                unset, unset, QosLiveliness(int(profile.liveliness)), unset, False)]
+
+
+def flush(writer) -> None:
+    """Write what the open rosbags ``writer`` holds in memory to its file: the MCAP
+    writer's pending chunk (closed early; a chunk of any size is valid MCAP), the sqlite3
+    writer's open transaction."""
+    storage = writer.storage
+    if hasattr(storage, 'close_chunk'):
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+    elif hasattr(storage, 'conn'):
+        storage.conn.commit()
 
 
 def open_writer(path: Path, storage: str):
@@ -64,8 +95,17 @@ class RecorderNode(Node):
         self._connections = {}
         for topic in itf.TOPICS:   # recorded under the names the node resolves them to
             self._connections[topic.name] = self.writer.add_connection(
-                self.resolve_topic_name(topic.name), topic.msg_type, typestore=store)
+                self.resolve_topic_name(topic.name), topic.msg_type, typestore=store,
+                offered_qos_profiles=offered_qos(topic))
             self.counts[topic.name] = 0
+        period = values['flush_period_s']
+        if not period >= 0:
+            raise ValueError(f"parameter 'flush_period_s': {period} is not >= 0")
+        if period > 0:
+            from rclpy.clock import Clock, ClockType
+            flush(self.writer)         # the file's header and connections, at once
+            self.create_timer(period, lambda: self.writer and flush(self.writer),
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         subscribe(self, [(t, self._callback(t.name)) for t in itf.TOPICS],
                   depth=itf.RECORDER_DEPTH, raw=True)
         self.get_logger().info(f'recording {len(itf.TOPICS)} topics to {self.path} '
