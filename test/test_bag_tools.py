@@ -19,23 +19,28 @@ def _rows(topic, **fixed):
 
 
 def write_bag(path: Path, layout_sections=(1,), state_sections=(1,), cycles=3,
-              close=True) -> Path:
-    """A bag of one layout message and ``cycles`` section states (30 s apart); with
-    ``close`` False the process kills itself (SIGKILL) before closing it, as a killed
-    recorder."""
+              close=True, scenario_seeds=(), intersection=0) -> Path:
+    """A bag of one layout message (its sections beside ``intersection``, 0 none), a
+    scenario message per seed of ``scenario_seeds`` and ``cycles`` section states (30 s
+    apart); with ``close`` False the process kills itself (SIGKILL) before closing it, as a
+    killed recorder."""
     from ftc_ros.ros.recorder_node import open_writer, typestore
     store = typestore()   # the message definitions the bag embeds
     writer = open_writer(path, 'mcap')
     msgtype = 'std_msgs/msg/Float64MultiArray'
     conns = {t.name: writer.add_connection('/' + t.name, msgtype, typestore=store)
-             for t in (itf.LAYOUT, itf.SECTION_STATE)}
+             for t in (itf.LAYOUT, itf.SCENARIO, itf.SECTION_STATE)}
 
     def put(topic, rows, stamp_ns):   # the CDR bytes, as the recorder gets them from DDS
         from rclpy.serialization import serialize_message
         writer.write(conns[topic.name], stamp_ns,
                      serialize_message(topic.layout.to_msg(rows)))
-    put(itf.LAYOUT, [_rows(itf.LAYOUT, section=i, length_m=1600, lanes=5)
-                     for i in layout_sections], 0)
+    put(itf.LAYOUT, [_rows(itf.LAYOUT, section=i, length_m=1600, lanes=5,
+                           intersection=intersection) for i in layout_sections], 0)
+    for seed in scenario_seeds:
+        put(itf.SCENARIO, [_rows(itf.SCENARIO, seed=seed, duration_s=600, warmup_s=60,
+                                 control_period_s=30, demand_factor=1,
+                                 freeway_speed_kmh=100)], 0)
     for c in range(1, cycles + 1):
         put(itf.SECTION_STATE, [_rows(itf.SECTION_STATE, section=i, time_s=30.0 * c,
                                       density_veh_km=20, speed_limit_kmh=100, length_m=1600)
@@ -52,6 +57,28 @@ def test_a_bag_written_here_is_read_back(tmp_path):
     run = read_bag(write_bag(tmp_path / 'bag'))
     assert [c.time_s for c in run.cycles] == [30.0, 60.0, 90.0]
     assert [s.index for s in run.sections] == [1] and not run.bad_messages
+
+
+def test_a_bag_of_two_runs_is_refused_naming_them(tmp_path):
+    # one recorder across two runs: the second run's cycles overwrote the first's
+    bag = write_bag(tmp_path / 'bag', scenario_seeds=(1, 2))
+    with pytest.raises(BagError, match=r'bag: holds 2 runs \(ftc/scenario: seeds 1, 2\), '
+                                       'whose cycles have the same times; record one run'):
+        read_bag(bag)
+    assert read_bag(write_bag(tmp_path / 'one', scenario_seeds=(1, 1))).scenario.seed == 1
+
+
+def test_what_a_bag_lacks_the_tools_say_and_assume(tmp_path, capsys):
+    bare = read_bag(write_bag(tmp_path / 'bare', intersection=1))
+    assert bare.assumed() == [
+        f'{bare.path}: no ftc/scenario: the warm-up is taken as 0 and the gaps between '
+        'cycles are not checked',
+        f"{bare.path}: no ftc/intersections/state: n_p is the plans' dominant phase, and the "
+        'arterial queues (w_a) are unknown']
+    assert read_bag(write_bag(tmp_path / 'full', scenario_seeds=(1,))).assumed() == []
+    from ftc_ros.ros.bag_tools import analyse_main
+    analyse_main([str(bare.path), '--out', str(tmp_path / 'plots')])
+    assert bare.assumed()[1] in capsys.readouterr().err
 
 
 def test_a_truncated_metadata_file_is_one_line_naming_the_bag(tmp_path):

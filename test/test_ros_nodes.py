@@ -536,6 +536,12 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     assert sorted(again.states()) == sorted(learnt.states())
     assert all(np.array_equal(again.q_values(s), learnt.q_values(s))
                and np.array_equal(again.visits(s), learnt.visits(s)) for s in learnt.states())
+    # nor learnt again into a table that lists it (a second call on it, as a loop over
+    # runs/* would make)
+    assert load_qtable(new).metadata['learned_from_bags'] == [str(bag.resolve())]
+    more = learn_from_bags([tmp_path / '.' / 'run'], tmp_path / 'more.npz', table_path=new)
+    assert more['used'] == 0 and 'learnt into' in more['bags'][0]['error']
+    assert not (tmp_path / 'more.npz').exists()
 
 
 @pytest.mark.slow

@@ -54,6 +54,8 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
         print(f"{b['bag']}: {b['used']} transitions used; skipped: {why}")
         if 'damaged' in b:
             print(f"{b['damaged']}; the transitions above are of what was read", file=sys.stderr)
+        for line in b.get('assumed', ()):
+            print(line, file=sys.stderr)
     print(f"total: {report['used']} used, {report['skipped']} skipped; table "
           f"{report['table_out'] or 'not written (nothing to learn)'}")
     if args.json:
@@ -206,6 +208,8 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
              if sc else ''))
     if run.unread:   # what was read is analysed below, and the exit status says so
         print(f'{run.damage()}; what follows is of what was read', file=sys.stderr)
+    for line in run.assumed():
+        print(line, file=sys.stderr)
     if run.bad_messages:
         print(f'messages that did not decode: {dict(run.bad_messages)}')
     if run.filled_plans:

@@ -62,6 +62,18 @@ class BagRun:
     #: metadata lists (a damaged bag); empty when every message was read
     unread: dict[str, tuple[int, int]] = field(default_factory=dict)
 
+    def assumed(self) -> list[str]:
+        """What the bag lacks and the tools assume in its place, one line each."""
+        out = []
+        if self.scenario is None:
+            out.append(f'{self.path}: no {itf.SCENARIO.name}: the warm-up is taken as 0 and '
+                       'the gaps between cycles are not checked')
+        if any(s.intersection for s in self.sections) and \
+                not any(c.intersections for c in self.cycles):
+            out.append(f'{self.path}: no {itf.INTERSECTION_STATE.name}: n_p is the plans\' '
+                       'dominant phase, and the arterial queues (w_a) are unknown')
+        return out
+
     def damage(self) -> str:
         """'' for a whole bag, else one line on what could not be read."""
         if not self.unread:
@@ -124,6 +136,7 @@ def read_bag(path) -> BagRun:
     bad: Counter = Counter()
     topics: Counter = Counter()
     speed_rows: list = []
+    runs: dict = {}          # each distinct scenario message: a run of its own
 
     def cycle(t: float) -> Cycle:
         return cycles.setdefault(t, Cycle(t))
@@ -140,6 +153,7 @@ def read_bag(path) -> BagRun:
                 sections = codec.sections_from_rows(rows)
             elif topic is itf.SCENARIO:
                 scenario = codec.scenario_from_row(rows[0])
+                runs.setdefault(scenario, None)
             elif topic is itf.METRICS:
                 metrics = codec.metrics_from_row(rows[0])
             elif topic is itf.SECTION_STATE and rows:
@@ -161,6 +175,10 @@ def read_bag(path) -> BagRun:
                              for r in rows}
         except itf.InterfaceError:
             bad[name] += 1
+    if len(runs) > 1:   # their cycles share time_s: one run's would overwrite another's
+        raise BagError(f'{path}: holds {len(runs)} runs ({itf.SCENARIO.name}: seeds '
+                       f'{", ".join(str(r.seed) for r in runs)}), whose cycles have the same '
+                       'times; record one run per bag')
     if not any(c.sections for c in cycles.values()):
         raise BagError(f'{path}: no {itf.SECTION_STATE.name} messages (topics found: '
                        f'{dict(topics) or "none"})')
@@ -293,6 +311,7 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
     agent = QAgent(loaded.table, np.random.default_rng(0))
     report = dict(table_in=str(src), bags=[], used=0, skipped=0)
     seen = set()
+    learnt = {str(Path(b).resolve()) for b in loaded.metadata.get('learned_from_bags', [])}
     for p in paths:
         entry = dict(bag=str(p))
         if Path(p).resolve() in seen:   # its transitions once, not twice
@@ -300,6 +319,11 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
             report['bags'].append(entry)
             continue
         seen.add(Path(p).resolve())
+        if str(Path(p).resolve()) in learnt:
+            entry['error'] = (f'{p}: learnt into {src} before (its learned_from_bags lists '
+                              'it); not learnt twice')
+            report['bags'].append(entry)
+            continue
         try:
             run = read_bag(p)
         except BagError as exc:
@@ -312,6 +336,8 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
                      bad_messages=dict(run.bad_messages), filled_plans=run.filled_plans)
         if run.unread:   # learnt from the cycles read, their gaps skipped; said
             entry['damaged'] = run.damage()
+        if run.assumed():
+            entry['assumed'] = run.assumed()
         report['used'] += len(transitions)
         report['skipped'] += sum(skipped.values())
         report['bags'].append(entry)
@@ -321,7 +347,7 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
     dst = Path(out_path)
     meta = dict(loaded.metadata)
     meta['learned_from_bags'] = list(meta.get('learned_from_bags', [])) + \
-        [b['bag'] for b in report['bags'] if 'error' not in b]
+        [str(Path(b['bag']).resolve()) for b in report['bags'] if 'error' not in b]
     dst.parent.mkdir(parents=True, exist_ok=True)
     save_qtable(dst, agent, metadata=meta)
     report['table_out'] = str(dst)

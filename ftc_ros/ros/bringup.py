@@ -53,7 +53,7 @@ NODES = {  # name -> (module, params file)
 #: The ROS domain ids bring-up gives its runs when the environment sets none: each run the
 #: first one no other run on this machine holds. All lie below 102, whose DDS ports stay
 #: below Linux's ephemeral port range (docs.ros.org, "The ROS_DOMAIN_ID"); 0-9 are left
-#: to the user's own ROS graph, and scripts/test.sh gives the tests 10-49.
+#: to the user's own ROS graph, and scripts/test.sh gives the tests 10-47.
 DOMAIN_IDS = range(50, 102)
 
 
