@@ -527,3 +527,29 @@ def check_table_covers(table: DemandTable, spec: NetworkSpec) -> None:
                                       f'{ramp} in network {spec.name!r}')
     if not math.isfinite(table.freeway_input[0]):
         raise ConfigError(f'{table.source}: freeway.input_veh_h: not finite')
+    check_lane_flows(table, spec)
+
+
+#: the most a freeway entry's lane is taken to carry, veh/h: capacity is about 2,000-2,400;
+#: a flow above this is a unit slip (e.g. PeMS counts per 5-minute sample given as veh/h)
+MAX_LANE_FLOW_VEH_H = 3_000.0
+
+
+def check_lane_flows(table: DemandTable, spec: NetworkSpec) -> None:
+    """Refuse a freeway input (constant or per interval) above :data:`MAX_LANE_FLOW_VEH_H`
+    per lane of the network's freeway: SUMO would queue the excess at the entry without an
+    end, and the run would count it as delay."""
+    if spec.freeway is None:
+        return
+    lanes = spec.freeway.lanes
+    flows = [] if table.profile is None else [  # an interval's before the mean of them
+        (f'profile.freeway_input[{i}]', mu)
+        for i, (mu, _sd) in enumerate(table.profile.freeway_input)]
+    flows.append(('freeway.input_veh_h', table.freeway_input[0]))
+    for name, mu in flows:
+        if mu > MAX_LANE_FLOW_VEH_H * lanes:
+            raise ConfigError(
+                f'{table.source}: {name}: {mu:g} veh/h is {mu / lanes:,.0f} veh/h per lane of '
+                f'the {lanes} freeway lanes of network {spec.name!r}, above '
+                f'{MAX_LANE_FLOW_VEH_H:,.0f}: a flow in the wrong unit? (PeMS station files '
+                'give vehicles per 5-minute sample)')

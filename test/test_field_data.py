@@ -536,3 +536,23 @@ def test_the_command_writes_over_no_input_and_no_file_it_did_not_write(tmp_path,
     assert import_demand(args + ['--out', str(out)]) == 0
     assert import_demand(args + ['--end', '07:05', '--out', str(out)]) == 0
     assert load_demand_table(out).profile.freeway_input == ((2400, 0),)
+
+
+def test_a_freeway_flow_beyond_its_lanes_is_refused_at_import_naming_the_interval(tmp_path,
+                                                                                 capsys):
+    # hourly rates written where PeMS has counts per 5 minutes: 12 times the flow, which
+    # import_demand wrote and a run then queued at the entry without end
+    pems, mapping = corridor_day(tmp_path, [6000, 7200 * 12])
+    out = tmp_path / 'demand.yaml'
+    assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
+                          '--end', '07:10', '--out', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f'error: {pems}: profile.freeway_input[1]: 86400 veh/h is 17,280 '
+                          "veh/h per lane of the 5 freeway lanes of network 'corridor', above "
+                          '3,000: a flow in the wrong unit?')
+    assert 'per 5-minute sample' in err
+    assert not out.exists()
+    from sim_ros.demand import check_table_covers
+    table = dataclasses.replace(load_demand_table(), freeway_input=(15_001.0, 0.0))
+    with pytest.raises(ConfigError, match=r'freeway.input_veh_h: 15001 veh/h is 3,000 veh/h'):
+        check_table_covers(table, load_network_spec('corridor'))

@@ -99,6 +99,11 @@ def test_field_data_on_a_networks_file_of_ones_own_need_their_base(tmp_path):
     data['scenarios']['quick']['demand_source'] = {'counts': 'counts.csv',
                                                    'start_time': '07:00', 'end_time': '08:00'}
     path.write_text(yaml.safe_dump(data, sort_keys=False))
+    # a file named that is not there: refused by scenario and key, before its content
+    with pytest.raises(ConfigError, match=f'{path}: scenarios.quick.demand_source.counts: '
+                                          f'{path.parent / "counts.csv"}: no such file'):
+        load_scenarios(path)
+    (path.parent / 'counts.csv').write_text('')
     with pytest.raises(ConfigError, match=f'{path}: scenarios.quick.demand_source: field data '
                                           'on a networks file of its own need a base'):
         load_scenarios(path)

@@ -89,7 +89,9 @@ def main(argv: list[str] | None = None) -> int:
         found = field_demand(load_demand_table(args.base),
                              load_network_spec(network, args.networks_file),
                              pems=args.pems, stations=stations, counts=args.counts,
-                             options=options, source=str(args.out))
+                             options=options,
+                             source=' + '.join(map(str, [*args.pems, args.counts] if args.counts
+                                                   else args.pems)))
     except (ConfigError, ValueError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

@@ -149,8 +149,14 @@ def read_demand_source(s: Section, folder: Path) -> DemandSource:
     """A scenario's ``demand_source`` section; relative paths are taken from ``folder``."""
     s.reject_unknown({'file', 'pems', 'mapping', 'counts', 'base'} | _OPTION_KEYS)
 
-    def path(name: str) -> Path | None:
-        return folder / s.string(name) if name in s else None
+    def path(name: str, given: str | None = None) -> Path | None:
+        """The file of key ``name`` (``given``: one name of its list), which must exist."""
+        if given is None and name not in s:
+            return None
+        found = folder / (s.string(name) if given is None else given)
+        if not found.is_file():
+            raise s.error(f'{found}: no such file', name)
+        return found
 
     if 'file' in s:
         others = sorted(set(s.keys()) - {'file'})
@@ -178,7 +184,7 @@ def read_demand_source(s: Section, folder: Path) -> DemandSource:
         options = ImportOptions(**kwargs)
     except ValueError as exc:
         raise s.error(str(exc)) from None
-    return DemandSource(pems=tuple(folder / n for n in names), mapping=path('mapping'),
+    return DemandSource(pems=tuple(path('pems', n) for n in names), mapping=path('mapping'),
                         counts=path('counts'), base=path('base'), options=options)
 
 
