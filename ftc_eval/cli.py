@@ -29,7 +29,7 @@ from ftc_contracts.files import check_folder, hold_file, json_text, make_folder,
 from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
-from ftc_ros.registry import add_config_arguments
+from ftc_ros.registry import add_config_arguments, shipped_constants
 from sim_ros.network.spec import load_network_spec
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import SEED_LIMIT
@@ -158,6 +158,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if 'none' not in controllers:
         print("evaluate: note: without 'none' there is no % change column", file=sys.stderr)
+    warning = shipped_constants(book.networks_file, controllers, args.agent_config,
+                                args.feedback_config)
+    if warning:
+        print(f'evaluate: {warning}', file=sys.stderr)
     specs = grid(scenarios, controllers, seeds, duration_s=args.duration_override,
                  warmup_s=args.warmup_override)
     started = time.strftime('%Y-%m-%d %H:%M:%S')

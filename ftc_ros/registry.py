@@ -58,6 +58,26 @@ AGENTS = ('ql_coordinated', 'ql_uncoordinated')
 CONFIGURED = ('feedback', 'alinea', *AGENTS)
 
 
+def shipped_constants(networks_file, controllers, agent_config=None,
+                      feedback_config=None) -> str | None:
+    """A warning, or None: controllers run on a networks file of one's own (a corridor of
+    one's own) with the shipped corridor's constants, for want of ``--agent-config`` (the
+    agents' tables and the laws' C_b, eps0, v_f, w, rho_j) or ``--feedback-config`` (the
+    laws' set-points and gains), measured on the shipped 5-lane section."""
+    if networks_file is None:
+        return None
+    missing = []
+    if agent_config is None and any(c in CONFIGURED for c in controllers):
+        missing.append('--agent-config (the agents\' tables, and C_b, eps0, v_f, w, rho_j)')
+    if feedback_config is None and any(c in CONFIGURED for c in controllers):
+        missing.append('--feedback-config (the laws\' set-points and gains)')
+    if not missing:
+        return None
+    return (f'warning: the scenarios run on {networks_file}, and without '
+            f'{" or ".join(missing)} the controllers take the shipped corridor\'s, measured '
+            'on its 5-lane section (docs/CORRIDOR.md, "Your own corridor")')
+
+
 def with_configs(agent_config=None, feedback_config=None
                  ) -> dict[str, Callable[[], Controller]]:
     """:data:`CONTROLLERS` with their config files replaced (paths; None: the shipped one),

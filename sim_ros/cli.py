@@ -16,7 +16,8 @@ from ftc_contracts.config import ConfigError
 from ftc_contracts.files import (JSON_FILE, check_output_file, json_text, make_folder,
                                  write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
-from ftc_ros.registry import CONFIGURED, CONTROLLERS, add_config_arguments, with_configs
+from ftc_ros.registry import (CONFIGURED, CONTROLLERS, add_config_arguments, shipped_constants,
+                             with_configs)
 
 from .cycle_log import CycleLog
 from .metrics import TOTAL_COLUMNS, format_table
@@ -29,8 +30,9 @@ from .time_space import plot_time_space
 
 
 def run_label(scenario: str, controller: str, *configs: Path | None) -> str:
-    """``scenario_controller``, and for each config file given its name and the start of its
-    sha256 (``A-1f2e3d4c``): the output files of runs on other configs never share a name."""
+    """``scenario_controller``, and for each file given (a scenarios file of one's own, an
+    agent or feedback config) its name and the start of its sha256 (``A-1f2e3d4c``): the
+    output files of runs on other corridors or configs never share a name."""
     parts = [scenario, controller]
     for path in configs:
         if path is not None:
@@ -102,8 +104,12 @@ def main(argv: list[str] | None = None) -> int:
                        if d is not None]:
             make_folder(folder, f'{folder}: the output folder')
         net = load_network(scenario.network, path=book.networks_file)
-        label = run_label(scenario.name, args.controller, args.agent_config,
-                          args.feedback_config)
+        warning = shipped_constants(book.networks_file, [args.controller], args.agent_config,
+                                    args.feedback_config)
+        if warning:
+            print(warning, file=sys.stderr)
+        label = run_label(scenario.name, args.controller, args.scenarios_file,
+                          args.agent_config, args.feedback_config)
         rows, out = [], []
         for seed in args.seed or [1]:
             plan = realise(scenario, seed)

@@ -256,3 +256,16 @@ def test_run_scenario_never_writes_its_json_over_a_file_that_is_not_json(tmp_pat
     assert (f'--json {demand}: exists and is not a JSON file (it is kept'
             in capsys.readouterr().err)
     assert demand.read_text() == 'freeway: {}\n'
+
+
+def test_runs_of_two_corridors_write_outputs_of_their_own_names(tmp_path):
+    # two scenarios files of one name (two corridors' scenarios.yaml): one corridor's
+    # time-space diagram and cycle log replaced the other's
+    from sim_ros.cli import run_label
+    a, b = tmp_path / 'a' / 'scenarios.yaml', tmp_path / 'b' / 'scenarios.yaml'
+    for path, lanes in ((a, 3), (b, 4)):
+        path.parent.mkdir()
+        path.write_text(f'# lanes {lanes}\n')
+    names = {run_label('quick', 'feedback', p, None, None) for p in (a, b)}
+    assert len(names) == 2 and all(n.startswith('quick_feedback_scenarios-') for n in names)
+    assert run_label('quick', 'feedback', None, None, None) == 'quick_feedback'

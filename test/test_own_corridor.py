@@ -350,3 +350,16 @@ def test_an_incident_on_a_network_with_no_incident_site_is_refused_when_read(tmp
     with pytest.raises(ConfigError, match=r"scenarios\.peak_incident\.incident: network "
                                           r"'three_sections' has no incident site"):
         load_scenarios(tmp_path / 'scenarios.yaml')
+
+
+def test_a_controller_on_ones_own_corridor_without_its_configs_is_warned_of(tmp_path):
+    from ftc_ros.registry import shipped_constants
+    path = _example_copy(tmp_path)
+    nets = load_scenarios(path).networks_file
+    said = shipped_constants(nets, ['none', 'feedback'])
+    assert said.startswith(f'warning: the scenarios run on {nets}, and without '
+                           '--agent-config (') and '--feedback-config (' in said
+    assert '--agent-config' not in shipped_constants(nets, ['alinea'], agent_config='a.yaml')
+    assert shipped_constants(nets, ['feedback'], 'a.yaml', 'f.yaml') is None
+    assert shipped_constants(nets, ['none']) is None          # reads no constants
+    assert shipped_constants(None, ['feedback']) is None      # the shipped corridor

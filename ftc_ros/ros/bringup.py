@@ -37,7 +37,7 @@ from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
-from ftc_ros.registry import CONTROLLERS, add_config_arguments, with_configs
+from ftc_ros.registry import CONTROLLERS, add_config_arguments, shipped_constants, with_configs
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
@@ -399,6 +399,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'restart them, up to 3 times each, the simulator fail-safe meanwhile)')
     args = p.parse_args(argv)
     try:
+        warning = shipped_constants(load_scenarios(args.scenarios_file).networks_file,
+                                    [args.controller], args.agent_config, args.feedback_config)
+        if warning:
+            print(warning, file=sys.stderr)
         out = bring_up(args.scenario, args.seed, BringupOptions(
             record=args.record, storage=args.storage, controller=args.controller,
             learning=args.learning, table=args.table, save_path=args.save_path,
