@@ -106,6 +106,22 @@ def critical_point(series: FdSeries, window: int = WINDOW_MIN) -> tuple[float, f
     return k, q
 
 
+#: A bed broke down when the flow of the minutes after its best window is this much below
+#: the window's (the capacity drop of a queue at the merge; at least a window of them).
+BREAKDOWN_DROP = 0.05
+
+
+def broke_down(series: FdSeries, window: int = WINDOW_MIN) -> bool:
+    """Whether the bed passed its capacity: ``window`` minutes or more followed its best
+    flow, at a mean flow :data:`BREAKDOWN_DROP` below it.  A bed that did not (a run too
+    short for its demand ramp to reach capacity) gives a point of its free-flow branch,
+    not the critical one."""
+    best = best_window(series, window)
+    after = series.flow_veh_h_lane[best + window:]
+    q = sum(series.flow_veh_h_lane[best:best + window]) / window
+    return len(after) >= window and sum(after) / len(after) <= (1 - BREAKDOWN_DROP) * q
+
+
 def critical_occupancy(series: FdSeries, window: int = WINDOW_MIN) -> float:
     """Critical occupancy, %: the mean merge-detector occupancy over the window of
     :func:`critical_point` (the same best ``window``-min flow)."""
@@ -194,9 +210,11 @@ def main(argv: list[str] | None = None) -> int:
     for centre, q, n in binned(series):
         print(f'| {centre:.0f} | {q:.0f} | {n} |')
     print()
+    free = [s.seed for s in merge if not broke_down(s)]
     for s, (k, q) in zip(merge, crit):
         print(f'merge seed {s.seed}: critical density {k:.1f} veh/km/lane at '
-              f'{q:.0f} veh/h/lane (best {WINDOW_MIN}-min flow, {s.lanes} lanes)')
+              f'{q:.0f} veh/h/lane (best {WINDOW_MIN}-min flow, {s.lanes} lanes)'
+              + (' NOT MEASURED: no breakdown' if s.seed in free else ''))
     if crit:
         k = sum(c[0] for c in crit) / len(crit)
         print(f'critical density (mean over {len(crit)} seeds): {k:.1f} veh/km/lane')
@@ -210,13 +228,21 @@ def main(argv: list[str] | None = None) -> int:
         print()
         for s, o in zip(merge, occ):
             print(f'merge seed {s.seed}: critical occupancy {o:.1f} % (merge detectors, '
-                  f'same best {WINDOW_MIN}-min flow)')
+                  f'same best {WINDOW_MIN}-min flow)'
+                  + (' NOT MEASURED: no breakdown' if s.seed in free else ''))
         print(f'critical occupancy (mean over {len(occ)} seeds): '
               f'{sum(occ) / len(occ):.1f} %')
     if args.png:
         plot(series, crit, args.png, args.network)
     if args.json:
         write_text_atomic(args.json, json_text([dataclasses.asdict(s) for s in series]))
+    if free:
+        print(f'measure_fd: the merge bed did not break down on seed(s) '
+              f'{", ".join(map(str, free))} (the flow did not fall {BREAKDOWN_DROP:.0%} '
+              f'below its best {WINDOW_MIN} minutes for {WINDOW_MIN} minutes after them): '
+              f'the critical density and occupancy above are points of the free-flow '
+              f'branch; give a longer --duration (default 2400 s)', file=sys.stderr)
+        return 1
     return 0
 
 

@@ -161,3 +161,19 @@ def test_queue_memory_gives_the_drivers_their_own_time_gap_back():
     assert all(abs(t - 1.0) < 1e-9 or abs(t - 1.2) < 1e-9 for t, _ in taus.values())
     assert any(abs(t - 1.2) < 1e-9 for t, _ in taus.values())
     assert all(abs(t - 1.0) < 1e-9 for t, v in taus.values() if v > 60)
+
+
+def test_a_bed_that_never_broke_down_is_said_so_not_taken_for_the_critical_point(capsys):
+    from sim_ros.fundamental_diagram import FdSeries, broke_down
+    rising = [1000.0 + 50 * i for i in range(20)]          # the ramp still rising at the end
+    dropped = rising[:12] + [1300.0] * 8                   # 1,450 at best, then a queue
+    for flows, says in ((rising, False), (dropped, True), (rising[:12] + [1450.0] * 8, False)):
+        s = FdSeries('merge', 1, 5, [10.0] * 20, flows, [0.0] * 20, flows)
+        assert broke_down(s) is says
+    # 8 minutes of a ramp that starts far below capacity: the first minutes of free flow
+    assert fd_main(['--seeds', '1', '--duration', '480']) == 1
+    captured = capsys.readouterr()
+    assert 'merge seed 1: critical density' in captured.out
+    assert captured.out.count('NOT MEASURED: no breakdown') == 2
+    assert captured.err.startswith('measure_fd: the merge bed did not break down on seed(s) '
+                                   '1 ') and 'give a longer --duration' in captured.err
