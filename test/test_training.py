@@ -234,3 +234,57 @@ def test_train_agent_never_writes_its_table_over_its_config_and_says_what_it_rep
     _warn_replaced(table, table)                        # resumed in place: nothing to say
     _warn_replaced(tmp_path / 'new.npz', None)
     assert capsys.readouterr().err == ''
+
+
+def _training_in_its_episodes(tmp_path):
+    """A 2-worker train_agent in its first batch, started as from a terminal (SIGINT at
+    its default, its own process group); (process, its worker pids)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    exe = Path(sys.executable).parent / 'train_agent'
+    proc = subprocess.Popen(
+        [str(exe), '--scenario', 'smoke', '--episodes', '8', '--workers', '2', '--seed', '3',
+         '--out', str(tmp_path / 'q.npz'), '--no-progress'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline, workers = time.monotonic() + 60, set()
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        workers = {pid for pid in _children(proc.pid)
+                   if b'spawn_main' in Path(f'/proc/{pid}/cmdline').read_bytes()}
+    assert len(workers) == 2, 'the workers never started'
+    time.sleep(3.0)                    # the workers in their episodes
+    return proc, workers
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            if int(stat.read_text().rsplit(')', 1)[1].split()[1]) == pid:
+                out.add(int(stat.parent.name))
+        except (OSError, ValueError):
+            continue
+    return out
+
+
+@pytest.mark.requires_sumo
+@pytest.mark.skipif(not Path('/proc/self/stat').exists(), reason='needs Linux /proc')
+def test_ctrl_c_and_a_dead_worker_end_a_training_with_one_line(tmp_path):
+    # multiprocessing.Pool lost the episode of a worker that died and waited for it without
+    # end: Ctrl-C (which ends the workers too) or a killed worker hung train_agent
+    import os
+    import signal
+    proc, _ = _training_in_its_episodes(tmp_path / 'a')
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == 'train_agent: interrupted'
+    proc, workers = _training_in_its_episodes(tmp_path / 'b')
+    os.kill(min(workers), signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    out = tmp_path / 'b' / 'q.npz'
+    assert proc.returncode == 1 and err.strip().splitlines()[-1] == (
+        'train_agent: a training worker process died (killed, or a SUMO crash): the batch is '
+        f'lost; `--resume {out}` goes on from the table saved last')

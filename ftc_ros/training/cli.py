@@ -68,7 +68,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                              'networks_file: a corridor of your own; docs/CORRIDOR.md)')
     parser.add_argument('--save-every', type=int, default=1, metavar='N',
                         help='save the table after every N batches and after the last '
-                             '(default 1; a killed run resumes from the last save)')
+                             '(default 1; a killed run goes on from the last save with '
+                             '--resume OUT)')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     parser.add_argument('--uncoordinated', action='store_true',
                         help='train the three uncoordinated sub-agents (VSL, RM, LC; no '
@@ -117,6 +118,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except OSError as exc:   # a table unreadable, or not saved after all (the disk filled)
         print(f'train_agent: {exc}' if out is None else f'train_agent: --out {out}: {exc}',
+              file=sys.stderr)
+        return 1
+    except backends.WorkerLost as exc:
+        print(f'train_agent: {exc}; `--resume {out}` goes on from the table saved last',
               file=sys.stderr)
         return 1
     conv = result.metadata.get('convergence', {})
@@ -187,6 +192,9 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         return 2
     except OSError as exc:
         print(f'train_agent: --out {out}: {exc}', file=sys.stderr)
+        return 1
+    except backends.WorkerLost as exc:
+        print(f'train_agent: {exc}; the tables saved last stay in {out}', file=sys.stderr)
         return 1
     for kind, path in table_paths(out).items():
         conv = tables[kind].convergence_report(config.window).as_dict()

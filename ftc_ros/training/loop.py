@@ -8,6 +8,7 @@ the same order on any worker count and either backend (docs/AGENT.md, docs/SCALE
 from __future__ import annotations
 
 from collections.abc import Callable
+import concurrent.futures as cf
 import contextlib
 from dataclasses import dataclass
 import multiprocessing
@@ -17,7 +18,22 @@ from tqdm import tqdm
 
 from ftc_contracts.processes import pool_init
 
-from ..backends import LOCAL, Backend, ray_tasks
+from ..backends import LOCAL, Backend, WorkerLost, ray_tasks
+
+
+@contextlib.contextmanager
+def _local_pool(workers: int):
+    """``workers`` spawned processes; on an error (Ctrl-C included) the episodes not yet
+    started are cancelled and the pool is left without waiting for those under way (its
+    workers end with this process, :func:`ftc_contracts.processes.worker_init`)."""
+    pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn'),
+                                  **pool_init())
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 @dataclass(frozen=True)
@@ -90,12 +106,16 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
             def run_batch(tasks):
                 return remote.map(runner, tasks, shared=shared)
         elif workers > 1:
-            pool = multiprocessing.get_context('spawn').Pool(workers, **pool_init())
-            stack.callback(pool.join)
-            stack.callback(pool.close)
+            # a pool whose worker dies breaks (multiprocessing.Pool lost the episode and
+            # waited for it without end: a killed worker, or Ctrl-C, hung the training)
+            pool = stack.enter_context(_local_pool(workers))
 
             def run_batch(tasks):
-                return pool.map(runner, tasks, chunksize=1)
+                try:
+                    return list(pool.map(runner, tasks))
+                except cf.process.BrokenProcessPool:
+                    raise WorkerLost('a training worker process died (killed, or a SUMO '
+                                     'crash): the batch is lost') from None
         else:
             def run_batch(tasks):
                 return [runner(t) for t in tasks]
