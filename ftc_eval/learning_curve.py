@@ -327,6 +327,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         configs = {pr: preset_config(pr, args.config) for pr in (args.preset or ['coarse'])}
         for config in configs.values():   # a malformed law before the training, not after
             load_fallback(config, args.feedback_config)
+        for pr, config in configs.items():
+            if config.deploy_min_visits > 0:   # a young table's choices are seldom deployed
+                print(f'learning_curve: warning: preset {pr}: the deployment takes a table\'s '
+                      f'choice only where the pair was tried {config.deploy_min_visits} times '
+                      f'({config.path}: deploy_min_visits), which a young table seldom has: '
+                      'the curve then measures the fallback more than the table '
+                      '(docs/AGENT.md: the curve runs config/agent_paper.yaml, greedy on '
+                      'the table)', file=sys.stderr)
         # two curves in one folder would train and evaluate over each other's tables
         curve_lock = hold_file(args.out, '--out', 'another learning_curve',  # noqa: F841
                                lock=args.out.parent / f'.{args.out.name}.lock')

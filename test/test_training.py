@@ -288,3 +288,22 @@ def test_ctrl_c_and_a_dead_worker_end_a_training_with_one_line(tmp_path):
     assert proc.returncode == 1 and err.strip().splitlines()[-1] == (
         'train_agent: a training worker process died (killed, or a SUMO crash): the batch is '
         f'lost; `--resume {out}` goes on from the table saved last')
+
+
+def test_a_table_resumed_under_another_reward_is_warned_of_and_keeps_its_history(tmp_path):
+    from ftc_ros.training.coordinated import agent_block, changed_reward
+    shipped = load_agent_config()
+    before = agent_block(shipped)
+    assert changed_reward(before, shipped) == []
+    other = tmp_path / 'agent.yaml'
+    other.write_text((Path(__file__).resolve().parents[1] / 'config' / 'agent.yaml').read_text()
+                     .replace('reference_queue_m: 300', 'reference_queue_m: 400'))
+    changed = changed_reward(before, load_agent_config(other))
+    assert changed == ['reference_queue_m: 300.0 -> 400.0'], changed
+    # another file of other content, the reward the same (the sign over the incident, say)
+    sign = tmp_path / 'sign.yaml'
+    sign.write_text(other.read_text().replace('reference_queue_m: 400', 'reference_queue_m: 300')
+                    + '\n# another deployment\n')
+    assert changed_reward(before, load_agent_config(sign)) == [
+        f"the agent config {before['config_file']} -> {sign}, another content"]
+    assert changed_reward({}, shipped) == [] and changed_reward(None, shipped) == []

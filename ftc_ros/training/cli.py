@@ -28,7 +28,7 @@ from ..agent.controller import load_config_table
 from ..agent.qtable_io import QTableError, load_qtable
 from ..agent.table_report import format_summary, summarise
 from ..baselines.uncoordinated import DATA_DIR, table_paths
-from .coordinated import train
+from .coordinated import changed_reward, train
 from .loop import TrainingOptions
 from .uncoordinated import train_uncoordinated
 
@@ -98,6 +98,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             prior = loaded.metadata
             if seed is None:
                 seed = loaded.metadata.get('seed')
+            changed = changed_reward(prior.get('agent'), config)
+            if changed:   # a table of two rewards: said, and kept in its metadata
+                print(f'train_agent: warning: --resume {args.resume} was trained with another '
+                      f'reward ({"; ".join(changed)}): its values will mix the two '
+                      "(the table's agent_history keeps the old one)", file=sys.stderr)
         seed = config.seed if seed is None else int(seed)
         out = args.out or _not_shipped(args.resume or config.resolved_table_path())
         check_output_file(out, f'--out {out}', NPZ_FILE)             # before any episode

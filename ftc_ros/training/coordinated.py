@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 import dataclasses
 from dataclasses import dataclass
+import hashlib
+from pathlib import Path
 import time
 
 import numpy as np
@@ -211,9 +213,42 @@ def _metadata(config: AgentConfig, seed: int, done: int, budget: int, scenario,
         + [[r.episodes_done, r.convergence['states_visited'], r.convergence['pairs_visited'],
             r.convergence['pairs_converged']] for r in reports],
         wall_time_s=float(prior.get('wall_time_s', 0.0)) + float(wall_s),
-        agent=dict(gamma=config.gamma, free_flow_speed_kmh=config.free_flow_speed_kmh,
-                   reference_queue_m=config.reference_queue_m,
-                   capacity_no_incident_veh_h=config.capacity_no_incident_veh_h,
-                   capacity_incident_veh_h=config.capacity_incident_veh_h,
-                   capacity_drop_factor=config.capacity_drop_factor,
-                   coordinated=config.coordinated, config_file=config.path))
+        agent=agent_block(config),
+        # the agent blocks of the runs before that trained it otherwise, each with the
+        # episodes it had by then
+        agent_history=list(prior.get('agent_history', [])) + (
+            [dict(prior['agent'], episodes=int(prior.get('episodes', 0)))]
+            if changed_reward(prior.get('agent'), config) else []))
+
+
+#: What a table's values depend on beyond its state spec: the reward's constants.
+REWARD_KEYS = ('gamma', 'free_flow_speed_kmh', 'reference_queue_m', 'capacity_no_incident_veh_h',
+               'capacity_incident_veh_h', 'capacity_drop_factor', 'coordinated')
+
+
+def agent_block(config: AgentConfig) -> dict:
+    """The ``agent`` entry of a table's metadata: the reward's constants, the file and the
+    sha256 of its bytes (what else of it shapes the episodes: the sign, the deployment)."""
+    return dict({k: getattr(config, k) for k in REWARD_KEYS}, config_file=config.path,
+                config_sha256=_sha256(config.path))
+
+
+def _sha256(path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        return None
+
+
+def changed_reward(prior_agent: Mapping | None, config: AgentConfig) -> list[str]:
+    """The reward constants (``name: old -> new``) in which ``config`` differs from those a
+    resumed table was trained with (its metadata's ``agent``); [] when none, or unknown."""
+    if not prior_agent:
+        return []
+    out = [f'{k}: {prior_agent[k]} -> {getattr(config, k)}' for k in REWARD_KEYS
+           if k in prior_agent and prior_agent[k] != getattr(config, k)]
+    old_sha, new_sha = prior_agent.get('config_sha256'), _sha256(config.path)
+    if not out and old_sha and new_sha and old_sha != new_sha:
+        out.append(f'the agent config {prior_agent.get("config_file")} -> {config.path}, '
+                   'another content')
+    return out
