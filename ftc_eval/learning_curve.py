@@ -230,7 +230,14 @@ def evaluate_tables(jobs: dict[Path, tuple], workers: int) -> dict[Path, dict]:
                 write_text_atomic(path, json.dumps(record, indent=1))
                 print(f'# {path.name}: TTS {record["tts_veh_h"]:.1f} veh-h, T_t '
                       f'{record["travel_time_min"]:.2f} min', file=sys.stderr, flush=True)
-    return {p: json.loads(p.read_text()) for p in jobs}
+    out = {}
+    for p in jobs:
+        try:
+            out[p] = json.loads(p.read_text())
+        except (OSError, ValueError) as exc:   # a record damaged since it was written
+            raise ConfigError(f'{p}: unreadable ({exc}): remove it and the same command '
+                              'runs it again') from None
+    return out
 
 
 def paired(records: dict[int, dict], none: dict[int, dict]) -> tuple[tuple, tuple]:

@@ -132,3 +132,14 @@ def test_the_curves_inputs_hold_the_feedback_config_its_agent_falls_back_on(tmp_
     given = curve_inputs(None, None, feedback_file=mine, **args)['files']
     assert shipped['feedback.yaml'] == file_digest(config_path('feedback.yaml'))
     assert given['feedback.yaml'] == file_digest(mine) != shipped['feedback.yaml']
+
+
+def test_a_damaged_run_record_of_a_curve_is_named(tmp_path):
+    from ftc_contracts.config import ConfigError
+    from ftc_eval.learning_curve import evaluate_tables
+    record = tmp_path / 'runs' / 'none_high_incident_s1.json'
+    record.parent.mkdir()
+    record.write_text('{"tts_veh_h": 1\x01')               # cut and garbled: not run again
+    with pytest.raises(ConfigError, match=f'{record}: unreadable .*: remove it and the same '
+                                          'command runs it again'):
+        evaluate_tables({record: ('high_incident', 1, None, None, None, None)}, workers=1)

@@ -157,8 +157,12 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
         table = QTable(config.spec(), config.gamma, config.tolerance)
     elif table.gamma != config.gamma or table.tolerance != config.tolerance \
             or table.spec != config.spec():
-        raise ValueError('the table to resume was learnt with another gamma, tolerance or '
-                         'discretisation than the config gives')
+        differ = [f'{name} {a} (the config: {b})' for name, a, b in (
+            ('gamma', table.gamma, config.gamma), ('tolerance', table.tolerance, config.tolerance))
+            if a != b] + (['its state bins'] if table.spec != config.spec() else [])
+        raise ValueError(f'the table to resume was learnt with another gamma, tolerance or '
+                         f'discretisation than {config.path or "the config"} gives: '
+                         f'{", ".join(differ)}')
     # build (or check) the cache once, before the workers
     load_network(scenario.network, path=book.networks_file)
     agent = QAgent(table, np.random.default_rng(seed))  # the learner never draws
