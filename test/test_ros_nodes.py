@@ -510,6 +510,10 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     assert run.filled_plans == 0
     for topic in (itf.SIGNAL_PLAN, itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS):
         assert run.topics[topic.name] >= 20, topic.name
+    # the agent's reward of every state, the first one included (published before the
+    # recorder had matched, it was lost)
+    assert sorted(c.time_s for c in run.cycles if c.rewards) == \
+        sorted(c.time_s for c in run.cycles if c.sections)
     # a truncated copy is an error, the good bag is still learnt
     broken = tmp_path / 'broken'
     shutil.copytree(bag, broken)

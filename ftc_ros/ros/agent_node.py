@@ -165,6 +165,7 @@ class AgentNode(Node):
         # the reward of every state, for the recorder and offline learning (no one need listen)
         self._reward_config = load_agent_config(self.config.agent_config or None)
         self._reward_pub = publishers(self, (itf.SECTION_REWARD,))[itf.SECTION_REWARD.name]
+        self._unsent_rewards: list[list[dict]] = []   # held until the listeners match
         self._gate = SubscriberGate(self, self._pubs.values(),
                                     self.config.wait_for_subscribers,
                                     self.config.wait_timeout_s)
@@ -217,15 +218,25 @@ class AgentNode(Node):
             return
         t = readings[0].time_s
         if t == self.answered_s and self._last_msgs is not None:
+            self._send_rewards()
             self._publish(self._last_msgs)  # the simulator re-sent: answer again
             return
         if t < self.answered_s:
             return
         if t not in self._states:
-            self._reward_pub.publish(itf.SECTION_REWARD.layout.to_msg(
-                reward_rows(readings, self._reward_config)))
+            self._unsent_rewards.append(reward_rows(readings, self._reward_config))
+        self._send_rewards()
         self._states[t] = (readings, acts)
         self._try_act(t)
+
+    def _send_rewards(self) -> None:
+        """Publish the rewards held, once the listeners have matched (the gate of the
+        commands): a reward published before the recorder matched was lost to the bag."""
+        if not self._gate.is_open():
+            return
+        for rows in self._unsent_rewards:
+            self._reward_pub.publish(itf.SECTION_REWARD.layout.to_msg(rows))
+        self._unsent_rewards.clear()
 
     def _on_plan(self, msg) -> None:
         plan = decoded(self, itf.SIGNAL_PLAN, msg, codec.signal_states_from_rows)
