@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import json
 from pathlib import Path
 import shlex
 import subprocess
@@ -25,7 +26,8 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import check_folder, hold_file, json_text, make_folder, write_text_atomic
+from ftc_contracts.files import (FileKind, check_folder, check_output_file, hold_file, json_text,
+                                 make_folder, write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
@@ -37,6 +39,29 @@ from sim_ros.sumo_seam import SEED_LIMIT
 from . import plots, report
 from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, check_times,
                       default_cache_dir, evaluate, grid)
+
+
+def _json_of(path: Path):
+    try:
+        return json.loads(path.read_text(encoding='utf-8'))
+    except (UnicodeDecodeError, ValueError):
+        return None
+
+
+#: What each file evaluate writes into --out must be, already there, to be replaced: the
+#: same file of an earlier evaluation (another file of that name is kept, and the
+#: evaluation refused before any run).
+OUTPUTS = {
+    'results.md': FileKind("an evaluation's results.md",
+                           lambda p: p.read_bytes()[:10] == b'Command: `'),
+    'results.csv': FileKind("an evaluation's results.csv",
+                            lambda p: p.read_bytes().startswith(b'scenario,controller,metric,')),
+    'results.json': FileKind("an evaluation's results.json",
+                             lambda p: isinstance(j := _json_of(p), dict)
+                             and {'meta', 'results'} <= set(j)),
+    'runs.json': FileKind("an evaluation's runs.json",
+                          lambda p: isinstance(_json_of(p), list)),
+}
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -173,6 +198,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for flag, folder in (('--out', args.out), ('--cache-dir', args.cache_dir)):
             if folder is not None:
                 check_folder(folder, f'{flag} {folder}')
+        for name, kind in OUTPUTS.items():
+            if (args.out / name).is_file():
+                check_output_file(args.out / name, f'--out {args.out}: {name}', kind)
         # two evaluations into one folder would mix their tables and remove each other's
         # figures: the folder is held for the whole evaluation (a hidden lock beside it)
         out_lock = hold_file(args.out, '--out', 'another evaluate',  # noqa: F841 - held

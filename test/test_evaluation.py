@@ -746,3 +746,24 @@ def test_the_tables_and_the_bar_of_docs_results_are_those_of_the_committed_recor
     rows += report.bar_lines(records)[2:] + report.entry_lines(records)[2:]
     assert len(rows) > 150
     assert [row for row in rows if row not in doc] == []
+
+
+def test_evaluate_writes_over_no_file_of_its_names_that_it_did_not_write(tmp_path, capsys):
+    # `--out .` replaced a results.json of the user's own, after hours of runs
+    from ftc_eval.cli import OUTPUTS, main
+    out = tmp_path / 'mine'
+    out.mkdir()
+    (out / 'results.json').write_text('{"my": "notes"}')
+    assert main(['--scenario', 'smoke', '--controller', 'none', '--seeds', '1',
+                 '--out', str(out), '--cache-dir', str(tmp_path / 'c'), '--no-progress']) == 2
+    assert (f"--out {out}: results.json: exists and is not an evaluation's results.json (it "
+            'is kept') in capsys.readouterr().err
+    assert (out / 'results.json').read_text() == '{"my": "notes"}'
+    assert not (tmp_path / 'c').exists()                  # refused before any run
+    earlier = {'results.md': 'Command: `evaluate` at revision x\n',
+               'results.csv': 'scenario,controller,metric,mean\n',
+               'results.json': '{"meta": {}, "note": "", "results": {}, "paper": {}}',
+               'runs.json': '[]'}
+    for name, text in earlier.items():                    # an earlier evaluation's: replaced
+        (out / name).write_text(text)
+        assert OUTPUTS[name].test(out / name), name
