@@ -626,16 +626,17 @@ def test_a_seed_given_twice_is_run_and_counted_once():
     assert row['seeds'] == [1] and row['travel_time_min']['mean'] == 14.0   # the last
 
 
-def _children(pid: int) -> set[int]:
-    """The pids whose parent is ``pid`` (Linux /proc)."""
+def _children(pid: int, command: bytes = b'') -> set[int]:
+    """The pids whose parent is ``pid`` and whose command line holds ``command`` (Linux
+    /proc)."""
     out = set()
     for stat in Path('/proc').glob('[0-9]*/stat'):
         try:
             fields = stat.read_text().rsplit(')', 1)[1].split()
+            if int(fields[1]) == pid and command in (stat.parent / 'cmdline').read_bytes():
+                out.add(int(stat.parent.name))
         except OSError:
             continue
-        if int(fields[1]) == pid:
-            out.add(int(stat.parent.name))
     return out
 
 
@@ -655,9 +656,9 @@ def _evaluation_in_its_runs(tmp_path, **popen):
     workers: set[int] = set()
     while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
-        workers = _children(proc.pid)
+        workers = _children(proc.pid, b'spawn_main')   # not the resource tracker
     assert len(workers) >= 2, 'the workers never started'
-    time.sleep(2.0)                    # the workers in their runs
+    time.sleep(3.0)                    # the workers in their runs
     return proc, workers
 
 

@@ -243,6 +243,8 @@ def _training_in_its_episodes(tmp_path):
     import subprocess
     import sys
     import time
+
+    from test_evaluation import _children
     exe = Path(sys.executable).parent / 'train_agent'
     proc = subprocess.Popen(
         [str(exe), '--scenario', 'smoke', '--episodes', '8', '--workers', '2', '--seed', '3',
@@ -252,22 +254,10 @@ def _training_in_its_episodes(tmp_path):
     deadline, workers = time.monotonic() + 60, set()
     while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
-        workers = {pid for pid in _children(proc.pid)
-                   if b'spawn_main' in Path(f'/proc/{pid}/cmdline').read_bytes()}
+        workers = _children(proc.pid, b'spawn_main')
     assert len(workers) == 2, 'the workers never started'
     time.sleep(3.0)                    # the workers in their episodes
     return proc, workers
-
-
-def _children(pid: int) -> set[int]:
-    out = set()
-    for stat in Path('/proc').glob('[0-9]*/stat'):
-        try:
-            if int(stat.read_text().rsplit(')', 1)[1].split()[1]) == pid:
-                out.add(int(stat.parent.name))
-        except (OSError, ValueError):
-            continue
-    return out
 
 
 @pytest.mark.requires_sumo
