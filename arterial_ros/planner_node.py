@@ -31,8 +31,8 @@ from rclpy.node import Node
 from ftc_contracts.config import ConfigError
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
-from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers, run_node,
-                                    subscribe, usage)
+from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, default_sim_time,
+                                    publishers, run_node, subscribe, usage)
 from sim_ros.network import NetworkBuildError, load_network
 from sim_ros.runner import RunSetup, signal_control
 from sim_ros.scenario import load_scenarios, realise
@@ -53,6 +53,7 @@ class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__('ftc_signal_planner', **kwargs)
         values = declare(self, PARAMETERS)
+        default_sim_time(self)          # on the simulator's /clock, as its params file has it
         self.book = load_scenarios(Path(values['scenarios_file']) if values['scenarios_file']
                                    else None)
         self.plan = realise(self.book.get(values['scenario']), values['seed'])

@@ -39,7 +39,8 @@ REJECTED = object()
 
 @dataclass(frozen=True)
 class SimNodeConfig:
-    """The simulator node's parameters (times in wall seconds unless named sim)."""
+    """The simulator node's parameters (the timeouts and periods in wall seconds, but
+    ``clock_period_s``, in simulated seconds)."""
 
     scenario: str
     seed: int

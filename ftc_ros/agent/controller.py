@@ -1,7 +1,7 @@
 """The Q-learning FTC agent as a runner controller: readings in, section commands out.
 
 Yuan and Ioannou, subsection "Freeway Traffic Control Agent".  :class:`QLearningController`
-implements the :class:`sim_ros.runner.Controller` protocol on the plain readings alone (no
+implements the :class:`ftc_contracts.control.Controller` protocol on the plain readings alone (no
 simulator import), so the same code runs in training workers, evaluation runs and behind a
 ROS node.  Per 30 s cycle and section: :func:`build_observation`, a greedy or
 epsilon-greedy choice, :func:`action_command`; when learning, :func:`section_reward` and

@@ -24,8 +24,8 @@ from ftc_contracts.files import hold_file
 from ftc_contracts.readings import SectionReading
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
-from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, publishers, run_node,
-                                    subscribe, usage)
+from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, default_sim_time,
+                                    publishers, run_node, subscribe, usage)
 
 from ..agent.config import AgentConfig, load_agent_config
 from ..agent.controller import QLearningController, load_config_table, section_reward
@@ -94,8 +94,8 @@ def hold_save_path(c: AgentNodeConfig):
     file; the lock goes when it is closed, or the process ends).
 
     Raises:
-        ValueError: (a ConfigError) Another learning agent on this machine holds the path: two would save
-            over each other and resume from each other's table.
+        ConfigError: Another learning agent on this machine holds the path: two would
+            save over each other and resume from each other's table.
     """
     return hold_file(c.resolved_save_path(), "parameter 'save_path'", 'another learning agent')
 
@@ -142,6 +142,7 @@ class AgentNode(Node):
     def __init__(self, **kwargs):
         super().__init__('ftc_agent', **kwargs)
         self.config = AgentNodeConfig(**declare(self, PARAMETERS))
+        default_sim_time(self)          # on the simulator's /clock, as its params file has it
         self._save_lock = hold_save_path(self.config) if self.config.learning else None
         try:
             self.controller, loaded = build_controller(self.config)
