@@ -27,6 +27,28 @@ RM_GREEN_S = 3.0
 RM_RED_S: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
 
 
+def check_controllable(control_period_s: float, meter_green_s: float,
+                       freeway_speed_kmh: float) -> None:
+    """Refuse a run whose settings the controllers' fixed constants contradict: their
+    cycle T, their meters' green and the top of their speed-limit range (a freeway at 80
+    km/h would refuse every +10 km/h and run on fail-safe; one at 120 would never be
+    signed above 100).
+
+    Raises:
+        ValueError: Naming the setting and the constant it must equal.
+    """
+    for name, value, fixed in (
+            ('simulation.control_period_s', control_period_s, CONTROL_CYCLE_S),
+            ('simulation.meter_green_s', meter_green_s, RM_GREEN_S),
+            ('the freeway speed_limit_kmh', freeway_speed_kmh, SPEED_LIMIT_MAX_KMH)):
+        if value != fixed:
+            raise ValueError(f'{name} {value:g}: the controllers are built for {fixed:g} '
+                             f'(ftc_contracts.control; speed limits '
+                             f'{SPEED_LIMIT_MIN_KMH:g}-{SPEED_LIMIT_MAX_KMH:g} km/h, a '
+                             f'{CONTROL_CYCLE_S:g} s cycle, a {RM_GREEN_S:g} s meter green); '
+                             'only no control runs with another')
+
+
 @dataclass(frozen=True)
 class SectionCommand:
     """Commands for one freeway section for the next control cycle (None = unchanged)."""

@@ -19,7 +19,9 @@ import numpy as np
 
 from arterial_ros.cycle_models import cycle_model_by_name
 from arterial_ros.planner import PlannerConfig
-from ftc_contracts.control import Commands, ControlLayout, ControlledSection, Controller, NoControl
+from ftc_contracts.config import ConfigError
+from ftc_contracts.control import (Commands, ControlLayout, ControlledSection, Controller,
+                                   NoControl, check_controllable)
 from ftc_contracts.readings import IntersectionReading, SectionReading
 
 from .demand import (DemandTable, build_routes, check_table_covers, draw_demand, draw_profile,
@@ -298,6 +300,13 @@ def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -
         signals = signal_control(episode.setup, sim.net)
         if signals is not None:
             signals.start(sim)
+        if not isinstance(controller, NoControl):
+            settings = episode.setup.book.settings
+            try:
+                check_controllable(settings.control_period_s, settings.meter_green_s,
+                                   sim.layout.freeway_speed_kmh)
+            except ValueError as exc:
+                raise ConfigError(f'--controller {controller.name}: {exc}') from None
         controller.reset(control_layout(sim, plan))
         while not episode.done:
             sections, inters = episode.step()

@@ -685,3 +685,29 @@ def test_train_agent_says_when_workers_outnumber_a_batch(capsys):
     err = capsys.readouterr().err
     assert err.startswith(f'train_agent: --workers 64: at most training.batch_episodes = '
                           f'{config.batch_episodes} episodes run at once') and err.count('\n') == 1
+
+
+def test_a_run_whose_settings_the_controllers_constants_contradict_is_refused():
+    from ftc_contracts.control import check_controllable
+    check_controllable(30.0, 3.0, 100.0)                  # the shipped settings
+    for args, says in (((60.0, 3.0, 100.0), 'simulation.control_period_s 60: the controllers '
+                                            'are built for 30'),
+                       ((30.0, 2.0, 100.0), 'simulation.meter_green_s 2: '),
+                       ((30.0, 3.0, 80.0), 'the freeway speed_limit_kmh 80: the controllers '
+                                           'are built for 100')):
+        with pytest.raises(ValueError, match=says):
+            check_controllable(*args)
+
+
+@pytest.mark.requires_sumo
+def test_a_controlled_run_on_a_cycle_of_another_length_is_refused(book, single_section_net):
+    from ftc_contracts.control import NoControl
+    from sim_ros.runner import RunSetup, run
+    from sim_ros.scenario import realise
+    other = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
+                                                                   control_period_s=60.0))
+    plan = realise(dataclasses.replace(book.get('smoke'), duration_s=240.0), 1)
+    with pytest.raises(ConfigError, match='--controller feedback: simulation.control_period_s '
+                                          '60: the controllers are built for 30'):
+        run(RunSetup(plan, other, net=single_section_net), CONTROLLERS['feedback']())
+    assert run(RunSetup(plan, other, net=single_section_net), NoControl()).metrics  # none runs
