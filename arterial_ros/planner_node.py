@@ -33,7 +33,7 @@ from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, default_sim_time,
                                     publishers, run_node, subscribe, usage)
-from sim_ros.network import NetworkBuildError, load_network
+from sim_ros.network import NetworkBuildError, load_network_spec
 from sim_ros.runner import RunSetup, signal_control
 from sim_ros.scenario import load_scenarios, realise
 
@@ -57,7 +57,7 @@ class PlannerNode(Node):
         self.book = load_scenarios(Path(values['scenarios_file']) if values['scenarios_file']
                                    else None)
         self.plan = realise(self.book.get(values['scenario']), values['seed'])
-        self.net = load_network(self.plan.scenario.network, path=self.book.networks_file)
+        self.spec = load_network_spec(self.plan.scenario.network, self.book.networks_file)
         self.replans = 0
         #: runs refused for another scenario (their seed, demand factor, ...)
         self.refused_runs = 0
@@ -74,7 +74,7 @@ class PlannerNode(Node):
 
     def _new_run(self) -> None:
         """Start afresh: the historical plans, a new demand estimate, nothing answered."""
-        self.signals = signal_control(RunSetup(self.plan, self.book, net=self.net), self.net)
+        self.signals = signal_control(RunSetup(self.plan, self.book), self.spec)
         if self.signals is None:
             raise ConfigError(f"scenario {self.plan.scenario.name!r}: signal_control is not "
                               "'planner' or the network has no intersections; nothing to plan")

@@ -30,7 +30,7 @@ def main() -> int:
     decide, simulate = [], []
     setup = RunSetup(plan, book)
     with Episode(setup) as ep:
-        signals = signal_control(setup, ep.sim.net)
+        signals = signal_control(setup, ep.sim.net.spec)
         signals.start(ep.sim)
         controller.reset(control_layout(ep.sim, plan))
         while not ep.done:

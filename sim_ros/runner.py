@@ -28,7 +28,7 @@ from .demand import (DemandTable, build_routes, check_table_covers, draw_demand,
                      load_demand_table, write_profile_routes, write_routes)
 from .field_data.table import load_source
 from .metrics import Cohort, RunMetrics, queue_series, run_metrics
-from .network import BuiltNetwork, load_network
+from .network import BuiltNetwork, NetworkSpec, load_network
 from .scenario import RunPlan, ScenarioBook, load_scenarios, realise
 from .signal_control import SignalControl, build_planner
 from .sumo_seam import Passage, Simulation, SpeedField
@@ -140,14 +140,15 @@ def apply_commands(sim: Simulation, commands: Commands) -> None:
         sim.set_upstream_speed_limit(commands.upstream_speed_kmh, commands.upstream_length_m)
 
 
-def signal_control(setup: RunSetup, net: BuiltNetwork) -> SignalControl | None:
-    """The run's signal planner on ``net``, or None for fixed plans."""
+def signal_control(setup: RunSetup, spec: NetworkSpec) -> SignalControl | None:
+    """The run's signal planner for network ``spec`` (its description: no SUMO needed), or
+    None for fixed plans."""
     s = setup.book.settings
-    if s.signal_control != 'planner' or not net.layout.intersections:
+    if s.signal_control != 'planner' or not spec.n_intersections:
         return None
     config = PlannerConfig(cycle_model=cycle_model_by_name(s.cycle_model),
                            left_phase=s.left_phase_ratio, min_green_s=s.min_green_s)
-    planner = build_planner(net, setup.demand_table(), setup.plan.demand_factor, config)
+    planner = build_planner(spec, setup.demand_table(), setup.plan.demand_factor, config)
     return SignalControl(planner, s.signal_planning_period_s)
 
 
@@ -297,7 +298,7 @@ def run(setup: RunSetup, controller: Controller, hooks: RunHooks = RunHooks()) -
     plan = setup.plan
     with Episode(setup) as episode:
         sim = episode.sim
-        signals = signal_control(episode.setup, sim.net)
+        signals = signal_control(episode.setup, sim.net.spec)
         if signals is not None:
             signals.start(sim)
         if not isinstance(controller, NoControl):

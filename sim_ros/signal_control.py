@@ -8,7 +8,7 @@ from ftc_contracts.readings import IntersectionReading, SectionReading
 from ftc_contracts.signals import IntersectionSignalState
 
 from .demand import DemandTable, mean_turning_ratios
-from .network import BuiltNetwork
+from .network import NetworkSpec
 from .sumo_seam import Simulation
 
 
@@ -16,11 +16,11 @@ def _mean(options: dict, key: str) -> float:
     return options[key][0] if key in options else 0.0
 
 
-def build_planner(net: BuiltNetwork, table: DemandTable, demand_factor: float,
+def build_planner(spec: NetworkSpec, table: DemandTable, demand_factor: float,
                   config: PlannerConfig) -> CorridorSignalPlanner:
     """A planner with the table's mean turning ratios and historical (mean) demands."""
-    K = net.spec.n_intersections
-    n_sec = len(net.spec.sections)
+    K = spec.n_intersections
+    n_sec = len(spec.sections)
     ratios = mean_turning_ratios(table)
     rows = table.intersections
     east = tuple(sum(rows[k]['E'][m][0] for m in MOVEMENTS) * demand_factor
@@ -33,7 +33,7 @@ def build_planner(net: BuiltNetwork, table: DemandTable, demand_factor: float,
             off = term.get('offramp', {})
             total = _mean(off, 'west') + _mean(off, 'east')
             share.append(_mean(off, 'west') / total if total > 0 else 0.0)
-            has_off = net.spec.sections[k - 1].offramp
+            has_off = spec.sections[k - 1].offramp
             sbar.append(table.offramp_mean_veh_h[k - 1] * demand_factor if has_off else 0.0)
         else:
             west.append(sum(rows[k]['W'][m][0] for m in MOVEMENTS) * demand_factor)

@@ -104,7 +104,7 @@ def test_the_corridors_first_plans_are_those_docs_corridor_states(corridor_net, 
     from sim_ros.demand import load_demand_table
     from sim_ros.signal_control import build_planner
     config = PlannerConfig(cycle_model=cycle_model_by_name('paper'), left_phase=rule)
-    plans = [s.plan for s in build_planner(corridor_net, load_demand_table(), factor,
+    plans = [s.plan for s in build_planner(corridor_net.spec, load_demand_table(), factor,
                                            config).state]
     assert len(plans) == 7
     assert (round(min(p.y_total for p in plans), 2), round(max(p.y_total for p in plans), 2)) \

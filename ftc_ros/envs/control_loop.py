@@ -232,7 +232,7 @@ class ControlLoop:
                 'environments in subprocesses (gymnasium.vector.AsyncVectorEnv with '
                 "context='spawn', or one process per PettingZoo env; docs/ENVS.md)") from exc
         sim = self._episode.sim
-        self._signals = signal_control(self._episode.setup, sim.net)
+        self._signals = signal_control(self._episode.setup, sim.net.spec)
         if self._signals is not None:
             self._signals.start(sim)
         layout = control_layout(sim, self.plan)
