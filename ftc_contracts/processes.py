@@ -9,6 +9,7 @@ of the project starts its workers with :func:`worker_init`.
 from __future__ import annotations
 
 from collections.abc import Callable
+import contextlib
 import ctypes
 import functools
 import os
@@ -66,6 +67,31 @@ def stops_on_ctrl_c(prog: str, note: str = ''):
                 return 128 + signal.SIGINT
         return run
     return wrap
+
+
+class WorkerLost(RuntimeError):
+    """A work unit whose worker process died (a SUMO crash, a killed process or node)."""
+
+
+@contextlib.contextmanager
+def spawn_pool(workers: int, then: Callable[[], object] | None = None, **kwargs):
+    """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` spawned processes (one
+    libsumo each), started with :func:`worker_init` (``then`` its own initialiser;
+    ``kwargs`` to the executor, e.g. ``max_tasks_per_child``).  A worker that dies breaks
+    the pool (``BrokenProcessPool`` from its futures: ``multiprocessing.Pool`` lost the
+    task and waited for it without end).  On an error, Ctrl-C included, the tasks not yet
+    started are cancelled and the pool is left without waiting for those under way (their
+    workers end with this process)."""
+    import concurrent.futures as cf
+    import multiprocessing
+    pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn'),
+                                  **pool_init(then), **kwargs)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def pool_init(then: Callable[[], object] | None = None) -> dict:

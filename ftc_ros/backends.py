@@ -4,8 +4,9 @@ The work units are independent SUMO runs, one per process: the evaluation's runs
 (``ftc_eval.harness.execute``) and the training episodes
 (``ftc_ros.training.coordinated.run_episode``).  A :class:`Backend` names where they go:
 
-* ``local`` (the default, no Ray needed): spawned worker processes on this machine; the
-  evaluation harness and the training loop keep their own process pools.
+* ``local`` (the default, no Ray needed): spawned worker processes on this machine, in
+  pools of :func:`ftc_contracts.processes.spawn_pool` (a worker that dies breaks its pool:
+  :class:`WorkerLost`).
 * ``ray``: the same functions as Ray tasks, ``workers`` of them in flight
   (:func:`ray_tasks`).  Without an address a private local Ray instance is started on
   ``workers`` CPUs (no dashboard) and shut down at the end; with one (``host:port`` of a
@@ -31,6 +32,8 @@ import importlib.util
 import logging
 import socket
 
+from ftc_contracts.processes import WorkerLost
+
 #: The backend names of ``--backend``.
 BACKENDS = ('local', 'ray')
 #: How to install the optional Ray dependency.
@@ -45,10 +48,6 @@ DEFAULT_RAY_PORT = 6379
 
 class BackendError(RuntimeError):
     """A backend that cannot be used: a bad choice, Ray not installed, a cluster not reached."""
-
-
-class WorkerLost(RuntimeError):
-    """A task whose worker process died on every attempt (a SUMO crash, a killed node)."""
 
 
 @dataclass(frozen=True)

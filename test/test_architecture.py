@@ -33,7 +33,7 @@ UNITS = (
     ('sim.node', 5, ('sim_ros.sim_node',)),
     ('sim', 3, ('sim_ros',)),
     ('evaluation', 6, ('ftc_eval',)),
-    ('backends', 0, ('ftc_ros.backends',)),  # where the work units run: local or Ray
+    ('backends', 1, ('ftc_ros.backends',)),  # where the work units run: local or Ray
     ('package', 0, ('ftc_ros',)),          # ftc_ros/__init__.py only
 )
 

@@ -30,6 +30,7 @@ from arterial_ros.calibration.report import (REPO_ROOT, calibrate, format_summar
 from arterial_ros.calibration_design import BASE_CYCLE_S, CYCLE_OPTIONS_S, CalibrationInputError
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import PNG_FILE, check_output_file, hold_file, written_by
+from ftc_contracts.processes import WorkerLost
 from sim_ros.network import NetworkBuildError
 from sim_ros.sumo_seam import SimulationError
 
@@ -124,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     except (CalibrationInputError, ConfigError, NetworkBuildError, SimulationError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
+    except WorkerLost as exc:      # nothing written: the fit needs every run
+        print(f'error: {exc}; nothing was written', file=sys.stderr)
+        return 1
     print(format_summary(result))
     if out is not None:
         write_cycle_model(out, result)

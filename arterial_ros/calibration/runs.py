@@ -14,9 +14,9 @@ Units: flows veh/h, times and greens s, fuel and CO2 mg per vehicle. See docs/SI
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import concurrent.futures as cf
 import dataclasses
 from dataclasses import dataclass
-import multiprocessing
 from pathlib import Path
 import shutil
 import tempfile
@@ -26,7 +26,7 @@ import numpy as np
 
 from arterial_ros.calibration.cohort import CohortMeasure, VehicleRecord, cohort_measure
 from arterial_ros.calibration.design import INTERSECTION, NETWORK, draw_departures
-from ftc_contracts.processes import pool_init
+from ftc_contracts.processes import WorkerLost, spawn_pool
 from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import BuiltNetwork, load_network
 from sim_ros.scenario import SimulationSettings, load_scenarios
@@ -193,9 +193,13 @@ def run_specs(specs: Sequence[RunSpec], workers: int,
             if progress is not None:
                 progress(res)
         return results
-    ctx = multiprocessing.get_context('spawn')
-    with ctx.Pool(processes=workers, **pool_init(worker_context)) as pool:
-        for res in pool.imap_unordered(simulate, specs, chunksize=1):
+    with spawn_pool(workers, worker_context) as pool:
+        for fut in cf.as_completed([pool.submit(simulate, spec) for spec in specs]):
+            try:
+                res = fut.result()
+            except cf.process.BrokenProcessPool:
+                raise WorkerLost('a calibration worker process died (killed, or a SUMO '
+                                 'crash)') from None
             results[res.spec_key] = res
             if progress is not None:
                 progress(res)

@@ -11,29 +11,13 @@ from collections.abc import Callable
 import concurrent.futures as cf
 import contextlib
 from dataclasses import dataclass
-import multiprocessing
 from pathlib import Path
 
 from tqdm import tqdm
 
-from ftc_contracts.processes import pool_init
+from ftc_contracts.processes import WorkerLost, spawn_pool
 
-from ..backends import LOCAL, Backend, WorkerLost, ray_tasks
-
-
-@contextlib.contextmanager
-def _local_pool(workers: int):
-    """``workers`` spawned processes; on an error (Ctrl-C included) the episodes not yet
-    started are cancelled and the pool is left without waiting for those under way (its
-    workers end with this process, :func:`ftc_contracts.processes.worker_init`)."""
-    pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn'),
-                                  **pool_init())
-    try:
-        yield pool
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+from ..backends import LOCAL, Backend, ray_tasks
 
 
 @dataclass(frozen=True)
@@ -108,7 +92,7 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
         elif workers > 1:
             # a pool whose worker dies breaks (multiprocessing.Pool lost the episode and
             # waited for it without end: a killed worker, or Ctrl-C, hung the training)
-            pool = stack.enter_context(_local_pool(workers))
+            pool = stack.enter_context(spawn_pool(workers))
 
             def run_batch(tasks):
                 try:
