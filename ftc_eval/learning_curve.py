@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import dataclasses
 import json
-import multiprocessing
 from pathlib import Path
 import sys
 
@@ -32,7 +31,7 @@ import numpy as np
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import NoControl
 from ftc_contracts.files import hold_file, make_folder, write_text_atomic
-from ftc_contracts.processes import pool_init, stops_on_ctrl_c
+from ftc_contracts.processes import WorkerLost, spawn_pool, stops_on_ctrl_c
 from ftc_ros.agent.config import AgentConfig, load_agent_config, load_state_bin_presets
 from ftc_ros.baselines.feedback_config import load_fallback
 from ftc_ros.agent.controller import QLearningController
@@ -219,13 +218,16 @@ def evaluate_tables(jobs: dict[Path, tuple], workers: int) -> dict[Path, dict]:
     """Run the jobs whose record file is missing; returns record file -> record."""
     todo = {p: job for p, job in jobs.items() if not p.is_file()}
     if todo:
-        ctx = multiprocessing.get_context('spawn')
-        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx,
-                                 **pool_init()) as pool:
+        with spawn_pool(max(1, workers)) as pool:
             futures = {pool.submit(_eval_run, job): p for p, job in todo.items()}
             for fut in futures:
                 path = futures[fut]
-                record = fut.result()
+                try:
+                    record = fut.result()
+                except BrokenProcessPool:   # the records written so far stay
+                    raise WorkerLost('an evaluation worker process died (killed, or a SUMO '
+                                     'crash); the same command goes on from the runs '
+                                     'written') from None
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_text_atomic(path, json.dumps(record, indent=1))
                 print(f'# {path.name}: TTS {record["tts_veh_h"]:.1f} veh-h, T_t '
@@ -372,6 +374,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, QTableError, FileNotFoundError, ValueError) as exc:
         print(f'learning_curve: {exc}', file=sys.stderr)
         return 2
+    except WorkerLost as exc:     # a training's or an evaluation's
+        print(f'learning_curve: {exc}', file=sys.stderr)
+        return 1
     for sc in scenarios:
         none = {s: records[runs / f'none_{sc}_s{s}.json'] for s in seeds}
         for pr, by_budget in tables.items():
