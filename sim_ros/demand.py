@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arterial_ros.planner import turning_ratios_from_means
 from ftc_contracts.config import ConfigError, Section, config_path, load_yaml
 
 from .network import APPROACHES, LEAVES_BY, MOVEMENTS, Layout, NetworkSpec
@@ -197,13 +198,16 @@ def draw_demand(table: DemandTable, factor: float, rng: np.random.Generator | No
 
 
 def mean_turning_ratios(table: DemandTable) -> dict[int, dict[str, dict[str, float]]]:
-    """The planner's turning-ratio estimate y_m = mu_m / (mu_l + mu_t + mu_r)."""
+    """The planner's turning-ratio estimate y_m = mu_m / (mu_l + mu_t + mu_r) of every
+    approach (:func:`arterial_ros.planner.turning_ratios_from_means`); an approach without
+    traffic gets 1/3 each (any ratios give its zero demands)."""
     out = {}
     for k, row in table.intersections.items():
         out[k] = {}
         for d in APPROACHES:
-            total = sum(row[d][m][0] for m in MOVEMENTS)
-            out[k][d] = {m: (row[d][m][0] / total if total > 0 else 1 / 3) for m in MOVEMENTS}
+            means = [row[d][m][0] for m in MOVEMENTS]
+            out[k][d] = (turning_ratios_from_means(*means) if sum(means) > 0
+                         else dict.fromkeys(MOVEMENTS, 1 / 3))
     return out
 
 
