@@ -21,6 +21,7 @@ import time
 
 from rclpy.node import Node
 
+from ftc_contracts.config import ConfigError
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import declare, default_sim_time, run_node, subscribe, usage
 
@@ -64,15 +65,15 @@ def open_writer(path: Path, storage: str):
     """An open rosbags ``Writer`` for ``path`` and the Jazzy typestore."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     if storage not in STORAGES:
-        raise ValueError(f"parameter 'storage': {storage!r} is not one of {STORAGES}")
+        raise ConfigError(f"parameter 'storage': {storage!r} is not one of {STORAGES}")
     if path.exists():
-        raise ValueError(f"parameter 'bag_path': {path} exists; a bag is never overwritten")
+        raise ConfigError(f"parameter 'bag_path': {path} exists; a bag is never overwritten")
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
     writer = Writer(path, version=9, storage_plugin=plugin)
     try:
         writer.open()
     except OSError as exc:
-        raise ValueError(f"parameter 'bag_path': {path} cannot be made ({exc})") from None
+        raise ConfigError(f"parameter 'bag_path': {path} cannot be made ({exc})") from None
     return writer
 
 
@@ -100,7 +101,7 @@ class RecorderNode(Node):
             self.counts[topic.name] = 0
         period = values['flush_period_s']
         if not period >= 0:
-            raise ValueError(f"parameter 'flush_period_s': {period} is not >= 0")
+            raise ConfigError(f"parameter 'flush_period_s': {period} is not >= 0")
         if period > 0:
             from rclpy.clock import Clock, ClockType
             flush(self.writer)         # the file's header and connections, at once
@@ -131,7 +132,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(RecorderNode, args, errors=(ValueError,),
+    return run_node(RecorderNode, args, errors=(ConfigError,),
                     help_text=usage('recorder', __doc__, PARAMETERS))
 
 
