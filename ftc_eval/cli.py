@@ -251,7 +251,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(text, flush=True)
     try:   # the runs are in the cache whatever happens here
         make_folder(args.out, f'--out {args.out}')
-        for name, content in (('results.md', text), ('results.csv', report.csv_text(summary, paper=paper)),
+        for name, content in (('results.md', text),
+                              ('results.csv', report.csv_text(summary, paper=paper)),
                               ('results.json', report.json_text(summary, meta, paper=paper)),
                               ('runs.json', json_text(result.records, indent=None))):
             write_text_atomic(args.out / name, content)   # whole, whoever reads it meanwhile

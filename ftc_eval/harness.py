@@ -3,7 +3,8 @@
 * Every run is a :class:`RunSpec` (scenario, controller, seed, optional duration and warm-up
   overrides).  Its **config hash** (:func:`run_key`) covers the spec, the scenario as the
   book defines it, the simulation settings, the demand and network config files (and a
-  scenario's field-data demand source, its files and options), the controller's own inputs (its Q-table files or ``config/feedback.yaml``) and
+  scenario's field-data demand source, its files and options), the controller's own inputs
+  (its Q-table files or ``config/feedback.yaml``) and
   :data:`EVAL_VERSION`; a finished run is cached as ``<cache>/<hash>.json`` (written
   atomically), so an interrupted evaluation picks up where it stopped and a changed input
   reruns only what it touches.  Failed runs are not cached.  The code is not in the hash:

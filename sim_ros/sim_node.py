@@ -395,7 +395,8 @@ class SimNode(Node):
             'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
             '{trips:.0f} trips; {failsafe_cycles:.0f} fail-safe cycles, '
             '{rejected_commands:.0f} rejected commands'.format(**codec.metrics_from_row(row))
-            + f', {self.planless_cycles} cycles without a signal plan; wall {self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
+            + f', {self.planless_cycles} cycles without a signal plan; wall '
+              f'{self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
         self.episode.close()
         self.finished = True
 

@@ -21,10 +21,9 @@ from .simulation import (SEED_LIMIT, seed_problem, Simulation, SimulationError, 
 from .speeds import SpeedField
 from .trips import MAINLINE_PREFIX, Trip
 
-__all__ = ['CLASSES', 'Passage', 'in_window', 'SpeedField', 'INCIDENT_ROUTE', 'LC_DEFAULT_CLASS', 'LC_INFORMED_CLASS',
-           'LC_RELEASE_M', 'LC_ZONE_M',
-           'MAINLINE_PREFIX', 'PHASE_MOVEMENTS', 'SEED_LIMIT', 'seed_problem', 'VEH_SPACE_M', 'LcZone',
-           'Simulation',
+__all__ = ['CLASSES', 'Passage', 'in_window', 'SpeedField', 'INCIDENT_ROUTE', 'LC_DEFAULT_CLASS',
+           'LC_INFORMED_CLASS', 'LC_RELEASE_M', 'LC_ZONE_M', 'MAINLINE_PREFIX', 'PHASE_MOVEMENTS',
+           'SEED_LIMIT', 'seed_problem', 'VEH_SPACE_M', 'LcZone', 'Simulation',
            'SimulationError', 'SumoBusyError', 'Trip', 'running_simulation',
            'incident_blockers', 'labelled_signal_phases',
            'meter_phases', 'read_stop_line_crossings', 'signal_phases',

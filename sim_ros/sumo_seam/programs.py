@@ -90,7 +90,8 @@ STOP_LINE_LOOP_M = 0.5
 def read_stop_line_crossings(path: Path) -> dict[tuple[int, str, int], list[float]]:
     """The stop-line crossings an instant-loop file of ``write_additional`` holds:
     (intersection, approach D, lane) -> the times, s, at which vehicles' rear bumpers left
-    the loop (the HCM's crossing: the rear axle over the stop line), in order. Raises ``ValueError`` naming the file if it is not such a file."""
+    the loop (the HCM's crossing: the rear axle over the stop line), in order. Raises
+    ``ValueError`` naming the file if it is not such a file."""
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
