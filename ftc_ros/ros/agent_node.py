@@ -8,7 +8,8 @@ with the section and corridor commands, stamped with the state's ``time_s``, and
 the section rewards; the coordinated agent also reads the signal plans and the intersection
 state (n_p from each phase's green over the next cycle).  Parameters ``learning``
 (online Q-updates, the table saved to ``save_path``) and ``explore`` (epsilon-greedy
-choices, no updates).  Units as in the field names of :mod:`ftc_contracts.ros.interfaces`.  See docs/INTERFACES.md.
+choices, no updates).  Units as in the field names of
+:mod:`ftc_contracts.ros.interfaces`.  See docs/INTERFACES.md.
 """
 from __future__ import annotations
 
