@@ -365,6 +365,8 @@ def bar_lines(records: Sequence[dict], controller: str = 'ql_coordinated') -> li
         if other == 'none' and scenario not in BAR_GAIN_SCENARIOS \
                 and scenario not in BAR_NEUTRAL:
             verdict = '(no bar)'
+        elif other == 'none' and scenario in BAR_GAIN_SCENARIOS and n == 1:
+            verdict = 'n/a (1 seed: no interval)'   # not a fail: nothing to judge it by
         else:
             verdict = 'yes' if ok else 'no'
         lines.append(f'| {scenario} | {other} | {n} | {cells[0]} | {cells[1]} | {verdict} |')

@@ -210,6 +210,9 @@ def test_bar_lines_by_hand():
                               rec('high', 'ql_coordinated', 1, 0.9, 0.9)])
     assert [line.split('|')[2].strip() for line in alone if line.startswith('| high')] == \
         ['none']
+    # one seed has no interval: the gain line is not judged (the main job's said "no" to a
+    # 10 % gain)
+    assert alone[-1].split('|')[-2].strip() == 'n/a (1 seed: no interval)'
 
 
 def test_entry_lines_count_the_time_before_the_upstream_zone():

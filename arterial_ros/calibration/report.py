@@ -359,8 +359,8 @@ def format_summary(result: CalibrationResult) -> str:
         f'cohort vehicles over all runs {n_veh}; still under way at the end: {n_open} in '
         f'the network, {n_out} not entered',
         '',
-        '  pt     E     S     W     N      Y  best Tc  per rep  P(best)  P(40)  P(180)'
-        '  cens(best)  left x',
+        f'  pt     E     S     W     N      Y  best Tc  per rep  P(best)  '
+        f'{f"P({s.cycles_s[0]:g})":>5s}  {f"P({s.cycles_s[-1]:g})":>6s}  cens(best)  left x',
     ]
     lo, hi = s.cycles_s[0], s.cycles_s[-1]
     for r in sorted(result.points, key=lambda r: (r.point.y_total, r.point.index)):
