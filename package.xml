@@ -26,6 +26,10 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>sumo</exec_depend>
+  <!-- Without rosdep keys, installed with pip from requirements.txt (scripts/setup_env.sh
+       or `pip install -r requirements.txt` beside the ROS install): rosbags (the recorder
+       and the bag tools), libsumo (the seam's SUMO API), gymnasium and pettingzoo
+       (ftc_ros/envs only). -->
 
   <test_depend>python3-pytest</test_depend>
 

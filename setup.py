@@ -1,7 +1,10 @@
 """ament_python packaging for ftc_ros (one ROS package, three Python packages).
 
 On a ROS 2 Jazzy install: ``colcon build`` then ``ros2 run ftc_ros <executable>``.
-Without ROS tooling: ``pip install -e .`` puts the same executables on PATH.
+Without ROS tooling: ``pip install -r requirements.txt`` and ``pip install -e .`` put the
+same executables on PATH (scripts/setup_env.sh does both; ``install_requires`` holds
+setuptools only, as an ament_python package's does: the dependencies are package.xml's and
+requirements.txt's).
 """
 from glob import glob
 from pathlib import Path

@@ -51,7 +51,7 @@ from ftc_ros.registry import CONTROLLERS, with_configs
 from sim_ros.demand import check_table_covers
 from sim_ros.network.spec import load_network_spec
 from sim_ros.runner import RunSetup, run
-from sim_ros.scenario import load_scenarios, realise
+from sim_ros.scenario import PAPER_SCENARIOS, load_scenarios, realise
 from sim_ros.sumo_seam import seed_problem
 
 #: Bump when the record layout or the way a run is made changes (invalidates the cache).
@@ -68,7 +68,7 @@ EVAL_VERSION = 4
 #: of docs/results) means the same under both and is kept (unlike an EVAL_VERSION bump).
 METRICS_VERSION = 2
 #: The paper's four evaluation scenarios.
-DEFAULT_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
+DEFAULT_SCENARIOS = PAPER_SCENARIOS
 #: The five controllers compared (ftc_ros.registry.CONTROLLERS names).
 DEFAULT_CONTROLLERS = ('none', 'feedback', 'ql_uncoordinated', 'ql_coordinated', 'alinea')
 #: Config files whose content every run depends on (sim_ros/config/ or config/).

@@ -171,6 +171,10 @@ def _read_vehicle(s: Section) -> VehicleModel:
         if 'queue_memory' in s else None)
 
 
+#: The paper's four evaluation scenarios (its Tables II-V), by name in config/scenarios.yaml:
+#: the default grid of ``evaluate`` and of the online loop.
+PAPER_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
+
 #: SUMO's emission models (``emissionClass`` is ``<model>/<class>``, or a model alone for
 #: ``Zero``, ``Energy`` and ``MMPEVEM``); the names are case-sensitive
 _EMISSION_MODELS = ('HBEFA2', 'HBEFA3', 'HBEFA4', 'PHEMlight', 'PHEMlight5', 'MMPEVEM',

@@ -35,10 +35,9 @@ from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.ros.bags import learn_from_bags
 from ftc_ros.registry import add_config_arguments, with_configs
 from ftc_ros.ros.bringup import BringupOptions, bring_up
-from sim_ros.scenario import load_scenarios
+from sim_ros.scenario import PAPER_SCENARIOS, load_scenarios
 from sim_ros.sumo_seam import seed_problem
 
-PAPER_SCENARIOS = ('moderate', 'moderate_incident', 'high', 'high_incident')
 WATCHED = ('travel_time_min', 'onramp_queue_m', 'arterial_queue_m')
 
 
