@@ -4,6 +4,8 @@
     ros2 launch ftc_ros ftc_bringup.launch.py scenarios_file:=/path/mine/scenarios.yaml \
         scenario:=peak agent_config:=/path/mine/agent.yaml \
         feedback_config:=/path/mine/feedback.yaml controller:=feedback
+    ros2 launch ftc_ros ftc_bringup.launch.py scenarios_file:=/path/fixed/scenarios.yaml \
+        planner:=false     # a scenarios file with simulation.signal_control: fixed
 
 Needs a ROS 2 Jazzy install with ``launch_ros`` (not available as PyPI wheels; without it
 use the ``bringup`` console script, which starts the same nodes as processes).  Parameter
@@ -23,10 +25,13 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 
-def listeners(base: int, record):
-    """``base`` subscribers, + 1 for the recorder when recording (wait_for_subscribers)."""
-    return ParameterValue(PythonExpression([str(base), ' + ("', record, '" == "true")']),
-                          value_type=int)
+def listeners(base: int, *optional):
+    """``base`` subscribers, + 1 for each optional node that runs (the recorder when
+    recording, the planner unless ``planner:=false``; wait_for_subscribers)."""
+    terms = [str(base)]
+    for flag in optional:
+        terms += [' + ("', flag, '" == "true")']
+    return ParameterValue(PythonExpression(terms), value_type=int)
 
 
 def generate_launch_description():
@@ -34,19 +39,22 @@ def generate_launch_description():
     scenario = LaunchConfiguration('scenario')
     seed = LaunchConfiguration('seed')
     record = LaunchConfiguration('record')
+    planner = LaunchConfiguration('planner')
     # empty: the shipped files (a corridor of one's own: docs/CORRIDOR.md)
     common = {'scenario': scenario, 'seed': seed,
               'scenarios_file': LaunchConfiguration('scenarios_file')}
     # every node holds its first answers until the listeners of its topics have matched:
-    # the section state has the planner and the agent (and the recorder), the plan the
+    # the section state has the agent and the planner (and the recorder), the plan the
     # simulator and the agent, the commands the simulator
     sim = Node(package='ftc_ros', executable='sim', name='ftc_sim', output='screen',
                parameters=[os.path.join(config, 'sim_node.yaml'), common,
-                           {'wait_for_subscribers': listeners(2, record)}])
+                           {'wait_for_subscribers': listeners(1, planner, record)}])
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='high_incident'),
         DeclareLaunchArgument('seed', default_value='1'),
         DeclareLaunchArgument('record', default_value='false'),
+        # false for fixed signal plans (signal_control: fixed), which the planner refuses
+        DeclareLaunchArgument('planner', default_value='true'),
         DeclareLaunchArgument('learning', default_value='false'),
         DeclareLaunchArgument('controller', default_value='ql_coordinated'),
         DeclareLaunchArgument('scenarios_file', default_value=''),
@@ -60,7 +68,8 @@ def generate_launch_description():
         Node(package='ftc_ros', executable='signal_planner', name='ftc_signal_planner',
              output='screen', parameters=[os.path.join(config, 'planner_node.yaml'), common,
                                           {'wait_for_subscribers': listeners(2, record)}],
-             respawn=True, respawn_delay=1.0, respawn_max_retries=3),
+             respawn=True, respawn_delay=1.0, respawn_max_retries=3,
+             condition=IfCondition(planner)),
         Node(package='ftc_ros', executable='agent', name='ftc_agent', output='screen',
              respawn=True, respawn_delay=1.0, respawn_max_retries=3,
              parameters=[os.path.join(config, 'agent_node.yaml'),
