@@ -391,10 +391,7 @@ class SimNode(Node):
                 self.get_logger().error(f"parameter 'result_file': cannot write "
                                         f'{self.config.result_file} ({exc})')
         self.get_logger().info(
-            'done: T_t {travel_time_min:.2f} min, stops {stops:.2f}, E {co2_g_veh_km:.1f} '
-            'g/veh/km, w_o {onramp_queue_m:.1f} m, w_a {arterial_queue_m:.1f} m, '
-            '{trips:.0f} trips; {failsafe_cycles:.0f} fail-safe cycles, '
-            '{rejected_commands:.0f} rejected commands'.format(**codec.metrics_from_row(row))
+            f'done: {codec.metrics_line(codec.metrics_from_row(row))}'
             + f', {self.planless_cycles} cycles without a signal plan; wall '
               f'{self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
         self.episode.close()

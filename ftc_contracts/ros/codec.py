@@ -394,3 +394,14 @@ def metrics_from_row(row: Mapping[str, float]) -> dict[str, float]:
     """A decoded :data:`interfaces.METRICS` row with :data:`NO_VALUE` back as NaN."""
     return {k: math.nan if k in _METRIC_FIELDS and v == NO_VALUE else v
             for k, v in row.items()}
+
+
+def metrics_line(m: Mapping[str, float]) -> str:
+    """One line of a run's metrics (a :func:`metrics_from_row` dict, or a result file's):
+    ``T_t 10.21 min, stops 0.12, E 182.3 g/veh/km, w_o 1.0 m, w_a 20.6 m, N_v 491; 0
+    fail-safe cycles, 0 rejected commands``, as the nodes and ``bringup`` print it."""
+    return (f"T_t {m['travel_time_min']:.2f} min, stops {m['stops']:.2f}, "
+            f"E {m['co2_g_veh_km']:.1f} g/veh/km, w_o {m['onramp_queue_m']:.1f} m, "
+            f"w_a {m['arterial_queue_m']:.1f} m, N_v {m['trips']:.0f}; "
+            f"{m['failsafe_cycles']:.0f} fail-safe cycles, "
+            f"{m['rejected_commands']:.0f} rejected commands")

@@ -36,6 +36,7 @@ import time
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
+from ftc_contracts.ros import codec
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS, add_config_arguments, shipped_constants, with_configs
 from sim_ros.network import load_network_spec
@@ -415,11 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as exc:   # the nodes are stopped by now
         return 128 + getattr(exc, 'signum', signal.SIGINT)
     print(f"{out['scenario']} seed {out['seed']} through ROS ({args.controller}): "
-          f"T_t {out['travel_time_min']:.2f} min, stops {out['stops']:.2f}, "
-          f"E {out['co2_g_veh_km']:.1f} g/veh/km, w_o {out['onramp_queue_m']:.1f} m, "
-          f"w_a {out['arterial_queue_m']:.1f} m, N_v {out['trips']:.0f}; "
-          f"{out['failsafe_cycles']:.0f} fail-safe cycles, "
-          f"{out['rejected_commands']:.0f} rejected commands"
+          + codec.metrics_line(out)
           + ''.join(f'; {name} respawned {n}x' for name, n in out['respawns'].items()))
     if args.record:
         print(f'bag: {args.record}')
