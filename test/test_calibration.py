@@ -17,7 +17,7 @@ from arterial_ros.calibration import (CalibrationSettings, CohortMeasure, Vehicl
                                       movement_flows_veh_h, plan_greens_s, run_seeds, run_specs,
                                       sample_design, strata_edges, stratum_quotas)
 from arterial_ros.calibration.cli import main
-from arterial_ros.calibration_design import CalibrationInputError, isolated_y_total
+from arterial_ros.calibration_math import CalibrationInputError, isolated_y_total
 from arterial_ros.cycle_models import cycle_model_by_name, load_cycle_model
 from arterial_ros.planner import APPROACHES, PAPER_CYCLE_MODEL, CycleModel
 from ftc_contracts.config import ConfigError, config_path, load_yaml

@@ -422,10 +422,10 @@ def test_core_modules_import_no_ros_sumo_or_yaml():
     import ast
     from pathlib import Path
 
-    import arterial_ros.calibration_design as calibration_design
+    import arterial_ros.calibration_math as calibration_math
     import arterial_ros.planner as planner
 
-    for module in (planner, calibration_design):
+    for module in (planner, calibration_math):
         tree = ast.parse(Path(module.__file__).read_text())
         roots = {alias.name.split('.')[0] for node in ast.walk(tree)
                  if isinstance(node, ast.Import) for alias in node.names}

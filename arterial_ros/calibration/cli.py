@@ -27,7 +27,7 @@ from arterial_ros.calibration.design import (DEFAULT_DRAIN_MAX_S, DEFAULT_DURATI
                                              DEFAULT_Y_STRATA, CalibrationSettings)
 from arterial_ros.calibration.report import (REPO_ROOT, calibrate, format_summary, plot_result,
                                              write_cycle_model)
-from arterial_ros.calibration_design import BASE_CYCLE_S, CYCLE_OPTIONS_S, CalibrationInputError
+from arterial_ros.calibration_math import BASE_CYCLE_S, CYCLE_OPTIONS_S, CalibrationInputError
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import PNG_FILE, check_output_file, hold_file, written_by
 from ftc_contracts.processes import WorkerLost

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from arterial_ros.calibration_design import CalibrationInputError
+from arterial_ros.calibration_math import CalibrationInputError
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ simulates (:func:`sample_design`: Latin hypercube blocks, Y strata), the seeds o
 (:func:`run_seeds`, common random numbers across the cycles of a point and repetition),
 the greens and movement flows of a point, and the Poisson departures of a run
 (:func:`draw_departures`).  The paper's arithmetic (grids, Latin hypercube, P, best cycle,
-fit) lives in :mod:`arterial_ros.calibration_design`.
+fit) lives in :mod:`arterial_ros.calibration_math`.
 
 Units: demand and flows veh/h, times and greens s, flow ratios Y dimensionless.  See
 docs/SIGNALS.md for the choices.
@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from arterial_ros.calibration_design import (BASE_CYCLE_S, CYCLE_OPTIONS_S, DEMAND_LEVELS_VEH_H,
+from arterial_ros.calibration_math import (BASE_CYCLE_S, CYCLE_OPTIONS_S, DEMAND_LEVELS_VEH_H,
                                              CalibrationInputError, latin_hypercube_design)
 from arterial_ros.planner import (APPROACHES, LOST_TIME_S, MOVEMENTS, ApproachDemands, flow_ratios,
                                   round_greens_s, split_greens_s)

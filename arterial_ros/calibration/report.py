@@ -27,7 +27,7 @@ from arterial_ros.calibration.design import (DEFAULT_WORKERS, EFFECTIVE_GREEN_EX
                                              sample_design)
 from arterial_ros.calibration.runs import (TIME_TO_TELEPORT_S, RunResult, RunSpec, run_specs,
                                            sumo_version)
-from arterial_ros.calibration_design import (BASE_CYCLE_S, CYCLE_OPTIONS_S, PERFORMANCE_WEIGHTS,
+from arterial_ros.calibration_math import (BASE_CYCLE_S, CYCLE_OPTIONS_S, PERFORMANCE_WEIGHTS,
                                              CycleFit, best_cycle, fit_cycle_model,
                                              performance_index)
 from arterial_ros.cycle_models import CYCLE_MODEL_NAME

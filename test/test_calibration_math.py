@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from arterial_ros.calibration_design import (BASE_CYCLE_S, CYCLE_OPTIONS_S, DEMAND_LEVELS_VEH_H,
+from arterial_ros.calibration_math import (BASE_CYCLE_S, CYCLE_OPTIONS_S, DEMAND_LEVELS_VEH_H,
                                              CalibrationInputError, CycleFit, best_cycle,
                                              fit_cycle_model, isolated_y_total,
                                              latin_hypercube_design, performance_index)
