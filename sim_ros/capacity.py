@@ -30,7 +30,7 @@ from ftc_contracts.processes import stops_on_ctrl_c
 from .network import load_network
 from .network.build import build_network
 from .network.spec import LANE_DROPS, ONRAMP_MERGES, load_network_spec
-from .scenario import QueueMemory, VehicleModel, check_vehicle_fields, load_scenarios
+from .scenario import QueueMemoryConfig, VehicleModel, check_vehicle_fields, load_scenarios
 from .sumo_seam import Simulation, seed_problem
 
 
@@ -150,7 +150,7 @@ class BedOptions:
         depart_pos: Where its mainline vehicles enter ('base' or 'free').
         vehicle: Fields of the driver model (``VehicleModel``; e.g. ``accel``, m/s^2).
         queue_memory: (tau factor, hold s[, jam speed km/h]): the drivers' memory of the
-            queue (:class:`sim_ros.scenario.QueueMemory`).
+            queue (:class:`sim_ros.scenario.QueueMemoryConfig`).
         lc_advice: The incident bed with the incident's LC advice on (as every freeway
             controller gives it).
         lane_drop: The incident bed on a network whose incident lane ends at the site, at
@@ -238,7 +238,7 @@ def measure(bed: str, seed: int, options: BedOptions = BedOptions()) -> BedResul
     settings = dataclasses.replace(book.settings, control_period_s=60.0)
     vehicle = dict(o.vehicle or {})
     if o.queue_memory is not None:
-        vehicle['queue_memory'] = QueueMemory(*o.queue_memory)
+        vehicle['queue_memory'] = QueueMemoryConfig(*o.queue_memory)
     if vehicle:
         settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
             settings.vehicle, **vehicle))
@@ -429,7 +429,7 @@ def main(argv: list[str] | None = None) -> int:
                 and math.isfinite(args.memory_jam_kmh) and args.memory_jam_kmh > 0):
             p.error('--queue-memory needs a factor >= 1, --memory-hold-s >= 0 and '
                     '--memory-jam-kmh > 0')
-        vehicle['queue_memory'] = QueueMemory(args.queue_memory, args.memory_hold_s,
+        vehicle['queue_memory'] = QueueMemoryConfig(args.queue_memory, args.memory_hold_s,
                                               args.memory_jam_kmh)
     options = BedOptions(duration_s=args.duration, rubbernecking_kmh=args.rubbernecking_kmh,
                          blockage=args.blockage, lookahead_m=args.lookahead_m,

@@ -28,7 +28,7 @@ from .network.spec import load_network_spec, network_names
 
 
 @dataclass(frozen=True)
-class QueueMemory:
+class QueueMemoryConfig:
     """Drivers who were in a queue keep a longer time gap for a while (the seam's
     :meth:`sim_ros.sumo_seam.Simulation.set_queue_memory`; docs/CAPACITY.md)."""
     tau_factor: float          # time-gap factor after a queue, >= 1
@@ -56,7 +56,7 @@ class VehicleModel:
     #: how far ahead drivers plan strategic lane changes (lane ends, exits), m
     lc_strategic_lookahead_m: float = 3000.0
     #: queue memory of the drivers, None = off (``vehicle.queue_memory`` in the YAML)
-    queue_memory: QueueMemory | None = None
+    queue_memory: QueueMemoryConfig | None = None
     #: SUMO's ``startupDelay``: how long a stopped driver waits before driving off, s;
     #: None (unset): SUMO's default 0, left out of the vType and of the run keys
     #: (docs/SIGNALS.md, "Queue discharge")
@@ -242,9 +242,9 @@ def check_vehicle_fields(base: VehicleModel, changes: dict, what: str) -> None:
     _read_vehicle(Section(data, what, 'vehicle'))
 
 
-def _read_queue_memory(s: Section) -> QueueMemory:
-    s.reject_unknown(set(QueueMemory.__dataclass_fields__))
-    return QueueMemory(tau_factor=s.number('tau_factor', min=1),
+def _read_queue_memory(s: Section) -> QueueMemoryConfig:
+    s.reject_unknown(set(QueueMemoryConfig.__dataclass_fields__))
+    return QueueMemoryConfig(tau_factor=s.number('tau_factor', min=1),
                        hold_s=s.number('hold_s', 60.0, min=0),
                        jam_speed_kmh=s.number('jam_speed_kmh', 30.0, min=1))
 

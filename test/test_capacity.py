@@ -7,7 +7,7 @@ import pytest
 from sim_ros.capacity import (BEDS, BedOptions, main, markdown, measure, ramp_bed_cycles,
                               vehicle_overrides)
 from sim_ros.fundamental_diagram import main as fd_main
-from sim_ros.scenario import QueueMemory, load_scenarios
+from sim_ros.scenario import QueueMemoryConfig, load_scenarios
 
 
 def test_vehicle_overrides_are_typed_and_a_bad_one_names_itself():
@@ -99,7 +99,7 @@ def test_the_merge_bed_lets_its_mainline_in_along_the_entry_edge(single_section_
 @pytest.mark.requires_sumo
 def test_short_incident_bed_counts_every_minute_and_applies_a_vehicle_override():
     # The shipped driver model remembers the queue (config/scenarios.yaml vehicle.queue_memory).
-    assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
+    assert load_scenarios().settings.vehicle.queue_memory == QueueMemoryConfig(1.2, 60.0, 30.0)
     shipped = measure('incident', 1, BedOptions(duration_s=900.0))
     slow = measure('incident', 1, BedOptions(duration_s=900.0, vehicle={'accel': 0.8}))
     plain = measure('incident', 1, BedOptions(duration_s=900.0, vehicle={'queue_memory': None}))
@@ -144,7 +144,7 @@ def test_queue_memory_gives_the_drivers_their_own_time_gap_back():
     import libsumo
     settings = load_scenarios().settings
     settings = dataclasses.replace(settings, vehicle=dataclasses.replace(
-        settings.vehicle, queue_memory=QueueMemory(1.2, hold_s=0.0)))
+        settings.vehicle, queue_memory=QueueMemoryConfig(1.2, hold_s=0.0)))
     bed = BEDS['incident']
     cycles = ramp_bed_cycles(settings, 1, 1500.0, start_veh_h=bed.start_veh_h,
                              max_veh_h=bed.max_veh_h, onramp_veh_h=bed.onramp_veh_h,

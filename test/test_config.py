@@ -327,17 +327,17 @@ def test_section_paths_and_defaults():
 
 
 def test_queue_memory_is_shipped_and_off_without_its_block(tmp_path):
-    from sim_ros.scenario import QueueMemory
+    from sim_ros.scenario import QueueMemoryConfig
 
     # the shipped file
-    assert load_scenarios().settings.vehicle.queue_memory == QueueMemory(1.2, 60.0, 30.0)
+    assert load_scenarios().settings.vehicle.queue_memory == QueueMemoryConfig(1.2, 60.0, 30.0)
     data = shipped('scenarios.yaml')
     del data['vehicle']['queue_memory']
     assert load_scenarios(write(tmp_path, 'scenarios.yaml', data)).settings.vehicle \
         .queue_memory is None
     data['vehicle']['queue_memory'] = {'tau_factor': 1.5}       # hold and jam speed default
     book = load_scenarios(write(tmp_path, 'scenarios.yaml', data))
-    assert book.settings.vehicle.queue_memory == QueueMemory(1.5, 60.0, 30.0)
+    assert book.settings.vehicle.queue_memory == QueueMemoryConfig(1.5, 60.0, 30.0)
 
 
 def test_a_calibrated_cycle_model_needs_the_left_phase_rule_it_was_fitted_with(tmp_path):

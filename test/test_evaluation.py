@@ -43,7 +43,7 @@ def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
     import dataclasses
 
     from ftc_eval.harness import _without_unset, run_key
-    from sim_ros.scenario import QueueMemory, load_scenarios
+    from sim_ros.scenario import QueueMemoryConfig, load_scenarios
 
     assert _without_unset({'a': 1, 'b': None, 'c': {'d': None, 'e': [None]}}) == \
         {'a': 1, 'c': {'e': [None]}}
@@ -54,7 +54,7 @@ def test_run_key_ignores_an_unset_optional_setting_and_follows_a_set_one():
     # The shipped drivers remember queues; without the memory (None, unset) or with another
     # one the runs are others.
     assert book.settings.vehicle.queue_memory is not None
-    for memory in (None, QueueMemory(1.5)):
+    for memory in (None, QueueMemoryConfig(1.5)):
         vehicle = dataclasses.replace(book.settings.vehicle, queue_memory=memory)
         other = dataclasses.replace(book, settings=dataclasses.replace(book.settings,
                                                                        vehicle=vehicle))
