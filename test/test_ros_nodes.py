@@ -543,6 +543,8 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     # nor learnt again into a table that lists it (a second call on it, as a loop over
     # runs/* would make)
     assert load_qtable(new).metadata['learned_from_bags'] == [str(bag.resolve())]
+    # the config the updates were made under, not the training run's before them
+    assert load_qtable(new).metadata['agent']['config_file'] == load_agent_config().path
     more = learn_from_bags([tmp_path / '.' / 'run'], tmp_path / 'more.npz', table_path=new)
     assert more['used'] == 0 and 'learnt into' in more['bags'][0]['error']
     assert not (tmp_path / 'more.npz').exists()

@@ -56,6 +56,10 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
             print(f"{b['damaged']}; the transitions above are of what was read", file=sys.stderr)
         for line in b.get('assumed', ()):
             print(line, file=sys.stderr)
+    if report.get('reward_changed'):
+        print(f"learn_from_bags: warning: the table was trained with another reward "
+              f"({'; '.join(report['reward_changed'])}): its values mix the two (the "
+              "table's agent_history keeps the old one)", file=sys.stderr)
     print(f"total: {report['used']} used, {report['skipped']} skipped; table "
           f"{report['table_out'] or 'not written (nothing to learn)'}")
     if args.json:

@@ -23,6 +23,7 @@ from ftc_ros.agent.controller import build_observation, load_config_table, secti
 from ftc_ros.agent.mdp import ObservationError, action_index, available_actions
 from ftc_ros.agent.qlearning import QAgent, Transition
 from ftc_ros.agent.qtable_io import save_qtable
+from ftc_ros.training.coordinated import agent_block, changed_reward
 
 
 class BagError(ValueError):
@@ -346,6 +347,12 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
         return report
     dst = Path(out_path)
     meta = dict(loaded.metadata)
+    changed = changed_reward(meta.get('agent'), config)
+    if changed:   # learnt under another reward than the table's: said, and kept
+        report['reward_changed'] = changed
+        meta['agent_history'] = list(meta.get('agent_history', [])) + [
+            dict(meta['agent'], episodes=int(meta.get('episodes', 0)))]
+    meta['agent'] = agent_block(config)       # the config these updates were made under
     meta['learned_from_bags'] = list(meta.get('learned_from_bags', [])) + \
         [str(Path(b['bag']).resolve()) for b in report['bags'] if 'error' not in b]
     dst.parent.mkdir(parents=True, exist_ok=True)
