@@ -198,3 +198,14 @@ def test_missing_plans_in_a_bag_are_filled_with_the_plan_in_force():
     assert fill_missing_plans(cycles) == 3
     assert [c.signals for c in cycles] == [a, a, a, b, b, b]
     assert cycles[3].planned_at_s == 120.0
+
+
+def test_each_nodes_wait_counts_the_nodes_that_subscribe_to_what_it_waits_for():
+    # bringup's counts, once hard-coded beside the table: the state's listeners are the
+    # agent, the planner and the recorder; the commands' the simulator and the recorder;
+    # the plans' the simulator, the agent and the recorder
+    everything = ['sim', 'agent', 'signal_planner', 'recorder']
+    assert {n: itf.listeners(n, everything) for n in itf.WAITS_FOR} == \
+        {'sim': 3, 'agent': 2, 'signal_planner': 3}
+    assert {n: itf.listeners(n, ['sim', 'agent']) for n in ('sim', 'agent')} == \
+        {'sim': 1, 'agent': 1}

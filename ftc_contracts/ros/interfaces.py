@@ -252,6 +252,18 @@ NODES: dict[str, NodeTopics] = {n.executable: n for n in (
 )}
 
 
+#: The topic whose subscribers a node's ``wait_for_subscribers`` counts (it holds its first
+#: answers until they have all matched): the state, the commands, the plans.
+WAITS_FOR = {'sim': SECTION_STATE, 'agent': SECTION_COMMANDS, 'signal_planner': SIGNAL_PLAN}
+
+
+def listeners(node: str, running: Sequence[str]) -> int:
+    """The ``wait_for_subscribers`` of node ``node`` (an executable) among the ``running``
+    ones: how many of them subscribe to its :data:`WAITS_FOR` topic."""
+    topic = WAITS_FOR[node]
+    return sum(1 for n in running if n != node and topic in NODES[n].subscribes)
+
+
 def topic_of(resolved: str) -> Topic | None:
     """The interface topic of a resolved name (as a bag or ``ros2 topic list`` shows it):
     ``/clock`` and ``/diagnostics`` as they are, the ``ftc/...`` topics under any namespace

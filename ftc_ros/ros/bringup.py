@@ -37,18 +37,16 @@ from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_contracts.ros import codec
+from ftc_contracts.ros import interfaces as itf
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS, add_config_arguments, shipped_constants, with_configs
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
 
-NODES = {  # name -> (module, params file)
-    'recorder': ('ftc_ros.ros.recorder_node', 'recorder_node.yaml'),
-    'signal_planner': ('arterial_ros.planner_node', 'planner_node.yaml'),
-    'agent': ('ftc_ros.ros.agent_node', 'agent_node.yaml'),
-    'sim': ('sim_ros.sim_node', 'sim_node.yaml'),
-}
+#: executable -> (module, params file of config/: the module's file name, .yaml)
+NODES = {name: (n.module.removesuffix('.py').replace('/', '.'),
+                Path(n.module).with_suffix('.yaml').name) for name, n in itf.NODES.items()}
 
 
 #: The ROS domain ids bring-up gives its runs when the environment sets none: each run the
@@ -298,14 +296,16 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
             agent.append((name, str(Path(value).resolve())))
     # each node holds its answers until every listener of its topics has matched (a
     # subscriber that matches late loses what was published before)
-    recorders = 1 if record else 0
-    agent.append(('wait_for_subscribers', 1 + recorders))  # the simulator, the recorder
-    plan = ([('signal_planner', common + [('wait_for_subscribers', 2 + recorders)])]
-            if planner else [])  # + the agent
+    running = ['sim', 'agent'] + (['signal_planner'] if planner else []) + \
+        (['recorder'] if record else [])
+    agent.append(('wait_for_subscribers', itf.listeners('agent', running)))
+    plan = ([('signal_planner', common + [('wait_for_subscribers',
+                                           itf.listeners('signal_planner', running))])]
+            if planner else [])
     order = ([('recorder', [('bag_path', str(record)), ('storage', o.storage)])]
              if record else []) + plan + [('agent', agent)]
     sim = common + [('result_file', str(result_file)),
-                    ('wait_for_subscribers', len(order))]
+                    ('wait_for_subscribers', itf.listeners('sim', running))]
     processes: list[Process] = []
     respawns: dict[str, int] = {}
     recorder_lost: dict[str, int] = {}   # the recorder's exit status, if it died in the run
