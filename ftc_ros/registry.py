@@ -21,17 +21,22 @@ from .baselines.feedback_config import load_fallback, load_feedback_config
 from .baselines.uncoordinated import load_uncoordinated
 
 
-def load_coordinated(config_path=None, feedback_path=None) -> QLearningController:
-    """The coordinated agent of ``config/agent.yaml`` (or ``config_path``) with its table,
-    and the feedback law of ``config/feedback.yaml`` (or ``feedback_path``) to fall back on
-    where ``agent.fallback`` says so.
+def load_coordinated(config_path=None, feedback_path=None, *, table_path=None,
+                     learning: bool = False, learn_online: bool = False,
+                     seed: int = 0) -> QLearningController:
+    """The coordinated agent of ``config/agent.yaml`` (or ``config_path``) with its table
+    (or ``table_path``), and the feedback law of ``config/feedback.yaml`` (or
+    ``feedback_path``) to fall back on where ``agent.fallback`` says so; greedy unless
+    ``learning`` (:func:`ftc_ros.agent.controller.load_controller`).  The in-process runs
+    and the agent node alike.
 
     Raises:
         QTableError: The table is missing, corrupt, or made for another state spec.
         ConfigError: A malformed agent or feedback config.
     """
     fallback = load_fallback(load_agent_config(config_path), feedback_path)
-    return load_controller(config_path=config_path, coordinated=True, fallback=fallback)
+    return load_controller(table_path, config_path, coordinated=True, fallback=fallback,
+                           learning=learning, learn_online=learn_online, seed=seed)
 
 
 def _ql_coordinated() -> Controller:

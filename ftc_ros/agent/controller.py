@@ -355,8 +355,9 @@ class QLearningController:
 
 
 def load_controller(table_path=None, config_path=None, *, coordinated: bool | None = None,
-                    fallback=None) -> QLearningController:
-    """A greedy (deployment) controller from a saved Q-table.
+                    fallback=None, learning: bool = False, learn_online: bool = False,
+                    seed: int = 0) -> QLearningController:
+    """A controller from a saved Q-table: greedy (deployment) by default.
 
     Args:
         table_path: The table file; default: the agent config's table (the shipped one).
@@ -365,6 +366,9 @@ def load_controller(table_path=None, config_path=None, *, coordinated: bool | No
         fallback: The law to fall back on where the table has no evidence (see
             :class:`QLearningController`); :func:`ftc_ros.registry.load_coordinated` passes
             the one ``agent.fallback`` names.
+        learning, learn_online: As :class:`QLearningController` takes them (explore; and
+            update the table as it runs).
+        seed: Of the agent's exploration draws.
 
     Raises:
         QTableError: The table is missing, corrupt, or made for another state spec.
@@ -375,7 +379,8 @@ def load_controller(table_path=None, config_path=None, *, coordinated: bool | No
     if coordinated is not None:
         config = dataclasses.replace(config, coordinated=coordinated)
     loaded = load_config_table(config, table_path)
-    return QLearningController(QAgent(loaded.table, np.random.default_rng(0)), config,
+    return QLearningController(QAgent(loaded.table, np.random.default_rng(seed)), config,
+                               learning=learning, learn_online=learn_online,
                                fallback=fallback)
 
 

@@ -13,11 +13,9 @@ choices, no updates).  Units as in the field names of
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from rclpy.node import Node
 
 from ftc_contracts.control import ControlLayout
@@ -29,11 +27,9 @@ from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, default_si
                                     publishers, run_node, subscribe, usage)
 
 from ..agent.config import AgentConfig, load_agent_config
-from ..agent.controller import QLearningController, load_config_table, section_reward
-from ..agent.qlearning import QAgent
+from ..agent.controller import section_reward
 from ..agent.qtable_io import QTableError, save_qtable
-from ..baselines.feedback_config import load_fallback
-from ..registry import CONTROLLERS, with_configs
+from ..registry import CONTROLLERS, load_coordinated, with_configs
 
 #: Where a learning agent keeps its table by default (ROS's per-user folder).
 DEFAULT_SAVE_PATH = Path('~/.ros/ftc_ros/qtable_online.npz')
@@ -104,18 +100,13 @@ def hold_save_path(c: AgentNodeConfig):
 def build_controller(c: AgentNodeConfig):
     """The controller the parameters name (ValueError for an unknown one)."""
     if c.controller in QL_CONTROLLERS:
-        config = dataclasses.replace(load_agent_config(c.agent_config or None),
-                                     coordinated=True)
         path = Path(c.table_path) if c.table_path else None
         if c.learning and c.resolved_save_path().exists():
             path = c.resolved_save_path()  # resume from the last saved table
-        table = load_config_table(config, path).table
-        path = path or config.resolved_table_path()
-        agent = QAgent(table, np.random.default_rng(c.exploration_seed))
-        return QLearningController(agent, config, learning=c.learning or c.explore,
-                                   learn_online=c.learning,
-                                   fallback=load_fallback(config, c.feedback_config or None)
-                                   ), path
+        controller = load_coordinated(c.agent_config or None, c.feedback_config or None,
+                                      table_path=path, learning=c.learning or c.explore,
+                                      learn_online=c.learning, seed=c.exploration_seed)
+        return controller, path or controller.config.resolved_table_path()
     if c.learning or c.explore:
         raise ValueError(f'controller {c.controller!r} does not learn; set learning and '
                          'explore false')
