@@ -84,12 +84,15 @@ def spawn_pool(workers: int, then: Callable[[], object] | None = None, **kwargs)
     workers end with this process)."""
     import concurrent.futures as cf
     import multiprocessing
+    before = set(multiprocessing.active_children())
     pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn'),
                                   **pool_init(then), **kwargs)
     try:
         yield pool
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
+        for worker in set(multiprocessing.active_children()) - before:   # this pool's
+            worker.terminate()     # else the interpreter's exit waits for their tasks
         raise
     pool.shutdown(wait=True)
 

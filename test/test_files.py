@@ -49,3 +49,32 @@ def test_an_output_replaces_only_a_file_of_its_kind(tmp_path):
                        ('c.yaml', written_by('calibrate_signals'))):
         assert check_output_file(tmp_path / name, name, kind) == tmp_path / name
     assert check_output_file(yaml_file, 'no kind') == yaml_file   # without one: as before
+
+
+def _sleep(seconds):
+    import time
+    time.sleep(seconds)
+    return seconds
+
+
+def _fail(_):
+    raise RuntimeError('a run failed')
+
+
+def test_a_pool_left_on_an_error_does_not_wait_for_the_tasks_under_way():
+    # the caller stops at the first failure; the pool's other worker was simulating on,
+    # and the interpreter's exit waited for it (a calibration said error, then hung)
+    import time
+
+    from ftc_contracts.processes import spawn_pool
+    started = time.monotonic()
+    with pytest.raises(RuntimeError, match='a run failed'):
+        with spawn_pool(2) as pool:
+            pool.submit(_sleep, 60)
+            pool.submit(_fail, 0).result()
+    assert time.monotonic() - started < 30
+    import multiprocessing
+    deadline = time.monotonic() + 10
+    while multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not multiprocessing.active_children()          # the sleeping worker is gone

@@ -668,6 +668,20 @@ def test_a_node_refuses_bad_parameters_with_one_line_naming_them(module, args, s
 
 
 
+@pytest.mark.parametrize('period', ['-1.0', '.inf', '.nan'])
+def test_a_bad_flush_period_leaves_no_bag_behind(tmp_path, period):
+    # the bag folder was made before the period was checked: the next run on its path was
+    # refused ("exists"); an infinite period ended in a traceback
+    import subprocess
+    import sys
+    bag = tmp_path / 'bag'
+    done = subprocess.run([sys.executable, '-m', RECORDER, '--ros-args', '-p',
+                           f'bag_path:={bag}', '-p', f'flush_period_s:={period}'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "parameter 'flush_period_s'" in done.stdout
+    assert 'Traceback' not in done.stdout + done.stderr and not bag.exists()
+
+
 def test_a_nodes_parameters_are_read_only_once_it_runs(context):
     # read once at start: a `ros2 param set` was reported successful and did nothing
     sim = sim_node(context)
@@ -1128,6 +1142,19 @@ def test_a_killed_recorder_leaves_the_run_its_result_and_a_bag_to_recover(tmp_pa
     assert (out['travel_time_min'], out['trips']) == (alone.travel_time_min, alone.vehicles)
     r = recover_bag(bag, tmp_path / 'recovered')
     assert r.topics.get('/ftc/layout') == 1 and r.topics.get('/ftc/sections/state', 0) >= 1
+
+
+def test_a_recorder_that_cannot_start_fails_the_bring_up_at_once(tmp_path):
+    # a recorder that dies before it records (its bag cannot be made) is not one that
+    # died in the run: the bring-up fails with its error, as before the run goes on
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+    (tmp_path / 'afile').write_text('')
+    started = time.monotonic()
+    with pytest.raises(RuntimeError, match=r"node recorder exited with \d+: .*bag_path"):
+        bring_up(SCENARIO, SEED, BringupOptions(log_dir=tmp_path / 'logs', timeout_s=300,
+                                                controller='none',
+                                                record=tmp_path / 'afile' / 'bag'))
+    assert time.monotonic() - started < 60      # not the simulator's startup timeout
 
 
 def test_the_recorder_stamps_on_sim_time_unless_told_otherwise(context, tmp_path):

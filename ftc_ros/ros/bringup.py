@@ -164,6 +164,15 @@ def stopped_by_sigterm() -> Iterator[None]:
             signal.signal(s, handler)
 
 
+def _recording(log: Path) -> bool:
+    """Whether the recorder had started recording (its log says so): one that exits before
+    has failed to start (a bad bag path, say), and fails the bring-up."""
+    try:
+        return 'recording ' in log.read_text(errors='replace')
+    except OSError:
+        return False
+
+
 def node_command(name: str, overrides: Sequence[tuple]) -> list[str]:
     """The command line that starts node ``name`` with parameter ``overrides``."""
     module, params = NODES[name]
@@ -329,9 +338,9 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
                 if p.popen.poll() is None or p.name in recorder_lost:
                     continue
                 log = log_dir / f'{p.name}.log'
-                if p.name == 'recorder':   # the run needs it no more once it started: the
-                    recorder_lost[p.name] = p.popen.returncode   # run goes on, its bag kept
-                    with open(log, 'a') as f:
+                if p.name == 'recorder' and _recording(log):   # the run needs it no more
+                    recorder_lost[p.name] = p.popen.returncode   # once it started: the run
+                    with open(log, 'a') as f:                    # goes on, its bag kept
                         f.write(f'\n[bringup] recorder exited with {p.popen.returncode}; '
                                 'the run goes on unrecorded\n')
                     continue
@@ -367,6 +376,8 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
     out['return_codes'] = {p.name: p.popen.returncode for p in processes}
     out['respawns'] = respawns
     out['recorder_exited'] = recorder_lost.get('recorder')
+    if recorder_lost:
+        out['recorder_error'] = error_line(log_dir / 'recorder.log')
     out['ros_domain_id'] = int(domain)
     if own_logs and not recorder_lost:   # a temporary folder of ours, the run went well
         shutil.rmtree(log_dir, ignore_errors=True)
@@ -421,9 +432,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.record:
         print(f'bag: {args.record}')
     if out['recorder_exited'] is not None:
-        print(f"error: the recorder exited with {out['recorder_exited']} during the run, "
-              f'which went on unrecorded: {args.record} is not closed (`recover_bag '
-              f'{args.record}` writes what it holds to a new bag)', file=sys.stderr)
+        remedy = (f'`recover_bag {args.record}` writes what it holds to a new bag'
+                  if args.storage == 'mcap' else 'recover_bag reads MCAP bags only')
+        print(f"error: the recorder exited with {out['recorder_exited']} during the run "
+              f"({out['recorder_error']}), which went on unrecorded: {args.record} is not "
+              f'closed; {remedy}', file=sys.stderr)
         return 1
     return 0
 

@@ -16,6 +16,7 @@ loses at most that long of messages (``recover_bag`` makes an MCAP bag of the re
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 import time
 
@@ -90,6 +91,10 @@ class RecorderNode(Node):
         values = declare(self, PARAMETERS)
         default_sim_time(self)          # the bag's stamps are simulation time
         self.path = Path(values['bag_path'] or time.strftime('ftc_bag_%Y%m%d_%H%M%S'))
+        period = values['flush_period_s']
+        if not (math.isfinite(period) and period >= 0):   # before the bag folder is made
+            raise ConfigError(f"parameter 'flush_period_s': {period} is not a number of "
+                              'seconds >= 0')
         self.writer = open_writer(self.path, values['storage'])
         store = typestore()
         self.counts = {}
@@ -99,9 +104,6 @@ class RecorderNode(Node):
                 self.resolve_topic_name(topic.name), topic.msg_type, typestore=store,
                 offered_qos_profiles=offered_qos(topic))
             self.counts[topic.name] = 0
-        period = values['flush_period_s']
-        if not period >= 0:
-            raise ConfigError(f"parameter 'flush_period_s': {period} is not >= 0")
         if period > 0:
             from rclpy.clock import Clock, ClockType
             flush(self.writer)         # the file's header and connections, at once
