@@ -164,7 +164,10 @@ def _is_json(path: Path) -> bool:
 
 
 JSON_FILE = FileKind('a JSON file', _is_json)
-PNG_FILE = FileKind('a PNG image', lambda p: _head(p, 8) == b'\x89PNG\r\n\x1a\n')
+#: what matplotlib's savefig writes, by the file's extension: PNG, PDF, SVG, (E)PS
+FIGURE_FILE = FileKind('a figure (PNG, PDF, SVG or PostScript)',
+                       lambda p: _head(p, 8).startswith((b'\x89PNG\r\n\x1a\n', b'%PDF', b'<?xml',
+                                                         b'<svg', b'%!PS')))
 NPZ_FILE = FileKind('a Q-table (.npz)', lambda p: _head(p, 4) == b'PK\x03\x04')
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import (JSON_FILE, PNG_FILE, check_output_file, json_text,
+from ftc_contracts.files import (FIGURE_FILE, JSON_FILE, check_output_file, json_text,
                                  write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
 
@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     check_runs(p, args.seeds, args.duration, min_duration_s=60.0 * (FILL_MIN + WINDOW_MIN))
     try:
         for option, path, kind in (('--json', args.json, JSON_FILE),
-                                   ('--png', args.png, PNG_FILE)):
+                                   ('--png', args.png, FIGURE_FILE)):
             if path is not None:   # before the runs, so that none is lost to a missing folder
                 check_output_file(path, f'{option} {path}', kind)
         bed_spec(args.network, args.networks_file, incident='incident' in args.bed)

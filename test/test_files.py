@@ -32,11 +32,11 @@ def test_json_text_writes_a_metric_with_no_value_as_null_which_any_json_reader_t
 
 def test_an_output_replaces_only_a_file_of_its_kind(tmp_path):
     from ftc_contracts.config import ConfigError
-    from ftc_contracts.files import (JSON_FILE, NPZ_FILE, PNG_FILE, check_output_file,
+    from ftc_contracts.files import (FIGURE_FILE, JSON_FILE, NPZ_FILE, check_output_file,
                                      written_by)
     yaml_file = tmp_path / 'demand.yaml'
     yaml_file.write_text('freeway:\n  input_veh_h: [6000]\n')
-    for kind in (JSON_FILE, PNG_FILE, NPZ_FILE, written_by('calibrate_signals')):
+    for kind in (JSON_FILE, FIGURE_FILE, NPZ_FILE, written_by('calibrate_signals')):
         with pytest.raises(ConfigError) as refused:
             check_output_file(yaml_file, f'--x {yaml_file}', kind)
         assert str(refused.value).startswith(f'--x {yaml_file}: exists and is not {kind.name} '
@@ -44,8 +44,10 @@ def test_an_output_replaces_only_a_file_of_its_kind(tmp_path):
     assert yaml_file.read_text() == 'freeway:\n  input_veh_h: [6000]\n'
     (tmp_path / 'm.json').write_text('[{"seed": 1}]')
     (tmp_path / 'p.png').write_bytes(b'\x89PNG\r\n\x1a\n rest')
+    (tmp_path / 'fd.svg').write_text('<?xml version="1.0"?>\n<svg/>')   # savefig by suffix
     (tmp_path / 'c.yaml').write_text('# model\n# Written by calibrate_signals (x)\nalpha1: 1\n')
-    for name, kind in (('m.json', JSON_FILE), ('p.png', PNG_FILE), ('new.json', JSON_FILE),
+    for name, kind in (('m.json', JSON_FILE), ('p.png', FIGURE_FILE), ('fd.svg', FIGURE_FILE),
+                       ('new.json', JSON_FILE),
                        ('c.yaml', written_by('calibrate_signals'))):
         assert check_output_file(tmp_path / name, name, kind) == tmp_path / name
     assert check_output_file(yaml_file, 'no kind') == yaml_file   # without one: as before

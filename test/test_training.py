@@ -229,7 +229,7 @@ def test_train_agent_never_writes_its_table_over_its_config_and_says_what_it_rep
     table = tmp_path / 'q.npz'
     save_qtable(table, QTable(load_agent_config().spec()), metadata=dict(episodes=40))
     _warn_replaced(table, None)
-    assert (f'--out {table}: the run replaces its table of 40 episodes when it ends '
+    assert (f'--out {table}: the run replaces its table of 40 episodes with its first save '
             f'(--resume {table} goes on training it instead)') in capsys.readouterr().err
     _warn_replaced(table, table)                        # resumed in place: nothing to say
     _warn_replaced(tmp_path / 'new.npz', None)
@@ -275,9 +275,13 @@ def test_ctrl_c_and_a_dead_worker_end_a_training_with_one_line(tmp_path):
     os.kill(min(workers), signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
     out = tmp_path / 'b' / 'q.npz'
-    assert proc.returncode == 1 and err.strip().splitlines()[-1] == (
+    last = err.strip().splitlines()[-1]
+    assert proc.returncode == 1 and last.startswith(
         'train_agent: a training worker process died (killed, or a SUMO crash): the batch is '
-        f'lost; `--resume {out}` goes on from the table saved last')
+        'lost; ')
+    # a resume is offered where this run saved a table (a batch done before the kill)
+    assert last.endswith(f'`--resume {out}` goes on from the table saved last'
+                         if out.exists() else f'nothing was saved to {out}'), last
 
 
 def test_a_table_resumed_under_another_reward_is_warned_of_and_keeps_its_history(tmp_path):

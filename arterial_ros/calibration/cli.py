@@ -29,7 +29,7 @@ from arterial_ros.calibration.report import (REPO_ROOT, calibrate, format_summar
                                              write_cycle_model)
 from arterial_ros.calibration_math import BASE_CYCLE_S, CYCLE_OPTIONS_S, CalibrationInputError
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import PNG_FILE, check_output_file, hold_file, written_by
+from ftc_contracts.files import FIGURE_FILE, check_output_file, hold_file, written_by
 from ftc_contracts.processes import WorkerLost
 from sim_ros.network import NetworkBuildError
 from sim_ros.sumo_seam import SimulationError
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         settings = settings_from_args(args)
         held = []    # another calibration writing them would mix its fit and plot with ours
         for flag, path, kind in (('--out', out, written_by('calibrate_signals')),
-                                 ('--plot', plot, PNG_FILE)):
+                                 ('--plot', plot, FIGURE_FILE)):
             if path is not None:           # before the calibration's runs, not after them
                 check_output_file(path, f'{flag} {path}', kind)
                 held.append(hold_file(path, flag, 'another calibrate_signals'))

@@ -15,6 +15,7 @@ import contextlib
 import os
 from pathlib import Path
 import sys
+import time
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import NPZ_FILE, check_output_file, hold_file, make_folder
@@ -87,7 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if args.uncoordinated:
         return _main_uncoordinated(args, backend)
-    out = None
+    out, started = None, time.time()
     try:
         config = load_agent_config(args.config)
         table, done, prior, seed = None, 0, {}, args.seed
@@ -126,7 +127,9 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     except backends.WorkerLost as exc:
-        print(f'train_agent: {exc}; `--resume {out}` goes on from the table saved last',
+        saved = out.is_file() and out.stat().st_mtime >= started   # this run saved it
+        print(f'train_agent: {exc}; ' + (f'`--resume {out}` goes on from the table saved last'
+                                         if saved else f'nothing was saved to {out}'),
               file=sys.stderr)
         return 1
     conv = result.metadata.get('convergence', {})
@@ -143,8 +146,8 @@ def _given(value: int | None, default: int) -> int:
 
 
 def _warn_replaced(out: Path, resume: Path | None) -> None:
-    """Say, before the first episode, that the run's end replaces the table at ``out`` (the
-    old one stays until then: an interrupted run leaves it)."""
+    """Say, before the first episode, that the run replaces the table at ``out`` with its
+    first save (after ``--save-every`` batches: an earlier interruption leaves it)."""
     if not Path(out).is_file() or (resume is not None and Path(resume).resolve()
                                    == Path(out).resolve()):
         return
@@ -152,7 +155,7 @@ def _warn_replaced(out: Path, resume: Path | None) -> None:
         episodes = f"its table of {load_qtable(out).metadata.get('episodes', '?')} episodes"
     except (QTableError, OSError, ValueError):
         episodes = 'the file there'
-    print(f'train_agent: --out {out}: the run replaces {episodes} when it ends '
+    print(f'train_agent: --out {out}: the run replaces {episodes} with its first save '
           f'(--resume {out} goes on training it instead)', file=sys.stderr)
 
 
