@@ -41,6 +41,7 @@ import traceback
 
 from arterial_ros.cycle_models import cycle_model_file
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.control import check_controllable
 from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import pool_init
 from ftc_ros.agent.config import load_agent_config
@@ -253,12 +254,16 @@ def check_inputs(scenarios: Sequence[str], controllers: Sequence[str], book,
                  registry: Mapping[str, Callable]) -> None:
     """Raise :class:`EvaluationError` for an unknown scenario/controller or a factory that
     fails (a missing Q-table, a bad config), before any run."""
+    controlled = [c for c in controllers if c != 'none']
     for name in scenarios:
         try:
             scenario = book.get(name)
+            spec = load_network_spec(scenario.network, book.networks_file)
             # its demand against its network: a missing row, a flow for a ramp it has not
-            check_table_covers(RunSetup(realise(scenario, 1), book).demand_table(),
-                               load_network_spec(scenario.network, book.networks_file))
+            check_table_covers(RunSetup(realise(scenario, 1), book).demand_table(), spec)
+            if controlled and spec.freeway is not None:   # each controlled run would fail
+                check_controllable(book.settings.control_period_s, book.settings.meter_green_s,
+                                   spec.freeway.speed_limit_kmh)
         except (KeyError, ValueError) as exc:
             raise EvaluationError(f'--scenario {name}: {exc}') from exc
     for name in controllers:

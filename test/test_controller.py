@@ -711,3 +711,24 @@ def test_a_controlled_run_on_a_cycle_of_another_length_is_refused(book, single_s
                                           '60: the controllers are built for 30'):
         run(RunSetup(plan, other, net=single_section_net), CONTROLLERS['feedback']())
     assert run(RunSetup(plan, other, net=single_section_net), NoControl()).metrics  # none runs
+
+
+def test_evaluate_and_bringup_refuse_a_cycle_of_another_length_before_any_run(tmp_path,
+                                                                               capsys):
+    import yaml
+
+    from ftc_eval.cli import main as evaluate
+    from ftc_ros.ros.bringup import BringupOptions, bring_up
+    shipped = yaml.safe_load(config_path('scenarios.yaml').read_text())
+    shipped['simulation']['control_period_s'] = 60
+    mine = tmp_path / 'scenarios.yaml'
+    mine.write_text(yaml.safe_dump(shipped, sort_keys=False))
+    assert evaluate(['--scenarios-file', str(mine), '--scenario', 'smoke', '--controller',
+                     'none', '--controller', 'feedback', '--seeds', '1', '--out',
+                     str(tmp_path / 'out'), '--cache-dir', str(tmp_path / 'c')]) == 2
+    assert ('--scenario smoke: simulation.control_period_s 60: the controllers are built '
+            'for 30') in capsys.readouterr().err
+    assert not (tmp_path / 'c').exists()                 # not one run
+    with pytest.raises(ConfigError, match='--controller feedback: simulation.control_period_s'):
+        bring_up('smoke', 1, BringupOptions(controller='feedback', scenarios_file=mine,
+                                            log_dir=tmp_path / 'logs'))

@@ -34,6 +34,7 @@ import threading
 import time
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.control import check_controllable
 from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_contracts.ros import codec
@@ -267,6 +268,15 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
                           f'{", ".join(CONTROLLERS)}')
     if seed_problem(seed):
         raise ConfigError(f'--seed {seed_problem(seed)}')
+    if o.controller != 'none':   # what the runner refuses in-process: fail-safe here
+        book = load_scenarios(scenarios_file)
+        spec = load_network_spec(book.get(scenario).network, book.networks_file)
+        if spec.freeway is not None:
+            try:
+                check_controllable(book.settings.control_period_s, book.settings.meter_green_s,
+                                   spec.freeway.speed_limit_kmh)
+            except ValueError as exc:
+                raise ConfigError(f'--controller {o.controller}: {exc}') from None
     if not (math.isfinite(o.timeout_s) and o.timeout_s > 0):
         raise ConfigError(f'--timeout must be a number of seconds > 0, got {o.timeout_s}')
     if record is not None and Path(record).exists():
