@@ -477,7 +477,7 @@ def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
 def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
         in_process, tmp_path, capsys):
     from ftc_ros.agent.qtable_io import load_qtable
-    from ftc_ros.ros.bags import BagError, learn_from_bags, read_bag
+    from ftc_ros.ros.bags import BagError, bag_digest, learn_from_bags, read_bag
     from ftc_ros.ros.bringup import BringupOptions, bring_up
     bag = tmp_path / 'run'
     out = bring_up(SCENARIO, SEED, BringupOptions(record=bag, log_dir=tmp_path / 'logs',
@@ -543,11 +543,17 @@ def test_bringup_runs_the_nodes_as_processes_records_and_the_bag_feeds_learning(
     # nor learnt again into a table that lists it (a second call on it, as a loop over
     # runs/* would make)
     assert load_qtable(new).metadata['learned_from_bags'] == [str(bag.resolve())]
+    assert load_qtable(new).metadata['learned_bag_digests'] == [bag_digest(bag)]
     # the config the updates were made under, not the training run's before them
     assert load_qtable(new).metadata['agent']['config_file'] == load_agent_config().path
     more = learn_from_bags([tmp_path / '.' / 'run'], tmp_path / 'more.npz', table_path=new)
     assert more['used'] == 0 and 'learnt into' in more['bags'][0]['error']
     assert not (tmp_path / 'more.npz').exists()
+    # the same recording under another name is the same; another recording at its path
+    # would not be (its files differ)
+    shutil.copytree(bag, tmp_path / 'renamed')
+    again = learn_from_bags([tmp_path / 'renamed'], tmp_path / 'more.npz', table_path=new)
+    assert again['used'] == 0 and 'learnt into' in again['bags'][0]['error']
 
 
 @pytest.mark.slow

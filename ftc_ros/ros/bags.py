@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import hashlib
 from pathlib import Path
 
 from ftc_contracts.files import hold_file
@@ -200,6 +201,26 @@ def read_bag(path) -> BagRun:
                   speed_rows, unread)
 
 
+def bag_digest(path) -> str:
+    """The sha256 of a bag's files (a folder's, by name; or the one file): which recording it
+    is, whatever its path (a new recording at a deleted bag's path is another).
+
+    Raises:
+        BagError: It cannot be read."""
+    path = Path(path)
+    files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
+    h = hashlib.sha256()
+    try:
+        for f in files:
+            h.update(f.name.encode() + b'\0')
+            with open(f, 'rb') as stream:
+                for block in iter(lambda: stream.read(1 << 20), b''):
+                    h.update(block)
+    except OSError as exc:
+        raise BagError(f'{path}: cannot be read ({exc})') from None
+    return h.hexdigest()
+
+
 def fill_missing_plans(cycles: Sequence[Cycle]) -> int:
     """Give each cycle without a recorded plan the plan that was in force; the count.
 
@@ -312,7 +333,7 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
     agent = QAgent(loaded.table, np.random.default_rng(0))
     report = dict(table_in=str(src), bags=[], used=0, skipped=0)
     seen = set()
-    learnt = {str(Path(b).resolve()) for b in loaded.metadata.get('learned_from_bags', [])}
+    learnt = set(loaded.metadata.get('learned_bag_digests', []))
     for p in paths:
         entry = dict(bag=str(p))
         if Path(p).resolve() in seen:   # its transitions once, not twice
@@ -320,17 +341,17 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
             report['bags'].append(entry)
             continue
         seen.add(Path(p).resolve())
-        if str(Path(p).resolve()) in learnt:
-            entry['error'] = (f'{p}: learnt into {src} before (its learned_from_bags lists '
-                              'it); not learnt twice')
-            report['bags'].append(entry)
-            continue
         try:
+            digest = bag_digest(p)
+            if digest in learnt:     # the same recording, under any name
+                raise BagError(f'{p}: learnt into {src} before (its learned_bag_digests '
+                               'lists this recording); not learnt twice')
             run = read_bag(p)
         except BagError as exc:
             entry['error'] = str(exc)
             report['bags'].append(entry)
             continue
+        entry['digest'] = digest
         transitions, skipped = transitions_from_run(run, agent.table.spec, config)
         agent.apply_transitions(transitions)
         entry.update(used=len(transitions), skipped=dict(skipped),
@@ -353,8 +374,11 @@ def _learn_from_bags(paths: Sequence, out_path, table_path, config_path) -> dict
         meta['agent_history'] = list(meta.get('agent_history', [])) + [
             dict(meta['agent'], episodes=int(meta.get('episodes', 0)))]
     meta['agent'] = agent_block(config)       # the config these updates were made under
+    learnt_now = [b for b in report['bags'] if 'error' not in b]
     meta['learned_from_bags'] = list(meta.get('learned_from_bags', [])) + \
-        [str(Path(b['bag']).resolve()) for b in report['bags'] if 'error' not in b]
+        [str(Path(b['bag']).resolve()) for b in learnt_now]
+    meta['learned_bag_digests'] = list(meta.get('learned_bag_digests', [])) + \
+        [b['digest'] for b in learnt_now]
     dst.parent.mkdir(parents=True, exist_ok=True)
     save_qtable(dst, agent, metadata=meta)
     report['table_out'] = str(dst)
