@@ -12,8 +12,8 @@ reads them) on everything a run decides: its metrics, its density series, its sp
 when it ended and what it left.  Only the wall time may differ.
 
 ``--update`` replaces each committed record that reproduces with the new one, which may hold
-fields the committed one lacks (e.g. the per-cycle queue series); a record that differs is
-never replaced.  Exit status: 0 every compared record reproduces, 1 some differ, 2 bad input.
+fields the committed one lacks (e.g. the per-cycle queue series), keeping the committed wall
+time (the docs cite the records' medians); a record that differs is never replaced.  Exit status: 0 every compared record reproduces, 1 some differ, 2 bad input.
 """
 from __future__ import annotations
 
@@ -78,8 +78,10 @@ def compare(fresh_dir: Path, committed_dir: Path, update: bool = False
             differ[key] = diff
             continue
         same.append(key)
-        if update and record != old:
-            write_text_atomic(path, json.dumps(record), fsync=True)
+        # the committed wall time stays: docs cite the records' medians
+        new = dict(record, wall_s=old['wall_s']) if 'wall_s' in old else record
+        if update and new != old:
+            write_text_atomic(path, json.dumps(new), fsync=True)
             replaced += 1
     return same, differ, absent, replaced
 
@@ -99,7 +101,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'compare_records: {what} {folder} is not a folder', file=sys.stderr)
             return 2
     committed = _records(args.committed, nested=True)
-    same, differ, absent, replaced = compare(args.fresh, args.committed, args.update)
+    try:
+        same, differ, absent, replaced = compare(args.fresh, args.committed, args.update)
+    except OSError as exc:     # a folder that cannot be written; each record is whole
+        print(f'compare_records: --update: {exc}', file=sys.stderr)
+        return 2
     for key, fields in sorted(differ.items()):
         r = committed[key][1]
         print(f'{key} ({r["scenario"]} {r["controller"]} seed {r["seed"]}) differs in '

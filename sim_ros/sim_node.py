@@ -122,7 +122,7 @@ class SimNode(Node):
         self.wait_s = self.simulate_s = 0.0
         self.last_error = ''
         #: the fault counters of the last /diagnostics status (WARN while they grow)
-        self._faults_reported = (0, 0, 0, 0)
+        self._faults_reported = self._faults_before_last = (0, 0, 0, 0)
         self.finished = False
         self.result = None
         #: the last plan applied and the last refused, (planned_at, states): re-sends of
@@ -197,14 +197,18 @@ class SimNode(Node):
             self._publish_rows(topic, rows)
         self._last_send = time.monotonic()
 
-    def _publish_diagnostics(self) -> None:
+    def _publish_diagnostics(self, final: bool = False) -> None:
+        """The simulator's status; ``final`` (the run's end, right after its last cycle's)
+        keeps the last cycle's level: a fault in the last cycle stays WARN."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
         self._sim_stamp(arr.header.stamp)   # sim time, as every topic of the run
         st = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id='sumo')
         faults = (self.failsafe_cycles, self.rejected, self.rejected_plans, self.planless_cycles)
-        warn, st.message = health(self._faults_reported, faults, self.last_error)
-        self._faults_reported = faults
+        before = self._faults_before_last if final else self._faults_reported
+        warn, st.message = health(before, faults, self.last_error)
+        if not final:
+            self._faults_before_last, self._faults_reported = self._faults_reported, faults
         st.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         st.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('time_s', self.episode.time_s), ('failsafe_cycles', self.failsafe_cycles),
@@ -376,7 +380,7 @@ class SimNode(Node):
         self.result = self.episode.result('ros')
         row = codec.metrics_row(self.result.metrics, self.failsafe_cycles, self.rejected)
         self._publish_rows(itf.METRICS, [row])
-        self._publish_diagnostics()
+        self._publish_diagnostics(final=True)
         if self.config.result_file:
             out = dict(codec.metrics_from_row(row), scenario=self.plan.scenario.name,
                        seed=self.plan.seed,

@@ -40,7 +40,9 @@ def test_a_record_made_again_reproduces_and_update_takes_its_new_fields(tmp_path
     out = capsys.readouterr().out
     assert '1 of 3 records reproduce (1 replaced)' in out
     assert f'{records[1]["key"]} (high {records[1]["controller"]} seed ' in out
-    assert json.loads(paths[0].read_text())['queue_series']['onramp'] == {'1': [[630.0, 4.2]]}
+    updated = json.loads(paths[0].read_text())
+    assert updated['queue_series']['onramp'] == {'1': [[630.0, 4.2]]}
+    assert updated['wall_s'] == json.loads(before[0])['wall_s']   # the committed one stays
     assert [p.read_text() for p in paths[1:]] == before[1:]   # those that differ: kept
 
 

@@ -57,7 +57,7 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
         for line in b.get('assumed', ()):
             print(line, file=sys.stderr)
     if report.get('reward_changed'):
-        print(f"learn_from_bags: warning: the table was trained with another reward "
+        print(f"learn_from_bags: warning: the table was trained under another agent config "
               f"({'; '.join(report['reward_changed'])}): its values mix the two (the "
               "table's agent_history keeps the old one)", file=sys.stderr)
     print(f"total: {report['used']} used, {report['skipped']} skipped; table "

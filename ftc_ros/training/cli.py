@@ -101,8 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed = loaded.metadata.get('seed')
             changed = changed_reward(prior.get('agent'), config)
             if changed:   # a table of two rewards: said, and kept in its metadata
-                print(f'train_agent: warning: --resume {args.resume} was trained with another '
-                      f'reward ({"; ".join(changed)}): its values will mix the two '
+                print(f'train_agent: warning: --resume {args.resume} was trained under another '
+                      f'agent config ({"; ".join(changed)}): its values will mix the two '
                       "(the table's agent_history keeps the old one)", file=sys.stderr)
         seed = config.seed if seed is None else int(seed)
         out = args.out or _not_shipped(args.resume or config.resolved_table_path())
