@@ -13,7 +13,8 @@ when it ended and what it left.  Only the wall time may differ.
 
 ``--update`` replaces each committed record that reproduces with the new one, which may hold
 fields the committed one lacks (e.g. the per-cycle queue series), keeping the committed wall
-time (the docs cite the records' medians); a record that differs is never replaced.  Exit status: 0 every compared record reproduces, 1 some differ, 2 bad input.
+time (the docs cite the records' medians); a record that differs is never replaced.
+Exit status: 0 every compared record reproduces, 1 some differ, 2 bad input.
 """
 from __future__ import annotations
 

@@ -545,6 +545,6 @@ def _run_local(todo: list[int], specs, keys, registry, scenarios_file, workers: 
                     if attempts[i] < 2:
                         retry.append(i)
                         continue
-                    record = lost(i, 'the worker process died (SUMO crash?)')
+                    record = lost(i, 'the worker process died (a SUMO crash or a killed process)')
                 arrived(i, record)
         todo = sorted(retry)

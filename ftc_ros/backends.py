@@ -30,6 +30,7 @@ import dataclasses
 from dataclasses import dataclass
 import importlib.util
 import logging
+import re
 import socket
 
 from ftc_contracts.processes import WorkerLost
@@ -148,6 +149,42 @@ def _probe(address: str) -> None:
     except OSError as exc:
         raise BackendError(f'--address {address}: no Ray cluster reached '
                            f'({exc.strerror or exc})') from None
+    _probe_ray(address)
+
+
+#: How long a trial connection to a head that accepts TCP may take, s: a port that is not a
+#: Ray head's (a dashboard's, another server's) kept ray.init retrying for minutes.
+RAY_PROBE_TIMEOUT_S = 45.0
+#: Ray's own waits for a head's GCS in the trial connection, s (its defaults are 60 s and
+#: more; on their expiry Ray ends the process, which is why the trial runs in a child).
+_RAY_PROBE_ENV = {'RAY_gcs_rpc_server_connect_timeout_s': '5',
+                  'RAY_gcs_rpc_server_reconnect_timeout_s': '5',
+                  'RAY_gcs_server_request_timeout_seconds': '5'}
+
+
+def _probe_ray(address: str) -> None:
+    """Raise :class:`BackendError` unless a Ray driver connects to ``address`` in a child
+    process within :data:`RAY_PROBE_TIMEOUT_S` (then this process connects for good)."""
+    import os
+    import subprocess
+    import sys
+    code = ('import logging, sys, ray; ray.init(address=sys.argv[1], '
+            'logging_level=logging.ERROR); ray.shutdown()')
+    try:
+        done = subprocess.run([sys.executable, '-c', code, address], capture_output=True,
+                              text=True, timeout=RAY_PROBE_TIMEOUT_S,
+                              env=dict(os.environ, **_RAY_PROBE_ENV))
+    except subprocess.TimeoutExpired:
+        raise BackendError(f'--address {address}: no Ray cluster answered within '
+                           f'{RAY_PROBE_TIMEOUT_S:g} s (a port that is not a Ray head\'s?)'
+                           ) from None
+    if done.returncode != 0:
+        said = [line for line in (done.stderr + done.stdout).splitlines() if line.strip()]
+        why = next((line for line in reversed(said) if 'Error' in line or 'Failed' in line),
+                   said[-1] if said else f'exit status {done.returncode}')
+        why = re.sub(r'^\[[^]]*\]\s*(\S+:\d+:\s*)?', '', why.strip())   # Ray's log prefix
+        raise BackendError(f'--address {address}: not a Ray cluster that answers '
+                           f'({" ".join(why.split())[:160]})')
 
 
 class RayTasks:
@@ -213,7 +250,8 @@ class RayTasks:
                     raise
                 except ray.exceptions.RayError as exc:
                     first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
-                    result = WorkerLost(f'the worker process died (SUMO crash?) on '
+                    result = WorkerLost('the worker process died (a SUMO crash, a killed '
+                                        f'process or a lost node) on '
                                         f'{RAY_RETRIES + 1} attempts: {type(exc).__name__}'
                                         + (f': {first_line}' if first_line else ''))
                 top_up()

@@ -109,6 +109,44 @@ def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path, capsys):
     assert len(err.splitlines()) == 1
 
 
+def test_a_port_that_is_not_a_ray_heads_is_one_line_and_exit_2(tmp_path, capsys):
+    # it accepts TCP, so the probe passed, and ray.init retried for minutes (a dashboard's
+    # port, say); Ray's own timeouts end the process, so the trial runs in a child
+    pytest.importorskip('ray')
+    import socket
+    import threading
+    server = socket.socket()
+    server.bind(('127.0.0.1', 0))
+    server.listen(8)
+    port = server.getsockname()[1]
+    stop = threading.Event()
+
+    def accept():
+        server.settimeout(0.5)
+        held = []
+        while not stop.is_set():
+            try:
+                held.append(server.accept()[0])     # and never answer
+            except OSError:
+                continue
+        for c in held:
+            c.close()
+    threading.Thread(target=accept, daemon=True).start()
+    started = time.monotonic()
+    try:
+        code = evaluate_main(['--scenario', 'smoke', '--controller', 'none', '--seeds', '1',
+                              '--backend', 'ray', '--address', f'127.0.0.1:{port}',
+                              '--out', str(tmp_path / 'o'), '--cache-dir', str(tmp_path / 'c'),
+                              '--no-progress'])
+    finally:
+        stop.set()
+    assert code == 2 and time.monotonic() - started < backends.RAY_PROBE_TIMEOUT_S + 20
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f'evaluate: --address 127.0.0.1:{port}: not a Ray cluster that '
+                          'answers (') or 'no Ray cluster answered within' in err, err
+    assert len(err.splitlines()) == 1 and not (tmp_path / 'c').exists()
+
+
 def closed_port() -> int:
     """A local TCP port nothing listens on (bound, then released)."""
     with socket.socket() as s:
