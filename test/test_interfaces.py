@@ -209,3 +209,15 @@ def test_each_nodes_wait_counts_the_nodes_that_subscribe_to_what_it_waits_for():
         {'sim': 3, 'agent': 2, 'signal_planner': 3}
     assert {n: itf.listeners(n, ['sim', 'agent']) for n in ('sim', 'agent')} == \
         {'sim': 1, 'agent': 1}
+
+
+def test_a_runs_metrics_line_as_the_nodes_and_bringup_print_it():
+    from ftc_contracts.ros import codec
+    m = dict(travel_time_min=10.214, stops=0.123, co2_g_veh_km=182.34, onramp_queue_m=1.04,
+             arterial_queue_m=20.6, trips=491.0, failsafe_cycles=2.0, rejected_commands=0.0)
+    assert codec.metrics_line(m) == ('T_t 10.21 min, stops 0.12, E 182.3 g/veh/km, w_o 1.0 m, '
+                                     'w_a 20.6 m, N_v 491; 2 fail-safe cycles, 0 rejected '
+                                     'commands')
+    # a metric with no value (no trip counted) reads nan, not -1
+    row = dict(m, travel_time_min=codec.NO_VALUE)
+    assert codec.metrics_line(codec.metrics_from_row(row)).startswith('T_t nan min')
