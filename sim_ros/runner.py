@@ -148,7 +148,8 @@ def signal_control(setup: RunSetup, spec: NetworkSpec) -> SignalControl | None:
         return None
     config = PlannerConfig(cycle_model=cycle_model_by_name(s.cycle_model),
                            left_phase=s.left_phase_ratio, min_green_s=s.min_green_s)
-    planner = build_planner(spec, setup.demand_table(), setup.plan.demand_factor, config)
+    planner = build_planner(spec, setup.demand_table(), setup.plan.demand_factor, config,
+                            offramp_west_only=s.offramp_estimate == 'west_share')
     return SignalControl(planner, s.signal_planning_period_s)
 
 

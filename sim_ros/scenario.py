@@ -111,6 +111,10 @@ class SimulationSettings:
     left_phase_ratio: str = 'paper'
     #: the planner's shortest green of a phase, s (0: the paper's none)
     min_green_s: float = 0.0
+    #: what the planner's westbound estimate adds of the historical off-ramp mean: None
+    #: (``paper``: all of it, d~W = d^W + s-bar) or 'west_share' (the share that turns west
+    #: into the intersection); None keeps the run keys made before the setting existed
+    offramp_estimate: str | None = None
 
     @property
     def lost_time_s(self) -> float:
@@ -259,7 +263,8 @@ def _read_settings(top: Section) -> SimulationSettings:
     sim.reject_unknown({'step_length_s', 'control_period_s', 'time_to_teleport_s',
                         'sample_period_s', 'default_signal_plan', 'yellow_s', 'all_red_s',
                         'signal_control', 'signal_planning_period_s', 'cycle_model',
-                        'meter_green_s', 'left_phase_ratio', 'min_green_s'})
+                        'meter_green_s', 'left_phase_ratio', 'min_green_s',
+                        'offramp_estimate'})
     step = sim.number('step_length_s', min=0.05, max=1.0)
     period = sim.number('control_period_s', min=1)
     if abs(period / step - round(period / step)) > 1e-9:
@@ -279,6 +284,9 @@ def _read_settings(top: Section) -> SimulationSettings:
         cycle_model=sim.string('cycle_model', choices=tuple(_CYCLE_MODEL_LEFT_PHASE)),
         left_phase_ratio=sim.string('left_phase_ratio', 'paper',
                                     choices=('paper', 'per_lane')),
+        offramp_estimate=(None if sim.string('offramp_estimate', 'paper',
+                                             choices=('paper', 'west_share')) == 'paper'
+                          else 'west_share'),
         yellow_s=sim.number('yellow_s', min=0), all_red_s=sim.number('all_red_s', min=0),
         meter_green_s=sim.number('meter_green_s', min=step),
         vehicle=_read_vehicle(top.section('vehicle')),

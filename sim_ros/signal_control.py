@@ -17,8 +17,13 @@ def _mean(options: dict, key: str) -> float:
 
 
 def build_planner(spec: NetworkSpec, table: DemandTable, demand_factor: float,
-                  config: PlannerConfig) -> CorridorSignalPlanner:
-    """A planner with the table's mean turning ratios and historical (mean) demands."""
+                  config: PlannerConfig, *, offramp_west_only: bool = False
+                  ) -> CorridorSignalPlanner:
+    """A planner with the table's mean turning ratios and historical (mean) demands.
+
+    ``offramp_west_only``: the westbound estimate adds the share of the historical off-ramp
+    mean that turns west into the intersection, not the whole mean (the paper's
+    d~W = d^W + s-bar; ``simulation.offramp_estimate: west_share``, docs/SIGNALS.md)."""
     K = spec.n_intersections
     n_sec = len(spec.sections)
     ratios = mean_turning_ratios(table)
@@ -34,7 +39,8 @@ def build_planner(spec: NetworkSpec, table: DemandTable, demand_factor: float,
             total = _mean(off, 'west') + _mean(off, 'east')
             share.append(_mean(off, 'west') / total if total > 0 else 0.0)
             has_off = spec.sections[k - 1].offramp
-            sbar.append(table.offramp_mean_veh_h[k - 1] * demand_factor if has_off else 0.0)
+            mean = table.offramp_mean_veh_h[k - 1] * demand_factor if has_off else 0.0
+            sbar.append(mean * share[-1] if offramp_west_only else mean)
         else:
             west.append(sum(rows[k]['W'][m][0] for m in MOVEMENTS) * demand_factor)
             share.append(0.0)

@@ -110,3 +110,22 @@ def test_the_corridors_first_plans_are_those_docs_corridor_states(corridor_net, 
     assert (round(min(p.y_total for p in plans), 2), round(max(p.y_total for p in plans), 2)) \
         == ys
     assert (min(p.cycle_s for p in plans), max(p.cycle_s for p in plans)) == cycles
+
+
+def test_the_westbound_estimate_may_add_only_the_west_turning_off_ramp_share(corridor_net):
+    # the paper's d~W = d^W + s-bar adds the whole off-ramp mean; 25-32 % of it turns east
+    # at the corridor's terminals (docs/SIGNALS.md): simulation.offramp_estimate west_share
+    from arterial_ros.cycle_models import cycle_model_by_name
+    from arterial_ros.planner import PlannerConfig
+    from sim_ros.demand import load_demand_table
+    from sim_ros.signal_control import build_planner
+    config = PlannerConfig(cycle_model=cycle_model_by_name('paper'))
+    table = load_demand_table()
+    whole, west = ([s.estimated.westbound_veh_h for s in build_planner(
+        corridor_net.spec, table, 1.0, config, offramp_west_only=only).state]
+        for only in (False, True))
+    excess = [w - v for w, v in zip(whole, west)]
+    off = table.terminals[1]['offramp']
+    sbar = table.offramp_mean_veh_h[0]
+    assert excess[0] == pytest.approx(sbar * off['east'][0] / (off['west'][0] + off['east'][0]))
+    assert all(100 <= e <= 140 for e in excess[:6]) and excess[6] == 0.0   # no off-ramp at 7
