@@ -355,6 +355,18 @@ def test_a_calibrated_cycle_model_needs_the_left_phase_rule_it_was_fitted_with(t
         assert (settings.cycle_model, settings.left_phase_ratio) == (model, rule)
 
 
+def test_the_westbound_offramp_estimate_is_the_papers_unless_told(tmp_path):
+    data = shipped('scenarios.yaml')
+    assert load_scenarios().settings.offramp_estimate is None        # unset: the paper's
+    for given, read in (('paper', None), ('west_share', 'west_share')):
+        data['simulation']['offramp_estimate'] = given
+        assert load_scenarios(write(tmp_path, 'scenarios.yaml', data)).settings \
+            .offramp_estimate == read
+    data['simulation']['offramp_estimate'] = 'east'
+    with pytest.raises(ConfigError, match=r"simulation\.offramp_estimate"):
+        load_scenarios(write(tmp_path, 'scenarios.yaml', data))
+
+
 def test_a_file_that_is_not_utf8_names_the_file(tmp_path):
     bad = tmp_path / 'scenarios.yaml'
     bad.write_bytes(b'simulation:\n  step_length_s: 0.5 \xff\xfe\n')
