@@ -117,12 +117,14 @@ def claim_folder(out: Path, inputs: dict) -> None:
     """Record ``inputs`` in ``out/inputs.json``, or check them against the recorded ones.
 
     Raises:
-        ConfigError: The folder was made with other inputs (the message names them), holds
-            tables or runs but no ``inputs.json``, or its ``inputs.json`` is unreadable.
-            Nothing in the folder is changed then.
+        ConfigError: The folder holds tables or runs made with other inputs (the message
+            names them), or tables or runs but no ``inputs.json``, or its ``inputs.json`` is
+            unreadable.  Nothing in the folder is changed then.  An ``inputs.json`` alone (a
+            curve stopped before its first table) is replaced.
     """
     path = out / 'inputs.json'
-    if path.is_file():
+    made = any(out.glob('*/table_*.npz')) or any(out.glob('runs/*.json'))
+    if path.is_file() and made:
         try:
             saved = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
@@ -133,7 +135,7 @@ def claim_folder(out: Path, inputs: dict) -> None:
             raise ConfigError(f'{path}: this folder holds tables and runs made from other '
                               f'inputs (changed: {", ".join(changed)}); use another --out')
         return
-    if any(out.glob('*/table_*.npz')) or any(out.glob('runs/*.json')):
+    if made:        # (a curve stopped before its first table: its inputs.json is replaced)
         raise ConfigError(f'{out}: holds tables or runs but no inputs.json, so what they were '
                           'made from is unknown; use another --out')
     make_folder(out, f'--out {out}')

@@ -48,6 +48,8 @@ def test_a_curve_folder_is_refused_when_its_inputs_changed(tmp_path):
                          pretrain_scenario='training', pretrain_episodes=20,
                          train_scenario='corridor_training')
     assert 'feedback.yaml' not in paper['files']
+    (tmp_path / 'coarse').mkdir()
+    (tmp_path / 'coarse' / 'table_0.npz').write_bytes(b'')   # the curve made a table
     claim_folder(tmp_path, _inputs())                      # same inputs: a resume
     with pytest.raises(ConfigError, match=r'inputs.json: .*changed: pretrain_episodes, seed'):
         claim_folder(tmp_path, _inputs(seed=2, pretrain_episodes=40))
@@ -58,6 +60,13 @@ def test_a_curve_folder_is_refused_when_its_inputs_changed(tmp_path):
                                             pretrain_episodes=20,
                                             train_scenario='corridor_training'))
     assert (tmp_path / 'inputs.json').read_text() == recorded   # nothing was changed
+
+
+def test_a_curve_stopped_before_its_first_table_takes_new_inputs(tmp_path):
+    # only its inputs.json: nothing made from the old inputs, so a corrected command runs
+    claim_folder(tmp_path, _inputs(seed=2))
+    claim_folder(tmp_path, _inputs())
+    assert json.loads((tmp_path / 'inputs.json').read_text())['seed'] == 1
 
 
 def test_a_curve_folder_without_its_inputs_is_refused(tmp_path):
