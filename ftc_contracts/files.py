@@ -155,15 +155,19 @@ def _head(path: Path, n: int = 4096) -> bytes:
         return f.read(n)
 
 
-def _is_json(path: Path) -> bool:
+#: what :func:`json_of` gives for a file that is not JSON
+NOT_JSON = object()
+
+
+def json_of(path: Path):
+    """The JSON value of the file at ``path``, or :data:`NOT_JSON` (OSError propagates)."""
     try:
-        json.loads(path.read_text(encoding='utf-8'))
+        return json.loads(path.read_text(encoding='utf-8'))
     except (UnicodeDecodeError, ValueError):
-        return False
-    return True
+        return NOT_JSON
 
 
-JSON_FILE = FileKind('a JSON file', _is_json)
+JSON_FILE = FileKind('a JSON file', lambda p: json_of(p) is not NOT_JSON)
 #: what matplotlib's savefig writes, by the file's extension: PNG, PDF, SVG, (E)PS
 FIGURE_FILE = FileKind('a figure (PNG, PDF, SVG or PostScript)',
                        lambda p: _head(p, 8).startswith((b'\x89PNG\r\n\x1a\n', b'%PDF', b'<?xml',

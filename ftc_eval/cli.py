@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import json
 from pathlib import Path
 import shlex
 import subprocess
@@ -26,8 +25,8 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import (FileKind, check_folder, check_output_file, hold_file, json_text,
-                                 make_folder, write_text_atomic)
+from ftc_contracts.files import (FileKind, check_folder, check_output_file, hold_file, json_of,
+                                 json_text, make_folder, write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
@@ -41,13 +40,6 @@ from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, c
                       default_cache_dir, evaluate, grid)
 
 
-def _json_of(path: Path):
-    try:
-        return json.loads(path.read_text(encoding='utf-8'))
-    except (UnicodeDecodeError, ValueError):
-        return None
-
-
 #: What each file evaluate writes into --out must be, already there, to be replaced: the
 #: same file of an earlier evaluation (another file of that name is kept, and the
 #: evaluation refused before any run).
@@ -57,10 +49,10 @@ OUTPUTS = {
     'results.csv': FileKind("an evaluation's results.csv",
                             lambda p: p.read_bytes().startswith(b'scenario,controller,metric,')),
     'results.json': FileKind("an evaluation's results.json",
-                             lambda p: isinstance(j := _json_of(p), dict)
+                             lambda p: isinstance(j := json_of(p), dict)
                              and {'meta', 'results'} <= set(j)),
     'runs.json': FileKind("an evaluation's runs.json",
-                          lambda p: isinstance(_json_of(p), list)),
+                          lambda p: isinstance(json_of(p), list)),
 }
 
 

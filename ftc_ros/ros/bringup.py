@@ -188,10 +188,14 @@ def node_command(name: str, overrides: Sequence[tuple]) -> list[str]:
 
 def uses_planner(scenario: str, scenarios_file: Path | None) -> bool:
     """Whether the scenario's signals come from the planner (else fixed plans)."""
+    book, spec = _scenario_network(scenario, scenarios_file)
+    return book.settings.signal_control == 'planner' and spec.n_intersections > 0
+
+
+def _scenario_network(scenario: str, scenarios_file: Path | None):
+    """(the scenario book, the network description of ``scenario``)."""
     book = load_scenarios(scenarios_file)
-    sc = book.get(scenario)
-    return (book.settings.signal_control == 'planner'
-            and load_network_spec(sc.network, book.networks_file).n_intersections > 0)
+    return book, load_network_spec(book.get(scenario).network, book.networks_file)
 
 
 def stop(processes: Sequence[Process], grace_s: float = 15.0) -> None:
@@ -269,8 +273,7 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     if seed_problem(seed):
         raise ConfigError(f'--seed {seed_problem(seed)}')
     if o.controller != 'none':   # what the runner refuses in-process: fail-safe here
-        book = load_scenarios(scenarios_file)
-        spec = load_network_spec(book.get(scenario).network, book.networks_file)
+        book, spec = _scenario_network(scenario, scenarios_file)
         if spec.freeway is not None:
             try:
                 check_controllable(book.settings.control_period_s, book.settings.meter_green_s,
