@@ -74,14 +74,16 @@ class WorkerLost(RuntimeError):
 
 
 @contextlib.contextmanager
-def spawn_pool(workers: int, then: Callable[[], object] | None = None, **kwargs):
+def spawn_pool(workers: int, then: Callable[[], object] | None = None, *,
+               lost: str = 'a worker process died (killed, or a SUMO crash)', **kwargs):
     """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` spawned processes (one
     libsumo each), started with :func:`worker_init` (``then`` its own initialiser;
     ``kwargs`` to the executor, e.g. ``max_tasks_per_child``).  A worker that dies breaks
     the pool (``BrokenProcessPool`` from its futures: ``multiprocessing.Pool`` lost the
     task and waited for it without end).  On an error, Ctrl-C included, the tasks not yet
     started are cancelled and the pool is left without waiting for those under way (their
-    workers end with this process)."""
+    workers end with this process).  A broken pool is raised as :class:`WorkerLost`
+    (``lost`` its message) where a task's result is asked for within the pool."""
     import concurrent.futures as cf
     import multiprocessing
     before = set(multiprocessing.active_children())
@@ -89,6 +91,11 @@ def spawn_pool(workers: int, then: Callable[[], object] | None = None, **kwargs)
                                   **pool_init(then), **kwargs)
     try:
         yield pool
+    except cf.process.BrokenProcessPool:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in set(multiprocessing.active_children()) - before:
+            worker.terminate()
+        raise WorkerLost(lost) from None
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         for worker in set(multiprocessing.active_children()) - before:   # this pool's

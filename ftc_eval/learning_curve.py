@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from concurrent.futures.process import BrokenProcessPool
 import dataclasses
 import json
 from pathlib import Path
@@ -220,16 +219,12 @@ def evaluate_tables(jobs: dict[Path, tuple], workers: int) -> dict[Path, dict]:
     """Run the jobs whose record file is missing; returns record file -> record."""
     todo = {p: job for p, job in jobs.items() if not p.is_file()}
     if todo:
-        with spawn_pool(max(1, workers)) as pool:
+        with spawn_pool(max(1, workers), lost='an evaluation worker process died (killed, or '
+                        'a SUMO crash); the same command goes on from the runs written') as pool:
             futures = {pool.submit(_eval_run, job): p for p, job in todo.items()}
             for fut in futures:
                 path = futures[fut]
-                try:
-                    record = fut.result()
-                except BrokenProcessPool:   # the records written so far stay
-                    raise WorkerLost('an evaluation worker process died (killed, or a SUMO '
-                                     'crash); the same command goes on from the runs '
-                                     'written') from None
+                record = fut.result()      # a dead worker: WorkerLost, the records written stay
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_text_atomic(path, json.dumps(record, indent=1))
                 print(f'# {path.name}: TTS {record["tts_veh_h"]:.1f} veh-h, T_t '

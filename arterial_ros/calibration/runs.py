@@ -26,7 +26,7 @@ import numpy as np
 
 from arterial_ros.calibration.cohort import CohortMeasure, VehicleRecord, cohort_measure
 from arterial_ros.calibration.design import INTERSECTION, NETWORK, draw_departures
-from ftc_contracts.processes import WorkerLost, spawn_pool
+from ftc_contracts.processes import spawn_pool
 from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import BuiltNetwork, load_network
 from sim_ros.scenario import SimulationSettings, load_scenarios
@@ -193,13 +193,10 @@ def run_specs(specs: Sequence[RunSpec], workers: int,
             if progress is not None:
                 progress(res)
         return results
-    with spawn_pool(workers, worker_context) as pool:
+    with spawn_pool(workers, worker_context,
+                    lost='a calibration worker process died (killed, or a SUMO crash)') as pool:
         for fut in cf.as_completed([pool.submit(simulate, spec) for spec in specs]):
-            try:
-                res = fut.result()
-            except cf.process.BrokenProcessPool:
-                raise WorkerLost('a calibration worker process died (killed, or a SUMO '
-                                 'crash)') from None
+            res = fut.result()
             results[res.spec_key] = res
             if progress is not None:
                 progress(res)

@@ -8,14 +8,13 @@ the same order on any worker count and either backend (docs/AGENT.md, docs/SCALE
 from __future__ import annotations
 
 from collections.abc import Callable
-import concurrent.futures as cf
 import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
-from ftc_contracts.processes import WorkerLost, spawn_pool
+from ftc_contracts.processes import spawn_pool
 
 from ..backends import LOCAL, Backend, ray_tasks
 
@@ -92,14 +91,12 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
         elif workers > 1:
             # a pool whose worker dies breaks (multiprocessing.Pool lost the episode and
             # waited for it without end: a killed worker, or Ctrl-C, hung the training)
-            pool = stack.enter_context(spawn_pool(workers))
+            pool = stack.enter_context(spawn_pool(
+                workers, lost='a training worker process died (killed, or a SUMO crash): '
+                              'the batch is lost'))
 
             def run_batch(tasks):
-                try:
-                    return list(pool.map(runner, tasks))
-                except cf.process.BrokenProcessPool:
-                    raise WorkerLost('a training worker process died (killed, or a SUMO '
-                                     'crash): the batch is lost') from None
+                return list(pool.map(runner, tasks))
         else:
             def run_batch(tasks):
                 return [runner(t) for t in tasks]
