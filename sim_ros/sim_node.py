@@ -5,7 +5,8 @@
 It publishes ``/clock`` every simulation step (or every ``clock_period_s``); every control
 cycle the section and intersection state and
 ``/diagnostics``, and applies the signal plans and the checked freeway commands
-(:func:`ftc_contracts.ros.codec.check_commands`) it receives; at the start it publishes the
+(:func:`ftc_contracts.ros.codec.check_commands`) it receives, by the rules of
+:mod:`sim_ros.command_inbox`; at the start it publishes the
 layout and the scenario, at the end the run's metrics.  Parameter ``mode``: ``lockstep``
 (the default; the same seed gives the same run as the in-process runner) or
 ``free_running``.  Units as in the field names of :mod:`ftc_contracts.ros.interfaces`.
@@ -27,14 +28,13 @@ from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.node import (SubscriberGate, declare, publishers, run_node,
                                     spin_until_stopped, subscribe, usage)
+from sim_ros.command_inbox import CommandInbox
 from sim_ros.network import NetworkBuildError
 from sim_ros.runner import Episode, RunSetup, apply_commands
 from sim_ros.scenario import load_scenarios, realise
 from sim_ros.sumo_seam import SimulationError, seed_problem
 
 MODES = ('lockstep', 'free_running')
-#: A command received for this cycle but rejected: the cycle is answered, nothing applies.
-REJECTED = object()
 
 
 @dataclass(frozen=True)
@@ -111,26 +111,18 @@ class SimNode(Node):
         self.freeway_kmh = float(layout.freeway_speed_kmh)
         self.expect_plans = (book.settings.signal_control == 'planner'
                              and bool(layout.intersections))
-        self.applied = {s.index: codec.Actuators(self.freeway_kmh) for s in self.sections}
-        self.upstream_kmh = self.freeway_kmh
-        self.incident_lc = False
-        self.failsafe_cycles = self.rejected = self.rate_limited = self.stale = 0
-        self.rejected_plans = 0   # signal plans refused (malformed, or not for this network)
-        #: cycles that ran on the plans in force because no plan came for them
-        self.planless_cycles = 0
+        sim = self.episode.sim
+        #: the cycle's commands and plan as received and checked, the actuators in force
+        #: and the fault counters
+        self.inbox = CommandInbox(
+            self.sections, self.freeway_kmh, lambda: self.episode.time_s,
+            lambda i, cycle_s, greens: sim.check_signal_plan(
+                i, cycle_s, greens, min_green_s=sim.settings.min_green_s),
+            lockstep=c.mode == 'lockstep', logger=self.get_logger())
         #: wall time spent waiting for plans and commands, and simulating, s
         self.wait_s = self.simulate_s = 0.0
-        self.last_error = ''
-        #: the fault counters of the last /diagnostics status (WARN while they grow)
-        self._faults_reported = self._faults_before_last = (0, 0, 0, 0)
         self.finished = False
         self.result = None
-        #: the last plan applied and the last refused, (planned_at, states): re-sends of
-        #: either are neither applied again nor counted again
-        self._plan_applied: tuple | None = None
-        self._plan_refused: tuple | None = None
-        self._pending_plan = None
-        self._pending_sections = self._pending_corridor = None
         self._started = False
         self._state_msgs: list = []
 
@@ -187,7 +179,7 @@ class SimNode(Node):
 
     def _publish_state(self, sections, inters) -> None:
         self._state_msgs = [
-            (itf.SECTION_STATE, codec.section_state_rows(sections, self.applied)),
+            (itf.SECTION_STATE, codec.section_state_rows(sections, self.inbox.applied)),
             (itf.INTERSECTION_STATE, codec.intersection_rows(inters))]
         self._resend_state()
         self._publish_diagnostics()
@@ -204,163 +196,35 @@ class SimNode(Node):
         arr = DiagnosticArray()
         self._sim_stamp(arr.header.stamp)   # sim time, as every topic of the run
         st = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id='sumo')
-        faults = (self.failsafe_cycles, self.rejected, self.rejected_plans, self.planless_cycles)
-        before = self._faults_before_last if final else self._faults_reported
-        warn, st.message = health(before, faults, self.last_error)
-        if not final:
-            self._faults_before_last, self._faults_reported = self._faults_reported, faults
+        warn, st.message, counters = self.inbox.status(final)
         st.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ('time_s', self.episode.time_s), ('failsafe_cycles', self.failsafe_cycles),
-            ('rejected_commands', self.rejected), ('rate_limited', self.rate_limited),
-            ('stale_commands', self.stale), ('rejected_plans', self.rejected_plans),
-            ('cycles_without_plan', self.planless_cycles))]
+        st.values = [KeyValue(key=k, value=str(v))
+                     for k, v in [('time_s', self.episode.time_s)] + counters]
         arr.status = [st]
         self._pubs[itf.DIAGNOSTICS.name].publish(arr)
 
-    # -- receiving ----------------------------------------------------------------------
-    def _decode(self, topic: itf.Topic, msg):
-        try:
-            return topic.layout.decode(msg, topic.name)
-        except itf.InterfaceError as exc:
-            self._reject(str(exc))
-            return None
-
-    def _reject(self, error: str) -> None:
-        self.rejected += 1
-        self.last_error = error
-        self.get_logger().error(f'rejected command: {error}; the last valid commands stay')
-
-    def _current_time(self, rows, topic: itf.Topic) -> bool:
-        t = rows[0]['time_s'] if rows else math.nan
-        if abs(t - self.episode.time_s) > 1e-6:
-            self.stale += 1
-            self.get_logger().debug(f'{topic.name}: stale time_s {t} (now '
-                                    f'{self.episode.time_s})')
-            return False
-        return True
-
-    def _received(self, topic: itf.Topic, msg):
-        """The rows of a command for this cycle, REJECTED, or None (stale, or done)."""
-        if self.finished:
-            return None
-        rows = self._decode(topic, msg)
-        if rows is None:
-            return REJECTED
-        times = sorted({r['time_s'] for r in rows})
-        if len(times) > 1:   # one message answers one cycle
-            self._reject(f"{topic.name}: field 'time_s': rows of several cycles {times}")
-            return REJECTED
-        if self._current_time(rows, topic) or self.config.mode != 'lockstep':
-            return rows
-        return None
-
+    # -- receiving (the rules: sim_ros.command_inbox) ------------------------------------
     def _on_sections(self, msg) -> None:
-        rows = self._received(itf.SECTION_COMMANDS, msg)
-        if rows is not None and rows is not REJECTED and not self._passes(rows, None):
-            rows = REJECTED
-        if rows is not None and not _keeps(self._pending_sections, rows):
-            self._pending_sections = rows
+        if not self.finished:
+            self.inbox.on_sections(msg)
 
     def _on_corridor(self, msg) -> None:
-        rows = self._received(itf.CORRIDOR_COMMANDS, msg)
-        if rows is not None and rows is not REJECTED and not self._passes(None, rows[0]):
-            rows = REJECTED
-        if rows is not None and not _keeps(self._pending_corridor, rows):
-            self._pending_corridor = rows if rows is REJECTED else rows[0]
-
-    def _passes(self, section_rows, corridor) -> bool:
-        """True when one command message passes the range and layout checks on its own
-        (:func:`codec.check_half`); else it is rejected (logged, counted), so that a
-        command out of range after a valid one of the cycle does not replace it, as a
-        malformed one does not."""
-        try:
-            codec.check_half(section_rows, corridor, self.sections, self.applied,
-                             self.freeway_kmh, self.upstream_kmh)
-        except itf.InterfaceError as exc:
-            self._reject(str(exc))
-            return False
-        return True
+        if not self.finished:
+            self.inbox.on_corridor(msg)
 
     def _on_plan(self, msg) -> None:
-        if self.finished:
-            return
-        try:
-            rows = itf.SIGNAL_PLAN.layout.decode(msg, itf.SIGNAL_PLAN.name)
-            t, planned_at, states = codec.signal_states_from_rows(rows)
-        except itf.InterfaceError as exc:
-            self.last_error = str(exc)
-            self.rejected_plans += 1
-            self.get_logger().error(f'rejected signal plan: {exc}')
-            return
-        if self.config.mode == 'lockstep' and abs(t - self.episode.time_s) > 1e-6:
-            return
-        plan = (planned_at, states)
-        if plan not in (self._plan_applied, self._plan_refused) and not self._plan_passes(plan):
-            self._plan_refused = plan       # counted once: its re-sends are not checked again
-        if plan == self._plan_refused:      # a plan came for the cycle: those in force stay,
-            if self._pending_plan is None:  # and a valid one of the cycle is kept
-                self._pending_plan = REJECTED
-            return
-        self._pending_plan = plan
-
-    def _plan_passes(self, plan) -> bool:
-        """True when every intersection's plan of a plan message passes the simulator's
-        checks; else the message is refused whole (logged, counted), on arrival, so that a
-        bad plan after a valid one of the cycle does not replace it."""
-        sim = self.episode.sim
-        try:
-            for st in plan[1]:
-                sim.check_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s),
-                                      min_green_s=sim.settings.min_green_s)
-        except ValueError as exc:
-            self.last_error = f'{itf.SIGNAL_PLAN.name}: {exc}'
-            self.rejected_plans += 1
-            self.get_logger().error(f'signal plan not applied: {self.last_error}; the '
-                                    'plans in force stay')
-            return False
-        return True
+        if not self.finished:
+            self.inbox.on_plan(msg)
 
     # -- applying -----------------------------------------------------------------------
     def _apply_plan(self) -> None:
-        plan, self._pending_plan = self._pending_plan, None
-        if plan is None or plan is REJECTED or plan == self._plan_applied:   # or a re-send
-            return
-        self._plan_applied = plan
-        for st in plan[1]:
+        for st in self.inbox.take_plan() or ():
             self.episode.sim.set_signal_plan(st.index, st.plan.cycle_s, list(st.plan.greens_s))
 
-    def _apply_checked(self, checked: codec.CheckedCommands) -> None:
-        apply_commands(self.episode.sim, checked.commands)
-        self.applied = dict(checked.applied)
-        self.upstream_kmh = checked.upstream_kmh
-        self.incident_lc = checked.incident_lc_advice
-        for note in checked.notes:
-            self.rate_limited += 1
-            self.get_logger().warn(note)
-
     def _apply_commands(self, failsafe: bool) -> None:
-        secs, corr = self._pending_sections, self._pending_corridor
-        self._pending_sections = self._pending_corridor = None
-        if failsafe:
-            self.failsafe_cycles += 1
-            missing = [t.name for t, got in ((itf.SECTION_COMMANDS, secs),
-                                             (itf.CORRIDOR_COMMANDS, corr)) if got is None]
-            self.last_error = (f'no {" and no ".join(missing)} for t = '
-                               f'{self.episode.time_s:g} s (a cycle needs both): fail-safe')
-            self.get_logger().warn(self.last_error)
-            self._apply_checked(codec.failsafe_commands(
-                self.sections, self.applied, self.freeway_kmh, self.upstream_kmh))
-            return
-        if secs is None or corr is None or REJECTED in (secs, corr):
-            return  # a rejected command: keep the last valid ones
-        try:
-            checked = codec.check_commands(secs, corr, self.sections, self.applied,
-                                           self.freeway_kmh, self.upstream_kmh)
-        except itf.InterfaceError as exc:
-            self._reject(str(exc))
-            return
-        self._apply_checked(checked)
+        checked = self.inbox.take_commands(failsafe)
+        if checked is not None:
+            apply_commands(self.episode.sim, checked.commands)
 
     # -- stepping -----------------------------------------------------------------------
     def _step(self) -> None:
@@ -378,7 +242,8 @@ class SimNode(Node):
 
     def _finish(self) -> None:
         self.result = self.episode.result('ros')
-        row = codec.metrics_row(self.result.metrics, self.failsafe_cycles, self.rejected)
+        row = codec.metrics_row(self.result.metrics, self.inbox.failsafe_cycles,
+                                self.inbox.rejected)
         self._publish_rows(itf.METRICS, [row])
         self._publish_diagnostics(final=True)
         if self.config.result_file:
@@ -387,8 +252,8 @@ class SimNode(Node):
                        wall_simulating_s=self.simulate_s, wall_waiting_s=self.wait_s,
                        density_series={str(k): v for k, v in
                                        self.result.metrics.density_series.items()})
-            out['rejected_plans'] = self.rejected_plans
-            out['cycles_without_plan'] = self.planless_cycles
+            out['rejected_plans'] = self.inbox.rejected_plans
+            out['cycles_without_plan'] = self.inbox.planless_cycles
             try:
                 write_text_atomic(Path(self.config.result_file), json_text(out))
             except OSError as exc:   # the metrics are on /ftc/metrics and in the log below
@@ -396,7 +261,7 @@ class SimNode(Node):
                                         f'{self.config.result_file} ({exc})')
         self.get_logger().info(
             f'done: {codec.metrics_line(codec.metrics_from_row(row))}'
-            + f', {self.planless_cycles} cycles without a signal plan; wall '
+            + f', {self.inbox.planless_cycles} cycles without a signal plan; wall '
               f'{self.simulate_s:.1f} s simulating, {self.wait_s:.1f} s waiting')
         self.episode.close()
         self.finished = True
@@ -411,7 +276,7 @@ class SimNode(Node):
         if first:
             if not self._listeners.is_open():
                 return
-            if self.expect_plans and self._pending_plan is None and not late:
+            if self.expect_plans and not self.inbox.has_plan() and not late:
                 return
             if late:
                 self.get_logger().warn('startup timeout: starting without everything ready')
@@ -420,16 +285,14 @@ class SimNode(Node):
             self._apply_plan()
             self._step()
             return
-        have_plan = not self.expect_plans or self._pending_plan is not None
-        have_cmds = self._pending_sections is not None and self._pending_corridor is not None
+        have_plan = not self.expect_plans or self.inbox.has_plan()
+        have_cmds = self.inbox.has_commands()
         if not (have_plan and have_cmds) and not late:
             if now - self._last_send > self.config.resend_period_s:
                 self._resend_state()
             return
         if not have_plan:
-            self.planless_cycles += 1
-            self.get_logger().warn(f'no signal plan for t = {self.episode.time_s:g} s: '
-                                   'the plans in force stay')
+            self.inbox.no_plan()
         self._apply_plan()
         self._apply_commands(failsafe=not have_cmds)
         self._step()
@@ -441,7 +304,7 @@ class SimNode(Node):
             self.get_logger().info('running')
         self._started = True
         self._apply_plan()
-        if self._pending_sections is not None and self._pending_corridor is not None:
+        if self.inbox.has_commands():
             self._apply_commands(failsafe=False)
         self._step()
 
@@ -449,23 +312,6 @@ class SimNode(Node):
         if not self.finished:
             self.episode.close()
         return super().destroy_node()
-
-
-def health(before: tuple[int, ...], now: tuple[int, ...], last_error: str) -> tuple[bool, str]:
-    """(warn, message) of the simulator's /diagnostics status, from its fault counters
-    (fail-safe cycles, rejected commands, rejected plans, cycles without a plan) at the last
-    status and now: WARN with the last error while a counter grew since the last status
-    (the cycle in which it happened), OK again once a cycle passes without a fault, its
-    message then naming the last error the counters keep."""
-    if now != before:
-        return True, last_error or 'running'
-    return False, f'running (last fault: {last_error})' if last_error else 'running'
-
-
-def _keeps(pending, received) -> bool:
-    """True when a valid command already received for this cycle stays: a malformed one
-    (REJECTED) that comes after it does not replace it."""
-    return received is REJECTED and pending is not None and pending is not REJECTED
 
 
 def check_clock_period(clock_period_s: float, step_length_s: float) -> None:

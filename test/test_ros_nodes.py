@@ -100,7 +100,7 @@ def test_lockstep_gives_the_in_process_run_and_records_a_readable_sqlite3_bag(
              sim_node(context, wait_for_subscribers=3)]
     sim = nodes[-1]
     run_to_end(context, nodes, sim)
-    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.inbox.failsafe_cycles == 0 and sim.inbox.rejected == 0
     assert sim.result.metrics == in_process.metrics       # bit for bit, densities included
     assert [[r.speed_limit_kmh for r in c] for c in sim.result.section_log] == \
         [[r.speed_limit_kmh for r in c] for c in in_process.section_log]
@@ -173,7 +173,7 @@ def test_lockstep_with_an_exploring_agent_gives_its_in_process_run_every_actuato
              sim_node(context, wait_for_subscribers=2)]
     sim = nodes[-1]
     run_to_end(context, nodes, sim)
-    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.inbox.failsafe_cycles == 0 and sim.inbox.rejected == 0
     assert sim.result.metrics == alone.metrics           # bit for bit
     assert [[r.speed_limit_kmh for r in c] for c in sim.result.section_log] == \
         [[r.speed_limit_kmh for r in c] for c in alone.section_log]
@@ -244,19 +244,10 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
     # cycle 1 runs before any command; then 90; NaN, 130 and two rows are rejected (90
     # stays); 60 is cut to 80 by the +-10 km/h rule; 80 holds
     assert limits[:7] == [100.0, 90.0, 90.0, 90.0, 90.0, 80.0, 80.0]
-    assert sim.rejected == 3 and sim.rate_limited == 1 and sim.failsafe_cycles == 0
+    assert sim.inbox.rejected == 3 and sim.inbox.rate_limited == 1 and sim.inbox.failsafe_cycles == 0
     # the last rejected message is the one with two rows for the layout's one section
-    assert sim.last_error == ("ftc/commands/sections field 'section': sections [1, 2] do not "
+    assert sim.inbox.last_error == ("ftc/commands/sections field 'section': sections [1, 2] do not "
                               "match the layout's [1]")
-
-
-def test_diagnostics_warn_for_the_cycle_of_a_fault_and_clear_after_one_without():
-    from sim_ros.sim_node import health
-    assert health((0, 0, 0, 0), (0, 0, 0, 0), '') == (False, 'running')
-    assert health((0, 0, 0, 0), (0, 1, 0, 0), 'bad command') == (True, 'bad command')
-    assert health((0, 1, 0, 0), (0, 1, 0, 0), 'bad command') == (
-        False, 'running (last fault: bad command)')
-    assert health((0, 1, 0, 0), (1, 1, 0, 0), 'no command') == (True, 'no command')
 
 
 def feed_planner(planner, t: float) -> float:
@@ -334,32 +325,32 @@ def test_a_bad_signal_plan_is_refused_whole_and_the_plans_in_force_stay(context,
     sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(make(rows)))
     sim._apply_plan()
     sim.episode.sim.advance()
-    assert sim.rejected_plans == 1 and says in sim.last_error
+    assert sim.inbox.rejected_plans == 1 and says in sim.inbox.last_error
     assert sim.episode.sim.signal_program(1) == before
     now = sim.episode.time_s   # the plans of this cycle, as the planner re-sends them
 
     def sent(planned_at, bad):
         fresh = [dict(r, planned_at_s=planned_at, time_s=now) for r in planner._last_rows]
         sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(make(fresh) if bad else fresh))
-        assert sim._pending_plan is not None
+        assert sim.inbox.has_plan()
         sim._apply_plan()
     sent(5.0, bad=True)                                     # the bad plan re-sent
-    assert sim.rejected_plans == 1                          # refused once, not every cycle
+    assert sim.inbox.rejected_plans == 1                    # refused once, not every cycle
     # a bad plan under the planned_at of one already applied is checked all the same (it
     # was dropped unchecked, uncounted)
     sent(0.0, bad=False)
-    assert sim.rejected_plans == 1
+    assert sim.inbox.rejected_plans == 1
     sent(0.0, bad=True)
-    assert sim.rejected_plans == 2 and says in sim.last_error
+    assert sim.inbox.rejected_plans == 2 and says in sim.inbox.last_error
     # a bad plan after a valid new one of the same cycle (another publisher's) is refused
     # on arrival and the valid one applied (it took the valid one's place, unchecked)
     fresh = [dict(r, planned_at_s=7.0, time_s=now) for r in planner._last_rows]
     sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(fresh))
     sim._on_plan(itf.SIGNAL_PLAN.layout.to_msg(make([dict(r, planned_at_s=8.0)
                                                      for r in fresh])))
-    assert sim.rejected_plans == 3
+    assert sim.inbox.rejected_plans == 3
     sim._apply_plan()
-    assert sim._plan_applied[0] == 7.0
+    assert sim.inbox._plan_applied[0] == 7.0
     for n in (planner, sim):
         n.destroy_node()
 
@@ -380,39 +371,6 @@ def test_the_agent_ignores_a_plan_without_the_intersections_beside_its_sections(
     for n in (planner, agent):
         n.destroy_node()
 
-def test_a_malformed_command_after_a_valid_one_of_the_cycle_does_not_replace_it(context):
-    # a second publisher's broken message is rejected and counted; the valid command that
-    # came first for the cycle is the one that applies
-    sim = sim_node(context)
-    t = sim.episode.time_s
-    rows = [dict(section=1.0, time_s=t, speed_limit_kmh=90.0, ramp_red_s=0.0, lc_advice=0.0)]
-    valid = itf.SECTION_COMMANDS.layout.to_msg(rows)
-    broken = itf.SECTION_COMMANDS.layout.to_msg(rows)
-    broken.data = list(broken.data)[:-1]                     # one value short
-    sim._on_sections(valid)
-    sim._on_sections(broken)
-    assert sim.rejected == 1
-    assert sim._pending_sections[0]['speed_limit_kmh'] == 90.0
-    # nor does one that decodes but is out of range (it did: the check came at the cycle's
-    # end, and the valid command was lost), for either topic
-    sim._on_sections(itf.SECTION_COMMANDS.layout.to_msg([dict(rows[0], speed_limit_kmh=200.0)]))
-    assert sim.rejected == 2 and "'speed_limit_kmh'" in sim.last_error
-    assert sim._pending_sections[0]['speed_limit_kmh'] == 90.0
-    corridor = dict(time_s=t, upstream_speed_limit_kmh=100.0, upstream_zone_length_m=0.0,
-                    incident_lc_advice=0.0)
-    sim._on_corridor(itf.CORRIDOR_COMMANDS.layout.to_msg([corridor]))
-    sim._on_corridor(itf.CORRIDOR_COMMANDS.layout.to_msg(
-        [dict(corridor, upstream_speed_limit_kmh=20.0)]))
-    assert sim.rejected == 3 and sim._pending_corridor == corridor
-    # rows of two cycles in one message: rejected, naming the field
-    mixed = itf.SECTION_COMMANDS.layout.to_msg(rows + [dict(rows[0], section=2.0,
-                                                            time_s=t - 30.0)])
-    sim._pending_sections = None
-    sim._on_sections(mixed)
-    assert sim.rejected == 4 and "field 'time_s': rows of several cycles" in sim.last_error
-    sim.destroy_node()
-
-
 def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
     sim = sim_node(context, command_timeout_s=0.05, startup_timeout_s=2.0)
     nodes = [planner_node(context), sim]
@@ -420,7 +378,7 @@ def test_without_an_agent_the_simulator_runs_on_fail_safe(context):
     spin_until(ex, lambda: sim.finished)
     for n in nodes:
         n.destroy_node()
-    assert sim.failsafe_cycles == 19                 # every cycle after the first
+    assert sim.inbox.failsafe_cycles == 19                 # every cycle after the first
     assert sim.result.metrics.vehicles > 0
     assert all(c[0].speed_limit_kmh == 100.0 for c in sim.result.section_log)
 
@@ -441,7 +399,7 @@ def test_a_run_whose_planner_refused_it_counts_its_cycles_without_a_plan(context
     assert other.refused_runs == 1
     # every cycle after the first; the agent waits for the plan (sync_signal_plan), so its
     # commands do not come either
-    assert sim.planless_cycles == 19 and sim.failsafe_cycles == 19
+    assert sim.inbox.planless_cycles == 19 and sim.inbox.failsafe_cycles == 19
 
 
 def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
@@ -458,19 +416,19 @@ def test_a_killed_agent_leaves_the_simulator_on_fail_safe_and_a_restart_resumes(
     ex.remove_node(agent)
     Node.destroy_node(agent)           # killed: no save at shutdown,
     agent._save_lock.close()           # and its process's files closed, its lock with them
-    spin_until(ex, lambda: sim.failsafe_cycles >= 1)
+    spin_until(ex, lambda: sim.inbox.failsafe_cycles >= 1)
     restarted = agent_node(context, learning=True, save_path=str(save))
     table = restarted.controller.agent.table
     assert len(table) == len(saved) > 0
     state = next(iter(saved.states()))
     assert np.array_equal(table.visits(state), saved.visits(state))
     ex.add_node(restarted)
-    failsafe_at_restart = sim.failsafe_cycles
+    failsafe_at_restart = sim.inbox.failsafe_cycles
     spin_until(ex, lambda: sim.finished)
     for n in (planner, restarted, sim):
         n.destroy_node()
     assert restarted.cycles > 0
-    assert sim.failsafe_cycles <= failsafe_at_restart + 1
+    assert sim.inbox.failsafe_cycles <= failsafe_at_restart + 1
 
 
 @pytest.mark.slow
@@ -914,7 +872,7 @@ def hosted_run(context, **agent):
     spin_until(ex, lambda: sim.finished)
     for n in nodes:
         n.destroy_node()
-    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.inbox.failsafe_cycles == 0 and sim.inbox.rejected == 0
     return sim.result.metrics
 
 
@@ -945,7 +903,7 @@ def test_free_running_mode_runs_on_with_the_commands_that_arrived(context):
     # 0.3 s a cycle the agent answers most of them even on a loaded machine (at 600x, with
     # an evaluation running on both cores, it once answered only 9).
     assert wall >= 6.0
-    assert sim.failsafe_cycles == 0 and sim.rejected == 0
+    assert sim.inbox.failsafe_cycles == 0 and sim.inbox.rejected == 0
     assert sim.result.metrics.vehicles > 0 and nodes[1].cycles >= 10
 
 
@@ -1009,7 +967,7 @@ def test_a_bring_up_in_a_namespace_runs_and_records_under_it(context, in_process
     sim = SimNode(context=context, parameter_overrides=params(
         scenario=SCENARIO, seed=SEED, wait_for_subscribers=3), **ns)
     run_to_end(context, [recorder, planner, agent, sim], sim)
-    assert sim.failsafe_cycles == 0 and sim.result.metrics == in_process.metrics
+    assert sim.inbox.failsafe_cycles == 0 and sim.result.metrics == in_process.metrics
     with AnyReader([bag]) as reader:
         names = {c.topic for c in reader.connections}
     assert '/run_a/ftc/sections/state' in names and '/clock' in names
