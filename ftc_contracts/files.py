@@ -54,11 +54,12 @@ def check_folder(folder: Path, what: str) -> None:
         raise ConfigError(f'{what} cannot be made ({parent} is not writable)')
 
 
-def hold_file(path: Path, what: str, others: str = 'another run', lock: Path | None = None):
+def hold_file(path: Path, what: str, others: str = 'another run', *, folder: bool = False):
     """Hold the file ``path`` for this process while it writes it: an exclusive lock on
-    ``<path>.lock`` beside it, or on ``lock`` (made, with its folder, if need be; a folder's
-    lock beside it, so that holding it makes no folder).  The lock goes when the returned
-    open file is closed, or the process ends (a killed one included).
+    ``<path>.lock`` beside it, or on ``.<name>.lock`` beside it for a ``folder`` (so that
+    holding it makes no folder; the folder it lies in is made if need be).  The lock goes when the returned open file is closed, or the process ends (a killed one
+    included).  The lock is named after the path resolved (symlinks followed, ``.`` and
+    ``..`` taken), so two spellings of one file or folder meet the same lock.
 
     Raises:
         ConfigError: ``'<what>: <path> cannot be written (...)'``, or ``'<what>: <path> is
@@ -66,7 +67,11 @@ def hold_file(path: Path, what: str, others: str = 'another run', lock: Path | N
             other.
     """
     path = Path(path)
-    lock_path = Path(lock) if lock is not None else path.with_name(path.name + '.lock')
+    real = path.resolve()
+    if folder:
+        lock_path = real.parent / f'.{real.name}.lock'
+    else:
+        lock_path = real.with_name(real.name + '.lock')
     try:
         lock_path.parent.mkdir(parents=True, exist_ok=True)
         held = open(lock_path, 'a')

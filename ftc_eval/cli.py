@@ -196,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # two evaluations into one folder would mix their tables and remove each other's
         # figures: the folder is held for the whole evaluation (a hidden lock beside it)
         out_lock = hold_file(args.out, '--out', 'another evaluate',  # noqa: F841 - held
-                             lock=args.out.parent / f'.{args.out.name}.lock')
+                             folder=True)
     except ConfigError as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2

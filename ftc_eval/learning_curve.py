@@ -343,7 +343,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       'the table)', file=sys.stderr)
         # two curves in one folder would train and evaluate over each other's tables
         curve_lock = hold_file(args.out, '--out', 'another learning_curve',  # noqa: F841
-                               lock=args.out.parent / f'.{args.out.name}.lock')
+                               folder=True)
         claim_folder(args.out, curve_inputs(
             args.config, args.scenarios_file, seed=args.seed,
             pretrain_scenario=args.pretrain_scenario,
@@ -384,8 +384,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 points.append(CurvePoint(pr, b, sc, tuple(seeds), tts, tt, states))
     table = curve_markdown(points)
     print(table)
-    (args.out / 'curve.md').write_text(table + '\n')
-    (args.out / 'curve.json').write_text(json.dumps([dataclasses.asdict(p) for p in points],
-                                                    indent=1))
+    write_text_atomic(args.out / 'curve.md', table + '\n')
+    write_text_atomic(args.out / 'curve.json', json.dumps(
+        [dataclasses.asdict(p) for p in points], indent=1))
     print(f'# figure: {plot_curve(points, args.out / "curve.png")}', file=sys.stderr)
     return 0

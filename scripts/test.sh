@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_env.sh
-# Isolate DDS for the ROS tests: localhost only, a domain id of this run's own.
+# Isolate DDS for the ROS tests: localhost only; test/conftest.py claims domain ids of
+# this run's own (unless ROS_DOMAIN_ID is set).
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 38) + 10 ))}
 exec .venv/bin/python -m pytest -q "$@"

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from ftc_contracts.ros.domains import first_free
 from sim_ros.network import NetworkBuildError, find_binary, load_network
 from sim_ros.scenario import IncidentSpec, load_scenarios, realise
 from sim_ros.sumo_seam import sumo_available
@@ -32,11 +33,21 @@ def _sumo_ready() -> bool:
 
 SUMO_READY = _sumo_ready()
 
-# DDS isolation for the ROS node tests when pytest is run directly (scripts/test.sh sets
-# both): localhost only, and a domain of this test run's own, 10-47 as scripts/test.sh
-# gives (48-49 for the tests that take the next ones; bring-up's own are 50-101).
+# DDS isolation for the ROS node tests: localhost only, and domains of this test session's
+# own. Without ROS_DOMAIN_ID in the environment the session claims the first free block of
+# three ids in 10-45 (ROS_DOMAIN_ID the first; the tests that need more take the next
+# two), held until the session ends, so two sessions at once never share one; bring-up's
+# own are 50-101 (ftc_contracts.ros.domains).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 38))
+TEST_DOMAIN_BLOCKS = range(10, 46, 3)
+_SESSION_DOMAINS = None
+if 'ROS_DOMAIN_ID' not in os.environ:
+    _SESSION_DOMAINS = first_free(TEST_DOMAIN_BLOCKS, kind='tests')
+    if _SESSION_DOMAINS is None:
+        raise RuntimeError(f'every block of ROS domain ids {TEST_DOMAIN_BLOCKS.start}-'
+                           f'{TEST_DOMAIN_BLOCKS.stop - 1} is held by another test session; '
+                           'set ROS_DOMAIN_ID')
+    os.environ['ROS_DOMAIN_ID'] = str(_SESSION_DOMAINS.domain)
 
 
 def pytest_runtest_setup(item):

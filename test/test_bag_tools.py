@@ -59,6 +59,26 @@ def test_a_bag_written_here_is_read_back(tmp_path):
     assert [s.index for s in run.sections] == [1] and not run.bad_messages
 
 
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_bag_folder_made_by_another_recorder_meanwhile_is_refused_not_a_traceback(
+        tmp_path, storage):
+    # two recorders given one bag_path: the second met the folder after its own check
+    from ftc_contracts.config import ConfigError
+    from ftc_ros.ros.recorder_node import open_writer
+
+    class Meanwhile(type(Path())):
+        def exists(self, **kw):       # the check ran before the other recorder made it
+            return False
+    first = open_writer(tmp_path / 'bag', storage)
+    try:
+        with pytest.raises(ConfigError, match="'bag_path': .* exists; a bag is never "
+                                              'overwritten'):
+            open_writer(Meanwhile(tmp_path / 'bag'), storage)
+    finally:
+        first.close()
+    assert [p.name for p in (tmp_path / 'bag').iterdir()] != []   # the first bag stands
+
+
 def test_a_bag_of_two_runs_is_refused_naming_them(tmp_path):
     # one recorder across two runs: the second run's cycles overwrote the first's
     bag = write_bag(tmp_path / 'bag', scenario_seeds=(1, 2))

@@ -534,10 +534,12 @@ def test_a_calibrated_cycle_model_is_part_of_the_run_key_and_checked_after_each_
 
 def test_a_second_evaluation_into_the_same_folder_is_refused(tmp_path, capsys):
     # the default --out is ./evaluation: two evaluations from one folder mixed their tables
-    # and removed each other's figures
+    # and removed each other's figures; the folder held through another spelling (a
+    # symlink) is the same folder
     from ftc_contracts.files import hold_file
     out = tmp_path / 'evaluation'
-    with hold_file(out, '--out', 'another evaluate', lock=tmp_path / '.evaluation.lock'):
+    (tmp_path / 'same').symlink_to(out)
+    with hold_file(tmp_path / 'same', '--out', 'another evaluate', folder=True):
         assert main(['--scenario', 'smoke', '--controller', 'none', '--seeds', '1', '--out',
                      str(out), '--cache-dir', str(tmp_path / 'c'), '--no-progress']) == 2
     assert f'--out: {out} is held by another evaluate' in capsys.readouterr().err

@@ -80,3 +80,22 @@ def test_a_pool_left_on_an_error_does_not_wait_for_the_tasks_under_way():
     while multiprocessing.active_children() and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not multiprocessing.active_children()          # the sleeping worker is gone
+
+
+@pytest.mark.parametrize('folder', [False, True])
+def test_a_held_file_or_folder_is_held_under_every_spelling_of_its_path(tmp_path, folder,
+                                                                        monkeypatch):
+    # two evaluations into one folder, one through a symlink, took two locks and mixed
+    from ftc_contracts.config import ConfigError
+    from ftc_contracts.files import hold_file
+    target = tmp_path / 'out'
+    (tmp_path / 'link').symlink_to(target)
+    (tmp_path / 'sub').mkdir()
+    monkeypatch.chdir(tmp_path / 'sub')
+    with hold_file(target, '--out', 'another evaluate', folder=folder):
+        for spelling in (tmp_path / 'link', tmp_path / 'sub' / '..' / 'out', '../out'):
+            with pytest.raises(ConfigError, match='is held by another evaluate'):
+                hold_file(spelling, '--out', 'another evaluate', folder=folder)
+    with hold_file(tmp_path / 'link', '--out', folder=folder):      # released: free again
+        pass
+    assert not target.exists()                          # holding made neither file nor folder

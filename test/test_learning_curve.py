@@ -91,7 +91,7 @@ def test_a_curve_folder_that_another_curve_holds_is_refused(tmp_path, capsys):
     from ftc_contracts.files import hold_file
     from ftc_eval.learning_curve import main
     out = tmp_path / 'curve'
-    with hold_file(out, '--out', 'another learning_curve', lock=tmp_path / '.curve.lock'):
+    with hold_file(out, '--out', 'another learning_curve', folder=True):
         assert main(['--out', str(out), '--budgets', '0', '--no-progress']) == 2
     assert f'--out: {out} is held by another learning_curve' in capsys.readouterr().err
     assert not out.exists()

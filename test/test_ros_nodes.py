@@ -755,15 +755,16 @@ def test_a_bring_up_on_a_domain_or_log_folder_that_another_holds_is_refused(tmp_
     from ftc_contracts.config import ConfigError
     from ftc_contracts.files import hold_file
     from ftc_ros.ros.bringup import DOMAIN_IDS, BringupOptions, bring_up, run_domain
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_IDS.start))
+    monkeypatch.delenv('ROS_DOMAIN_ID')
     with run_domain() as held:                       # as another bring-up holds it
-        assert held == str(DOMAIN_IDS.start)
-        with pytest.raises(ConfigError, match=f'ROS_DOMAIN_ID={held} is held by another '
-                                              'bring-up'):
+        assert held.domain in DOMAIN_IDS
+        monkeypatch.setenv('ROS_DOMAIN_ID', str(held.domain))
+        with pytest.raises(ConfigError, match=f'ROS_DOMAIN_ID={held.domain} is held by '
+                                              'another bring-up'):
             bring_up(SCENARIO, SEED, BringupOptions(controller='none'))
         monkeypatch.delenv('ROS_DOMAIN_ID')
         with run_domain() as other:                  # without one, a free domain
-            assert int(other) in DOMAIN_IDS and other != held
+            assert other.domain in DOMAIN_IDS and other.domain != held.domain
     logs = tmp_path / 'logs'
     logs.mkdir()
     (logs / 'result.json').write_text('{"an earlier run": 1}')
@@ -1007,7 +1008,6 @@ def test_bringup_stopped_by_a_signal_leaves_no_node_running_and_a_readable_bag(t
     """SIGTERM (timeout, CI, systemd) stops the nodes as Ctrl-C does; SIGKILL of bring-up
     itself leaves each node its parent-death SIGINT, so no node outlives it to join a
     later run in the same domain, and the recorder still closes its bag."""
-    import os
     import signal
     import subprocess
     import sys

@@ -34,7 +34,6 @@ import argparse
 from collections.abc import Mapping, Sequence
 import dataclasses
 from dataclasses import dataclass
-import json
 from pathlib import Path
 import shutil
 import sys
@@ -46,6 +45,7 @@ from arterial_ros.calibration.design import (EFFECTIVE_GREEN_EXTRA_S, INTERSECTI
                                              draw_departures)
 from arterial_ros.calibration.runs import TIME_TO_TELEPORT_S, write_vehicles
 from ftc_contracts.config import ConfigError
+from ftc_contracts.files import JSON_FILE, check_output_file, json_text, write_text_atomic
 from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import load_network
 from sim_ros.scenario import SimulationSettings, load_scenarios
@@ -307,6 +307,8 @@ def main(argv: list[str] | None = None) -> int:
         if seed_problem(seed):
             parser.error(f'--seeds {seed_problem(seed)}')
     try:
+        if args.json is not None:   # its place first, so that nothing is run for nothing
+            check_output_file(args.json, f'--json {args.json}', JSON_FILE)
         settings = load_scenarios(args.scenarios_file).settings \
             if args.scenarios_file is not None else load_scenarios().settings
         out = {}
@@ -327,7 +329,11 @@ def main(argv: list[str] | None = None) -> int:
     print('Webster C0 = (1.5 L + 5) / (1 - Y), s: '
           + ', '.join(f'Y {y:g}: {webster_cycle_s(mean_lost, y):.0f}' for y in WEBSTER_Y))
     if args.json is not None:
-        args.json.write_text(json.dumps(out, indent=1) + '\n')
+        try:
+            write_text_atomic(args.json, json_text(out))
+        except OSError as exc:     # the measures are printed above
+            print(f'measure_discharge: --json {args.json}: {exc}', file=sys.stderr)
+            return 1
         print(f'wrote {args.json}')
     return 0
 

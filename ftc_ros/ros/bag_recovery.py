@@ -248,7 +248,7 @@ def recover_bag(bag, out) -> Recovered:
         RecoveryError: ``bag`` is not an MCAP rosbag2 bag, ``out`` exists, or nothing
             (no complete message) can be recovered.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
     from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types_from_msg
 
     source, out = mcap_file_of(Path(bag)), Path(out)
@@ -278,9 +278,11 @@ def recover_bag(bag, out) -> Recovered:
             raise RecoveryError(f'{source}: topic {ch.topic}: message type {ch.msgtype} is '
                                 f'not a Jazzy type and its definition does not parse '
                                 f'({type(exc).__name__}: {exc})') from None
-    writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
-    try:
+    try:   # rosbags refuses a folder made since the check above (another run's)
+        writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
         writer.open()
+    except WriterError:
+        raise RecoveryError(f'--out {out}: exists; a bag is never overwritten') from None
     except OSError as exc:
         raise RecoveryError(f'--out {out}: cannot be made ({exc})') from None
     counts: Counter = Counter()

@@ -20,7 +20,6 @@ import argparse
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-import fcntl
 import json
 import math
 import os
@@ -39,6 +38,7 @@ from ftc_contracts.files import hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.domains import DomainClaim, claim_domain, first_free
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS, add_config_arguments, shipped_constants, with_configs
 from sim_ros.network import load_network_spec
@@ -53,27 +53,16 @@ NODES = {name: (n.module.removesuffix('.py').replace('/', '.'),
 #: The ROS domain ids bring-up gives its runs when the environment sets none: each run the
 #: first one no other run on this machine holds. All lie below 102, whose DDS ports stay
 #: below Linux's ephemeral port range (docs.ros.org, "The ROS_DOMAIN_ID"); 0-9 are left
-#: to the user's own ROS graph, and scripts/test.sh gives the tests 10-47.
+#: to the user's own ROS graph, and the tests claim theirs in 10-45 (test/conftest.py).
 DOMAIN_IDS = range(50, 102)
 
 
-def _domain_lock(domain: int):
-    """The lock of ``domain`` for this process (a file in the temporary folder), or None
-    when another bring-up on this machine holds it."""
-    lock = open(Path(tempfile.gettempdir()) / f'ftc-ros-domain-{domain}.lock', 'w')
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        lock.close()
-        return None
-    return lock
-
-
 @contextmanager
-def run_domain() -> Iterator[str]:
-    """The ROS domain of a run, held by this run until the end: ``ROS_DOMAIN_ID`` when the
-    environment sets it, else the first id of :data:`DOMAIN_IDS` that no other bring-up
-    holds.
+def run_domain() -> Iterator[DomainClaim]:
+    """The ROS domain of a run, claimed by this run until the end
+    (:mod:`ftc_contracts.ros.domains`: the claim reaches as far as localhost discovery):
+    ``ROS_DOMAIN_ID`` when the environment sets it, else the first id of
+    :data:`DOMAIN_IDS` that no other bring-up holds.
 
     Raises:
         ConfigError: ``ROS_DOMAIN_ID`` is not an id, or another bring-up on this machine
@@ -86,25 +75,19 @@ def run_domain() -> Iterator[str]:
             domain = int(given)
         except ValueError:
             raise ConfigError(f'ROS_DOMAIN_ID={given!r} is not a ROS domain id') from None
-        lock = _domain_lock(domain)
-        if lock is None:
+        claim = claim_domain(domain)
+        if claim is None:
             raise ConfigError(f'ROS_DOMAIN_ID={domain} is held by another bring-up on this '
                               'machine (the two runs would hear each other); unset it, and '
                               'bring-up takes a free domain, or give another')
-        candidates = [(domain, lock)]
     else:
-        candidates = ((d, _domain_lock(d)) for d in DOMAIN_IDS)
-    for domain, lock in candidates:
-        if lock is None:
-            continue
-        try:
-            yield str(domain)
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-            lock.close()
-        return
-    raise RuntimeError(f'every ROS domain id {DOMAIN_IDS.start}-{DOMAIN_IDS.stop - 1} is '
-                       'held by another bring-up; set ROS_DOMAIN_ID')
+        claim = first_free(DOMAIN_IDS)
+        if claim is None:
+            raise RuntimeError(f'every ROS domain id {DOMAIN_IDS.start}-'
+                               f'{DOMAIN_IDS.stop - 1} is held by another bring-up; set '
+                               'ROS_DOMAIN_ID')
+    with claim:
+        yield claim
 
 
 def error_line(log: Path) -> str:
@@ -260,11 +243,11 @@ def bring_up(scenario: str, seed: int, options: BringupOptions = BringupOptions(
         RuntimeError: A node failed, or the run took longer than ``options.timeout_s``
             (wall s); the nodes' logs are named.
     """
-    with stopped_by_sigterm(), run_domain() as domain:
-        return _bring_up(scenario, seed, options, domain)
+    with stopped_by_sigterm(), run_domain() as claim:
+        return _bring_up(scenario, seed, options, claim)
 
 
-def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
+def _bring_up(scenario: str, seed: int, o: BringupOptions, claim: DomainClaim) -> dict:
     record, scenarios_file = o.record, o.scenarios_file
     planner = uses_planner(scenario, scenarios_file)  # an unknown scenario: before any folder
     if o.controller not in CONTROLLERS:   # and what the agent node would refuse at start
@@ -296,11 +279,11 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, domain: str) -> dict:
     # two bring-ups on one --log-dir would write one result.json and mix their logs
     with hold_file(result_file, '--log-dir', 'another bring-up'):
         result_file.unlink(missing_ok=True)    # an earlier run's: never read as this one's
-        return _run_nodes(scenario, seed, o, domain, planner, log_dir, own_logs)
+        return _run_nodes(scenario, seed, o, claim, planner, log_dir, own_logs)
 
 
-def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner: bool,
-               log_dir: Path, own_logs: bool) -> dict:
+def _run_nodes(scenario: str, seed: int, o: BringupOptions, claim: DomainClaim,
+               planner: bool, log_dir: Path, own_logs: bool) -> dict:
     record, scenarios_file = o.record, o.scenarios_file
     result_file = log_dir / 'result.json'
     common = [('scenario', scenario), ('seed', seed)]
@@ -331,7 +314,7 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
     processes: list[Process] = []
     respawns: dict[str, int] = {}
     recorder_lost: dict[str, int] = {}   # the recorder's exit status, if it died in the run
-    env = dict(os.environ, ROS_DOMAIN_ID=domain)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim.domain))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     overrides_of = dict(order + [('sim', sim)])
 
@@ -339,7 +322,10 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
         log = open(log_dir / f'{name}.log', mode)
         return subprocess.Popen(node_command(name, overrides_of[name]), stdout=log,
                                 stderr=subprocess.STDOUT, env=env,
-                                preexec_fn=_default_sigint)
+                                preexec_fn=_default_sigint,
+                                # the domain stays claimed until the last node has exited,
+                                # even if bring-up itself is killed first
+                                pass_fds=(claim.fileno(),))
 
     try:
         for name, _ in order + [('sim', sim)]:
@@ -391,7 +377,7 @@ def _run_nodes(scenario: str, seed: int, o: BringupOptions, domain: str, planner
     out['recorder_exited'] = recorder_lost.get('recorder')
     if recorder_lost:
         out['recorder_error'] = error_line(log_dir / 'recorder.log')
-    out['ros_domain_id'] = int(domain)
+    out['ros_domain_id'] = claim.domain
     if own_logs and not recorder_lost:   # a temporary folder of ours, the run went well
         shutil.rmtree(log_dir, ignore_errors=True)
     else:

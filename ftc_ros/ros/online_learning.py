@@ -91,7 +91,6 @@ def iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
     iteration's runs go (None: local processes); ``scenarios_file``, ``agent_config`` and
     ``feedback_config``: config files other than the shipped ones (a corridor of one's own),
     for the runs and the learning."""
-    current = out / 'iter_0' / 'table.npz'
     start = Path(table) if table is not None \
         else load_agent_config(agent_config).resolved_table_path()
     try:   # the user's table, by its own name, before anything is copied

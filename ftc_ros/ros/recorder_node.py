@@ -64,15 +64,18 @@ def flush(writer) -> None:
 
 def open_writer(path: Path, storage: str):
     """An open rosbags ``Writer`` for ``path`` and the Jazzy typestore."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
     if storage not in STORAGES:
         raise ConfigError(f"parameter 'storage': {storage!r} is not one of {STORAGES}")
+    exists = ConfigError(f"parameter 'bag_path': {path} exists; a bag is never overwritten")
     if path.exists():
-        raise ConfigError(f"parameter 'bag_path': {path} exists; a bag is never overwritten")
+        raise exists
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
-    writer = Writer(path, version=9, storage_plugin=plugin)
-    try:
+    try:   # rosbags makes the folder, refusing one that exists (another recorder's, since)
+        writer = Writer(path, version=9, storage_plugin=plugin)
         writer.open()
+    except WriterError:
+        raise exists from None
     except OSError as exc:
         raise ConfigError(f"parameter 'bag_path': {path} cannot be made ({exc})") from None
     return writer
