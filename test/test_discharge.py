@@ -129,6 +129,14 @@ def test_cli_names_a_bad_option(capsys):
         assert exc.value.code == 2 and says in capsys.readouterr().err
 
 
+def test_a_json_file_that_is_not_json_is_kept_and_named_before_any_run(tmp_path, capsys):
+    notes = tmp_path / 'notes.json'
+    notes.write_text('my notes, not JSON')
+    assert main(['--json', str(notes)]) == 2
+    assert f'--json {notes}: exists and is not a JSON file' in capsys.readouterr().err
+    assert notes.read_text() == 'my notes, not JSON'
+
+
 def test_cycle_lost_time_and_webster():
     from arterial_ros.calibration.discharge import (DischargeMeasure, cycle_lost_time_s,
                                                     webster_cycle_s)
