@@ -69,15 +69,22 @@ def test_batches_apply_in_episode_order_and_resume_on_batch_boundaries(book,
 def test_save_every_saves_after_every_nth_batch_and_after_the_last(book, single_section_net,
                                                                    monkeypatch, tmp_path):
     import ftc_ros.training.coordinated as coordinated
-    saved = []
-    monkeypatch.setattr(coordinated, 'save_qtable',
-                        lambda path, table, meta: saved.append(meta['episodes']))
+    saved, budgets = [], []
+
+    def save(path, table, meta):
+        saved.append(meta['episodes'])
+        budgets.append(meta['budget'])
+    monkeypatch.setattr(coordinated, 'save_qtable', save)
     cfg = dataclasses.replace(CONFIG, coordinated=False)
     opts = TrainingOptions(10, seed=5, scenario=short_training(book, duration_s=120.0,
                                                                incident=None),
                            book=book, out=tmp_path / 'q.npz', save_every=2)
     every_second = train(cfg, opts)
     assert saved == [4, 8, 10]            # batches 2 and 4, and the last (5)
+    # a table saved before the run's end (the one an interrupted run leaves) says how many
+    # of the episodes asked for it has
+    assert [(b['episodes_this_run'], b['episodes_asked']) for b in budgets] == \
+        [(4, 10), (8, 10), (10, 10)]
     saved.clear()
     every = train(cfg, dataclasses.replace(opts, save_every=1))
     assert saved == [2, 4, 6, 8, 10]
@@ -108,7 +115,7 @@ def test_short_training_learns_saves_and_loads(book, single_section_net, tmp_pat
     assert_same_table(loaded.table, table)
     meta = loaded.metadata
     assert meta['seed'] == 3 and meta['episodes'] == 2
-    assert meta['budget'] == {'episodes_this_run': 2, 'batch_episodes': 2}
+    assert meta['budget'] == {'episodes_asked': 2, 'episodes_this_run': 2, 'batch_episodes': 2}
     assert meta['convergence'] == report.convergence and meta['wall_time_s'] > 0
     assert meta['scenario']['incident']['probability'] == 1.0
 

@@ -26,7 +26,7 @@ from ..agent.config import AgentConfig
 from ..agent.controller import QLearningController
 from ..agent.qlearning import QAgent, QTable, Transition
 from ..agent.qtable_io import save_qtable
-from .loop import TrainingOptions, book_files, episode_batches
+from .loop import TrainingOptions, book_files, budget_block, episode_batches
 from .seeds import episode_seed, exploration_rng
 
 
@@ -188,23 +188,26 @@ def train(config: AgentConfig, options: TrainingOptions, *, table: QTable | None
         done = tasks[-1].episode + 1
         reports.append(BatchReport(done, mean_reward, len(batch), conv,
                                    tuple(float(r.wall_s) for r in results)))
-        metadata = _metadata(config, seed, done, options.episodes, scenario, reports, conv,
-                             time.monotonic() - started, prior or {}, book)
+        metadata = _metadata(config, seed, (first, done), options.episodes, scenario, reports,
+                             conv, time.monotonic() - started, prior or {}, book)
         if options.saves_after(number, done == last):
             save_qtable(out, table, metadata)
         postfix.update(reward=f'{mean_reward:.3f}', converged=f'{conv["share_converged"]:.1%}')
     return TrainingResult(table, last, tuple(reports), time.monotonic() - started, metadata)
 
 
-def _metadata(config: AgentConfig, seed: int, done: int, budget: int, scenario,
-              reports: Sequence[BatchReport], conv: dict, wall_s: float,
+def _metadata(config: AgentConfig, seed: int, episodes: tuple[int, int], budget: int,
+              scenario, reports: Sequence[BatchReport], conv: dict, wall_s: float,
               prior: Mapping, book=None) -> dict:
-    """The table's training metadata; ``wall_s`` is this run's, ``prior`` the resumed
-    table's metadata (its wall time and per-batch lists are continued), ``book`` the scenario
-    book the episodes came from (its file and networks file are named)."""
+    """The table's training metadata; ``episodes`` (first, done): the episodes the table
+    had when this run started and has now, ``budget`` the episodes this run was asked for,
+    ``wall_s`` this run's wall time, ``prior`` the resumed table's metadata (its wall time
+    and per-batch lists are continued), ``book`` the scenario book the episodes came from
+    (its file and networks file are named)."""
+    first, done = episodes
     return dict(
         trainer='ftc_ros.training.coordinated', seed=int(seed), episodes=int(done),
-        budget=dict(episodes_this_run=int(budget), batch_episodes=config.batch_episodes),
+        budget=budget_block(first, done, budget, config.batch_episodes),
         scenario=dataclasses.asdict(scenario) if dataclasses.is_dataclass(scenario)
         else str(scenario),
         **book_files(book),

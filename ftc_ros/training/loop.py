@@ -109,6 +109,13 @@ def episode_batches(batch_tasks: Callable[[int, int], list], first: int, last: i
                     bar.set_postfix(**postfix())
 
 
+def budget_block(first: int, done: int, asked: int, batch_episodes: int) -> dict:
+    """The ``budget`` entry of a table's metadata: the episodes this run was asked for and
+    those it trained (fewer when it was interrupted), and the batch size."""
+    return dict(episodes_asked=int(asked), episodes_this_run=int(done - first),
+                batch_episodes=int(batch_episodes))
+
+
 def book_files(book) -> dict:
     """The files a scenario book was read from, for a table's metadata: its scenarios file
     and its networks file (None: the shipped one); {} without a book."""

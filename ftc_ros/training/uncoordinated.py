@@ -21,7 +21,7 @@ from ..agent.config import AgentConfig
 from ..agent.qlearning import QAgent, QTable, Transition
 from ..agent.qtable_io import save_qtable
 from ..baselines.uncoordinated import SUB_AGENTS, UncoordinatedController, table_paths
-from .loop import TrainingOptions, book_files, episode_batches
+from .loop import TrainingOptions, book_files, budget_block, episode_batches
 from .seeds import episode_seed, exploration_rng
 
 
@@ -111,8 +111,7 @@ def train_uncoordinated(config: AgentConfig, options: TrainingOptions, *,
         done = tasks[-1].episode + 1
         metadata = dict(
             trainer='ftc_ros.baselines.uncoordinated', seed=int(seed), episodes=int(done),
-            budget=dict(episodes_this_run=int(episodes),
-                        batch_episodes=config.batch_episodes),
+            budget=budget_block(episodes_done, done, episodes, config.batch_episodes),
             scenario=dataclasses.asdict(scenario) if dataclasses.is_dataclass(scenario)
             else str(scenario),
             **book_files(book),
