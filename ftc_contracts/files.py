@@ -106,8 +106,12 @@ def atomic_file(path: Path, mode: str = 'w', *, fsync: bool = False) -> Iterator
     0600).
 
     Two writers at once each write their own temporary file; the last rename wins, whole.
+    A ``path`` that is a symlink is written through: its target is replaced, the link
+    stays.
     """
     path = Path(path)
+    if path.is_symlink():
+        path = path.resolve()
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}-', suffix='.tmp')
     try:
         with os.fdopen(fd, mode, **({} if 'b' in mode else {'encoding': 'utf-8'})) as f:

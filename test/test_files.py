@@ -21,6 +21,18 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ['results.md']
 
 
+def test_an_atomic_write_through_a_symlink_replaces_its_target_and_keeps_the_link(tmp_path):
+    # the link was replaced by a file, and the file it pointed to kept the old text
+    target = tmp_path / 'kept' / 'results.md'
+    target.parent.mkdir()
+    target.write_text('old')
+    link = tmp_path / 'results.md'
+    link.symlink_to(target)
+    write_text_atomic(link, 'new\n')
+    assert link.is_symlink() and target.read_text() == 'new\n'
+    assert sorted(p.name for p in target.parent.iterdir()) == ['results.md']
+
+
 def test_json_text_writes_a_metric_with_no_value_as_null_which_any_json_reader_takes():
     import json
     import math
