@@ -31,8 +31,7 @@ def _scripts() -> list[str]:
 def test_every_benchmark_answers_help_without_running(script, tmp_path):
     # in an empty folder: the usage at once, exit 0, nothing written
     out = subprocess.run([sys.executable, str(BENCHMARKS / script), '--help'], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=60,
-                         env=dict(os.environ, ROS_DOMAIN_ID='216'))
+                         capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.lower().startswith('usage')
     assert list(tmp_path.iterdir()) == []

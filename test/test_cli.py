@@ -195,7 +195,7 @@ def test_every_console_script_answers_help_without_starting(script, tmp_path):
     from pathlib import Path
     exe = Path(sys.executable).with_name(script)
     out = subprocess.run([str(exe), '--help'], cwd=tmp_path, capture_output=True, text=True,
-                         timeout=60, env=dict(os.environ, ROS_DOMAIN_ID='215'))
+                         timeout=60)
     assert out.returncode == 0, out.stderr
     assert 'usage' in out.stdout.lower()
     assert list(tmp_path.iterdir()) == []

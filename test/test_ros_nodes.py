@@ -827,7 +827,7 @@ def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
         ('--scenarios-file', '--agent-config', '--feedback-config'), 'shipped')
     stamp = (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns
     again = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
-                    workers=1, base_domain=1)
+                    workers=1, base_domain=int(__import__("os").environ["ROS_DOMAIN_ID"]))
     assert (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns == stamp   # resumed
     assert again['iterations'][1]['travel_time_min'] == \
         report['iterations'][1]['travel_time_min']
@@ -1081,6 +1081,7 @@ def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     assert 'respawn 1 of 3' in (logs / 'agent.log').read_text()
 
 
+@pytest.mark.slow
 def test_a_killed_recorder_leaves_the_run_its_result_and_a_bag_to_recover(tmp_path):
     """kill -9 of the recorder mid-run: the run goes on to its result (it stopped there),
     bringup says so, and recover_bag gets the cycles recorded up to a second before."""
@@ -1096,7 +1097,7 @@ def test_a_killed_recorder_leaves_the_run_its_result_and_a_bag_to_recover(tmp_pa
         run = pool.submit(bring_up, SCENARIO, SEED, BringupOptions(
             log_dir=logs, timeout_s=600, controller='none', record=bag))
         wait_until_running(logs, run.done)
-        time.sleep(2.0)                                  # a few cycles and flushes in
+        wait_for_flushes(bag, 2, run.done)               # some cycles in the file
         (pid,) = children_of(os.getpid(), b'ftc_ros.ros.recorder_node')
         os.kill(pid, signal.SIGKILL)
         out = run.result(timeout=600)
@@ -1106,6 +1107,16 @@ def test_a_killed_recorder_leaves_the_run_its_result_and_a_bag_to_recover(tmp_pa
     assert (out['travel_time_min'], out['trips']) == (alone.travel_time_min, alone.vehicles)
     r = recover_bag(bag, tmp_path / 'recovered')
     assert r.topics.get('/ftc/layout') == 1 and r.topics.get('/ftc/sections/state', 0) >= 1
+
+
+def wait_for_flushes(bag, flushes: int, stop, timeout_s: float = 120.0) -> None:
+    """Until the recorder's file in ``bag`` has grown ``flushes`` times (it flushes once a
+    second, flush_period_s), or ``stop()``."""
+    end, sizes = time.monotonic() + timeout_s, set()
+    while len(sizes) <= flushes and time.monotonic() < end and not stop():
+        sizes |= {f.stat().st_size for f in bag.glob('*.mcap')} - {0}
+        time.sleep(0.05)
+    assert len(sizes) > flushes, f'the recorder flushed {len(sizes)} times'
 
 
 def test_a_recorder_that_cannot_start_fails_the_bring_up_at_once(tmp_path):
@@ -1121,7 +1132,7 @@ def test_a_recorder_that_cannot_start_fails_the_bring_up_at_once(tmp_path):
     assert time.monotonic() - started < 60      # not the simulator's startup timeout
 
 
-def test_the_recorder_stamps_on_sim_time_unless_told_otherwise(context, tmp_path):
+def test_the_recorder_runs_on_sim_time_unless_told_otherwise(context, tmp_path):
     # without the params file its stamps were wall time, where the bag's are sim time
     from ftc_ros.ros.recorder_node import RecorderNode
     plain = RecorderNode(context=context, parameter_overrides=params(
