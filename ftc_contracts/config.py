@@ -142,7 +142,7 @@ class Section:
 
     def reject_unknown(self, allowed: set[str]) -> None:
         """Refuse keys this reader does not know, so a typo is not silently ignored."""
-        unknown = sorted(set(self.data) - allowed)
+        unknown = sorted(set(self.data) - allowed, key=str)   # a key may be a number
         if unknown:
             raise self.error(f'unknown key(s) {", ".join(map(repr, unknown))}; '
                              f'expected some of {", ".join(sorted(allowed))}')

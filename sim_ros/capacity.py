@@ -24,7 +24,7 @@ import tempfile
 from typing import NamedTuple
 
 from ftc_contracts.config import ConfigError, config_path
-from ftc_contracts.files import json_text, make_folder, write_text_atomic
+from ftc_contracts.files import JSON_FILE, check_output_file, json_text, write_text_atomic
 from ftc_contracts.processes import stops_on_ctrl_c
 
 from .network import load_network
@@ -439,8 +439,8 @@ def main(argv: list[str] | None = None) -> int:
                          network=args.network, networks_file=args.networks_file,
                          scenarios_file=args.scenarios_file)
     if args.json:
-        try:   # before the runs, so that none is lost to a missing folder
-            make_folder(args.json.parent, f'--json {args.json}: its folder')
+        try:   # before the runs, so that none is lost to a missing folder or a folder
+            check_output_file(args.json, f'--json {args.json}', JSON_FILE)   # in its place
         except ConfigError as exc:
             p.error(str(exc))
     results = [measure(b, s, options) for b in args.bed for s in args.seeds]

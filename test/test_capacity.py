@@ -28,6 +28,14 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
     assert '--memory-jam-kmh > 0' in capsys.readouterr().err
 
 
+def test_a_json_path_that_is_a_folder_is_refused_before_any_run(tmp_path, capsys):
+    # the runs went through and the write at the end raised IsADirectoryError
+    with pytest.raises(SystemExit) as exc:
+        main(['--json', str(tmp_path)])
+    assert exc.value.code == 2
+    assert f'--json {tmp_path}: is a folder, not a file' in capsys.readouterr().err
+
+
 @pytest.mark.parametrize('tool, args, says', [
     (main, ['--duration', '-5'], '--duration must be a number of seconds >= 60'),
     (main, ['--duration', 'nan'], '--duration must be a number of seconds >= 60'),

@@ -383,3 +383,11 @@ def test_agent_sign_settings_match_the_networks():
         spec = load_network_spec(name)
         assert up.lane_drop_offset_m == \
             spec.freeway.deceleration_lane_m + spec.incident.offset_after_diverge_m, name
+
+
+def test_an_unknown_key_that_yaml_reads_as_a_number_is_named_too():
+    # `7: 1` beside `bogus: 2` raised a TypeError (sorting an int with a str)
+    with pytest.raises(ConfigError, match=r"agent\.yaml: upstream_vsl: unknown key\(s\) "
+                                          r"7, 'bogus'"):
+        Section({7: 1, 'bogus': 2, 'enabled': True}, 'agent.yaml',
+                'upstream_vsl').reject_unknown({'enabled'})

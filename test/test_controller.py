@@ -351,6 +351,9 @@ def test_state_bins_section_sets_the_spec_and_names_a_bad_key(tmp_path):
     for body, message in (('  net_flow_veh_h: [0, 4000, 300]', r'not a multiple of the step'),
                           ('  net_flow_veh_h: [0, 4000]', r'expected 3 values'),
                           ('  density_veh_km: [50, 20, 10]', r'needs first < last'),
+                          # a typo of a range: it hung, building the grid, at 5 GB
+                          ('  density_veh_km: [20, 1.0e+12, 20]', r'5e\+10 bins; at most 1000'),
+                          ('  density_veh_km: [20, 200, 1.0e-9]', r'bins; at most 1000'),
                           ('  flow_veh_h: [0, 4000, 500]', r"unknown key\(s\) 'flow_veh_h'")):
         path.write_text(text + '\nstate_bins:\n' + body + '\n')
         with pytest.raises(ConfigError, match=r'agent\.yaml: state_bins'):

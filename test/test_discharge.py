@@ -129,6 +129,13 @@ def test_cli_names_a_bad_option(capsys):
         assert exc.value.code == 2 and says in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('option', [['--duration', 'inf'], ['--demand', 'nan']])
+def test_an_infinite_or_nan_option_is_refused_before_sumo(option, capsys):
+    # --duration inf raised an OverflowError; --demand nan started SUMO for nothing
+    assert main(option) == 2
+    assert 'must be finite numbers' in capsys.readouterr().err
+
+
 def test_a_json_file_that_is_not_json_is_kept_and_named_before_any_run(tmp_path, capsys):
     notes = tmp_path / 'notes.json'
     notes.write_text('my notes, not JSON')

@@ -71,6 +71,18 @@ def test_pems_rows_round_trip(tmp_path, name):
     assert rows[1].flow_veh == 300 and sum(lane.flow_veh for lane in rows[1].lanes) == 300
 
 
+def test_a_pems_file_damaged_inside_its_compression_is_one_error_naming_it(tmp_path):
+    # a flipped bit in the deflate stream raised zlib.error with a traceback
+    path = tmp_path / 'day.txt.gz'
+    write_pems(path, day_rows(10, DAY1, [2400.0] * 48))
+    data = bytearray(path.read_bytes())
+    for i in range(20, 60):
+        data[i] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(FieldDataError, match=f'{path}: cannot read'):
+        read_pems([path])
+
+
 def test_pems_real_row_layout():
     text = ('04/02/2019 07:05:00,715898,7,710,S,ML,.38,90,67,257,.0248,67.6,'
             '9,64,.0275,66.7,1,9,63,.0249,,0,,,,,')

@@ -34,6 +34,7 @@ import argparse
 from collections.abc import Mapping, Sequence
 import dataclasses
 from dataclasses import dataclass
+import math
 from pathlib import Path
 import shutil
 import sys
@@ -220,6 +221,11 @@ def measure_discharge(run: DischargeRun, settings: SimulationSettings | None = N
     and measure its through lanes' discharge over the greens that start in
     ``[warmup_s, duration_s)``. ``settings``: the shipped ones by default (teleports off,
     as in the calibration)."""
+    values = (run.through_green_s, run.other_green_s, run.demand_veh_h, run.warmup_s,
+              run.duration_s)
+    if not all(math.isfinite(v) for v in values):
+        raise DischargeInputError('greens, demand, warm-up and duration must be finite '
+                                  'numbers')
     if run.through_green_s <= 0 or run.other_green_s < 0 or run.demand_veh_h <= 0:
         raise DischargeInputError('greens and demand must be positive')
     if not 0 <= run.warmup_s < run.duration_s:

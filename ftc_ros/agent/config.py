@@ -208,6 +208,10 @@ def load_state_bin_presets(path: str | Path | None = None) -> dict[str, Discreti
     return out
 
 
+#: The most bin values a state variable may have (the paper's have 3 to 10).
+MAX_BINS = 1000
+
+
 def _state_bins(section: Section) -> DiscretisationSpec:
     """The optional ``state_bins`` section: ``key: [first, last, step]`` per variable; an
     absent key keeps the paper's bins."""
@@ -221,6 +225,10 @@ def _state_bins(section: Section) -> DiscretisationSpec:
             raise section.error(f'[{first}, {last}, {step}] needs first < last and a step '
                                 '> 0', key)
         count = (last - first) / step
+        if count + 1 > MAX_BINS:
+            raise section.error(f'[{first}, {last}, {step}] gives {count + 1:.3g} bins; at '
+                                f'most {MAX_BINS} (a tabular state of that many values is '
+                                'never learnt)', key)
         if abs(count - round(count)) > 1e-9:
             raise section.error(f'last - first = {last - first} is not a multiple of the '
                                 f'step {step}', key)

@@ -21,6 +21,7 @@ import gzip
 import math
 from pathlib import Path
 from typing import TextIO
+import zlib
 
 from ftc_contracts.config import Section, load_yaml
 
@@ -182,7 +183,7 @@ def read_pems(paths: Iterable[str | Path], stations: Iterable[int] | None = None
                             raise FieldFormatError(path, line, 2, 'station',
                                                    f'{head[1]!r}: not an integer') from None
                     out.append(parse_row(text, path, line))
-        except (OSError, EOFError, UnicodeDecodeError) as exc:
+        except (OSError, EOFError, UnicodeDecodeError, zlib.error) as exc:
             raise FieldDataError(f'{path}: cannot read: {exc}') from exc
     return out
 
