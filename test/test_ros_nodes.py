@@ -628,7 +628,21 @@ def test_a_node_refuses_bad_parameters_with_one_line_naming_them(module, args, s
     done = subprocess.run([sys.executable, '-m', module, '--ros-args', *args],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2, done.stdout + done.stderr
-    assert says in done.stdout and 'Traceback' not in done.stdout + done.stderr
+    assert says in done.stderr and 'Traceback' not in done.stdout + done.stderr
+
+
+@pytest.mark.parametrize('module', [AGENT, SIM, RECORDER, 'arterial_ros.planner_node'])
+def test_a_node_refuses_an_argument_outside_its_ros_args_before_it_starts(module, tmp_path):
+    # `sim --scenario moderate` ran the default high_incident; the recorder left a bag
+    import subprocess
+    import sys
+    done = subprocess.run([sys.executable, '-m', module, '--scenario', 'moderate',
+                           '--ros-args', '-p', 'use_sim_time:=true', '--', '--after'],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert done.stderr.startswith("error: unexpected argument(s) '--scenario' 'moderate' "
+                                  "'--after': a node takes its settings as ROS parameters")
+    assert list(tmp_path.iterdir()) == []
 
 
 
@@ -642,7 +656,7 @@ def test_a_bad_flush_period_leaves_no_bag_behind(tmp_path, period):
     done = subprocess.run([sys.executable, '-m', RECORDER, '--ros-args', '-p',
                            f'bag_path:={bag}', '-p', f'flush_period_s:={period}'],
                           capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and "parameter 'flush_period_s'" in done.stdout
+    assert done.returncode == 2 and "parameter 'flush_period_s'" in done.stderr
     assert 'Traceback' not in done.stdout + done.stderr and not bag.exists()
 
 

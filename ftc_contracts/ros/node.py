@@ -59,6 +59,22 @@ def default_sim_time(node) -> None:
         node.set_parameters([RosParameter('use_sim_time', value=True)])
 
 
+def stray_arguments(args: Sequence[str] | None) -> list[str]:
+    """The command line's arguments outside ``--ros-args ... [--]``: a node takes its
+    settings as ROS parameters only, so any other is a mistake (``--scenario x`` would be
+    ignored, and the node run on its defaults)."""
+    import sys
+    stray, in_ros = [], False
+    for a in list(sys.argv[1:] if args is None else args):
+        if a == '--ros-args':
+            in_ros = True
+        elif in_ros and a == '--':
+            in_ros = False
+        elif not in_ros:
+            stray.append(a)
+    return stray
+
+
 def wants_help(args: Sequence[str] | None) -> bool:
     """True when the command line asks for help (``-h`` or ``--help`` before ``--ros-args``)."""
     import sys
@@ -88,7 +104,8 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
     """``main()`` of a node, after ros2/demos@jazzy: init, spin, clean shutdown.
 
     With ``-h`` or ``--help`` (before any ``--ros-args``) it prints ``help_text`` and returns
-    0 without starting anything.
+    0 without starting anything; any other argument outside ``--ros-args`` is refused
+    (exit status 2) before anything starts.
 
     SIGINT and SIGTERM only ask the node to stop (rclpy's own handlers are off): the spin
     loop ends after the callback in progress, and ``destroy_node`` runs in full, so the
@@ -98,13 +115,20 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         factory: Builds the node (after ``rclpy.init``).
         spin: ``spin(node, stop)`` spins until it is done or ``stop`` (a
             ``threading.Event``) is set; default :func:`spin_until_stopped`.
-        errors: Exceptions that mean bad configuration: printed as one ``error:`` line,
-            exit status 2, as are :class:`ParameterError` and ROS arguments that rcl
+        errors: Exceptions that mean bad configuration: printed as one ``error:`` line on
+            stderr, exit status 2, as are :class:`ParameterError` and ROS arguments that rcl
             refuses (a params file it cannot read or parse).
     """
+    import sys
     if help_text is not None and wants_help(args):
         print(help_text)
         return 0
+    stray = stray_arguments(args)
+    if stray:
+        print(f'error: unexpected argument(s) {" ".join(map(repr, stray))}: a node takes '
+              'its settings as ROS parameters (--ros-args -p NAME:=VALUE, --params-file '
+              'FILE; -h for them)', file=sys.stderr, flush=True)
+        return 2
     import signal
     import threading
 
@@ -117,7 +141,7 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
-        print(f'error: the ROS arguments: {exc}', flush=True)
+        print(f'error: the ROS arguments: {exc}', file=sys.stderr, flush=True)
         return 2
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -127,7 +151,7 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         (spin or spin_until_stopped)(node, stop)
         return 0
     except (ParameterError, InvalidParameterTypeException, *errors) as exc:
-        print(f'error: {exc}', flush=True)   # rclpy's type check: use_sim_time:=1
+        print(f'error: {exc}', file=sys.stderr, flush=True)   # rclpy's: use_sim_time:=1
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
