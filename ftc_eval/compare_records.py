@@ -14,7 +14,8 @@ when it ended and what it left.  Only the wall time may differ.
 ``--update`` replaces each committed record that reproduces with the new one, which may hold
 fields the committed one lacks (e.g. the per-cycle queue series), keeping the committed wall
 time (the docs cite the records' medians); a record that differs is never replaced.
-Exit status: 0 every compared record reproduces, 1 some differ, 2 bad input.
+Exit status: 0 every compared record reproduces, 1 some differ or are damaged (named, not
+compared), 2 bad input.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ import sys
 from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import stops_on_ctrl_c
 
-from .harness import usable
+from .harness import damage, usable
 
 #: What a run decides: the fields two runs of one key must share.
 DECIDED = ('scenario', 'controller', 'seed', 'duration_s', 'warmup_s', 'metrics',
@@ -35,18 +36,25 @@ DECIDED = ('scenario', 'controller', 'seed', 'duration_s', 'warmup_s', 'metrics'
            'end_s', 'peak_vehicles', 'pending_at_end', 'speed_field')
 
 
-def _records(folder: Path, nested: bool) -> dict[str, tuple[Path, dict]]:
-    """key -> (path, record) of the usable records in ``folder`` (and one level down)."""
+def _records(folder: Path, nested: bool
+             ) -> tuple[dict[str, tuple[Path, dict]], list[str]]:
+    """(key -> (path, record) of the usable records in ``folder`` (and one level down),
+    ``'<path>: <what is wrong>'`` of each damaged one)."""
     paths = [*folder.glob('*.json'), *(folder.glob('*/*.json') if nested else ())]
     out: dict[str, tuple[Path, dict]] = {}
+    damaged = []
     for path in sorted(paths):
         try:
             record = json.loads(path.read_text())
-        except (OSError, ValueError):
+        except (OSError, ValueError) as exc:
+            damaged.append(f'{path}: cannot be read as JSON ({type(exc).__name__}: {exc})')
             continue
-        if isinstance(record, dict) and usable(record, path.stem):
+        why = damage(record, path.stem)
+        if why is not None:
+            damaged.append(f'{path}: {why}')
+        elif usable(record, path.stem):
             out[path.stem] = (path, record)
-    return out
+    return out, damaged
 
 
 def differences(fresh: dict, committed: dict) -> list[str]:
@@ -62,12 +70,14 @@ def differences(fresh: dict, committed: dict) -> list[str]:
 
 
 def compare(fresh_dir: Path, committed_dir: Path, update: bool = False
-            ) -> tuple[list[str], dict[str, list[str]], list[str], int]:
+            ) -> tuple[list[str], dict[str, list[str]], list[str], int, list[str]]:
     """(keys that reproduce, key -> differing fields, fresh keys not committed, records
-    replaced); with ``update`` the committed records that reproduce and differ in another
-    field (the wall time, a new field) are replaced by the fresh ones."""
-    fresh = _records(fresh_dir, nested=False)
-    committed = _records(committed_dir, nested=True)
+    replaced, damaged records of either folder, ``'<path>: <what>'``); with ``update`` the
+    committed records that reproduce and differ in another field (the wall time, a new
+    field) are replaced by the fresh ones."""
+    fresh, damaged = _records(fresh_dir, nested=False)
+    committed, damaged_committed = _records(committed_dir, nested=True)
+    damaged += damaged_committed
     same, differ, absent, replaced = [], {}, [], 0
     for key, (_, record) in fresh.items():
         if key not in committed:
@@ -84,7 +94,7 @@ def compare(fresh_dir: Path, committed_dir: Path, update: bool = False
         if update and new != old:
             write_text_atomic(path, json.dumps(new), fsync=True)
             replaced += 1
-    return same, differ, absent, replaced
+    return same, differ, absent, replaced, damaged
 
 
 @stops_on_ctrl_c('compare_records')
@@ -101,9 +111,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not folder.is_dir():
             print(f'compare_records: {what} {folder} is not a folder', file=sys.stderr)
             return 2
-    committed = _records(args.committed, nested=True)
+    committed, _ = _records(args.committed, nested=True)
     try:
-        same, differ, absent, replaced = compare(args.fresh, args.committed, args.update)
+        same, differ, absent, replaced, damaged = compare(args.fresh, args.committed,
+                                                          args.update)
     except OSError as exc:     # a folder that cannot be written; each record is whole
         print(f'compare_records: --update: {exc}', file=sys.stderr)
         return 2
@@ -114,7 +125,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f'{len(same)} of {len(same) + len(differ)} records reproduce'
           + (f' ({replaced} replaced)' if args.update else '')
           + (f'; {len(absent)} new records have no committed record' if absent else ''))
-    return 1 if differ else 0
+    for line in damaged:    # neither compared nor replaced
+        print(f'damaged, not compared: {line}')
+    return 1 if differ or damaged else 0
 
 
 if __name__ == '__main__':

@@ -319,14 +319,63 @@ def _execute_packed(args) -> dict:
 
 # -- Cache -------------------------------------------------------------------------------------
 
-def cache_read(cache_dir: Path, key: str) -> dict | None:
-    """A cached successful record, or None (missing or unreadable: the run is redone)."""
+def cache_read(cache_dir: Path, key: str, spec: RunSpec | None = None) -> dict | None:
+    """A cached successful record of run ``key`` (of ``spec``, when given), or None: missing,
+    of the old metrics (:func:`usable`), or damaged (:func:`damage`: said on stderr, naming
+    the file), so the run is made again."""
+    import sys
     path = cache_dir / f'{key}.json'
     try:
         record = json.loads(path.read_text())
-    except (OSError, ValueError):
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        why = f'cannot be read as JSON ({type(exc).__name__}: {exc})'
+    else:
+        why = damage(record, key, spec)
+    if why is not None:
+        print(f'evaluate: warning: {path}: a damaged record, {why}; its run is made again',
+              file=sys.stderr)
         return None
     return record if usable(record, key) else None
+
+
+#: The metrics every successful record holds, each a count or a total >= 0 (T_t and the
+#: other means may be null: no trip of the window finished).
+COUNTED_METRICS = ('tts_veh_h', 'delay_veh_h', 'vehicles', 'completed', 'unfinished')
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def damage(record, key: str, spec: RunSpec | None = None) -> str | None:
+    """What is wrong with a stored record of run ``key`` (None: nothing). Only successful
+    records are stored, so a record that is not one, of another key or run than its file
+    name's, or whose metrics are not numbers (the counts and totals >= 0 and finite) is
+    damaged."""
+    if not isinstance(record, dict):
+        return f'a JSON {type(record).__name__}, not a record'
+    if record.get('status') != 'ok':
+        return f"status {record.get('status')!r}, not 'ok'"
+    if record.get('key') != key:
+        return f"its key field is {record.get('key')!r}"
+    metrics = record.get('metrics')
+    if not isinstance(metrics, dict):
+        return "it has no 'metrics' object"
+    for name in COUNTED_METRICS:
+        v = metrics.get(name)
+        if not (_number(v) and math.isfinite(v) and v >= 0):
+            return f'metrics.{name} is {v!r}, not a finite number >= 0'
+    for name, v in metrics.items():
+        if not (v is None or _number(v) or isinstance(v, dict)):
+            return f'metrics.{name} is {v!r}, not a number'
+    if spec is not None:
+        for field in ('scenario', 'controller', 'seed'):
+            if record.get(field) != getattr(spec, field):
+                return (f'its {field} is {record.get(field)!r}, where its key is the run of '
+                        f'{field} {getattr(spec, field)!r}')
+    return None
 
 
 def usable(record: dict, key: str) -> bool:
@@ -339,12 +388,13 @@ def usable(record: dict, key: str) -> bool:
             or record.get('metrics', {}).get('unfinished', 1) == 0)
 
 
-def records_read(folders: Sequence[Path], key: str) -> dict | None:
+def records_read(folders: Sequence[Path], key: str, spec: RunSpec | None = None
+                 ) -> dict | None:
     """The record of ``key`` in read-only record folders (each folder and its subfolders,
     one level down, e.g. ``docs/results`` and its ``<scenario>/`` folders), or None."""
     for folder in folders:
         for path in (Path(folder) / f'{key}.json', *Path(folder).glob(f'*/{key}.json')):
-            hit = cache_read(path.parent, key)
+            hit = cache_read(path.parent, key, spec)
             if hit is not None:
                 return hit
     return None
@@ -448,9 +498,9 @@ def evaluate(specs: Sequence[RunSpec], *, workers: int = 1, cache_dir: Path | No
     done: dict[int, dict] = {}
     if use_cache:
         for i, key in enumerate(keys):
-            hit = cache_read(cache_dir, key)
+            hit = cache_read(cache_dir, key, specs[i])
             if hit is None:
-                hit = records_read(records, key)
+                hit = records_read(records, key, specs[i])
             if hit is not None:
                 done[i] = hit
     cached = len(done)

@@ -29,16 +29,18 @@ def test_a_record_made_again_reproduces_and_update_takes_its_new_fields(tmp_path
     records[2]['density_series']['1'][5][1] += 0.5
     for r in records:
         (fresh / f'{r["key"]}.json').write_text(json.dumps(r))
-    (fresh / 'not-a-record.json').write_text('{')        # unreadable: not compared
+    (fresh / 'not-a-record.json').write_text('{')        # unreadable: named, not compared
     before = [p.read_text() for p in paths]
-    same, differ, absent, replaced = compare(fresh, committed)
+    same, differ, absent, replaced, damaged = compare(fresh, committed)
     assert same == [records[0]['key']] and absent == [] and replaced == 0
+    assert [d.split(': ')[0] for d in damaged] == [str(fresh / 'not-a-record.json')]
     assert differ == {records[1]['key']: ['metrics.travel_time_min'],
                       records[2]['key']: ['density_series']}
     assert [p.read_text() for p in paths] == before       # nothing written without update
     assert main([str(fresh), str(committed), '--update']) == 1
     out = capsys.readouterr().out
     assert '1 of 3 records reproduce (1 replaced)' in out
+    assert f'damaged, not compared: {fresh / "not-a-record.json"}: cannot be read' in out
     assert f'{records[1]["key"]} (high {records[1]["controller"]} seed ' in out
     updated = json.loads(paths[0].read_text())
     assert updated['queue_series']['onramp'] == {'1': [[630.0, 4.2]]}
@@ -58,3 +60,17 @@ def test_records_without_a_committed_one_and_bad_folders(tmp_path, capsys):
             in capsys.readouterr().out)
     assert main([str(tmp_path / 'nowhere'), str(committed)]) == 2
     assert f'fresh {tmp_path / "nowhere"} is not a folder' in capsys.readouterr().err
+
+
+def test_a_damaged_committed_record_is_named_and_fails_the_comparison(tmp_path, capsys):
+    # it was taken for a run without a committed record, and the command exited 0
+    committed, paths = _committed(tmp_path, n=2)
+    fresh = tmp_path / 'fresh'
+    fresh.mkdir()
+    for p in paths:
+        shutil.copy(p, fresh / p.name)
+    paths[1].write_text(paths[1].read_text()[:100])      # cut short
+    assert main([str(fresh), str(committed)]) == 1
+    out = capsys.readouterr().out
+    assert '1 of 1 records reproduce; 1 new records have no committed record' in out
+    assert f'damaged, not compared: {paths[1]}: cannot be read as JSON' in out

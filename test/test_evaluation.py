@@ -621,6 +621,31 @@ def test_the_committed_records_are_the_keys_of_the_shipped_config(scenario, cont
     assert hit['status'] == 'ok'
 
 
+@pytest.mark.parametrize('change, says', [
+    (lambda r: [], 'a JSON list, not a record'),
+    (lambda r: dict(r, metrics=None), "it has no 'metrics' object"),
+    (lambda r: dict(r, metrics=dict(r['metrics'], tts_veh_h=-1e9)),
+     'metrics.tts_veh_h is -1000000000.0, not a finite number >= 0'),
+    (lambda r: dict(r, metrics=dict(r['metrics'], stops='many')),
+     "metrics.stops is 'many', not a number"),
+    (lambda r: dict(r, seed=5), 'its seed is 5, where its key is the run of seed 1'),
+])
+def test_a_damaged_record_is_named_and_its_run_made_again(tmp_path, capsys, change, says):
+    # evaluate --records raised AttributeError or TypeError on such a record, or reported
+    # it as it stood (a negative TTS; seed 5 under seed 1's key)
+    from ftc_eval.harness import records_read
+    records = Path(__file__).resolve().parent.parent / 'docs' / 'results'
+    spec = RunSpec('high', 'none', 1)
+    key = run_key(spec, load_scenarios(), controller_inputs('none', None), common_digests())
+    good = records_read([records], key, spec)
+    (tmp_path / 'high').mkdir()
+    path = tmp_path / 'high' / f'{key}.json'
+    path.write_text(json.dumps(change(good)))
+    assert records_read([tmp_path], key, spec) is None
+    assert capsys.readouterr().err == (f'evaluate: warning: {path}: a damaged record, '
+                                       f'{says}; its run is made again\n')
+
+
 def test_a_seed_given_twice_is_run_and_counted_once():
     specs = grid(['high', 'high'], ['none', 'feedback', 'none'], [2, 1, 2])
     assert [(s.scenario, s.controller, s.seed) for s in specs] == [
