@@ -181,7 +181,6 @@ JSON_FILE = FileKind('a JSON file', lambda p: json_of(p) is not NOT_JSON)
 FIGURE_FILE = FileKind('a figure (PNG, PDF, SVG or PostScript)',
                        lambda p: _head(p, 8).startswith((b'\x89PNG\r\n\x1a\n', b'%PDF', b'<?xml',
                                                          b'<svg', b'%!PS')))
-NPZ_FILE = FileKind('a Q-table (.npz)', lambda p: _head(p, 4) == b'PK\x03\x04')
 
 
 def written_by(command: str) -> FileKind:

@@ -44,11 +44,11 @@ def test_json_text_writes_a_metric_with_no_value_as_null_which_any_json_reader_t
 
 def test_an_output_replaces_only_a_file_of_its_kind(tmp_path):
     from ftc_contracts.config import ConfigError
-    from ftc_contracts.files import (FIGURE_FILE, JSON_FILE, NPZ_FILE, check_output_file,
-                                     written_by)
+    from ftc_contracts.files import FIGURE_FILE, JSON_FILE, check_output_file, written_by
+    from ftc_ros.agent.qtable_io import QTABLE_FILE
     yaml_file = tmp_path / 'demand.yaml'
     yaml_file.write_text('freeway:\n  input_veh_h: [6000]\n')
-    for kind in (JSON_FILE, FIGURE_FILE, NPZ_FILE, written_by('calibrate_signals')):
+    for kind in (JSON_FILE, FIGURE_FILE, QTABLE_FILE, written_by('calibrate_signals')):
         with pytest.raises(ConfigError) as refused:
             check_output_file(yaml_file, f'--x {yaml_file}', kind)
         assert str(refused.value).startswith(f'--x {yaml_file}: exists and is not {kind.name} '

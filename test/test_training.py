@@ -2,6 +2,7 @@
 import contextlib
 import dataclasses
 from pathlib import Path
+import shutil
 
 import numpy as np
 import pytest
@@ -231,8 +232,26 @@ def test_train_agent_never_writes_its_table_over_its_config_and_says_what_it_rep
     before = config.read_bytes()
     assert main(['--episodes', '1', '--no-progress', '--config', str(config),
                  '--out', str(config)]) == 2
-    assert f'--out {config}: exists and is not a Q-table (.npz)' in capsys.readouterr().err
+    assert f'--out {config}: exists and is not a Q-table file' in capsys.readouterr().err
     assert config.read_bytes() == before
+    # nor over an .npz that is not a Q-table (it took any zip), and the uncoordinated
+    # tables likewise; options that fail leave no --out folder behind
+    other = tmp_path / 'weights.npz'
+    np.savez(other, w=np.zeros(3))
+    kept = other.read_bytes()
+    assert main(['--episodes', '1', '--no-progress', '--out', str(other)]) == 2
+    assert f'--out {other}: exists and is not a Q-table file' in capsys.readouterr().err
+    unc = tmp_path / 'unc'
+    unc.mkdir()
+    shutil.copy(other, unc / 'qtable_uncoordinated_vsl.npz')
+    assert main(['--uncoordinated', '--episodes', '1', '--no-progress', '--out',
+                 str(unc)]) == 2
+    assert 'qtable_uncoordinated_vsl.npz: exists and is not a Q-table file' in \
+        capsys.readouterr().err
+    assert other.read_bytes() == kept
+    assert main(['--uncoordinated', '--episodes', '0', '--no-progress', '--out',
+                 str(tmp_path / 'none')]) == 2
+    assert not (tmp_path / 'none').exists()
     table = tmp_path / 'q.npz'
     save_qtable(table, QTable(load_agent_config().spec()), metadata=dict(episodes=40))
     _warn_replaced(table, None)

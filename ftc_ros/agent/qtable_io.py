@@ -23,7 +23,7 @@ import zlib
 
 import numpy as np
 
-from ftc_contracts.files import atomic_file
+from ftc_contracts.files import FileKind, atomic_file
 from ftc_ros.agent.mdp import ACTIONS, DiscretisationSpec
 from ftc_ros.agent.qlearning import QAgent, QTable
 
@@ -31,6 +31,19 @@ FORMAT_NAME = 'ftc_ros.qtable'
 FORMAT_VERSION = 1
 
 _ARRAYS = ('header', 'states', 'q', 'visits', 'streak')
+
+
+def _holds_table_arrays(path: Path) -> bool:
+    try:
+        with zipfile.ZipFile(path) as z:
+            return {f'{a}.npy' for a in _ARRAYS} <= set(z.namelist())
+    except zipfile.BadZipFile:
+        return False
+
+
+#: what an output table may replace: a Q-table file (an .npz of its arrays, perhaps of
+#: another run), not any other .npz or zip given by mistake
+QTABLE_FILE = FileKind('a Q-table file', _holds_table_arrays)
 
 
 class QTableError(ValueError):

@@ -18,9 +18,9 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import (JSON_FILE, NPZ_FILE, check_output_file, json_text, make_folder,
+from ftc_contracts.files import (JSON_FILE, check_output_file, json_text, make_folder,
                                  write_text_atomic)
-from ftc_ros.agent.qtable_io import QTableError
+from ftc_ros.agent.qtable_io import QTABLE_FILE, QTableError
 from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
 from sim_ros.sumo_seam import SpeedField
@@ -39,7 +39,7 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--json', type=Path, help='also write the report here')
     args = p.parse_args(argv)
     try:   # the outputs' places first, so that no bag is read for nothing
-        for flag, path, kind in (('--out', args.out, NPZ_FILE), ('--json', args.json, JSON_FILE)):
+        for flag, path, kind in (('--out', args.out, QTABLE_FILE), ('--json', args.json, JSON_FILE)):
             if path is not None:
                 check_output_file(path, f'{flag} {path}', kind)
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)

@@ -18,7 +18,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
-from ftc_contracts.files import NPZ_FILE, check_output_file, hold_file, make_folder
+from ftc_contracts.files import check_output_file, hold_file, make_folder
 from ftc_contracts.processes import stops_on_ctrl_c
 from sim_ros.scenario import load_scenarios
 from sim_ros.sumo_seam import seed_problem
@@ -26,7 +26,7 @@ from sim_ros.sumo_seam import seed_problem
 from .. import backends
 from ..agent.config import load_agent_config
 from ..agent.controller import load_config_table
-from ..agent.qtable_io import QTableError, load_qtable
+from ..agent.qtable_io import QTABLE_FILE, QTableError, load_qtable
 from ..agent.table_report import format_summary, summarise
 from ..baselines.uncoordinated import DATA_DIR, table_paths
 from .coordinated import changed_reward, train
@@ -106,7 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       "(the table's agent_history keeps the old one)", file=sys.stderr)
         seed = config.seed if seed is None else int(seed)
         out = args.out or _not_shipped(args.resume or config.resolved_table_path())
-        check_output_file(out, f'--out {out}', NPZ_FILE)             # before any episode
+        check_output_file(out, f'--out {out}', QTABLE_FILE)          # before any episode
         _warn_replaced(out, args.resume)
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario or config.scenario)
@@ -183,14 +183,16 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
         book = load_scenarios(args.scenarios_file)
         scenario = book.get(args.scenario or config.scenario)
         out = args.out or _not_shipped(DATA_DIR)
-        make_folder(out, f'--out {out}')
-        locks = [hold_file(path, '--out', 'another train_agent')
-                 for path in table_paths(out).values()]
         seed = config.seed if args.seed is None else int(args.seed)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
                                   _given(args.workers, config.workers), out=out,
                                   progress=not args.no_progress, backend=backend,
                                   scenario=scenario, book=book, save_every=args.save_every)
+        make_folder(out, f'--out {out}')     # once the options are known to be good
+        for path in table_paths(out).values():
+            check_output_file(path, f'--out {out}: {path.name}', QTABLE_FILE)
+        locks = [hold_file(path, '--out', 'another train_agent')
+                 for path in table_paths(out).values()]
         with contextlib.ExitStack() as held:
             for lock in locks:
                 held.enter_context(lock)
