@@ -68,16 +68,23 @@ def test_a_file_cut_short_and_a_damaged_chunk_keep_what_came_before(killed, tmp_
     (cut / 'cut.mcap').write_bytes(data[:_chunks(data)[-1] + 5000])   # in the last chunk
     r = recover_bag(cut, tmp_path / 'cut_new')
     assert 'cut short' in r.stopped and 0 < r.messages < whole.messages
-    # a chunk whose size field is garbage: the chunks before it are kept
+    # a chunk whose size field is garbage: skipped, and the chunks before and after it kept
+    # (the scan stopped there, and lost three quarters of a closed bag to one bad chunk)
     bad = tmp_path / 'bad'
     bad.mkdir()
     damaged = bytearray(data)
     second = _chunks(data)[1]
     damaged[second + 9 + 16:second + 9 + 24] = (10**12).to_bytes(8, 'little')
     (bad / 'bad.mcap').write_bytes(bytes(damaged))
+    with pytest.raises(RecoveryError, match='inside the bag'):
+        recover_bag(bad, bad / 'new')
     r = recover_bag(bad, tmp_path / 'bad_new')
-    assert r.stopped.startswith(f'a damaged record at byte {second}')
-    assert 0 < r.messages < whole.messages
+    assert r.stopped == whole.stopped and r.bytes_used == whole.bytes_used
+    assert [why.split(' (')[0] for why in r.skipped] == [f'damaged chunk at byte {second}']
+    first_chunk = recover_bag(_cut_at(tmp_path, data, second), tmp_path / 'first_new')
+    assert first_chunk.messages < r.messages < whole.messages
+    times = [c.time_s for c in read_bag(tmp_path / 'bad_new').cycles]
+    assert times[-1] == [c.time_s for c in read_bag(tmp_path / 'whole').cycles][-1]
     # zeros where the data stopped (a power cut): no record, not empty ones
     zeros = tmp_path / 'zeros'
     zeros.mkdir()
@@ -85,6 +92,14 @@ def test_a_file_cut_short_and_a_damaged_chunk_keep_what_came_before(killed, tmp_
     r = recover_bag(zeros, tmp_path / 'zeros_new')
     assert r.stopped == f'zeros at byte {second} (no record; the data stopped there)'
     assert r.bytes_used == second and 0 < r.messages < whole.messages
+
+
+def _cut_at(tmp_path: Path, data: bytes, at: int) -> Path:
+    """A bag folder of ``data`` cut at byte ``at``."""
+    folder = tmp_path / f'cut_at_{at}'
+    folder.mkdir()
+    (folder / 'cut.mcap').write_bytes(data[:at])
+    return folder
 
 
 def _chunks(data: bytes) -> list[int]:
