@@ -59,8 +59,10 @@ OUTPUTS = {
 def parse_seeds(text: str) -> list[int]:
     """'1-10' -> 1..10; '1,3,5-6' -> [1, 3, 5, 6]; raises ValueError on bad text."""
     seeds: list[int] = []
-    for part in text.split(','):
-        part = part.strip()
+    parts = [part.strip() for part in text.split(',')]
+    if len(parts) > 1 and not all(parts):   # '1,,2' or '1,': a seed left out by mistake?
+        raise ValueError(f'{text!r}: an empty item between commas')
+    for part in parts:
         if not part:
             continue
         if part.startswith('-'):

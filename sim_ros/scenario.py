@@ -270,6 +270,7 @@ def _read_settings(top: Section) -> SimulationSettings:
     if abs(period / step - round(period / step)) > 1e-9:
         raise sim.error('must be a multiple of step_length_s', 'control_period_s')
     plan = sim.section('default_signal_plan')
+    plan.reject_unknown({'cycle_s', 'greens_s'})
     greens = tuple(plan.numbers('greens_s', length=5, min=0))
     inc = top.section('incident_model')
     inc.reject_unknown({'rubbernecking_speed_kmh', 'blockage'})

@@ -74,6 +74,10 @@ GOOD = """feedback:
     ('example_lanes: 3', 'example_lanes: 3, density: own', 'feedback.vsl'),
     ('rate_min_veh_h: 400', 'rate_min_veh_h: 1900', 'feedback.alinea.rate_min_veh_h'),
     ('enabled: true', 'enabled: 1', 'feedback.queue_override.enabled'),
+    # named by the file's key, not the law's field (FeedbackConfig.vsl_gain_kmh)
+    ('lambda_mi_h: 70', 'lambda_mi_h: 0', 'feedback.vsl.lambda_mi_h: must be > 0'),
+    ('gain_veh_h_per_percent: 70', 'gain_veh_h_per_percent: 0',
+     'feedback.alinea.gain_veh_h_per_percent: must be > 0'),
 ])
 def test_bad_feedback_config_names_file_and_key(tmp_path, old, new, key):
     load_feedback_config(_write(tmp_path, GOOD))

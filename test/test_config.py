@@ -249,6 +249,10 @@ CASES = [
      "unknown key(s) 'west'"),
     ('agent.yaml', 'upstream_vsl.speed_minimum_kmh', 10, 'upstream_vsl',
      "unknown key(s) 'speed_minimum_kmh'"),
+    ('networks.yaml', 'networks.single_section.sections[0].onramp_lanes', 2,
+     'networks.single_section.sections[0]', "unknown key(s) 'onramp_lanes'"),
+    ('scenarios.yaml', 'simulation.default_signal_plan.offset_s', 30,
+     'simulation.default_signal_plan', "unknown key(s) 'offset_s'"),
 ]
 
 

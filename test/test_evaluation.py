@@ -25,7 +25,7 @@ def test_parse_seeds():
     assert parse_seeds('1-10') == list(range(1, 11))
     assert parse_seeds('1,3,5-6') == [1, 3, 5, 6]
     assert parse_seeds('2,2') == [2]
-    for bad in ('', '5-1', 'x', '-1'):
+    for bad in ('', '5-1', 'x', '-1', '1,,2', '1,'):
         with pytest.raises(ValueError):
             parse_seeds(bad)
     with pytest.raises(ValueError, match="seeds must be >= 0, got '-5'"):

@@ -808,7 +808,13 @@ def test_a_bring_up_of_an_unknown_scenario_controller_or_table_makes_no_folder(t
             (1, BringupOptions(table=tmp_path / 'garbage.npz'), 'not a Q-table file'),
             (-4, BringupOptions(), r"--seed must be in \[0, 2\*\*31\)"),
             (1, BringupOptions(timeout_s=-1.0), '--timeout must be a number of seconds > 0'),
-            (1, BringupOptions(record=tmp_path / 'bag'), 'exists; a bag is never overwritten')):
+            (1, BringupOptions(record=tmp_path / 'bag'), 'exists; a bag is never overwritten'),
+            # a save path without learning saved nothing, with exit 0; a folder was found
+            # only by the agent node, every node started
+            (1, BringupOptions(save_path=tmp_path / 'q.npz'), '--save-path is where a '
+                                                               'learning agent saves'),
+            (1, BringupOptions(learning=True, save_path=tmp_path),
+             f'--save-path {tmp_path}: is a folder, not a file')):
         with pytest.raises(ConfigError, match=says):
             bring_up(SCENARIO, seed, options)
     assert sorted(p.name for p in tmp_path.iterdir()        # only the test's own files

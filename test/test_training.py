@@ -222,6 +222,19 @@ def test_train_agent_without_out_never_trains_over_the_shipped_tables(capsys):
     assert shipped.read_bytes() == before and shipped.parent == DATA_DIR
 
 
+def test_an_unknown_training_scenario_is_named_by_the_agent_config_key(tmp_path, capsys):
+    # it blamed config/scenarios.yaml, which the user had not touched
+    cfg = tmp_path / 'agent.yaml'
+    cfg.write_text(open(load_agent_config().path, encoding='utf-8').read().replace(
+        'scenario: training', 'scenario: no_such_scenario', 1))
+    for out in (['--out', str(tmp_path / 'q.npz')],
+                ['--uncoordinated', '--out', str(tmp_path / 'u')]):
+        assert main(['--config', str(cfg), '--episodes', '1', '--no-progress', *out]) == 2
+        assert (f"{cfg}: training.scenario: unknown scenario 'no_such_scenario'"
+                in capsys.readouterr().err)
+    assert not (tmp_path / 'u').exists()
+
+
 def test_train_agent_never_writes_its_table_over_its_config_and_says_what_it_replaces(
         tmp_path, capsys):
     from ftc_ros.agent.qtable_io import save_qtable

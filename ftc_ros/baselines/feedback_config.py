@@ -40,18 +40,24 @@ def _read(top: Section) -> dict:
     if critical <= 0:
         raise fb.error('must be > 0', 'critical_density_veh_km_lane')
     lanes = vsl.integer('example_lanes', min=1)
+
+    def positive(section, key: str) -> float:   # named by its key, not the law's field
+        value = section.number(key, min=0)
+        if value <= 0:
+            raise section.error('must be > 0', key)
+        return value
     values = dict(
         critical_density_veh_km_lane=critical,
         occupancy_setpoint_percent=setpoint,
-        alinea_gain_veh_h_per_percent=al.number('gain_veh_h_per_percent', min=0),
+        alinea_gain_veh_h_per_percent=positive(al, 'gain_veh_h_per_percent'),
         rate_min_veh_h=al.number('rate_min_veh_h', min=1),
         rate_max_veh_h=al.number('rate_max_veh_h', min=1),
         snap_red=al.boolean('snap_red'),
         queue_override=qo.boolean('enabled'),
         queue_max_m=qo.number('queue_max_m', min=1),
         jam_spacing_m=qo.number('jam_spacing_m', min=1),
-        vsl_gain_kmh=vsl.number('lambda_mi_h', min=0) * KM_PER_MILE,
-        vsl_delta1_veh_km_lane=vsl.number('delta1_veh_mi', min=0) / KM_PER_MILE / lanes,
+        vsl_gain_kmh=positive(vsl, 'lambda_mi_h') * KM_PER_MILE,
+        vsl_delta1_veh_km_lane=positive(vsl, 'delta1_veh_mi') / KM_PER_MILE / lanes,
         vsl_delta2_veh_km_lane=vsl.number('delta2_veh_mi', min=0) / KM_PER_MILE / lanes,
     )
     if values['rate_min_veh_h'] >= values['rate_max_veh_h']:

@@ -34,12 +34,12 @@ import time
 
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import check_controllable
-from ftc_contracts.files import hold_file
+from ftc_contracts.files import check_output_file, hold_file
 from ftc_contracts.processes import die_with_parent
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.domains import DomainClaim, claim_domain, first_free
-from ftc_ros.agent.qtable_io import QTableError, load_qtable
+from ftc_ros.agent.qtable_io import QTABLE_FILE, QTableError, load_qtable
 from ftc_ros.registry import CONTROLLERS, add_config_arguments, shipped_constants, with_configs
 from sim_ros.network import load_network_spec
 from sim_ros.scenario import load_scenarios
@@ -255,6 +255,11 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, claim: DomainClaim) -
                           f'{", ".join(CONTROLLERS)}')
     if seed_problem(seed):
         raise ConfigError(f'--seed {seed_problem(seed)}')
+    if o.save_path is not None:   # what the agent node would refuse once started, or ignore
+        if not o.learning:
+            raise ConfigError('--save-path is where a learning agent saves its table: give '
+                              '--learning too (without it nothing is saved)')
+        check_output_file(Path(o.save_path), f'--save-path {o.save_path}', QTABLE_FILE)
     if o.controller != 'none':   # what the runner refuses in-process: fail-safe here
         book, spec = _scenario_network(scenario, scenarios_file)
         if spec.freeway is not None:

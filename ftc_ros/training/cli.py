@@ -109,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_output_file(out, f'--out {out}', QTABLE_FILE)          # before any episode
         _warn_replaced(out, args.resume)
         book = load_scenarios(args.scenarios_file)
-        scenario = book.get(args.scenario or config.scenario)
+        scenario = _training_scenario(book, args.scenario, config)
         lock = hold_file(out, '--out', 'another train_agent')
         _warn_idle_workers(_given(args.workers, config.workers), config, args.config)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,
@@ -174,6 +174,16 @@ def _not_shipped(default: Path) -> Path:
     return Path(default)
 
 
+def _training_scenario(book, given: str | None, config):
+    """The scenario to train on: ``--scenario``, else the agent config's
+    ``training.scenario`` (an unknown one named by the key that gave it)."""
+    if given is None and config.scenario not in book.scenarios:
+        raise ConfigError(f'{config.path}: training.scenario: unknown scenario '
+                          f'{config.scenario!r} in {book.path}; known: '
+                          f'{", ".join(book.scenarios)}')
+    return book.get(given or config.scenario)
+
+
 def _main_uncoordinated(args, backend: backends.Backend) -> int:
     if args.resume is not None:
         print('train_agent: --resume is not supported with --uncoordinated', file=sys.stderr)
@@ -181,7 +191,7 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
     try:
         config = load_agent_config(args.config)
         book = load_scenarios(args.scenarios_file)
-        scenario = book.get(args.scenario or config.scenario)
+        scenario = _training_scenario(book, args.scenario, config)
         out = args.out or _not_shipped(DATA_DIR)
         seed = config.seed if args.seed is None else int(args.seed)
         options = TrainingOptions(_given(args.episodes, config.episodes), seed,

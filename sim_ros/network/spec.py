@@ -183,8 +183,11 @@ def load_network_spec(name: str, path: str | Path | None = None) -> NetworkSpec:
     s.reject_unknown({'description', 'freeway', 'arterial', 'intersection_spacing_m',
                       'sections', 'incident', 'section_lengths_m'})
     arterial = _read_arterial(s.section('arterial'))
+    section_items = s.sections('sections')
+    for x in section_items:
+        x.reject_unknown({'onramp', 'offramp'})
     sections = tuple(SectionSpec(onramp=x.boolean('onramp'), offramp=x.boolean('offramp'))
-                     for x in s.sections('sections'))
+                     for x in section_items)
     freeway = _read_freeway(s.section('freeway')) if sections else None
     spacing = tuple(s.numbers('intersection_spacing_m', min=500))
     lengths = None
