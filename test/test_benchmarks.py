@@ -5,7 +5,6 @@ each script still starts and answers ``--help`` without running anything, and th
 helpers of ``benchmarks/wall_split.py``.
 """
 import argparse
-import os
 from pathlib import Path
 import re
 import subprocess

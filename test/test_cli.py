@@ -189,7 +189,6 @@ def _console_scripts() -> list[str]:
 @pytest.mark.parametrize('script', _console_scripts())
 def test_every_console_script_answers_help_without_starting(script, tmp_path):
     # run in an empty folder: --help must print its usage, exit 0 at once and write nothing
-    import os
     import subprocess
     import sys
     from pathlib import Path
