@@ -170,8 +170,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         book.check_names(scenarios, defaulted=not args.scenario)
         check_times(args.duration_override, args.warmup_override,
                     {s: book.get(s) for s in scenarios})
-        if args.section is not None and args.section < 1:
-            raise ConfigError(f'--section must be >= 1, got {args.section}')
+        if args.section is not None:
+            counts = {s: len(load_network_spec(book.get(s).network, book.networks_file)
+                             .sections) for s in scenarios}
+            if not 1 <= args.section <= max(counts.values()):
+                raise ConfigError(f'--section {args.section}: the scenarios\' networks have '
+                                  + ', '.join(f'{s} {n}' for s, n in counts.items())
+                                  + ' sections')
     except (ConfigError, EvaluationError) as exc:
         print(f'evaluate: {exc}', file=sys.stderr)
         return 2

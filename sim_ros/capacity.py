@@ -389,10 +389,12 @@ def main(argv: list[str] | None = None) -> int:
     memory_group.add_argument('--no-queue-memory', action='store_true',
                               help='plain Krauss drivers: switch the configured queue '
                                    'memory off')
-    p.add_argument('--memory-hold-s', type=float, default=60.0,
-                   help='how long the longer time gap lasts after the queue, s (default 60)')
-    p.add_argument('--memory-jam-kmh', type=float, default=30.0,
-                   help='below this speed a driver is in a queue, km/h (default 30)')
+    p.add_argument('--memory-hold-s', type=float, default=None,
+                   help='with --queue-memory: how long the longer time gap lasts after the '
+                        'queue, s (default 60)')
+    p.add_argument('--memory-jam-kmh', type=float, default=None,
+                   help='with --queue-memory: below this speed a driver is in a queue, km/h '
+                        '(default 30)')
     p.add_argument('--lc-advice', action='store_true',
                    help="incident bed: the incident's LC advice on (drivers told of the "
                         "closure from d_LC = 800 m ahead), as every freeway controller gives it")
@@ -423,7 +425,14 @@ def main(argv: list[str] | None = None) -> int:
     # both memory options replace the driver model's vehicle.queue_memory
     if args.no_queue_memory:
         vehicle['queue_memory'] = None
-    if args.queue_memory is not None:
+    if args.queue_memory is None:
+        given = [f for f, v in (('--memory-hold-s', args.memory_hold_s),
+                                ('--memory-jam-kmh', args.memory_jam_kmh)) if v is not None]
+        if given:
+            p.error(f'{", ".join(given)}: only with --queue-memory, which is not given')
+    else:
+        args.memory_hold_s = 60.0 if args.memory_hold_s is None else args.memory_hold_s
+        args.memory_jam_kmh = 30.0 if args.memory_jam_kmh is None else args.memory_jam_kmh
         if not (math.isfinite(args.queue_memory) and args.queue_memory >= 1
                 and math.isfinite(args.memory_hold_s) and args.memory_hold_s >= 0
                 and math.isfinite(args.memory_jam_kmh) and args.memory_jam_kmh > 0):

@@ -28,6 +28,15 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
     assert '--memory-jam-kmh > 0' in capsys.readouterr().err
 
 
+def test_a_memory_option_without_the_memory_is_refused(capsys):
+    # it was ignored, and the run started without the memory asked of it
+    with pytest.raises(SystemExit) as exc:
+        main(['--memory-hold-s', '-1'])
+    assert exc.value.code == 2
+    assert '--memory-hold-s: only with --queue-memory, which is not given' in \
+        capsys.readouterr().err
+
+
 def test_a_json_path_that_is_a_folder_is_refused_before_any_run(tmp_path, capsys):
     # the runs went through and the write at the end raised IsADirectoryError
     with pytest.raises(SystemExit) as exc:

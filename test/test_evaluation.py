@@ -379,7 +379,10 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
                         (['--warmup-override', 'nan'], '--warmup-override must be'),
                         (['--warmup-override', '900'], 'smoke: a warm-up of 900 s is not below'),
                         (['--duration-override', '100'], 'smoke: a warm-up of 120 s is not'),
-                        (['--section', '0'], '--section must be >= 1')):
+                        (['--section', '0'], "--section 0: the scenarios' networks have "
+                                             'smoke 1 sections'),
+                        # a section no network has ran everything, then plotted nothing
+                        (['--section', '99'], "--section 99: the scenarios' networks")):
         assert main(['--scenario', 'smoke', '--seeds', '1', '--out', str(tmp_path / 'o'),
                      '--cache-dir', str(tmp_path / 'c')] + flags) == 2
         assert what in capsys.readouterr().err
@@ -494,10 +497,10 @@ def test_tiny_evaluation_tables_png_and_cache(tmp_path, capsys, monkeypatch, cor
     # One that succeeds there with fewer figures removes the earlier ones (they would mix).
     assert main(['--scenario', 'moderate', '--controller', 'alinea', '--seeds', '1',
                  '--duration-override', '720', '--warmup-override', '0', '--out', str(out),
-                 '--cache-dir', str(cache), '--no-progress', '--section', '99']) == 0
+                 '--cache-dir', str(cache), '--no-progress']) == 0
     err = capsys.readouterr().err
-    assert 'no density plot of section 99 for moderate' in err
-    assert not (out / 'density_moderate.png').exists()
+    assert f'removed 1 figure(s) of an earlier evaluation in {out}' in err
+    assert not (out / 'time_space_moderate_none.png').exists()
 
 
 REGISTRY = {'none': NoControl, 'crashy': Crashy}
