@@ -379,7 +379,7 @@ def test_the_command_writes_a_demand_file_and_reports_bad_input(tmp_path, capsys
                           '--end', '07:10', '--min-observed', '0', '--out', str(out)]) == 0
     assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
                           '--end', '07:10', '--interval', '450', '--out', str(out)]) == 2
-    assert 'multiple of 300' in capsys.readouterr().err
+    assert 'error: --interval must be a multiple of 300' in capsys.readouterr().err
     bad = tmp_path / 'bad.txt'
     bad.write_text(GOOD.replace(',715898,', ',900001,').replace(',257,', ',2x7,') + '\n')
     assert import_demand(['--pems', str(bad), '--mapping', str(mapping), '--out', str(out)]) \

@@ -80,7 +80,11 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError('--networks-file: give --base, the demand file of your own '
                               "corridor (the shipped demand.yaml is the shipped corridor's, "
                               'and would fill what the field data do not give)')
-        options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
+        try:
+            options = ImportOptions(args.start, args.end, args.interval, args.min_observed)
+        except ValueError as exc:   # named by the options that gave them
+            raise ConfigError(str(exc).replace('interval_s', '--interval').replace(
+                'min_observed_pct', '--min-observed')) from None
         _check_out(args)
         check_output_file(args.out, f'--out {args.out}')
         stations = (load_station_map(args.mapping, networks_file=args.networks_file)
