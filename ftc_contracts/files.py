@@ -54,12 +54,20 @@ def check_folder(folder: Path, what: str) -> None:
         raise ConfigError(f'{what} cannot be made ({parent} is not writable)')
 
 
+def real_path(path: Path) -> Path:
+    """``path`` with its symlinks followed and ``.`` and ``..`` taken, absolute (a symlink
+    loop, or a part that does not exist, is left as it stands: the write then fails
+    naming it, as it would have)."""
+    return Path(os.path.realpath(path))
+
+
 def hold_file(path: Path, what: str, others: str = 'another run', *, folder: bool = False):
     """Hold the file ``path`` for this process while it writes it: an exclusive lock on
     ``<path>.lock`` beside it, or on ``.<name>.lock`` beside it for a ``folder`` (so that
-    holding it makes no folder; the folder it lies in is made if need be).  The lock goes when the returned open file is closed, or the process ends (a killed one
-    included).  The lock is named after the path resolved (symlinks followed, ``.`` and
-    ``..`` taken), so two spellings of one file or folder meet the same lock.
+    holding it makes no folder; the folder it lies in is made if need be).  The lock goes
+    when the returned open file is closed, or the process ends (a killed one included).
+    The lock is named after the path resolved (:func:`real_path`), so two spellings of one
+    file or folder meet the same lock.
 
     Raises:
         ConfigError: ``'<what>: <path> cannot be written (...)'``, or ``'<what>: <path> is
@@ -67,7 +75,7 @@ def hold_file(path: Path, what: str, others: str = 'another run', *, folder: boo
             other.
     """
     path = Path(path)
-    real = path.resolve()
+    real = real_path(path)
     if folder:
         lock_path = real.parent / f'.{real.name}.lock'
     else:
@@ -109,9 +117,7 @@ def atomic_file(path: Path, mode: str = 'w', *, fsync: bool = False) -> Iterator
     A ``path`` that is a symlink is written through: its target is replaced, the link
     stays.
     """
-    path = Path(path)
-    if path.is_symlink():
-        path = path.resolve()
+    path = real_path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}-', suffix='.tmp')
     try:
         with os.fdopen(fd, mode, **({} if 'b' in mode else {'encoding': 'utf-8'})) as f:
@@ -208,9 +214,10 @@ def check_output_file(path: Path, what: str, replaces: FileKind | None = None) -
         if kept:
             raise ConfigError(f'{what}: exists and is not {replaces.name} (it is kept: give '
                               'another file, or remove it first)')
-    make_folder(path.parent, f'{what}: its folder')
+    real = real_path(path)      # where the write goes (through a symlink: its target's)
+    make_folder(real.parent, f'{what}: its folder')
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}-', suffix='.tmp')
+        fd, tmp = tempfile.mkstemp(dir=real.parent, prefix=f'.{real.name}-', suffix='.tmp')
     except OSError as exc:
         raise ConfigError(f'{what}: cannot be written ({exc})') from exc
     os.close(fd)

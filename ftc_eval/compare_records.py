@@ -28,7 +28,7 @@ import sys
 from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import stops_on_ctrl_c
 
-from .harness import damage, usable
+from .harness import damage, is_run_key, usable
 
 #: What a run decides: the fields two runs of one key must share.
 DECIDED = ('scenario', 'controller', 'seed', 'duration_s', 'warmup_s', 'metrics',
@@ -40,7 +40,8 @@ def _records(folder: Path, nested: bool
              ) -> tuple[dict[str, tuple[Path, dict]], list[str]]:
     """(key -> (path, record) of the usable records in ``folder`` (and one level down),
     ``'<path>: <what is wrong>'`` of each damaged one)."""
-    paths = [*folder.glob('*.json'), *(folder.glob('*/*.json') if nested else ())]
+    paths = [p for p in (*folder.glob('*.json'), *(folder.glob('*/*.json') if nested else ()))
+             if is_run_key(p.stem)]     # a record is named by its key (not results.json)
     out: dict[str, tuple[Path, dict]] = {}
     damaged = []
     for path in sorted(paths):

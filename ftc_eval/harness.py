@@ -319,6 +319,12 @@ def _execute_packed(args) -> dict:
 
 # -- Cache -------------------------------------------------------------------------------------
 
+def is_run_key(name: str) -> bool:
+    """Whether ``name`` is a run key (:func:`run_key`: 24 hex digits), as a record's file
+    is named."""
+    return len(name) == 24 and all(c in '0123456789abcdef' for c in name)
+
+
 def cache_read(cache_dir: Path, key: str, spec: RunSpec | None = None) -> dict | None:
     """A cached successful record of run ``key`` (of ``spec``, when given), or None: missing,
     of the old metrics (:func:`usable`), or damaged (:func:`damage`: said on stderr, naming
@@ -340,8 +346,9 @@ def cache_read(cache_dir: Path, key: str, spec: RunSpec | None = None) -> dict |
     return record if usable(record, key) else None
 
 
-#: The metrics every successful record holds, each a count or a total >= 0 (T_t and the
-#: other means may be null: no trip of the window finished).
+#: The counts and totals of a record's metrics, each a finite number >= 0 (T_t and the
+#: other means may be null: no trip of the window finished): in every record of the
+#: current metrics (:data:`METRICS_VERSION`), and where an older record holds them.
 COUNTED_METRICS = ('tts_veh_h', 'delay_veh_h', 'vehicles', 'completed', 'unfinished')
 
 
@@ -363,9 +370,10 @@ def damage(record, key: str, spec: RunSpec | None = None) -> str | None:
     metrics = record.get('metrics')
     if not isinstance(metrics, dict):
         return "it has no 'metrics' object"
+    current = record.get('metrics_version', 1) >= METRICS_VERSION
     for name in COUNTED_METRICS:
         v = metrics.get(name)
-        if not (_number(v) and math.isfinite(v) and v >= 0):
+        if (current or name in metrics) and not (_number(v) and math.isfinite(v) and v >= 0):
             return f'metrics.{name} is {v!r}, not a finite number >= 0'
     for name, v in metrics.items():
         if not (v is None or _number(v) or isinstance(v, dict)):

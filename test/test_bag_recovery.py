@@ -76,8 +76,9 @@ def test_a_file_cut_short_and_a_damaged_chunk_keep_what_came_before(killed, tmp_
     second = _chunks(data)[1]
     damaged[second + 9 + 16:second + 9 + 24] = (10**12).to_bytes(8, 'little')
     (bad / 'bad.mcap').write_bytes(bytes(damaged))
-    with pytest.raises(RecoveryError, match='inside the bag'):
-        recover_bag(bad, bad / 'new')
+    for given in (bad, bad / 'bad.mcap'):            # the folder, or its file
+        with pytest.raises(RecoveryError, match='inside the bag folder'):
+            recover_bag(given, bad / 'new')
     r = recover_bag(bad, tmp_path / 'bad_new')
     assert r.stopped == whole.stopped and r.bytes_used == whole.bytes_used
     assert [why.split(' (')[0] for why in r.skipped] == [f'damaged chunk at byte {second}']

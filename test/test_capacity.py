@@ -31,7 +31,7 @@ def test_queue_memory_options_refuse_a_bad_value_before_any_run(option, capsys):
 def test_a_memory_option_without_the_memory_is_refused(capsys):
     # it was ignored, and the run started without the memory asked of it
     with pytest.raises(SystemExit) as exc:
-        main(['--memory-hold-s', '-1'])
+        main(['--memory-hold-s', '60'])
     assert exc.value.code == 2
     assert '--memory-hold-s: only with --queue-memory, which is not given' in \
         capsys.readouterr().err

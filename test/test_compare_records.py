@@ -29,18 +29,18 @@ def test_a_record_made_again_reproduces_and_update_takes_its_new_fields(tmp_path
     records[2]['density_series']['1'][5][1] += 0.5
     for r in records:
         (fresh / f'{r["key"]}.json').write_text(json.dumps(r))
-    (fresh / 'not-a-record.json').write_text('{')        # unreadable: named, not compared
+    (fresh / f'{"f" * 24}.json').write_text('{')          # unreadable: named, not compared
     before = [p.read_text() for p in paths]
     same, differ, absent, replaced, damaged = compare(fresh, committed)
     assert same == [records[0]['key']] and absent == [] and replaced == 0
-    assert [d.split(': ')[0] for d in damaged] == [str(fresh / 'not-a-record.json')]
+    assert [d.split(': ')[0] for d in damaged] == [str(fresh / f'{"f" * 24}.json')]
     assert differ == {records[1]['key']: ['metrics.travel_time_min'],
                       records[2]['key']: ['density_series']}
     assert [p.read_text() for p in paths] == before       # nothing written without update
     assert main([str(fresh), str(committed), '--update']) == 1
     out = capsys.readouterr().out
     assert '1 of 3 records reproduce (1 replaced)' in out
-    assert f'damaged, not compared: {fresh / "not-a-record.json"}: cannot be read' in out
+    assert f'damaged, not compared: {fresh / ("f" * 24 + ".json")}: cannot be read' in out
     assert f'{records[1]["key"]} (high {records[1]["controller"]} seed ' in out
     updated = json.loads(paths[0].read_text())
     assert updated['queue_series']['onramp'] == {'1': [[630.0, 4.2]]}
@@ -74,3 +74,16 @@ def test_a_damaged_committed_record_is_named_and_fails_the_comparison(tmp_path, 
     out = capsys.readouterr().out
     assert '1 of 1 records reproduce; 1 new records have no committed record' in out
     assert f'damaged, not compared: {paths[1]}: cannot be read as JSON' in out
+
+
+def test_the_committed_records_compare_with_their_folder_s_other_files_left_alone(
+        tmp_path, capsys):
+    # docs/results holds results.json beside the scenario folders: it was called damaged,
+    # and the documented command exited 1 on every run
+    fresh = tmp_path / 'fresh'
+    fresh.mkdir()
+    one = sorted((RESULTS / 'high').glob('*.json'))[0]
+    shutil.copy(one, fresh / one.name)
+    assert (RESULTS / 'results.json').is_file()
+    assert main([str(fresh), str(RESULTS)]) == 0
+    assert capsys.readouterr().out == '1 of 1 records reproduce\n'

@@ -167,6 +167,11 @@ def test_a_stored_incomplete_cohort_of_the_old_metrics_is_run_again():
     assert usable(record(unfinished=3, metrics_version=METRICS_VERSION), 'k')
     assert not usable(record(unfinished=0), 'other')
     assert not usable(dict(record(unfinished=0), status='failed'), 'k')
+    # an old record is made again as such, not named damaged for the metrics it predates
+    from ftc_eval.harness import damage
+    old = dict(status='ok', key='k', metrics=dict(tts_veh_h=1.0, travel_time_min=9.0))
+    assert damage(old, 'k') is None and not usable(old, 'k')
+    assert 'metrics.delay_veh_h' in damage(dict(old, metrics_version=METRICS_VERSION), 'k')
 
 
 def test_bar_lines_by_hand():

@@ -1,4 +1,6 @@
 """Files written whole (ftc_contracts.files)."""
+import os
+
 import pytest
 
 from ftc_contracts.files import write_text_atomic
@@ -31,6 +33,22 @@ def test_an_atomic_write_through_a_symlink_replaces_its_target_and_keeps_the_lin
     write_text_atomic(link, 'new\n')
     assert link.is_symlink() and target.read_text() == 'new\n'
     assert sorted(p.name for p in target.parent.iterdir()) == ['results.md']
+    # the check before a run looks where the write goes: the target's folder
+    from ftc_contracts.config import ConfigError
+    from ftc_contracts.files import check_output_file
+    target.parent.chmod(0o500)
+    try:
+        if not os.access(target.parent, os.W_OK):        # not as root, which writes anyway
+            with pytest.raises(ConfigError, match='cannot be written'):
+                check_output_file(link, f'--json {link}')
+    finally:
+        target.parent.chmod(0o700)
+    # a symlink loop is replaced as a file would be, not a traceback at the end of a run
+    (tmp_path / 'a').symlink_to(tmp_path / 'b')
+    (tmp_path / 'b').symlink_to(tmp_path / 'a')
+    check_output_file(tmp_path / 'a', '--json a')
+    write_text_atomic(tmp_path / 'a', 'x\n')
+    assert (tmp_path / 'a').read_text() == 'x\n'
 
 
 def test_json_text_writes_a_metric_with_no_value_as_null_which_any_json_reader_takes():

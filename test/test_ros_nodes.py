@@ -3,7 +3,7 @@
 In-process tests run the nodes in one executor on a private ``rclpy`` Context; the
 multi-process test starts them as separate processes (``bringup``) talking over DDS.  DDS
 is isolated by ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` unique to
-the test run (``scripts/test.sh``; test/conftest.py sets one when it is missing).  The
+the test run (test/conftest.py claims one, and the two after it, unless it is set).  The
 scenario is ``smoke``: the single-section network, 10 simulated minutes, 20 cycles.
 """
 from __future__ import annotations
@@ -244,9 +244,10 @@ def test_bad_commands_are_rejected_counted_and_the_last_valid_stays(context):
     # cycle 1 runs before any command; then 90; NaN, 130 and two rows are rejected (90
     # stays); 60 is cut to 80 by the +-10 km/h rule; 80 holds
     assert limits[:7] == [100.0, 90.0, 90.0, 90.0, 90.0, 80.0, 80.0]
-    assert sim.inbox.rejected == 3 and sim.inbox.rate_limited == 1 and sim.inbox.failsafe_cycles == 0
+    box = sim.inbox
+    assert box.rejected == 3 and box.rate_limited == 1 and box.failsafe_cycles == 0
     # the last rejected message is the one with two rows for the layout's one section
-    assert sim.inbox.last_error == ("ftc/commands/sections field 'section': sections [1, 2] do not "
+    assert box.last_error == ("ftc/commands/sections field 'section': sections [1, 2] do not "
                               "match the layout's [1]")
 
 
@@ -814,7 +815,10 @@ def test_a_bring_up_of_an_unknown_scenario_controller_or_table_makes_no_folder(t
             (1, BringupOptions(save_path=tmp_path / 'q.npz'), '--save-path is where a '
                                                                'learning agent saves'),
             (1, BringupOptions(learning=True, save_path=tmp_path),
-             f'--save-path {tmp_path}: is a folder, not a file')):
+             f'--save-path {tmp_path}: is a folder, not a file'),
+            # refused for another option: the save path's folder is not made
+            (1, BringupOptions(learning=True, save_path=tmp_path / 'new' / 'q.npz',
+                               timeout_s=-1.0), '--timeout must be')):
         with pytest.raises(ConfigError, match=says):
             bring_up(SCENARIO, seed, options)
     assert sorted(p.name for p in tmp_path.iterdir()        # only the test's own files
@@ -833,9 +837,12 @@ def test_online_loop_convergence_rule():
 @pytest.mark.slow
 def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
     from ftc_ros.agent.qtable_io import load_qtable
+    import os
+
     from ftc_ros.ros.online_learning import iterate
+    domain = int(os.environ['ROS_DOMAIN_ID'])       # the session's own
     report = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
-                     workers=1, base_domain=int(__import__('os').environ['ROS_DOMAIN_ID']))
+                     workers=1, base_domain=domain)
     assert [h['iteration'] for h in report['iterations']] == [0, 1]
     learnt = json_load(tmp_path / 'iter_0' / 'learning.json')
     assert learnt['used'] == 16 and learnt['bags'][0]['bag'].endswith('bag_smoke')
@@ -847,7 +854,7 @@ def test_online_loop_deploys_records_learns_and_resumes(tmp_path):
         ('--scenarios-file', '--agent-config', '--feedback-config'), 'shipped')
     stamp = (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns
     again = iterate(tmp_path, [SCENARIO], SEED, None, max_iterations=2, tolerance=0.01,
-                    workers=1, base_domain=int(__import__("os").environ["ROS_DOMAIN_ID"]))
+                    workers=1, base_domain=domain)
     assert (tmp_path / 'iter_1' / 'runs.json').stat().st_mtime_ns == stamp   # resumed
     assert again['iterations'][1]['travel_time_min'] == \
         report['iterations'][1]['travel_time_min']

@@ -10,9 +10,10 @@ killed with SIGKILL (or by the kernel's out-of-memory killer, or a power cut) so
 bag that no rosbag2 reader opens, though every chunk it finished is on disk.  This tool
 scans the file's records in order (the MCAP format: https://mcap.dev/spec), keeps every
 complete chunk, schema, channel and message up to the first record that is cut short or
-damaged (a chunk whose contents are damaged is skipped, its messages lost and counted,
-and the scan goes on at the next record, which its length gives), and writes them, unchanged (the same CDR bytes and log times, each topic with its
-offered QoS), to a new bag, closed and complete; the message definitions of the ROS 2
+damaged (a chunk whose contents are damaged is skipped and named, its messages lost,
+and the scan goes on at the next record, which its length gives), and writes them,
+unchanged (the same CDR bytes and log times, each topic with its offered QoS), to a new
+bag, closed and complete; the message definitions of the ROS 2
 Jazzy types are Jazzy's, those of other types the bag's own.  The damaged bag is only
 read.  What the writer still held in memory (the recorder's last second) is lost.
 
@@ -258,9 +259,10 @@ def recover_bag(bag, out) -> Recovered:
     source, out = mcap_file_of(Path(bag)), Path(out)
     if out.exists():
         raise RecoveryError(f'--out {out}: exists; a bag is never overwritten')
-    if Path(bag).is_dir() and out.resolve().is_relative_to(Path(bag).resolve()):
-        raise RecoveryError(f'--out {out}: inside the bag {bag}, which is only read (and a '
-                            'bag folder holds one bag); give a folder outside it')
+    folder = Path(bag) if Path(bag).is_dir() else source.parent   # a bag's file: its folder
+    if out.resolve().is_relative_to(folder.resolve()):
+        raise RecoveryError(f'--out {out}: inside the bag folder {folder}, which is only '
+                            'read (and holds one bag); give a folder outside it')
     data = source.read_bytes()
     if len(data) < len(MAGIC) and MAGIC.startswith(data):
         raise RecoveryError(f'{source}: no complete message to recover (the file holds '

@@ -39,7 +39,8 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--json', type=Path, help='also write the report here')
     args = p.parse_args(argv)
     try:   # the outputs' places first, so that no bag is read for nothing
-        for flag, path, kind in (('--out', args.out, QTABLE_FILE), ('--json', args.json, JSON_FILE)):
+        for flag, path, kind in (('--out', args.out, QTABLE_FILE),
+                                 ('--json', args.json, JSON_FILE)):
             if path is not None:
                 check_output_file(path, f'{flag} {path}', kind)
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)

@@ -255,11 +255,6 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, claim: DomainClaim) -
                           f'{", ".join(CONTROLLERS)}')
     if seed_problem(seed):
         raise ConfigError(f'--seed {seed_problem(seed)}')
-    if o.save_path is not None:   # what the agent node would refuse once started, or ignore
-        if not o.learning:
-            raise ConfigError('--save-path is where a learning agent saves its table: give '
-                              '--learning too (without it nothing is saved)')
-        check_output_file(Path(o.save_path), f'--save-path {o.save_path}', QTABLE_FILE)
     if o.controller != 'none':   # what the runner refuses in-process: fail-safe here
         book, spec = _scenario_network(scenario, scenarios_file)
         if spec.freeway is not None:
@@ -278,6 +273,11 @@ def _bring_up(scenario: str, seed: int, o: BringupOptions, claim: DomainClaim) -
         except (QTableError, FileNotFoundError) as exc:
             raise ConfigError(f'--table {exc}') from None
     with_configs(o.agent_config, o.feedback_config)   # a malformed one: before any node
+    if o.save_path is not None:   # what the agent node would refuse once started, or ignore
+        if not o.learning:        # (last: its check makes the save path's folder)
+            raise ConfigError('--save-path is where a learning agent saves its table: give '
+                              '--learning too (without it nothing is saved)')
+        check_output_file(Path(o.save_path), f'--save-path {o.save_path}', QTABLE_FILE)
     own_logs = o.log_dir is None
     log_dir = Path(o.log_dir or tempfile.mkdtemp(prefix='ftc-bringup-'))
     result_file = log_dir / 'result.json'
