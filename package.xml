@@ -25,11 +25,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>sumo</exec_depend>
-  <!-- Without rosdep keys, installed with pip from requirements.txt (scripts/setup_env.sh
-       or `pip install -r requirements.txt` beside the ROS install): rosbags (the recorder
-       and the bag tools), libsumo (the seam's SUMO API), gymnasium and pettingzoo
-       (ftc_ros/envs only). -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- Without rosdep keys, installed with pip beside the ROS install from
+       requirements-ros.txt (README, "On a ROS 2 Jazzy install"): SUMO 1.28 (libsumo, the
+       seam's SUMO API; sumolib, traci; eclipse-sumo, the sumo and netconvert binaries),
+       gymnasium and pettingzoo (ftc_ros/envs only). requirements.txt is for a machine
+       without ROS: it installs rclpy from PyPI too. -->
 
   <test_depend>python3-pytest</test_depend>
 

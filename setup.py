@@ -14,11 +14,14 @@ from setuptools import find_packages, setup
 
 package_name = 'ftc_ros'
 # The version is written once, in package.xml.
-version = ET.parse(Path(__file__).with_name('package.xml')).getroot().findtext('version')
+# Resolved: `colcon build --symlink-install` runs this file through a symlink in its build
+# folder, where only the package's own files are linked.
+HERE = Path(__file__).resolve().parent
+version = ET.parse(HERE / 'package.xml').getroot().findtext('version')
 # The optional Ray backend (pip install .[ray]): its requirements are written once, in
 # requirements-ray.txt.
 ray_requirements = [line.strip() for line in
-                    Path(__file__).with_name('requirements-ray.txt').read_text().splitlines()
+                    (HERE / 'requirements-ray.txt').read_text().splitlines()
                     if line.strip() and not line.startswith('#')]
 
 setup(

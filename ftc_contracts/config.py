@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 import math
 from pathlib import Path
+import sys
 from typing import Any
 
 import yaml
@@ -24,7 +25,9 @@ class ConfigError(ValueError):
 def config_path(name: str) -> Path:
     """Path of a shipped config file, e.g. ``config_path('scenarios.yaml')``.
 
-    Looks in the source checkout first, then in an ament install's ``share/ftc_ros/config``.
+    Looks in the source checkout first, then in an ament install's ``share/ftc_ros/config``
+    (found through the ament index, as on a sourced colcon install), then in the
+    environment's own ``share/ftc_ros/config`` (a plain ``pip install .``).
     """
     local = CONFIG_DIR / name
     if local.exists():
@@ -36,7 +39,8 @@ def config_path(name: str) -> Path:
             return shared
     except Exception:  # noqa: BLE001 - ament index absent or package not installed
         pass
-    return local
+    installed = Path(sys.prefix) / 'share' / 'ftc_ros' / 'config' / name
+    return installed if installed.exists() else local
 
 
 class Section:

@@ -1,6 +1,8 @@
 """ROS 2 launch file: the simulator, the signal planner and the agent (and the recorder).
 
-    ros2 launch ftc_ros ftc_bringup.launch.py scenario:=moderate seed:=3 record:=true
+    ros2 launch ftc_ros ftc_bringup.launch.py scenario:=moderate seed:=3 record:=true \
+        bag_path:=runs/moderate_s3
+    ros2 launch ftc_ros ftc_bringup.launch.py learning:=true    # the agent learns online
     ros2 launch ftc_ros ftc_bringup.launch.py scenarios_file:=/path/mine/scenarios.yaml \
         scenario:=peak agent_config:=/path/mine/agent.yaml \
         feedback_config:=/path/mine/feedback.yaml controller:=feedback
@@ -10,7 +12,7 @@
 Needs a ROS 2 Jazzy install with ``launch_ros`` (not available as PyPI wheels; without it
 use the ``bringup`` console script, which starts the same nodes as processes).  Parameter
 files come from ``share/ftc_ros/config``.  The launch ends when the simulator exits at the
-end of the scenario.
+end of the scenario.  ``--show-args`` lists the arguments.
 """
 import os
 
@@ -29,8 +31,8 @@ def listeners(base: int, *optional):
     """``base`` subscribers, + 1 for each optional node that runs (the recorder when
     recording, the planner unless ``planner:=false``; wait_for_subscribers)."""
     terms = [str(base)]
-    for flag in optional:
-        terms += [' + ("', flag, '" == "true")']
+    for flag in optional:   # as IfCondition reads it: true or 1, in any case
+        terms += [' + ("', flag, '".lower() in ("true", "1"))']
     return ParameterValue(PythonExpression(terms), value_type=int)
 
 
@@ -50,18 +52,38 @@ def generate_launch_description():
                parameters=[os.path.join(config, 'sim_node.yaml'), common,
                            {'wait_for_subscribers': listeners(1, planner, record)}])
     return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value='high_incident'),
-        DeclareLaunchArgument('seed', default_value='1'),
-        DeclareLaunchArgument('record', default_value='false'),
-        # false for fixed signal plans (signal_control: fixed), which the planner refuses
-        DeclareLaunchArgument('planner', default_value='true'),
-        DeclareLaunchArgument('learning', default_value='false'),
-        DeclareLaunchArgument('controller', default_value='ql_coordinated'),
-        DeclareLaunchArgument('scenarios_file', default_value=''),
-        DeclareLaunchArgument('agent_config', default_value=''),
-        DeclareLaunchArgument('feedback_config', default_value=''),
+        DeclareLaunchArgument('scenario', default_value='high_incident',
+                              description='scenario name in the scenarios file'),
+        DeclareLaunchArgument('seed', default_value='1',
+                              description='seed of the run (demand, SUMO, incident)'),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='true: record the run to a bag (bag_path)'),
+        DeclareLaunchArgument('bag_path', default_value='',
+                              description='the bag folder to record to (must not exist); '
+                                          'empty: ftc_bag_<date>_<time> in the working '
+                                          'directory'),
+        DeclareLaunchArgument('planner', default_value='true',
+                              description='false for fixed signal plans (simulation.'
+                                          'signal_control: fixed), which the planner '
+                                          'refuses'),
+        DeclareLaunchArgument('learning', default_value='false',
+                              description='true: the agent learns online and saves its '
+                                          'table (agent_node.yaml save_path)'),
+        DeclareLaunchArgument('controller', default_value='ql_coordinated',
+                              description='none, feedback, alinea, ql_uncoordinated or '
+                                          'ql_coordinated'),
+        DeclareLaunchArgument('scenarios_file', default_value='',
+                              description='a scenarios.yaml of your own; empty: the '
+                                          'shipped one'),
+        DeclareLaunchArgument('agent_config', default_value='',
+                              description='an agent.yaml of your own; empty: the shipped '
+                                          'one'),
+        DeclareLaunchArgument('feedback_config', default_value='',
+                              description='a feedback.yaml of your own; empty: the '
+                                          'shipped one'),
         Node(package='ftc_ros', executable='recorder', name='ftc_recorder', output='screen',
-             parameters=[os.path.join(config, 'recorder_node.yaml')],
+             parameters=[os.path.join(config, 'recorder_node.yaml'),
+                         {'bag_path': LaunchConfiguration('bag_path')}],
              condition=IfCondition(record)),
         # the agent and the planner come back if they die; the simulator steps fail-safe
         # (at most 3 times each, as bringup: a node that cannot start fails the run)

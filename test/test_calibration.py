@@ -242,3 +242,13 @@ def test_runs_do_not_depend_on_the_number_of_workers():
         assert one[key].end_s == 240.0                    # no run-out: drain_max_s = 0
         assert one[key].measure.n_in_network > 0          # so some cohort vehicles are censored
     assert one[(0, 0, 40)].measure != one[(0, 0, 60)].measure
+
+
+def test_an_installed_package_is_not_written_into_by_default(tmp_path, monkeypatch, capsys):
+    # installed (colcon, pip), the default outputs were site-packages/config/... beside
+    # the package, which then shadowed the installed share/ftc_ros/config
+    import arterial_ros.calibration.cli as cli
+    monkeypatch.setattr(cli, 'REPO_ROOT', tmp_path)          # an install: no checkout here
+    assert main(['--workers', '1']) == 2
+    assert 'give --out and --plot' in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

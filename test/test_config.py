@@ -395,3 +395,21 @@ def test_an_unknown_key_that_yaml_reads_as_a_number_is_named_too():
                                           r"7, 'bogus'"):
         Section({7: 1, 'bogus': 2, 'enabled': True}, 'agent.yaml',
                 'upstream_vsl').reject_unknown({'enabled'})
+
+
+def test_an_installed_package_finds_its_config_in_its_environment_s_share(tmp_path,
+                                                                        monkeypatch):
+    # `pip install .` (not -e) put the files in <prefix>/share/ftc_ros/config, where
+    # config_path did not look without the ament index: every load failed
+    import sys
+
+    import ftc_contracts.config as config
+    shared = tmp_path / 'share' / 'ftc_ros' / 'config' / 'agent.yaml'
+    shared.parent.mkdir(parents=True)
+    shared.write_text('x: 1\n')
+    monkeypatch.setattr(config, 'CONFIG_DIR', tmp_path / 'site-packages' / 'config')
+    monkeypatch.setattr(sys, 'prefix', str(tmp_path))
+    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    assert config.config_path('agent.yaml') == shared
+    assert config.config_path('other.yaml') == tmp_path / 'site-packages' / 'config' / \
+        'other.yaml'                                   # not there: named where it was sought

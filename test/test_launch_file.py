@@ -85,8 +85,13 @@ def test_every_launch_argument_it_reads_is_declared():
     from ftc_ros.ros.agent_node import PARAMETERS as AGENT
     from sim_ros.sim_node import PARAMETERS as SIM
     node_defaults = {p[0]: p[1] for p in SIM + AGENT}
+    # each says what it is (`ros2 launch ... --show-args` showed none)
+    assert all(_kw(c, 'description') is not None for c in calls
+               if getattr(c.func, 'id', None) == 'DeclareLaunchArgument')
+    from ftc_ros.ros.recorder_node import PARAMETERS as RECORDER
+    node_defaults.update((p[0], p[1]) for p in RECORDER)
     for arg in ('scenario', 'seed', 'scenarios_file', 'agent_config', 'feedback_config',
-                'controller', 'learning'):
+                'controller', 'learning', 'bag_path'):
         default = node_defaults[arg]
         shown = str(default).lower() if isinstance(default, bool) else str(default)
         assert defaults[arg] == shown, (arg, defaults[arg], default)
@@ -97,3 +102,21 @@ def test_setup_installs_the_launch_file_and_the_parameter_files():
     assert "glob('launch/*.launch.py')" in text and "glob('config/*.yaml')" in text
     _, nodes = _launch_nodes()
     assert all((ROOT / 'config' / f).is_file() for n in nodes for f in n[3])
+
+
+def test_the_ros_install_s_requirements_are_the_checkout_s_pins_less_ros():
+    # requirements-ros.txt (pip beside a ROS install) must not drift from requirements.txt
+    def pins(name):
+        return {line.split('=')[0].split('<')[0].split('>')[0]: line
+                for line in (ROOT / name).read_text().splitlines()
+                if line.strip() and not line.startswith('#')}
+    checkout, ros = pins('requirements.txt'), pins('requirements-ros.txt')
+    assert all(checkout[name] == line for name, line in ros.items())
+    left = set(checkout) - set(ros)        # what a ROS install and rosdep give
+    assert left == {'ros-jazzy-rclpy', 'ros-jazzy-common-interfaces',
+                    'ros-jazzy-rmw-fastrtps-cpp', 'numpy', 'PyYAML', 'matplotlib', 'tqdm',
+                    'pytest'}, left
+    # package.xml names rosdep keys only ('sumo' is none: rosdep stopped there)
+    import xml.etree.ElementTree as ET
+    keys = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().iter('exec_depend')}
+    assert 'sumo' not in keys and 'python3-rosbags-pip' in keys

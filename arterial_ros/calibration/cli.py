@@ -107,6 +107,14 @@ def main(argv: list[str] | None = None) -> int:
     """``calibrate_signals``: run the calibration, print the summary, write the outputs."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
+    # the defaults are the checkout's own files; an installed package (colcon, pip) is not
+    # written into: its outputs go where the user says
+    checkout = (REPO_ROOT / 'package.xml').is_file() and (REPO_ROOT / DEFAULT_OUT).is_file()
+    if not checkout and not args.quick and (args.out is None or args.plot is None):
+        print('calibrate_signals: give --out and --plot (the defaults, config/'
+              f'{Path(DEFAULT_OUT).name} and its figure, are a source checkout\'s; this one is '
+              f'installed in {REPO_ROOT})', file=sys.stderr)
+        return 2
     out = args.out if args.out is not None or args.quick else REPO_ROOT / DEFAULT_OUT
     plot = args.plot if args.plot is not None or args.quick else REPO_ROOT / DEFAULT_PLOT
     try:
