@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 import hashlib
 import json
 import os
@@ -28,7 +27,7 @@ import sys
 
 from ftc_contracts.config import ConfigError
 from ftc_contracts.files import hold_file, make_folder, write_text_atomic
-from ftc_contracts.processes import pool_init
+from ftc_contracts.processes import spawn_pool
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
@@ -145,7 +144,9 @@ def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
                 with backends.ray_tasks(backend, workers, fresh_process=True) as remote:
                     runs = remote.map(_run_one, jobs)
             else:
-                with ProcessPoolExecutor(max_workers=workers, **pool_init()) as pool:
+                with spawn_pool(workers, lost=f'iteration {i}: a deployment worker died '
+                                              '(killed, or a SUMO crash); the same command '
+                                              'runs the iteration again') as pool:
                     runs = list(pool.map(_run_one, jobs))
             write_text_atomic(done, json.dumps(runs, indent=1))
         means = {k: sum(r[k] for r in runs) / len(runs) for k in WATCHED}
