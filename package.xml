@@ -25,12 +25,13 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- Without rosdep keys, installed with pip beside the ROS install from
-       requirements-ros.txt (README, "On a ROS 2 Jazzy install"): SUMO 1.28 (libsumo, the
-       seam's SUMO API; sumolib, traci; eclipse-sumo, the sumo and netconvert binaries),
-       gymnasium and pettingzoo (ftc_ros/envs only). requirements.txt is for a machine
-       without ROS: it installs rclpy from PyPI too. -->
+  <!-- Installed with pip beside the ROS install from requirements-ros.txt (README, "On a
+       ROS 2 Jazzy install"): SUMO 1.28 (libsumo, the seam's SUMO API; sumolib, traci;
+       eclipse-sumo, the sumo and netconvert binaries), which has no rosdep key; rosbags
+       (the recorder and the bag tools), whose key python3-rosbags-pip rosdep installs with
+       pip, which Ubuntu 24.04 refuses (PEP 668) unless told otherwise; gymnasium and
+       pettingzoo (ftc_ros/envs only). requirements.txt is for a machine without ROS: it
+       installs rclpy from PyPI too. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -135,7 +135,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help=f'run cache (default {default_cache_dir()})')
     p.add_argument('--records', type=Path, action='append', default=[],
                    help='a read-only folder of records, e.g. docs/results, read after the '
-                        'cache with its subfolders (repeat); its runs are not run again')
+                        'cache with its subfolders (repeat); its runs are not run again (a '
+                        'damaged record\'s is, named on stderr)')
     p.add_argument('--no-cache', action='store_true', help='rerun even cached runs')
     p.add_argument('--duration-override', type=float, default=None,
                    help='simulated duration per run, s (short test runs)')

@@ -36,8 +36,8 @@ SUMO_READY = _sumo_ready()
 # DDS isolation for the ROS node tests: localhost only, and domains of this test session's
 # own. Without ROS_DOMAIN_ID in the environment the session claims the first free block of
 # three ids in 10-45 (ROS_DOMAIN_ID the first; the tests that need more take the next
-# two), held until the session ends, so two sessions at once never share one; bring-up's
-# own are 50-101 (ftc_contracts.ros.domains).
+# two), held until the session ends, so two sessions at once never share one
+# (ftc_contracts.ros.domains); bring-up's own are 50-101 (ftc_ros.ros.bringup.DOMAIN_IDS).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 TEST_DOMAIN_BLOCKS = range(10, 46, 3)
 _SESSION_DOMAINS = None

@@ -116,7 +116,8 @@ def test_the_ros_install_s_requirements_are_the_checkout_s_pins_less_ros():
     assert left == {'ros-jazzy-rclpy', 'ros-jazzy-common-interfaces',
                     'ros-jazzy-rmw-fastrtps-cpp', 'numpy', 'PyYAML', 'matplotlib', 'tqdm',
                     'pytest'}, left
-    # package.xml names rosdep keys only ('sumo' is none: rosdep stopped there)
+    # package.xml names rosdep keys that rosdep installs on Jazzy ('sumo' is none: rosdep
+    # stopped there; a -pip key needs pip, which Ubuntu 24.04 refuses to rosdep)
     import xml.etree.ElementTree as ET
     keys = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().iter('exec_depend')}
-    assert 'sumo' not in keys and 'python3-rosbags-pip' in keys
+    assert 'sumo' not in keys and not any(k.endswith('-pip') for k in keys)

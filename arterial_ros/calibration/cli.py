@@ -77,10 +77,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--quick', action='store_true',
                    help='smoke-sized run (3 points x 3 cycles x 1 rep of 5 min); writes '
                         'files only where --out / --plot are given')
-    p.add_argument('--out', type=Path, help=f'fitted model YAML (default {DEFAULT_OUT}; '
-                   'none with --quick)')
-    p.add_argument('--plot', type=Path, help=f'figure (default {DEFAULT_PLOT}; none with '
-                   '--quick)')
+    p.add_argument('--out', type=Path, help=f'fitted model YAML (default {DEFAULT_OUT} of a '
+                   'source checkout; none with --quick; an installed package needs it)')
+    p.add_argument('--plot', type=Path, help=f'figure (default {DEFAULT_PLOT} of a source '
+                   'checkout; none with --quick; an installed package needs it)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
 
