@@ -31,6 +31,7 @@ from rclpy.node import Node
 from ftc_contracts.config import ConfigError
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.cycles import ByCycle
 from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, default_sim_time,
                                     publishers, run_node, subscribe, usage)
 from sim_ros.network import NetworkBuildError, load_network_spec
@@ -81,8 +82,8 @@ class PlannerNode(Node):
         self._scheduled = False
         self.planned_at_s = 0.0
         self.answered_s = -1.0
-        self._sections = {}
-        self._inters = {}
+        #: the section and intersection states of each cycle, until it is planned
+        self._sections, self._inters = ByCycle(), ByCycle()
         self._last_rows = codec.plan_rows(0.0, 0.0, self.signals.state)
         # the historical plans, not gated: the topic keeps its latest message for late
         # joiners, and the simulator's first cycle waits for them
@@ -122,13 +123,13 @@ class PlannerNode(Node):
         readings = decoded(self, itf.SECTION_STATE, msg,
                            lambda rows: codec.readings_from_rows(rows)[0])
         if readings:
-            self._sections[readings[0].time_s] = readings
+            self._sections.put(readings[0].time_s, readings)
             self._try_plan(readings[0].time_s)
 
     def _on_intersections(self, msg) -> None:
         inters = decoded(self, itf.INTERSECTION_STATE, msg, codec.intersections_from_rows)
         if inters:
-            self._inters[inters[0].time_s] = inters
+            self._inters.put(inters[0].time_s, inters)
             self._try_plan(inters[0].time_s)
 
     def _try_plan(self, t: float) -> None:
@@ -155,10 +156,8 @@ class PlannerNode(Node):
         self.answered_s = t
         self._last_rows = codec.plan_rows(t, self.planned_at_s, self.signals.state)
         self._publish()
-        for old in [k for k in self._sections if k < t]:
-            del self._sections[old]
-        for old in [k for k in self._inters if k < t]:
-            del self._inters[old]
+        self._sections.drop_before(t)
+        self._inters.drop_before(t)
 
     def _publish(self) -> None:
         if self._gate.is_open():

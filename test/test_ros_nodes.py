@@ -366,9 +366,9 @@ def test_the_agent_ignores_a_plan_without_the_intersections_beside_its_sections(
         intersection=1.0)])
     agent._on_plan(itf.SIGNAL_PLAN.layout.to_msg([dict(r, intersection=2.0)
                                                   for r in planner._last_rows]))
-    assert agent._plans == {}
+    assert len(agent._plans) == 0
     agent._on_plan(itf.SIGNAL_PLAN.layout.to_msg([dict(r) for r in planner._last_rows]))
-    assert [st.index for st in agent._plans[0.0]] == [1]
+    assert [st.index for st in agent._plans.latest_at(0.0)] == [1]
     for n in (planner, agent):
         n.destroy_node()
 

@@ -23,6 +23,7 @@ from ftc_contracts.files import hold_file
 from ftc_contracts.readings import SectionReading
 from ftc_contracts.ros import codec
 from ftc_contracts.ros import interfaces as itf
+from ftc_contracts.ros.cycles import ByCycle
 from ftc_contracts.ros.node import (SubscriberGate, declare, decoded, default_sim_time,
                                     publishers, run_node, subscribe, usage)
 
@@ -148,10 +149,9 @@ class AgentNode(Node):
         self.scenario: codec.ScenarioInfo | None = None
         self.answered_s = -1.0
         self.cycles = 0
-        self._states = {}
-        self._plans = {}
-        #: time s -> that cycle's intersection readings (n_p from their greens ahead)
-        self._inters = {}
+        #: what came for each cycle: the section state, the latest signal plan and the
+        #: latest intersection readings (n_p from their greens ahead)
+        self._states, self._plans, self._inters = ByCycle(), ByCycle(), ByCycle()
         self._last_msgs = None
         self._upstream_kmh: float | None = None
         self._pubs = publishers(self, (itf.SECTION_COMMANDS, itf.CORRIDOR_COMMANDS))
@@ -219,7 +219,7 @@ class AgentNode(Node):
         if t not in self._states:
             self._unsent_rewards.append(reward_rows(readings, self._reward_config))
         self._send_rewards()
-        self._states[t] = (readings, acts)
+        self._states.put(t, (readings, acts))
         self._try_act(t)
 
     def _send_rewards(self) -> None:
@@ -243,10 +243,8 @@ class AgentNode(Node):
                 self.get_logger().error(f'ignored: {itf.SIGNAL_PLAN.name}: no plan for '
                                         f'intersection(s) {missing} beside the sections')
                 return
-        self._plans[t] = states
-        for old in [k for k in self._plans if k < t]:
-            del self._plans[old]
-        for k in sorted(self._states):
+        self._plans.put(t, states, latest_only=True)
+        for k in self._states.times():
             self._try_act(k)
 
     def _on_intersections(self, msg) -> None:
@@ -254,21 +252,16 @@ class AgentNode(Node):
         if not inters:
             return
         t = inters[0].time_s
-        self._inters[t] = inters
-        for old in [k for k in self._inters if k < t]:
-            del self._inters[old]
+        self._inters.put(t, inters, latest_only=True)
         self._try_act(t)
 
-    def _of_cycle(self, held: dict, t: float):
-        """What ``held`` (plans or intersection readings by time) has for cycle ``t``; None:
-        a coordinated agent in step with the simulator waits for it (its arterial state),
+    def _of_cycle(self, held: ByCycle, t: float):
+        """What ``held`` (plans or intersection readings) has for cycle ``t``; None: a
+        coordinated agent in step with the simulator waits for it (its arterial state),
         others take the latest held or none."""
-        if t in held:
-            return held[t]
-        if self.needs_plan and self.config.sync_signal_plan:
+        if t not in held and self.needs_plan and self.config.sync_signal_plan:
             return None
-        older = [k for k in held if k <= t]
-        return held[max(older)] if older else ()
+        return held.latest_at(t, ())
 
     def _try_act(self, t: float) -> None:
         if not self.ready or t not in self._states:
@@ -277,8 +270,7 @@ class AgentNode(Node):
         if signals is None or inters is None:
             return
         readings, acts = self._states.pop(t)
-        for old in [k for k in self._states if k < t]:
-            del self._states[old]
+        self._states.drop_before(t)
         try:
             commands = self.controller.act(t, readings, inters, signals)
         except ValueError as exc:
