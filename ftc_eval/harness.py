@@ -12,8 +12,8 @@
   :data:`EVAL_VERSION`).
 * Common random numbers: the seed alone fixes the demand draw, the incident draw and
   SUMO's seed (``sim_ros.runner``), and every controller is run with the same seeds.
-* Runs go to a ``concurrent.futures.ProcessPoolExecutor`` ('spawn', one libsumo per
-  process, a fresh process per run).  A Python exception inside a run is caught in the
+* Runs go to the project's spawn pool (:func:`ftc_contracts.processes.spawn_pool`: one
+  libsumo per process, a fresh process per run).  A Python exception inside a run is caught in the
   worker and reported with its seed; a worker that dies (a SUMO crash) breaks the pool, and
   the runs lost with it are retried once in a fresh pool and then reported as failed.
 * With a Ray backend (:mod:`ftc_ros.backends`) the same runs are Ray tasks, ``workers`` in
@@ -33,7 +33,6 @@ from dataclasses import dataclass
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 from pathlib import Path
 import time
@@ -43,7 +42,7 @@ from arterial_ros.cycle_models import cycle_model_file
 from ftc_contracts.config import ConfigError, config_path
 from ftc_contracts.control import check_controllable
 from ftc_contracts.files import write_text_atomic
-from ftc_contracts.processes import pool_init
+from ftc_contracts.processes import spawn_pool
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.backends import LOCAL, Backend, WorkerLost, ray_tasks
 from ftc_ros.baselines.feedback_config import law_constants
@@ -586,11 +585,9 @@ def _run_local(todo: list[int], specs, keys, registry, scenarios_file, workers: 
     run; hand each record to ``arrived``.  The runs of a broken pool (a worker died) are
     retried once in a fresh pool, then reported through ``lost``."""
     attempts: dict[int, int] = {i: 0 for i in todo}
-    ctx = multiprocessing.get_context('spawn')
     while todo:
         retry: list[int] = []
-        with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
-                                    max_tasks_per_child=1, **pool_init()) as pool:
+        with spawn_pool(min(workers, len(todo)), max_tasks_per_child=1) as pool:
             futures = {pool.submit(_execute_packed,
                                    (specs[i], keys[i], registry, scenarios_file)): i
                        for i in todo}
