@@ -29,8 +29,8 @@ def plot_time_space(field: SpeedField, path: Path, title: str, *,
     t_edges = np.arange(speeds.shape[0] + 1) * field.bin_s / 60.0
     x_edges = np.array(list(field.start_m) + [field.start_m[-1] + field.length_m[-1]]) / 1000
     fig, ax = plt.subplots(figsize=(10, 5.5))
-    cmap = ListedColormap(plt.get_cmap('RdYlGn')(np.linspace(0, 1, 256)))
-    cmap.set_bad('#dddddd')
+    cmap = ListedColormap(plt.get_cmap('RdYlGn')(np.linspace(0, 1, 256))).with_extremes(
+        bad='#dddddd')
     mesh = ax.pcolormesh(t_edges, x_edges, np.ma.masked_invalid(speeds.T), cmap=cmap,
                          vmin=0, vmax=speed_limit_kmh * 1.1, shading='flat')
     fig.colorbar(mesh, ax=ax, label='mean speed (km/h)')
