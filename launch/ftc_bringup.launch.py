@@ -27,6 +27,25 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 
+#: (name, default, description) of each launch argument (``--show-args``)
+ARGUMENTS = (
+    ('scenario', 'high_incident', 'scenario name in the scenarios file'),
+    ('seed', '1', 'seed of the run (demand, SUMO, incident)'),
+    ('record', 'false', 'true: record the run to a bag (bag_path)'),
+    ('bag_path', '', 'the bag folder to record to (must not exist); empty: '
+                     'ftc_bag_<date>_<time> in the working directory'),
+    ('planner', 'true', 'false for fixed signal plans (simulation.signal_control: fixed), '
+                        'which the planner refuses'),
+    ('learning', 'false', 'true: the agent learns online and saves its table '
+                          '(agent_node.yaml save_path)'),
+    ('controller', 'ql_coordinated', 'none, feedback, alinea, ql_uncoordinated or '
+                                     'ql_coordinated'),
+    ('scenarios_file', '', 'a scenarios.yaml of your own; empty: the shipped one'),
+    ('agent_config', '', 'an agent.yaml of your own; empty: the shipped one'),
+    ('feedback_config', '', 'a feedback.yaml of your own; empty: the shipped one'),
+)
+
+
 def listeners(base: int, *optional):
     """``base`` subscribers, + 1 for each optional node that runs (the recorder when
     recording, the planner unless ``planner:=false``; wait_for_subscribers)."""
@@ -52,35 +71,8 @@ def generate_launch_description():
                parameters=[os.path.join(config, 'sim_node.yaml'), common,
                            {'wait_for_subscribers': listeners(1, planner, record)}])
     return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value='high_incident',
-                              description='scenario name in the scenarios file'),
-        DeclareLaunchArgument('seed', default_value='1',
-                              description='seed of the run (demand, SUMO, incident)'),
-        DeclareLaunchArgument('record', default_value='false',
-                              description='true: record the run to a bag (bag_path)'),
-        DeclareLaunchArgument('bag_path', default_value='',
-                              description='the bag folder to record to (must not exist); '
-                                          'empty: ftc_bag_<date>_<time> in the working '
-                                          'directory'),
-        DeclareLaunchArgument('planner', default_value='true',
-                              description='false for fixed signal plans (simulation.'
-                                          'signal_control: fixed), which the planner '
-                                          'refuses'),
-        DeclareLaunchArgument('learning', default_value='false',
-                              description='true: the agent learns online and saves its '
-                                          'table (agent_node.yaml save_path)'),
-        DeclareLaunchArgument('controller', default_value='ql_coordinated',
-                              description='none, feedback, alinea, ql_uncoordinated or '
-                                          'ql_coordinated'),
-        DeclareLaunchArgument('scenarios_file', default_value='',
-                              description='a scenarios.yaml of your own; empty: the '
-                                          'shipped one'),
-        DeclareLaunchArgument('agent_config', default_value='',
-                              description='an agent.yaml of your own; empty: the shipped '
-                                          'one'),
-        DeclareLaunchArgument('feedback_config', default_value='',
-                              description='a feedback.yaml of your own; empty: the '
-                                          'shipped one'),
+        *(DeclareLaunchArgument(name, default_value=default, description=text)
+          for name, default, text in ARGUMENTS),
         Node(package='ftc_ros', executable='recorder', name='ftc_recorder', output='screen',
              parameters=[os.path.join(config, 'recorder_node.yaml'),
                          {'bag_path': LaunchConfiguration('bag_path')}],

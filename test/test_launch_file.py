@@ -76,18 +76,19 @@ def test_every_launch_argument_it_reads_is_declared():
     tree, _ = _launch_nodes()
     calls = [c for c in ast.walk(tree) if isinstance(c, ast.Call)]
     read = {c.args[0].value for c in calls if getattr(c.func, 'id', None) == 'LaunchConfiguration'}
-    declared = {c.args[0].value for c in calls
-                if getattr(c.func, 'id', None) == 'DeclareLaunchArgument'}
+    arguments = next(ast.literal_eval(a.value) for a in ast.walk(tree)
+                     if isinstance(a, ast.Assign)
+                     and getattr(a.targets[0], 'id', '') == 'ARGUMENTS')
+    assert any(getattr(c.func, 'id', None) == 'DeclareLaunchArgument' for c in calls)
+    declared = {name for name, _, _ in arguments}
     assert read == declared, (sorted(read - declared), sorted(declared - read))
     # the defaults the launch file gives match the nodes' own
-    defaults = {c.args[0].value: _kw(c, 'default_value').value for c in calls
-                if getattr(c.func, 'id', None) == 'DeclareLaunchArgument'}
+    defaults = {name: default for name, default, _ in arguments}
     from ftc_ros.ros.agent_node import PARAMETERS as AGENT
     from sim_ros.sim_node import PARAMETERS as SIM
     node_defaults = {p[0]: p[1] for p in SIM + AGENT}
     # each says what it is (`ros2 launch ... --show-args` showed none)
-    assert all(_kw(c, 'description') is not None for c in calls
-               if getattr(c.func, 'id', None) == 'DeclareLaunchArgument')
+    assert all(text for _, _, text in arguments)
     from ftc_ros.ros.recorder_node import PARAMETERS as RECORDER
     node_defaults.update((p[0], p[1]) for p in RECORDER)
     for arg in ('scenario', 'seed', 'scenarios_file', 'agent_config', 'feedback_config',
