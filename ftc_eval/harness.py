@@ -13,9 +13,10 @@
 * Common random numbers: the seed alone fixes the demand draw, the incident draw and
   SUMO's seed (``sim_ros.runner``), and every controller is run with the same seeds.
 * Runs go to the project's spawn pool (:func:`ftc_contracts.processes.spawn_pool`: one
-  libsumo per process, a fresh process per run).  A Python exception inside a run is caught in the
-  worker and reported with its seed; a worker that dies (a SUMO crash) breaks the pool, and
-  the runs lost with it are retried once in a fresh pool and then reported as failed.
+  libsumo per process, a fresh process per run).  A Python exception inside a run is
+  caught in the worker and reported with its seed; a worker that dies (a SUMO crash)
+  breaks the pool, and the runs lost with it are retried once in a fresh pool and then
+  reported as failed.
 * With a Ray backend (:mod:`ftc_ros.backends`) the same runs are Ray tasks, ``workers`` in
   flight, a fresh worker process each; Ray retries a run whose process died, and a run
   lost on every attempt is reported as failed.  The records, the cache and the progress
