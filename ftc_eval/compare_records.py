@@ -112,7 +112,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not folder.is_dir():
             print(f'compare_records: {what} {folder} is not a folder', file=sys.stderr)
             return 2
-    committed, _ = _records(args.committed, nested=True)
     try:
         same, differ, absent, replaced, damaged = compare(args.fresh, args.committed,
                                                           args.update)
@@ -120,7 +119,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'compare_records: --update: {exc}', file=sys.stderr)
         return 2
     for key, fields in sorted(differ.items()):
-        r = committed[key][1]
+        # its run, as its fresh record names it (the key's fields: the same in both)
+        r = json.loads((args.fresh / f'{key}.json').read_text())
         print(f'{key} ({r["scenario"]} {r["controller"]} seed {r["seed"]}) differs in '
               f'{", ".join(fields)}')
     print(f'{len(same)} of {len(same) + len(differ)} records reproduce'
