@@ -1,8 +1,9 @@
 """The paper's tables from evaluation records: mean, 95 % CI, % change vs no control.
 
 Per scenario and controller, over the seeds that ran successfully: the mean of each of
-T_t (min), stops, E (g/veh/km), w_o (m), w_a (m) (and N_v, and the vehicles still waiting
-to be inserted at the end of the run, a queue no metric sees), the half-width of its 95 %
+T_t (min), stops, E (g/veh/km), w_o (m), w_a (m) (and N_v, the vehicles still waiting
+to be inserted at the end of the run, a queue no metric sees, and w_o and w_a over the
+demand window alone where the records hold their queue series), the half-width of its 95 %
 confidence interval ``t_{0.975, n-1} s / sqrt(n)`` (Student t; NaN with one seed), and the
 change of the mean against 'none' in %, negative = lower = better for every metric
 (``100 (x - x_none) / x_none``; NaN when x_none is 0 or missing).  Since every controller
@@ -20,6 +21,7 @@ import io
 import math
 
 from ftc_contracts import files
+from sim_ros.metrics import window_queues
 
 #: (record key, column title, decimals)
 METRICS = (('travel_time_min', 'T_t (min)', 2), ('stops', 'stops', 2),
@@ -40,6 +42,12 @@ COUNT = ('vehicles', 'N_v', 0)
 #: ``pending_at_end``; a backlog at an entrance that no metric counts).
 WAITING = ('pending_at_end', 'waiting', 0)
 EXTRA = (COUNT, WAITING)
+#: w_o and w_a over the demand window alone: the control cycles that end after the warm-up
+#: and by the demand's end, the cool-down left out (the period the paper's runs measure),
+#: from the record's ``queue_series`` (:func:`sim_ros.metrics.window_queues`); NaN for a
+#: record that holds no series, and the tables leave the columns out where no row has them.
+WINDOW = (('onramp_queue_demand_m', 'w_o demand (m)', 1),
+          ('arterial_queue_demand_m', 'w_a demand (m)', 1))
 
 #: The paper's Tables II-V (VISSIM, I-710): scenario -> controller -> (T_t, stops, E, w_o, w_a).
 #: It has no ALINEA-only row.
@@ -133,6 +141,16 @@ def metric_value(metrics: Mapping, key: str) -> float:
     return math.nan
 
 
+def demand_queues(record: Mapping) -> tuple[float, float]:
+    """A run record's (w_o, w_a) in m over its demand window (:data:`WINDOW`; NaN, NaN
+    without its queue series)."""
+    series = record.get('queue_series')
+    if not series or 'warmup_s_used' not in record or 'duration_s_used' not in record:
+        return math.nan, math.nan
+    return window_queues(series, float(record['warmup_s_used']),
+                         float(record['duration_s_used']))
+
+
 def summarise(records: Sequence[dict]) -> dict[str, dict[str, dict]]:
     """scenario -> controller -> {metric: {mean, ci95, n, pct_vs_none, paired_vs_none},
     seeds: [...]}; ``paired_vs_none`` = {mean, ci95, n} of the per-seed differences against
@@ -153,15 +171,17 @@ def summarise(records: Sequence[dict]) -> dict[str, dict[str, dict]]:
         for key, _, _ in METRICS + TOTALS + (COUNT,):
             values.setdefault(key, {})[r['seed']] = metric_value(r['metrics'], key)
         values.setdefault(WAITING[0], {})[r['seed']] = float(r.get(WAITING[0], math.nan))
+        for (key, _, _), value in zip(WINDOW, demand_queues(r)):
+            values.setdefault(key, {})[r['seed']] = value
     for scenario, rows in out.items():
         by_seed = {controller: row.pop('_values') for controller, row in rows.items()}
         for controller, row in rows.items():
-            for key, _, _ in METRICS + TOTALS + EXTRA:
+            for key, _, _ in METRICS + TOTALS + EXTRA + WINDOW:
                 m, ci, n = mean_ci(list(by_seed[controller][key].values()))
                 row[key] = dict(mean=m, ci95=ci, n=n)
         base = rows.get('none')
         for controller, row in rows.items():
-            for key, _, _ in METRICS + TOTALS + EXTRA:
+            for key, _, _ in METRICS + TOTALS + EXTRA + WINDOW:
                 ref = base[key]['mean'] if base else math.nan
                 row[key]['pct_vs_none'] = pct_change(row[key]['mean'], ref)
                 if base is not None:
@@ -236,17 +256,18 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
         title = f'### {scenario}'
         if descriptions and scenario in descriptions:
             title += f': {descriptions[scenario]}'
+        shown = METRICS + (WINDOW if _has_window(rows) else ())
         lines = [title, '',
-                 '| controller | seeds | ' + ' | '.join(t for _, t, _ in METRICS + EXTRA)
+                 '| controller | seeds | ' + ' | '.join(t for _, t, _ in shown + EXTRA)
                  + ' |',
-                 '|---|---:|' + '---:|' * (len(METRICS) + len(EXTRA))]
+                 '|---|---:|' + '---:|' * (len(shown) + len(EXTRA))]
         for controller, row in rows.items():
             base = rows.get('none')
             cells = [_cell(row[k], d, controller, base[k] if base else None)
-                     for k, _, d in METRICS]
+                     for k, _, d in shown]
             cells += [_fmt(row[key]['mean'], 0) for key, _, _ in EXTRA]
             lines.append(f'| {controller} | {len(row["seeds"])} | ' + ' | '.join(cells) + ' |')
-        lines += _paired_lines(rows)
+        lines += _paired_lines(rows, shown)
         unfinished = any(row['unfinished']['mean'] > 0 for row in rows.values())
         lines += ['', 'Every vehicle of the measurement window counted (the complete cohort; '
                   'TTS and delay in veh-h' + (
@@ -272,12 +293,24 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
                 lines.append(f'| {controller} | ' + ' | '.join(
                     _paper_cell(v, b, controller) for v, b in zip(vals, base)) + ' |')
         parts.append('\n'.join(lines))
+    window = any(_has_window(rows) for rows in summary.values())
     return ('Mean ± 95 % confidence half-width (Student t over the seeds) and, in brackets, '
             'the change of the mean against no control (negative = lower). N_v: the '
             'mainline trips counted; waiting: the vehicles still waiting to be inserted when '
-            'the run ends, a queue at an entrance that no metric counts (means).\n\n'
+            'the run ends, a queue at an entrance that no metric counts (means).'
+            + (' w_o and w_a average the queues from the warm-up to the run\'s end, the '
+               'cool-down included; w_o demand and w_a demand only up to the end of the '
+               'demand, the period the paper\'s runs measure.' if window else '')
+            + '\n\n'
             + (PAPER_NOTE + '\n\n' if paper and _beside_paper(summary) else '')
             + '\n\n'.join(parts) + '\n')
+
+
+def _has_window(rows: Mapping[str, dict]) -> bool:
+    """Whether a scenario's rows hold :data:`WINDOW` (every one of its records has its queue
+    series; where only some have, the columns would mix runs, so they are left out)."""
+    return all(row[key]['n'] == len(row['seeds']) for row in rows.values()
+               for key, _, _ in WINDOW)
 
 
 def _beside_paper(summary: Mapping) -> bool:
@@ -410,7 +443,7 @@ def csv_text(summary: Mapping[str, Mapping[str, dict]], *, paper: bool = True) -
     for scenario, rows in summary.items():
         theirs = PAPER.get(scenario, {}) if paper else {}
         for controller, row in rows.items():
-            for j, (key, _, _) in enumerate(METRICS + EXTRA + TOTALS):
+            for j, (key, _, _) in enumerate(METRICS + EXTRA + TOTALS + WINDOW):
                 st = row[key]
                 pv = theirs.get(controller)
                 pval = pv[j] if pv and j < len(METRICS) else ''

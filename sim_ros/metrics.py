@@ -16,6 +16,9 @@ the demand); with a cool-down the run goes on until they have all left.
   the run (the cool-down included), averaged over the on-ramps;
 * ``arterial_queue_m`` w_a: time-mean queue of each approach from the warm-up to the end of
   the run (the cool-down included), averaged over 4 approaches x K intersections;
+* the same two over the demand window alone (:func:`window_queues`, from the record's
+  ``queue_series``: the cycles that end after the warm-up and by the demand's end), the
+  period the paper's runs measure, without the cool-down;
 * the section density time series (veh/km per control cycle);
 * ``tts_veh_h`` and ``delay_veh_h``: the cohort's total time spent (from its scheduled
   entry, so the insertion wait counts, to its exit or the run's end) and total delay (time
@@ -197,6 +200,26 @@ def queue_series(section_log: Iterable[list[SectionReading]],
                 approach.setdefault(f'{r.index}{d}', []).append(
                     [float(r.time_s), round(float(q), 3)])
     return dict(onramp=onramp, approach=approach)
+
+
+def window_queues(series: dict, start_s: float, end_s: float) -> tuple[float, float]:
+    """(w_o, w_a) in m over the control cycles that end in (``start_s``, ``end_s``] s, from a
+    record's :func:`queue_series`: each on-ramp's and each approach's time-mean there,
+    averaged as :func:`onramp_queue_m` and :func:`arterial_queue_m` average theirs (w_o 0
+    without on-ramps; NaN where no cycle ends in the window). With ``end_s`` the run's end
+    they are the record's own w_o and w_a, to the series' millimetre."""
+    def means(by_name: dict) -> list[float]:
+        out = []
+        for points in by_name.values():
+            inside = [q for t, q in points if start_s < t <= end_s]
+            if inside:
+                out.append(sum(inside) / len(inside))
+        return out
+
+    ramps, approaches = means(series['onramp']), means(series['approach'])
+    w_o = (sum(ramps) / len(ramps) if ramps else math.nan) if series['onramp'] else 0.0
+    w_a = sum(approaches) / len(approaches) if approaches else math.nan
+    return w_o, w_a
 
 
 def run_metrics(trips: list[Trip], section_log: list[list[SectionReading]],

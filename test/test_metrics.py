@@ -6,7 +6,7 @@ import pytest
 from ftc_contracts.readings import IntersectionReading, SectionReading
 from sim_ros.metrics import (Cohort, RunMetrics, arterial_queue_m, cohort_totals, density_series,
                              format_table, onramp_queue_m, queue_series, run_metrics,
-                             trip_metrics)
+                             trip_metrics, window_queues)
 from sim_ros.sumo_seam import Passage, Trip
 
 INF = math.inf
@@ -142,6 +142,24 @@ def test_queue_series_holds_what_w_o_and_w_a_average():
     assert arterial_queue_m(inters, 30.0) == pytest.approx(
         sum(v[1][1] for v in series['approach'].values()) / 4)
     assert queue_series([], [], {1}) == dict(onramp={}, approach={})
+
+
+def test_window_queues_average_only_the_cycles_that_end_inside_the_window():
+    # ramp 1: 10 m (t 30), 20 m (60), 0 m (90, the cool-down); ramp 2: 40 m throughout
+    sections = [[section(1, t, queue=q), section(2, t, queue=40.0)]
+                for t, q in ((30, 10.0), (60, 20.0), (90, 0.0))]
+    inters = [[inter(1, 30, 8, 8, 8, 8)], [inter(1, 60, 4, 4, 4, 4)], [inter(1, 90, 0, 0, 0, 0)]]
+    series = queue_series(sections, inters, {1, 2})
+    # (0, 60]: ramp 1 (10 + 20) / 2 = 15, ramp 2 40: w_o 27.5; approaches 6 each: w_a 6
+    assert window_queues(series, 0.0, 60.0) == pytest.approx((27.5, 6.0))
+    # to the run's end they are the run's own w_o and w_a
+    assert window_queues(series, 0.0, INF) == pytest.approx(
+        (onramp_queue_m(sections, 0.0, {1, 2}), arterial_queue_m(inters, 0.0)))
+    assert window_queues(series, 30.0, 60.0) == pytest.approx((30.0, 4.0))  # t = 30 is out
+    w_o, w_a = window_queues(series, 90.0, 120.0)                           # no cycle inside
+    assert math.isnan(w_o) and math.isnan(w_a)
+    w_o, w_a = window_queues(dict(onramp={}, approach={}), 0.0, 60.0)       # no on-ramps
+    assert w_o == 0.0 and math.isnan(w_a)
 
 
 def test_density_series_and_run_metrics():
