@@ -36,6 +36,9 @@ def load_cycle_model(path: Path | None = None) -> CycleModel:
     path = Path(path) if path is not None else config_path(MODEL_FILE)
     top = load_yaml(path)
     alpha1 = top.number('alpha1')
+    if alpha1 < 0.0:     # the cycle would shorten as the flow ratio grows
+        raise top.error(f'must be >= 0 (Webster\'s cycle lengthens as the flow ratio grows), '
+                        f'got {alpha1!r}', 'alpha1')
     alpha2 = top.number('alpha2')
     lost = top.number('lost_time_s', min=0.0)
     if lost <= 0.0:

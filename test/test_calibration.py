@@ -158,7 +158,8 @@ def test_load_cycle_model_round_trip_and_errors(tmp_path):
     cases = {'alpha2: -120.0\nlost_time_s: 16\n': r'alpha1: missing required key',
              'alpha1: 1\nalpha2: abc\nlost_time_s: 16\n': r'alpha2: expected a number',
              'alpha1: 1\nalpha2: 2\nlost_time_s: 0\n': r'lost_time_s: must be > 0',
-             'alpha1: .nan\nalpha2: 2\nlost_time_s: 16\n': r'alpha1: expected a finite'}
+             'alpha1: .nan\nalpha2: 2\nlost_time_s: 16\n': r'alpha1: expected a finite',
+             'alpha1: -3.5\nalpha2: 2\nlost_time_s: 16\n': r'alpha1: must be >= 0 .*-3.5'}
     for text, message in cases.items():
         path.write_text(text)
         with pytest.raises(ConfigError, match=message) as err:
@@ -225,6 +226,24 @@ def test_quick_calibration_writes_a_loadable_model(tmp_path, capsys):
     model = load_cycle_model(out)
     assert (model.alpha1, model.alpha2) == (doc['alpha1'], doc['alpha2'])
     assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.requires_sumo
+def test_a_fit_with_a_negative_slope_writes_no_model(tmp_path, capsys, monkeypatch):
+    from arterial_ros.calibration import cli
+
+    def calibrate(*args, **kwargs):      # the quick calibration's runs, its slope turned over
+        result = real(*args, **kwargs)
+        return dataclasses.replace(result, fit=dataclasses.replace(result.fit, alpha1=-2.0))
+
+    real = cli.calibrate
+    monkeypatch.setattr(cli, 'calibrate', calibrate)
+    out, plot = tmp_path / 'cycle_model.yaml', tmp_path / 'cycle_model.png'
+    assert main(['--quick', '--workers', '1', '--no-progress', '--out', str(out),
+                 '--plot', str(plot)]) == 1
+    err = capsys.readouterr().err
+    assert "alpha1 = -2.00 s is negative" in err and 'not written' in err
+    assert not out.exists() and plot.stat().st_size > 10_000   # the figure shows why
 
 
 @pytest.mark.requires_sumo
