@@ -328,7 +328,7 @@ def _read_scenario(name: str, s: Section) -> Scenario:
         start = i.number('start_s', min=0, max=duration)
         incident = IncidentSpec(start_s=start, end_s=i.number('end_s', min=start),
                                 probability=i.number('probability', 1.0, min=0, max=1))
-    return Scenario(name=name, description=str(s.raw('description', '')),
+    return Scenario(name=name, description=s.string('description', ''),
                     network=s.string('network'), demand_factors=factors,
                     duration_s=duration, warmup_s=warmup, incident=incident,
                     cooldown_max_s=cooldown)

@@ -103,3 +103,16 @@ def test_an_emission_class_of_no_sumo_model_is_refused_naming_the_key(tmp_path, 
         return
     with pytest.raises(ConfigError, match=f'{path}: vehicle.emission_class: .*HBEFA4'):
         load_scenarios(path)
+
+
+def test_a_description_that_is_not_text_is_refused_naming_the_scenario(tmp_path):
+    # a YAML list or number where the tables' title text goes
+    from ftc_contracts.config import ConfigError, config_path
+    from sim_ros.scenario import load_scenarios
+    path = tmp_path / 'scenarios.yaml'
+    text = config_path('scenarios.yaml').read_text()
+    line = next(x for x in text.splitlines() if x.strip().startswith('description:'))
+    path.write_text(text.replace(line, line.split('description:')[0] + 'description: [a, b]',
+                                 1))
+    with pytest.raises(ConfigError, match=rf'{path}: .*description: expected a string'):
+        load_scenarios(path)
