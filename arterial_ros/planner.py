@@ -29,12 +29,12 @@ from ftc_contracts.signals import where as _where
 
 logger = logging.getLogger('arterial_ros.planner')
 
+#: Saturation flow of one approach, veh/h (paper: 7200 veh/h for all directions).
 SATURATION_FLOW_VEH_H = 7200.0
 #: Lanes of an approach (left, 2 through, right) sharing ``SATURATION_FLOW_VEH_H``.
 APPROACH_LANES = 4
 #: Rules for phase 5's flow ratio: the paper's sum over the approach, or the critical lane.
 LEFT_PHASE_RULES = ('paper', 'per_lane')
-"""Saturation flow of one approach [veh/h] (paper: 7200 veh/h for all directions)."""
 
 LOST_TIME_S = 16.0
 """Lost time per cycle [s] (paper: Tl = 16 s)."""

@@ -13,7 +13,9 @@ class SectionReading:
 
     index: int
     time_s: float
-    density_veh_km: float          # mean over the cycle, all mainline lanes
+    density_veh_km: float          # mean over the cycle, every lane of the section's
+    #                                freeway edges (the auxiliary lanes of the deceleration
+    #                                and acceleration stretches included)
     inflow_veh_h: float            # mainline flow at the section start (q_i)
     outflow_veh_h: float           # mainline flow at the section end (q_{i+1})
     onramp_flow_veh_h: float       # r_i (0 without on-ramp)

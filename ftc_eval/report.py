@@ -1,9 +1,10 @@
 """The paper's tables from evaluation records: mean, 95 % CI, % change vs no control.
 
 Per scenario and controller, over the seeds that ran successfully: the mean of each of
-T_t (min), stops, E (g/veh/km), w_o (m), w_a (m) (and N_v, the vehicles still waiting
-to be inserted at the end of the run, a queue no metric sees, and w_o and w_a over the
-demand window alone where the records hold their queue series), the half-width of its 95 %
+T_t (min), stops, E (g/veh/km), w_o (m), w_a (m) (and N_v, the mainline trips counted,
+'waiting', the vehicles still waiting to be inserted at the end of the run, a queue no
+metric sees, and w_o and w_a over the demand window alone where the records hold their
+queue series), the half-width of its 95 %
 confidence interval ``t_{0.975, n-1} s / sqrt(n)`` (Student t; NaN with one seed), and the
 change of the mean against 'none' in %, negative = lower = better for every metric
 (``100 (x - x_none) / x_none``; NaN when x_none is 0 or missing).  Since every controller
@@ -155,7 +156,8 @@ def summarise(records: Sequence[dict]) -> dict[str, dict[str, dict]]:
     """scenario -> controller -> {metric: {mean, ci95, n, pct_vs_none, paired_vs_none},
     seeds: [...]}; ``paired_vs_none`` = {mean, ci95, n} of the per-seed differences against
     'none' over the seeds both ran (absent without a 'none' row); ``pct_vs_none`` compares
-    the two means as the table shows them, each over its own seeds.
+    the two means as the table shows them, each over its own seeds. The :data:`WINDOW`
+    metrics are there only for a scenario whose records all hold their queue series.
 
     Only successful records count (a seed's last record, if one is given twice); scenarios
     and controllers keep the records' order.
@@ -179,9 +181,14 @@ def summarise(records: Sequence[dict]) -> dict[str, dict[str, dict]]:
             for key, _, _ in METRICS + TOTALS + EXTRA + WINDOW:
                 m, ci, n = mean_ci(list(by_seed[controller][key].values()))
                 row[key] = dict(mean=m, ci95=ci, n=n)
+        if not all(row[key]['n'] == len(row['seeds']) for row in rows.values()
+                   for key, _, _ in WINDOW):
+            for row in rows.values():   # some records hold no series: the columns would mix
+                for key, _, _ in WINDOW:
+                    del row[key]
         base = rows.get('none')
         for controller, row in rows.items():
-            for key, _, _ in METRICS + TOTALS + EXTRA + WINDOW:
+            for key, _, _ in METRICS + TOTALS + EXTRA + _window(rows):
                 ref = base[key]['mean'] if base else math.nan
                 row[key]['pct_vs_none'] = pct_change(row[key]['mean'], ref)
                 if base is not None:
@@ -256,7 +263,7 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
         title = f'### {scenario}'
         if descriptions and scenario in descriptions:
             title += f': {descriptions[scenario]}'
-        shown = METRICS + (WINDOW if _has_window(rows) else ())
+        shown = METRICS + _window(rows)
         lines = [title, '',
                  '| controller | seeds | ' + ' | '.join(t for _, t, _ in shown + EXTRA)
                  + ' |',
@@ -293,7 +300,7 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
                 lines.append(f'| {controller} | ' + ' | '.join(
                     _paper_cell(v, b, controller) for v, b in zip(vals, base)) + ' |')
         parts.append('\n'.join(lines))
-    window = any(_has_window(rows) for rows in summary.values())
+    window = any(_window(rows) for rows in summary.values())
     return ('Mean ± 95 % confidence half-width (Student t over the seeds) and, in brackets, '
             'the change of the mean against no control (negative = lower). N_v: the '
             'mainline trips counted; waiting: the vehicles still waiting to be inserted when '
@@ -306,11 +313,10 @@ def markdown(summary: Mapping[str, Mapping[str, dict]], *,
             + '\n\n'.join(parts) + '\n')
 
 
-def _has_window(rows: Mapping[str, dict]) -> bool:
-    """Whether a scenario's rows hold :data:`WINDOW` (every one of its records has its queue
-    series; where only some have, the columns would mix runs, so they are left out)."""
-    return all(row[key]['n'] == len(row['seeds']) for row in rows.values()
-               for key, _, _ in WINDOW)
+def _window(rows: Mapping[str, dict]) -> tuple:
+    """:data:`WINDOW` where a scenario's rows hold it (every one of its records has its queue
+    series, :func:`summarise`), else ()."""
+    return WINDOW if all(key in row for row in rows.values() for key, _, _ in WINDOW) else ()
 
 
 def _beside_paper(summary: Mapping) -> bool:
@@ -443,7 +449,7 @@ def csv_text(summary: Mapping[str, Mapping[str, dict]], *, paper: bool = True) -
     for scenario, rows in summary.items():
         theirs = PAPER.get(scenario, {}) if paper else {}
         for controller, row in rows.items():
-            for j, (key, _, _) in enumerate(METRICS + EXTRA + TOTALS + WINDOW):
+            for j, (key, _, _) in enumerate(METRICS + EXTRA + TOTALS + _window(rows)):
                 st = row[key]
                 pv = theirs.get(controller)
                 pval = pv[j] if pv and j < len(METRICS) else ''

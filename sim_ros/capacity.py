@@ -36,6 +36,11 @@ from .sumo_seam import Simulation, seed_problem
 
 @dataclass(frozen=True)
 class BedResult:
+    """One bed's run: ``breakdown_min`` the minute from the start at which the first of
+    three cycles below the breakdown speed began (the beds run 60 s cycles; None without a
+    breakdown); the capacities in veh/h; ``drop`` = 1 - discharge / pre-queue capacity, a
+    fraction (0.1 = 10 %); ``flows_veh_h`` and ``speeds_kmh`` one value per minute."""
+
     bed: str
     seed: int
     breakdown_min: float | None

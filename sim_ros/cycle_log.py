@@ -5,7 +5,8 @@ One row per control cycle, written as CSV:
 
 - ``t_s``: simulated time at the end of the cycle whose readings the controller saw, s;
 - per section i (its index, 1-based in ``config/networks.yaml`` order):
-  ``density_i_veh_km`` (mean over the cycle, all mainline lanes), ``closed_lanes_i``, and
+  ``density_i_veh_km`` (mean over the cycle, every lane of the section's freeway edges,
+  auxiliary lanes included), ``closed_lanes_i``, and
   the commands for the next cycle, ``speed_limit_i_kmh``, ``ramp_red_i_s`` and
   ``lc_advice_i`` (1/0);
 - ``incident_lc_advice`` (1/0), ``upstream_speed_kmh`` (v0) and ``upstream_length_m`` (L0;

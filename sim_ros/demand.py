@@ -458,10 +458,10 @@ def _route_xml(route_id: str, edges: list[str]) -> str:
 def _flow_xml(flow_id: str, route_id: str, r: RouteFlow, begin_s: float, end_s: float) -> str:
     """One SUMO ``<flow>`` of route ``r_<route_id>``: Poisson arrivals at ``r``'s rate over
     [begin_s, end_s), s."""
-    rate_s = r.rate_veh_h / 3600.0
+    rate_veh_s = r.rate_veh_h / 3600.0
     pos = (f' departPos="{FREEWAY_ENTRY_DEPART_POS}"' if r.origin == 'freeway' else '')
     head = (f'  <flow id="{flow_id}" route="r_{route_id}" type="car" begin="{begin_s:.0f}" '
-            f'end="{end_s:.0f}" period="exp({rate_s:.6f})" departLane="best" '
+            f'end="{end_s:.0f}" period="exp({rate_veh_s:.6f})" departLane="best" '
             f'departSpeed="max"{pos}')
     if route_id == MAINLINE_FLOW_ID:  # the metrics read SUMO's stop count of these
         return head + '>\n    <param key="has.tripinfo.device" value="true"/>\n  </flow>'

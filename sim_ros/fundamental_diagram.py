@@ -131,7 +131,8 @@ def critical_occupancy(series: FdSeries, window: int = WINDOW_MIN) -> float:
 
 def binned(series: Sequence[FdSeries], width_veh_km: float = 2.0
            ) -> list[tuple[float, float, int]]:
-    """(bin centre veh/km/lane, mean flow veh/h/lane, points) over all series."""
+    """(bin centre veh/km/lane, mean flow veh/h/lane, points) over all series, in bins
+    ``width_veh_km`` veh/km/lane wide."""
     bins: dict[int, list[float]] = {}
     for s in series:
         for k, q in zip(s.density_veh_km_lane, s.flow_veh_h_lane):

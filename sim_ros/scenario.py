@@ -38,6 +38,10 @@ class QueueMemoryConfig:
 
 @dataclass(frozen=True)
 class VehicleModel:
+    """The SUMO ``<vType>`` of every vehicle, in SUMO's units: accel and decel m/s^2, tau s
+    (the desired time gap), length and min_gap m, the action step s; sigma is
+    dimensionless, speed_factor a SUMO distribution of the speed limit's multiple."""
+
     car_following: str
     accel: float
     decel: float

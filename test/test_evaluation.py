@@ -369,8 +369,11 @@ def test_the_demand_window_queues_are_shown_only_where_every_record_holds_its_se
     assert [float(r['mean']) for r in rows if r['metric'] == 'onramp_queue_demand_m'] == [
         10.0, 30.0]
     del recs[1]['queue_series']          # a record made before the series were kept
-    md = report.markdown(report.summarise(recs))
+    s = report.summarise(recs)
+    md = report.markdown(s)
     assert 'demand (m)' not in md and 'w_o demand and' not in md
+    assert 'onramp_queue_demand_m' not in report.csv_text(s)
+    assert 'onramp_queue_demand_m' not in report.json_text(s, {})
 
 
 # -- bad input: errors before any run --------------------------------------------------------

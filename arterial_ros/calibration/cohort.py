@@ -20,7 +20,7 @@ from arterial_ros.calibration_math import CalibrationInputError
 
 @dataclass(frozen=True)
 class VehicleRecord:
-    """What the seam saw of one cohort vehicle (any unit consistent across runs)."""
+    """What the seam saw of one cohort vehicle (times s, fuel and CO2 mg)."""
 
     depart_s: float            # actual insertion [s]
     arrive_s: float            # NaN while under way

@@ -145,7 +145,8 @@ SECTION_STATE = Topic(
         'lc_advice', 'length_m', 'offramp_queue_m', 'merge_occupancy_pct',
         'onramp_arrivals_veh_h'), 'section'),
     'Per-section detector readings over the control cycle that ended at time_s (the '
-    'density counts every mainline lane of the section: divide by lanes for veh/km/lane), '
+    'density counts every lane of the section\'s freeway edges, the auxiliary lanes of its '
+    'ramps included: divided by lanes it is veh/km per mainline lane, nearly), '
     'and the actuator settings that were in force (simulator -> agent, planner, recorder).')
 SECTION_REWARD = Topic(
     'ftc/sections/reward', FLOAT64_MULTI_ARRAY, STATE,

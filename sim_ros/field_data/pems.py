@@ -67,7 +67,7 @@ class StationSample:
     samples: int
     observed_pct: float             #: % of the station's lane points observed (not imputed)
     flow_veh: float | None          #: vehicles in the 5 minutes, all lanes
-    occupancy: float | None
+    occupancy: float | None         #: mean over the lanes, fraction of time occupied, 0-1
     speed_mph: float | None
     lanes: tuple[LaneSample, ...] = ()
 

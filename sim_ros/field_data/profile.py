@@ -1,7 +1,8 @@
 """PeMS samples -> the time-varying freeway demand profile, with the gaps flagged.
 
 For each station of a :class:`~.pems.StationMap` and each interval of the time window, the
-interval's flow on each day is the sum of its 5-minute total flows, in veh/h; the profile
+interval's flow on each day is the sum of its 5-minute counts (veh) x 3600 / the interval
+in s, in veh/h; the profile
 holds their mean and sample standard deviation across the days (sd 0 from one day). A
 5-minute sample is a **gap** when its row is missing, its total flow is empty, or its %
 observed is below ``min_observed_pct``: gaps are listed (:class:`Gap`) and not used, and a
@@ -20,6 +21,7 @@ from ..demand import DemandProfile, Normal
 from .errors import FieldDataError, MissingDataError
 from .pems import ELEMENT_LANE_TYPE, SAMPLE_S, StationMap, StationSample, element_name
 
+#: Minutes in a day.
 DAY_MIN = 24 * 60
 
 

@@ -18,6 +18,7 @@ from .layout import (ARRIVES_FROM, LEAVES_BY, MOVEMENT_LANES, IntersectionLayout
                      SectionLayout)
 from .spec import ArterialSpec, FreewaySpec, IncidentSite, NetworkSpec
 
+#: m/s per km/h: ``speed_kmh * KMH`` is SUMO's speed, m/s.
 KMH = 1.0 / 3.6
 
 
