@@ -6,7 +6,8 @@
     evaluate --seeds 1-10 --workers 64 --backend ray --address HEAD:6379   # on a Ray cluster
 
 Writes to --out: ``results.md`` (also printed), ``results.csv``, ``results.json``,
-``runs.json`` (every run's record), ``density_<scenario>.png``, ``improvements.png``.
+``runs.json`` (every run's record), ``density_<scenario>.png``, ``improvements.png``,
+``time_space_<scenario>_<controller>.png`` (each on its lowest seed).
 Finished runs are cached by config hash (``--cache-dir``, default
 ``~/.cache/ftc_ros/evaluation``): rerunning after an interruption only runs what is left.
 ``--records docs/results`` also reads the records committed in the repository (read-only),
