@@ -40,7 +40,8 @@ class QueueMemoryConfig:
 class VehicleModel:
     """The SUMO ``<vType>`` of every vehicle, in SUMO's units: accel and decel m/s^2, tau s
     (the desired time gap), length and min_gap m, the action step s; sigma is
-    dimensionless, speed_factor a SUMO distribution of the speed limit's multiple."""
+    dimensionless, speed_factor the multiple of the speed limit, a number or a SUMO normal
+    distribution."""
 
     car_following: str
     accel: float

@@ -242,8 +242,23 @@ def test_a_fit_with_a_negative_slope_writes_no_model(tmp_path, capsys, monkeypat
     assert main(['--quick', '--workers', '1', '--no-progress', '--out', str(out),
                  '--plot', str(plot)]) == 1
     err = capsys.readouterr().err
-    assert "alpha1 = -2.00 s is negative" in err and 'not written' in err
+    assert "alpha1 = -2.00 s is negative" in err and 'no model written' in err
     assert not out.exists() and plot.stat().st_size > 10_000   # the figure shows why
+    # a checkout's defaults: its model and its figure stay the shipped model's
+    checkout = tmp_path / 'checkout'
+    (checkout / 'config').mkdir(parents=True)
+    (checkout / 'docs' / 'figures').mkdir(parents=True)
+    (checkout / 'package.xml').write_text('<package/>')
+    shipped = config_path('cycle_model.yaml').read_bytes()
+    (checkout / 'config' / 'cycle_model.yaml').write_bytes(shipped)
+    monkeypatch.setattr(cli, 'REPO_ROOT', checkout)
+    quick = ['--points', '3', '--reps', '1', '--cycles', '40', '60', '120', '--duration-s',
+             '300', '--warmup-s', '60', '--drain-max-s', '300']       # --quick's sizes
+    assert main([*quick, '--workers', '1', '--no-progress']) == 1
+    err = capsys.readouterr().err
+    assert 'no model written (--plot FILE draws the fit)' in err
+    assert (checkout / 'config' / 'cycle_model.yaml').read_bytes() == shipped
+    assert not (checkout / 'docs' / 'figures' / 'cycle_model.png').exists()
 
 
 @pytest.mark.requires_sumo

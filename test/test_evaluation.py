@@ -351,24 +351,31 @@ def test_the_tables_show_the_vehicles_left_waiting_to_enter():
 
 
 def test_the_demand_window_queues_are_shown_only_where_every_record_holds_its_series():
-    def series(ramp_m):      # ramp 1: the queue in the demand window, then 0 in the cool-down
-        return dict(onramp={'1': [[630.0, ramp_m], [2400.0, ramp_m], [2430.0, 0.0]]},
-                    approach={'1N': [[630.0, 4.0], [2430.0, 0.0]]})
+    def series(ramp_m):
+        # ramp 1: 99 m in the warm-up (to 600 s), ramp_m and then 2 ramp_m in the demand
+        # window (the last cycle ends at its end, 2400 s), 0 in the cool-down
+        return dict(onramp={'1': [[600.0, 99.0], [630.0, ramp_m], [2400.0, 2 * ramp_m],
+                                  [2430.0, 0.0]]},
+                    approach={'1N': [[600.0, 99.0], [630.0, 4.0], [2430.0, 0.0]]})
 
-    recs = [_record('high', 'none', 1, 12.0), _record('high', 'alinea', 1, 12.0)]
+    recs = [_record('high', 'none', 1, 12.0), _record('high', 'alinea', 1, 12.0),
+            _record('moderate', 'none', 1, 10.0)]          # made before the series were kept
     for r, ramp_m in zip(recs, (10.0, 30.0)):
         r.update(warmup_s_used=600.0, duration_s_used=2400.0, queue_series=series(ramp_m))
     s = report.summarise(recs)
-    assert s['high']['alinea']['onramp_queue_demand_m']['mean'] == 30.0   # 2430 s left out
+    assert s['high']['alinea']['onramp_queue_demand_m']['mean'] == 45.0   # (30 + 60) / 2
     assert s['high']['none']['arterial_queue_demand_m']['mean'] == 4.0
+    assert 'onramp_queue_demand_m' not in s['moderate']['none']
     md = report.markdown(s)
-    assert '| w_a (m) | w_o demand (m) | w_a demand (m) | N_v |' in md
-    assert '| 0.0 | 10.0 (+0 %) | 30.0 (+200 %) | 4.0 (+0 %) | 100 |' in md
+    high, moderate = md.split('### high')[1].split('### moderate')
+    assert '| w_a (m) | w_o demand (m) | w_a demand (m) | N_v |' in high
+    assert '| 0.0 | 10.0 (+0 %) | 45.0 (+200 %) | 4.0 (+0 %) | 100 |' in high
+    assert 'demand (m)' not in moderate                    # per scenario
     assert 'w_o demand and w_a demand only up to the end of the demand' in md
     rows = list(csv.DictReader(io.StringIO(report.csv_text(s))))
     assert [float(r['mean']) for r in rows if r['metric'] == 'onramp_queue_demand_m'] == [
-        10.0, 30.0]
-    del recs[1]['queue_series']          # a record made before the series were kept
+        15.0, 45.0]
+    del recs[1]['queue_series']          # one record of the scenario without its series
     s = report.summarise(recs)
     md = report.markdown(s)
     assert 'demand (m)' not in md and 'w_o demand and' not in md

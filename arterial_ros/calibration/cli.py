@@ -137,18 +137,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f'error: {exc}; nothing was written', file=sys.stderr)
         return 1
     print(format_summary(result))
-    refused = out is not None and result.fit.alpha1 < 0.0   # load_cycle_model would refuse it
+    refused = result.fit.alpha1 < 0.0        # load_cycle_model would refuse such a model
     if out is not None and not refused:
         write_cycle_model(out, result)
         print(f'wrote {_shown(out)}')
-    if plot is not None:
+    # a refused fit's figure only where --plot names it: the default is the shipped model's
+    if plot is not None and (not refused or args.plot is not None):
         plot_result(result, plot)
         print(f'wrote {_shown(plot)}')
     if refused:
         print(f'error: the fit\'s alpha1 = {result.fit.alpha1:.2f} s is negative (a cycle that '
-              f'shortens as the flow ratio grows): {_shown(out)} not written; more points '
-              '(--points, --reps) or a wider range of Y (--max-y) give the slope',
-              file=sys.stderr)
+              'shortens as the flow ratio grows): no model written'
+              + ('' if args.plot is not None else ' (--plot FILE draws the fit)')
+              + '; more points (--points, --reps) or a wider range of Y (--max-y) give the '
+              'slope', file=sys.stderr)
         return 1
     return 0
 
