@@ -45,8 +45,8 @@ WAITING = ('pending_at_end', 'waiting', 0)
 EXTRA = (COUNT, WAITING)
 #: w_o and w_a over the demand window alone: the control cycles that end after the warm-up
 #: and by the demand's end, the cool-down left out (the period the paper's runs measure),
-#: from the record's ``queue_series`` (:func:`sim_ros.metrics.window_queues`); NaN for a
-#: record that holds no series, and the tables leave the columns out where no row has them.
+#: from the record's ``queue_series`` (:func:`sim_ros.metrics.window_queues`). A scenario
+#: has them only where every one of its records holds its series (:func:`summarise`).
 WINDOW = (('onramp_queue_demand_m', 'w_o demand (m)', 1),
           ('arterial_queue_demand_m', 'w_a demand (m)', 1))
 
