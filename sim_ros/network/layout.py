@@ -11,7 +11,8 @@ Naming (reference):
   ``fw_exit``; ramps ``off{i}``, ``on{i}`` (storage, up to the meter), ``meter{i}`` (meter to
   merge); the meter signal is ``M{i}``.
 * intersection ``J{k}``; its approaches by direction of travel D in E, S, W, N:
-  ``j{k}_{D}_link`` (2 lanes) then ``j{k}_{D}_app`` (4 lanes: right, 2 through, left);
+  ``j{k}_{D}_link`` (2 lanes; 3 for W at an interchange with ``free_right``) then
+  ``j{k}_{D}_app`` (4 lanes: right, 2 through, left);
   exits ``j{k}_out_{leg}`` for legs that leave the network, ``x{k}_east`` (ramp terminal to
   the east end) and ``x{k}_west`` (east end to the ramp terminal); ``x{k}_toramp`` (J{k} to
   the ramp terminal R{k}).
