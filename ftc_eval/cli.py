@@ -34,7 +34,7 @@ from ftc_ros.agent.config import load_agent_config
 from ftc_ros.registry import add_config_arguments, shipped_constants
 from sim_ros.network.spec import load_network_spec
 from sim_ros.scenario import load_scenarios
-from sim_ros.sumo_seam import SEED_LIMIT
+from sim_ros.sumo_seam import PINNED_SUMO, SEED_LIMIT, sumo_version
 
 from . import plots, report
 from .harness import (DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, EvaluationError, check_times,
@@ -118,6 +118,18 @@ def plotted_section(book, scenario: str) -> int:
     return spec.incident.section if spec.incident is not None else 1
 
 
+def other_sumo(installed: str, no_cache: bool) -> str:
+    """A warning where the installed SUMO is not the one the project pins ('' where it is,
+    or where ``--no-cache`` runs everything on it): a run key does not hold SUMO's version,
+    so a record of the cache or of ``--records`` is taken as the pinned SUMO made it."""
+    if installed == PINNED_SUMO or no_cache:
+        return ''
+    return (f'warning: SUMO {installed} is installed, not the {PINNED_SUMO} that the project '
+            'pins and that made the committed records; a run key does not hold SUMO\'s '
+            'version, so a run found in the cache or in --records is taken as it is '
+            '(--no-cache runs them all on this SUMO)')
+
+
 @stops_on_ctrl_c('evaluate', '; the runs that had finished are cached, and the same command '
                              'goes on from them')
 def main(argv: Sequence[str] | None = None) -> int:
@@ -186,6 +198,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("evaluate: note: without 'none' there is no % change column", file=sys.stderr)
     warning = shipped_constants(book.networks_file, controllers, args.agent_config,
                                 args.feedback_config)
+    if warning:
+        print(f'evaluate: {warning}', file=sys.stderr)
+    warning = other_sumo(sumo_version(), args.no_cache)
     if warning:
         print(f'evaluate: {warning}', file=sys.stderr)
     specs = grid(scenarios, controllers, seeds, duration_s=args.duration_override,

@@ -122,3 +122,18 @@ def test_the_ros_install_s_requirements_are_the_checkout_s_pins_less_ros():
     import xml.etree.ElementTree as ET
     keys = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().iter('exec_depend')}
     assert 'sumo' not in keys and not any(k.endswith('-pip') for k in keys)
+
+
+def test_the_pinned_sumo_is_the_requirements_and_the_installed_one():
+    # evaluate warns where another SUMO runs: the run keys do not hold its version
+    from ftc_eval.cli import other_sumo
+    from sim_ros.sumo_seam import PINNED_SUMO, sumo_version
+    for name in ('requirements.txt', 'requirements-ros.txt'):
+        text = (ROOT / name).read_text()
+        for wheel in ('libsumo', 'sumolib', 'eclipse-sumo'):
+            assert f'{wheel}=={PINNED_SUMO}\n' in text, (name, wheel)
+    assert sumo_version() == PINNED_SUMO            # what scripts/setup_env.sh installed
+    assert other_sumo(PINNED_SUMO, no_cache=False) == ''
+    warning = other_sumo('1.29.0', no_cache=False)
+    assert 'SUMO 1.29.0 is installed, not the 1.28.0' in warning and '--no-cache' in warning
+    assert other_sumo('1.29.0', no_cache=True) == ''

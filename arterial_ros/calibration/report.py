@@ -25,8 +25,7 @@ from arterial_ros.calibration.design import (DEFAULT_WORKERS, EFFECTIVE_GREEN_EX
                                              CalibrationSettings, Design, DesignPoint, left_lane_x,
                                              movement_flows_veh_h, plan_greens_s, run_seeds,
                                              sample_design)
-from arterial_ros.calibration.runs import (TIME_TO_TELEPORT_S, RunResult, RunSpec, run_specs,
-                                           sumo_version)
+from arterial_ros.calibration.runs import TIME_TO_TELEPORT_S, RunResult, RunSpec, run_specs
 from arterial_ros.calibration_math import (BASE_CYCLE_S, CYCLE_OPTIONS_S, PERFORMANCE_WEIGHTS,
                                              CycleFit, best_cycle, fit_cycle_model,
                                              performance_index)
@@ -37,6 +36,7 @@ from ftc_contracts.files import write_text_atomic
 from sim_ros.demand import load_demand_table, mean_turning_ratios
 from sim_ros.network import load_network
 from sim_ros.scenario import load_scenarios
+from sim_ros.sumo_seam import sumo_version
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 """The repository root (source checkout): paths below it are reported relative to it."""

@@ -202,11 +202,3 @@ def run_specs(specs: Sequence[RunSpec], workers: int,
                 progress(res)
     return results
 
-
-def sumo_version() -> str:
-    """The version of the installed eclipse-sumo wheel, or 'unknown' (a label only)."""
-    try:
-        from importlib.metadata import version
-        return version('eclipse-sumo')
-    except Exception:  # noqa: BLE001 - only a label in the output
-        return 'unknown'

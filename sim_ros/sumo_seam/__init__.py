@@ -16,8 +16,8 @@ from .ledger import CLASSES, Passage, in_window
 from .programs import (INCIDENT_ROUTE, PHASE_MOVEMENTS, VEH_SPACE_M, incident_blockers,
                        labelled_signal_phases, meter_phases, read_stop_line_crossings,
                        signal_phases)
-from .simulation import (SEED_LIMIT, seed_problem, Simulation, SimulationError, SumoBusyError,
-                         running_simulation, sumo_available)
+from .simulation import (PINNED_SUMO, SEED_LIMIT, seed_problem, Simulation, SimulationError,
+                         SumoBusyError, running_simulation, sumo_available, sumo_version)
 from .speeds import SpeedField
 from .trips import MAINLINE_PREFIX, Trip
 
@@ -27,4 +27,4 @@ __all__ = ['CLASSES', 'Passage', 'in_window', 'SpeedField', 'INCIDENT_ROUTE', 'L
            'SimulationError', 'SumoBusyError', 'Trip', 'running_simulation',
            'incident_blockers', 'labelled_signal_phases',
            'meter_phases', 'read_stop_line_crossings', 'signal_phases',
-           'sumo_available']
+           'sumo_available', 'sumo_version', 'PINNED_SUMO']

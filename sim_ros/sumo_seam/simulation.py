@@ -75,6 +75,20 @@ def _libsumo():
     return libsumo
 
 
+#: The SUMO the project pins (requirements.txt, requirements-ros.txt) and that made the
+#: committed records (docs/results). A run key does not hold SUMO's version.
+PINNED_SUMO = '1.28.0'
+
+
+def sumo_version() -> str:
+    """The version of the installed eclipse-sumo wheel, or 'unknown' (a label only)."""
+    try:
+        from importlib.metadata import version
+        return version('eclipse-sumo')
+    except Exception:  # noqa: BLE001 - only a label in the output
+        return 'unknown'
+
+
 def sumo_available() -> bool:
     """True when libsumo imports and the sumo binary is found."""
     try:
