@@ -1078,8 +1078,11 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow
 def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     """kill -9 of the agent mid-run: bringup restarts it, the simulator waits for it (and
-    steps fail-safe if the restart outlasts its command timeout), and the run completes
-    with the same result (the agent here commands nothing, so fail-safe or not alike)."""
+    steps fail-safe if the restart outlasts its command timeout, 10 s of wall time), and
+    the run completes: with the same result where it waited, to within 1 % where a
+    fail-safe cycle came (its commands set every section's limit, meter and advice, which
+    the agent here never sends, so its run need not be the uncontrolled one to the
+    vehicle)."""
     import os
     import signal
     from concurrent.futures import ThreadPoolExecutor
@@ -1102,8 +1105,12 @@ def test_a_killed_agent_is_respawned_and_the_run_completes(tmp_path):
     from sim_ros.runner import run_scenario
     alone = run_scenario(SCENARIO, SEED).metrics
     assert out['respawns'] == {'agent': 1}
-    assert (out['travel_time_min'], out['stops'], out['trips']) == \
-        (alone.travel_time_min, alone.stops, alone.vehicles)
+    if out['failsafe_cycles'] == 0:     # the simulator waited for the restarted agent
+        assert (out['travel_time_min'], out['stops'], out['trips']) == \
+            (alone.travel_time_min, alone.stops, alone.vehicles)
+    else:
+        assert out['trips'] == pytest.approx(alone.vehicles, rel=0.01)
+        assert out['travel_time_min'] == pytest.approx(alone.travel_time_min, rel=0.01)
     assert out['return_codes']['sim'] == 0
     assert 'respawn 1 of 3' in (logs / 'agent.log').read_text()
 
