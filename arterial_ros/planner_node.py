@@ -166,7 +166,7 @@ class PlannerNode(Node):
 
 def main(args=None) -> int:
     return run_node(PlannerNode, args, errors=(ConfigError, NetworkBuildError),
-                    help_text=usage('signal_planner', __doc__, PARAMETERS))
+                    help_text=usage('signal_planner', __doc__, PARAMETERS), prog='signal_planner')
 
 
 if __name__ == '__main__':

@@ -26,6 +26,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error, note, warning
 from ftc_contracts.files import (FileKind, check_folder, check_output_file, hold_file, json_of,
                                  json_text, make_folder, write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
@@ -124,7 +125,7 @@ def other_sumo(installed: str, no_cache: bool) -> str:
     so a record of the cache or of ``--records`` is taken as the pinned SUMO made it."""
     if installed == PINNED_SUMO or no_cache:
         return ''
-    return (f'warning: SUMO {installed} is installed, not the {PINNED_SUMO} that the project '
+    return (f'SUMO {installed} is installed, not the {PINNED_SUMO} that the project '
             'pins and that made the committed records; a run key does not hold SUMO\'s '
             'version, so a run found in the cache or in --records is taken as it is '
             '(--no-cache runs them all on this SUMO)')
@@ -170,12 +171,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         backend = backends.from_arguments(args)
     except backends.BackendError as exc:
-        print(f'evaluate: {exc}', file=sys.stderr)
+        error('evaluate', str(exc))
         return 2
     try:
         seeds = parse_seeds(args.seeds)
     except ValueError as exc:
-        print(f'evaluate: --seeds: {exc}', file=sys.stderr)
+        error('evaluate', f'--seeds: {exc}')
         return 2
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
     controllers = list(dict.fromkeys(args.controller or DEFAULT_CONTROLLERS))
@@ -192,17 +193,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   + ', '.join(f'{s} {n}' for s, n in counts.items())
                                   + ' sections')
     except (ConfigError, EvaluationError) as exc:
-        print(f'evaluate: {exc}', file=sys.stderr)
+        error('evaluate', str(exc))
         return 2
     if 'none' not in controllers:
-        print("evaluate: note: without 'none' there is no % change column", file=sys.stderr)
-    warning = shipped_constants(book.networks_file, controllers, args.agent_config,
-                                args.feedback_config)
-    if warning:
-        print(f'evaluate: {warning}', file=sys.stderr)
-    warning = other_sumo(sumo_version(), args.no_cache)
-    if warning:
-        print(f'evaluate: {warning}', file=sys.stderr)
+        note('evaluate', "without 'none' there is no % change column")
+    for text in (shipped_constants(book.networks_file, controllers, args.agent_config,
+                                   args.feedback_config),
+                 other_sumo(sumo_version(), args.no_cache)):
+        if text:
+            warning('evaluate', text)
     specs = grid(scenarios, controllers, seeds, duration_s=args.duration_override,
                  warmup_s=args.warmup_override)
     started = time.strftime('%Y-%m-%d %H:%M:%S')
@@ -222,7 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out_lock = hold_file(args.out, '--out', 'another evaluate',  # noqa: F841 - held
                              folder=True)
     except ConfigError as exc:
-        print(f'evaluate: {exc}', file=sys.stderr)
+        error('evaluate', str(exc))
         return 2
     try:
         result = evaluate(specs, workers=args.workers, cache_dir=args.cache_dir,
@@ -231,11 +230,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                           agent_config=args.agent_config,
                           feedback_config=args.feedback_config, records=args.records)
     except (EvaluationError, backends.BackendError) as exc:
-        print(f'evaluate: {exc}', file=sys.stderr)
+        error('evaluate', str(exc))
         return 2
     if not any(r.get('status') == 'ok' for r in result.records):
         print_failures(result.failed)
-        print(f'evaluate: no run succeeded; {args.out} is left as it was', file=sys.stderr)
+        error('evaluate', f'no run succeeded; {args.out} is left as it was')
         return 1
     summary = report.summarise(result.records)
     descriptions = {s: book.get(s).description for s in scenarios}
@@ -288,16 +287,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         for f in stale:            # an earlier evaluation's into this folder: they would mix
             f.unlink()
         if stale:
-            print(f'evaluate: removed {len(stale)} figure(s) of an earlier evaluation in '
-                  f'{args.out}', file=sys.stderr)
+            note('evaluate', f'removed {len(stale)} figure(s) of an earlier evaluation in '
+                             f'{args.out}')
         missing = [s for s in scenarios if args.out / f'density_{s}.png' not in figures]
         for s in missing:
-            print(f'evaluate: no density plot of section '
-                  f'{args.section or plotted_section(book, s)} for {s}: no run there has that '
-                  'section', file=sys.stderr)
+            warning('evaluate',
+                    f'no density plot of section {args.section or plotted_section(book, s)} '
+                    f'for {s}: no run there has that section')
     except (ConfigError, OSError) as exc:
-        print(f'evaluate: --out {args.out}: the results could not be written ({exc}); '
-              'the runs are cached', file=sys.stderr)
+        error('evaluate', f'--out {args.out}: the results could not be written ({exc}); '
+                          'the runs are cached')
         return 1
     print('Figures: ' + ', '.join(str(f) for f in figures), file=sys.stderr)
     print_failures(result.failed)
@@ -306,8 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def print_failures(failed: Sequence[dict]) -> None:
     for r in failed:
-        print(f'evaluate: run failed: {r["scenario"]} / {r["controller"]} / seed {r["seed"]}: '
-              f'{r.get("error")}', file=sys.stderr)
+        error('evaluate', f'run failed: {r["scenario"]} / {r["controller"]} / seed '
+                          f'{r["seed"]}: {r.get("error")}')
 
 
 if __name__ == '__main__':

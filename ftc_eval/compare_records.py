@@ -25,6 +25,7 @@ import json
 from pathlib import Path
 import sys
 
+from ftc_contracts.console import error
 from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import stops_on_ctrl_c
 
@@ -110,13 +111,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     for what, folder in (('fresh', args.fresh), ('committed', args.committed)):
         if not folder.is_dir():
-            print(f'compare_records: {what} {folder} is not a folder', file=sys.stderr)
+            error('compare_records', f'{what} {folder} is not a folder')
             return 2
     try:
         same, differ, absent, replaced, damaged = compare(args.fresh, args.committed,
                                                           args.update)
     except OSError as exc:     # a folder that cannot be written; each record is whole
-        print(f'compare_records: --update: {exc}', file=sys.stderr)
+        error('compare_records', f'--update: {exc}')
         return 2
     for key, fields in sorted(differ.items()):
         # its run, as its fresh record names it (the key's fields: the same in both)

@@ -41,6 +41,7 @@ import traceback
 
 from arterial_ros.cycle_models import cycle_model_file
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.console import warning
 from ftc_contracts.control import check_controllable
 from ftc_contracts.files import write_text_atomic
 from ftc_contracts.processes import spawn_pool
@@ -329,7 +330,6 @@ def cache_read(cache_dir: Path, key: str, spec: RunSpec | None = None) -> dict |
     """A cached successful record of run ``key`` (of ``spec``, when given), or None: missing,
     of the old metrics (:func:`usable`), or damaged (:func:`damage`: said on stderr, naming
     the file), so the run is made again."""
-    import sys
     path = cache_dir / f'{key}.json'
     try:
         record = json.loads(path.read_text())
@@ -340,8 +340,7 @@ def cache_read(cache_dir: Path, key: str, spec: RunSpec | None = None) -> dict |
     else:
         why = damage(record, key, spec)
     if why is not None:
-        print(f'evaluate: warning: {path}: a damaged record, {why}; its run is made again',
-              file=sys.stderr)
+        warning('evaluate', f'{path}: a damaged record, {why}; its run is made again')
         return None
     return record if usable(record, key) else None
 

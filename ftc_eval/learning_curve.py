@@ -28,6 +28,7 @@ import sys
 import numpy as np
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.console import error, warning
 from ftc_contracts.control import NoControl
 from ftc_contracts.files import hold_file, make_folder, write_text_atomic
 from ftc_contracts.processes import WorkerLost, spawn_pool, stops_on_ctrl_c
@@ -335,12 +336,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             load_fallback(config, args.feedback_config)
         for pr, config in configs.items():
             if config.deploy_min_visits > 0:   # a young table's choices are seldom deployed
-                print(f'learning_curve: warning: preset {pr}: the deployment takes a table\'s '
-                      f'choice only where the pair was tried {config.deploy_min_visits} times '
-                      f'({config.path}: deploy_min_visits), which a young table seldom has: '
-                      'the curve then measures the fallback more than the table '
-                      '(docs/AGENT.md: the curve runs config/agent_paper.yaml, greedy on '
-                      'the table)', file=sys.stderr)
+                warning('learning_curve',
+                        f"preset {pr}: the deployment takes a table's choice only where the "
+                        f'pair was tried {config.deploy_min_visits} times ({config.path}: '
+                        'deploy_min_visits), which a young table seldom has: the curve then '
+                        'measures the fallback more than the table (docs/AGENT.md: the curve '
+                        'runs config/agent_paper.yaml, greedy on the table)')
         # two curves in one folder would train and evaluate over each other's tables
         curve_lock = hold_file(args.out, '--out', 'another learning_curve',  # noqa: F841
                                folder=True)
@@ -369,10 +370,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                             args.feedback_config)
         records = evaluate_tables(jobs, args.workers)
     except (ConfigError, QTableError, FileNotFoundError, ValueError) as exc:
-        print(f'learning_curve: {exc}', file=sys.stderr)
+        error('learning_curve', str(exc))
         return 2
     except WorkerLost as exc:     # a training's or an evaluation's
-        print(f'learning_curve: {exc}', file=sys.stderr)
+        error('learning_curve', str(exc))
         return 1
     for sc in scenarios:
         none = {s: records[runs / f'none_{sc}_s{s}.json'] for s in seeds}

@@ -78,7 +78,7 @@ def shipped_constants(networks_file, controllers, agent_config=None,
         missing.append('--feedback-config (the laws\' set-points and gains)')
     if not missing:
         return None
-    return (f'warning: the scenarios run on {networks_file}, and without '
+    return (f'the scenarios run on {networks_file}, and without '
             f'{" or ".join(missing)} the controllers take the shipped corridor\'s, measured '
             'on its 5-lane section (docs/CORRIDOR.md, "Your own corridor")')
 

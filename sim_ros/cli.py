@@ -13,6 +13,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error, warning
 from ftc_contracts.files import (JSON_FILE, check_output_file, json_text, make_folder,
                                  write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
@@ -104,10 +105,10 @@ def main(argv: list[str] | None = None) -> int:
                        if d is not None]:
             make_folder(folder, f'{folder}: the output folder')
         net = load_network(scenario.network, path=book.networks_file)
-        warning = shipped_constants(book.networks_file, [args.controller], args.agent_config,
+        note = shipped_constants(book.networks_file, [args.controller], args.agent_config,
                                     args.feedback_config)
-        if warning:
-            print(warning, file=sys.stderr)
+        if note:
+            warning('run_scenario', note)
         label = run_label(scenario.name, args.controller, args.scenarios_file,
                           args.agent_config, args.feedback_config)
         rows, out = [], []
@@ -159,11 +160,11 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 write_text_atomic(args.json, json_text(out))
             except OSError as exc:     # the tables above are printed
-                print(f'error: --json {args.json}: {exc}', file=sys.stderr)
+                error('run_scenario', f'--json {args.json}: {exc}')
                 return 1
         return 0
     except (ConfigError, NetworkBuildError, SimulationError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('run_scenario', str(exc))
         return 2
 
 
@@ -184,7 +185,7 @@ def build_networks_main(argv: list[str] | None = None) -> int:
                   f'{spec.n_intersections} intersections)')
         return 0
     except (ConfigError, NetworkBuildError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('build_networks', str(exc))
         return 2
 
 

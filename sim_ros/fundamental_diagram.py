@@ -22,6 +22,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error
 from ftc_contracts.files import (FIGURE_FILE, JSON_FILE, check_output_file, json_text,
                                  write_text_atomic)
 from ftc_contracts.processes import stops_on_ctrl_c
@@ -238,11 +239,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         write_text_atomic(args.json, json_text([dataclasses.asdict(s) for s in series]))
     if free:
-        print(f'measure_fd: the merge bed did not break down on seed(s) '
+        error('measure_fd',
+              f'the merge bed did not break down on seed(s) '
               f'{", ".join(map(str, free))} (the flow did not fall {BREAKDOWN_DROP:.0%} '
               f'below its best {WINDOW_MIN} minutes for {WINDOW_MIN} minutes after them): '
               f'the critical density and occupancy above are points of the free-flow '
-              f'branch; give a longer --duration (default 2400 s)', file=sys.stderr)
+              f'branch; give a longer --duration (default 2400 s)')
         return 1
     return 0
 

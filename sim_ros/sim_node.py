@@ -355,7 +355,7 @@ def spin_until_finished(node, stop, linger_s: float = 1.0) -> None:
 def main(args=None) -> int:
     return run_node(SimNode, args, spin=spin_until_finished,
                     errors=(ConfigError, NetworkBuildError, SimulationError),
-                    help_text=usage('sim', __doc__, PARAMETERS))
+                    help_text=usage('sim', __doc__, PARAMETERS), prog='sim')
 
 
 if __name__ == '__main__':

@@ -167,7 +167,7 @@ def test_what_cannot_be_recovered_is_one_error_line(tmp_path, capsys):
     for argv, what in cases:
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert err.startswith('error: ') and what in err and err.count('\n') == 1, err
+        assert err.startswith('recover_bag: error: ') and what in err and err.count('\n') == 1, err
 
 
 def test_the_command_writes_beside_the_bag_by_default(killed, tmp_path, capsys, monkeypatch):

@@ -177,7 +177,7 @@ def test_learn_from_bags_refuses_outputs_it_cannot_write_before_reading_a_bag(tm
              f'--json {tmp_path}: is a folder')):
         assert learn_main([str(bag), *args]) == 2
         err = capsys.readouterr().err
-        assert err.startswith('error: --') and says in err, err
+        assert err.startswith('learn_from_bags: error: --') and says in err, err
     assert not (tmp_path / 'q.npz').exists()
 
 

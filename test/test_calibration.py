@@ -192,7 +192,7 @@ def test_outputs_that_cannot_be_written_are_refused_before_the_calibration_runs(
     for flag in ('--out', '--plot'):
         assert main(['--quick', '--no-progress', flag, str(tmp_path)]) == 2
         err = capsys.readouterr().err
-        assert err == f'error: {flag} {tmp_path}: is a folder, not a file\n'
+        assert err == f'calibrate_signals: error: {flag} {tmp_path}: is a folder, not a file\n'
     # one that another calibration writes: the fit and the plot would come from two runs
     from ftc_contracts.files import hold_file
     model = tmp_path / 'cycle_model.yaml'

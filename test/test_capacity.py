@@ -192,5 +192,5 @@ def test_a_bed_that_never_broke_down_is_said_so_not_taken_for_the_critical_point
     captured = capsys.readouterr()
     assert 'merge seed 1: critical density' in captured.out
     assert captured.out.count('NOT MEASURED: no breakdown') == 2
-    assert captured.err.startswith('measure_fd: the merge bed did not break down on seed(s) '
-                                   '1 ') and 'give a longer --duration' in captured.err
+    assert captured.err.startswith('measure_fd: error: the merge bed did not break down on '
+                                   'seed(s) 1 ') and 'give a longer --duration' in captured.err

@@ -17,7 +17,7 @@ METRIC_HEADERS = ('T_t (min)', 'stops', 'E (g/veh/km)', 'w_o (m)', 'w_a (m)')
 def test_unknown_scenario(capsys):
     assert main(['--scenario', 'nope']) == 2
     err = capsys.readouterr().err
-    assert err.startswith('error: ')
+    assert err.startswith('run_scenario: error: ')
     assert str(config_path('scenarios.yaml')) in err
     assert "unknown scenario 'nope'" in err and 'smoke' in err
 
@@ -43,7 +43,7 @@ def test_broken_scenarios_file(tmp_path, capsys):
                                         ('--feedback-config', 'feedback.yaml')])
 def test_a_config_file_is_refused_for_no_control(capsys, flag, name):
     assert main(['--scenario', 'smoke', flag, str(config_path(name))]) == 2
-    assert capsys.readouterr().err == (f'error: {flag} applies to feedback, alinea, '
+    assert capsys.readouterr().err == (f'run_scenario: error: {flag} applies to feedback, alinea, '
                                        'ql_coordinated, ql_uncoordinated, not to '
                                        '--controller none\n')
 
@@ -89,11 +89,12 @@ def test_an_output_folder_that_cannot_be_made_is_refused_before_any_run(tmp_path
     assert main(['--scenario', 'smoke', '--controller', controller, *extra,
                  '--json', str(tmp_path / 'file' / 'x.json')]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f'error: --json {tmp_path / "file" / "x.json"}: its folder cannot '
-                          'be made')
+    assert err.startswith(f'run_scenario: error: --json {tmp_path / "file" / "x.json"}: its '
+                          'folder cannot be made')
     assert '# smoke, seed' not in err       # no run was made, so none is lost
     assert main(['--scenario', 'smoke', '--json', str(tmp_path)]) == 2     # a folder
-    assert capsys.readouterr().err == f'error: --json {tmp_path}: is a folder, not a file\n'
+    assert capsys.readouterr().err == (f'run_scenario: error: --json {tmp_path}: is a folder, not '
+                                        'a file\n')
 
 
 def test_a_seed_beyond_sumos_range_is_refused_by_name(capsys):

@@ -686,7 +686,7 @@ def test_train_agent_says_when_workers_outnumber_a_batch(capsys):
     assert capsys.readouterr().err == ''
     _warn_idle_workers(64, config, None)
     err = capsys.readouterr().err
-    assert err.startswith(f'train_agent: --workers 64: at most training.batch_episodes = '
+    assert err.startswith(f'train_agent: warning: --workers 64: at most training.batch_episodes = '
                           f'{config.batch_episodes} episodes run at once') and err.count('\n') == 1
 
 

@@ -365,7 +365,8 @@ def test_the_command_writes_a_demand_file_and_reports_bad_input(tmp_path, capsys
     assert load_demand_table(out).profile.freeway_input == ((2400, 0), (7200, 0))
     assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
                           '--end', '07:10', '--out', str(tmp_path)]) == 2   # a folder
-    assert capsys.readouterr().err == f'error: --out {tmp_path}: is a folder, not a file\n'
+    assert capsys.readouterr().err == (f'import_demand: error: --out {tmp_path}: is a folder, '
+                                       'not a file\n')
     # a gap: reported on stderr and in the file's header
     rows = read_pems([pems])
     rows[0] = dataclasses.replace(rows[0], observed_pct=0.0)
@@ -373,18 +374,18 @@ def test_the_command_writes_a_demand_file_and_reports_bad_input(tmp_path, capsys
     assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
                           '--end', '07:10', '--out', str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith('error: ') and '\n' not in err
+    assert err.startswith('import_demand: error: ') and '\n' not in err
     assert 'mainline entry (station 900001) at 07:00' in err
     assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
                           '--end', '07:10', '--min-observed', '0', '--out', str(out)]) == 0
     assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
                           '--end', '07:10', '--interval', '450', '--out', str(out)]) == 2
-    assert 'error: --interval must be a multiple of 300' in capsys.readouterr().err
+    assert 'import_demand: error: --interval must be a multiple of 300' in capsys.readouterr().err
     bad = tmp_path / 'bad.txt'
     bad.write_text(GOOD.replace(',715898,', ',900001,').replace(',257,', ',2x7,') + '\n')
     assert import_demand(['--pems', str(bad), '--mapping', str(mapping), '--out', str(out)]) \
         == 2
-    assert capsys.readouterr().err.strip().startswith(f'error: {bad}:1: column 10')
+    assert capsys.readouterr().err.strip().startswith(f'import_demand: error: {bad}:1: column 10')
 
 
 # -- The time-varying routes ---------------------------------------------------------------
@@ -537,7 +538,7 @@ def test_the_command_writes_over_no_input_and_no_file_it_did_not_write(tmp_path,
         kept = given.read_bytes()
         assert import_demand(args + ['--base', str(base), '--out', str(given)]) == 2
         assert capsys.readouterr().err == \
-            f'error: --out {given}: is one of the inputs ({given})\n'
+            f'import_demand: error: --out {given}: is one of the inputs ({given})\n'
         assert given.read_bytes() == kept
     mine = tmp_path / 'scenarios.yaml'
     mine.write_text('scenarios: {}\n')
@@ -559,9 +560,9 @@ def test_a_freeway_flow_beyond_its_lanes_is_refused_at_import_naming_the_interva
     assert import_demand(['--pems', str(pems), '--mapping', str(mapping), '--start', '07:00',
                           '--end', '07:10', '--out', str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f'error: {pems}: profile.freeway_input[1]: 86400 veh/h is 17,280 '
-                          "veh/h per lane of the 5 freeway lanes of network 'corridor', above "
-                          '3,000: a flow in the wrong unit?')
+    assert err.startswith(f'import_demand: error: {pems}: profile.freeway_input[1]: 86400 veh/h '
+                          "is 17,280 veh/h per lane of the 5 freeway lanes of network 'corridor', "
+                          'above 3,000: a flow in the wrong unit?')
     assert 'per 5-minute sample' in err
     assert not out.exists()
     from sim_ros.demand import check_table_covers

@@ -357,7 +357,7 @@ def test_a_controller_on_ones_own_corridor_without_its_configs_is_warned_of(tmp_
     path = _example_copy(tmp_path)
     nets = load_scenarios(path).networks_file
     said = shipped_constants(nets, ['none', 'feedback'])
-    assert said.startswith(f'warning: the scenarios run on {nets}, and without '
+    assert said.startswith(f'the scenarios run on {nets}, and without '
                            '--agent-config (') and '--feedback-config (' in said
     assert '--agent-config' not in shipped_constants(nets, ['alinea'], agent_config='a.yaml')
     assert shipped_constants(nets, ['feedback'], 'a.yaml', 'f.yaml') is None

@@ -105,7 +105,7 @@ def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path, capsys):
                           '--no-progress']) == 2
     assert time.monotonic() - started < backends.CONNECT_TIMEOUT_S + 20
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f'evaluate: --address 127.0.0.1:{port}: no Ray cluster reached')
+    assert err.startswith(f'evaluate: error: --address 127.0.0.1:{port}: no Ray cluster reached')
     assert len(err.splitlines()) == 1
 
 
@@ -142,7 +142,7 @@ def test_a_port_that_is_not_a_ray_heads_is_one_line_and_exit_2(tmp_path, capsys)
         stop.set()
     assert code == 2 and time.monotonic() - started < backends.RAY_PROBE_TIMEOUT_S + 20
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f'evaluate: --address 127.0.0.1:{port}: not a Ray cluster that '
+    assert err.startswith(f'evaluate: error: --address 127.0.0.1:{port}: not a Ray cluster that '
                           'answers (') or 'no Ray cluster answered within' in err, err
     assert len(err.splitlines()) == 1 and not (tmp_path / 'c').exists()
 

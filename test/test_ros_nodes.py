@@ -603,7 +603,7 @@ AGENT, SIM, RECORDER = 'ftc_ros.ros.agent_node', 'sim_ros.sim_node', 'ftc_ros.ro
 @pytest.mark.parametrize('module, args, says', [
     (AGENT, ['-p', 'controler:=nope'], "unknown parameter(s) 'controler' for node 'ftc_agent'"),
     (AGENT, ['-p', 'learning:=maybe'], "parameter 'learning': "),
-    (AGENT, ['--params-file', 'no/such/params.yaml'], 'error: the ROS arguments: '),
+    (AGENT, ['--params-file', 'no/such/params.yaml'], 'agent: error: the ROS arguments: '),
     (AGENT, ['-p', 'save_every_cycles:=0'], "parameter 'save_every_cycles' must be >= 1"),
     (AGENT, ['-p', 'exploration_seed:=-1'], "parameter 'exploration_seed' must be >= 0"),
     (AGENT, ['-p', 'learning:=true', '-p', 'save_path:=/dev/null/q.npz'],
@@ -641,7 +641,8 @@ def test_a_node_refuses_an_argument_outside_its_ros_args_before_it_starts(module
                            '--ros-args', '-p', 'use_sim_time:=true', '--', '--after'],
                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert done.returncode == 2, done.stdout + done.stderr
-    assert done.stderr.startswith("error: unexpected argument(s) '--scenario' 'moderate' "
+    prog = {AGENT: 'agent', SIM: 'sim', RECORDER: 'recorder'}.get(module, 'signal_planner')
+    assert done.stderr.startswith(f"{prog}: error: unexpected argument(s) '--scenario' 'moderate' "
                                   "'--after': a node takes its settings as ROS parameters")
     assert list(tmp_path.iterdir()) == []
 
@@ -694,7 +695,8 @@ def test_the_online_loop_checks_its_table_by_the_name_given_and_never_swaps_it(t
     garbage.write_bytes(b'not a table')
     loop = tmp_path / 'loop'
     assert main(['--out', str(loop), '--scenario', SCENARIO, '--table', str(garbage)]) == 2
-    assert capsys.readouterr().err.startswith(f'error: --table {garbage}: not a Q-table file')
+    assert capsys.readouterr().err.startswith(f'online_learning: error: --table {garbage}: not a '
+                                              'Q-table file')
     assert not loop.exists()
     (loop / 'iter_0').mkdir(parents=True)
     shutil.copyfile(load_agent_config().resolved_table_path(), loop / 'iter_0' / 'table.npz')
@@ -707,7 +709,8 @@ def test_the_online_loop_checks_its_table_by_the_name_given_and_never_swaps_it(t
     afile = tmp_path / 'afile'
     afile.write_text('')
     assert main(['--out', str(afile), '--scenario', SCENARIO]) == 2
-    assert capsys.readouterr().err.startswith(f'error: --out {afile} cannot be made')
+    assert capsys.readouterr().err.startswith(f'online_learning: error: --out {afile} cannot be '
+                                              'made')
 
 
 def test_two_online_loops_never_share_a_folder_nor_one_loop_a_scenario(tmp_path, capsys):

@@ -316,8 +316,8 @@ def test_ctrl_c_and_a_dead_worker_end_a_training_with_one_line(tmp_path):
     out = tmp_path / 'b' / 'q.npz'
     last = err.strip().splitlines()[-1]
     assert proc.returncode == 1 and last.startswith(
-        'train_agent: a training worker process died (killed, or a SUMO crash): the batch is '
-        'lost; ')
+        'train_agent: error: a training worker process died (killed, or a SUMO crash): the batch '
+        'is lost; ')
     # a resume is offered where this run saved a table (a batch done before the kill)
     assert last.endswith(f'`--resume {out}` goes on from the table saved last'
                          if out.exists() else f'nothing was saved to {out}'), last

@@ -29,6 +29,7 @@ from arterial_ros.calibration.report import (REPO_ROOT, calibrate, format_summar
                                              write_cycle_model)
 from arterial_ros.calibration_math import BASE_CYCLE_S, CYCLE_OPTIONS_S, CalibrationInputError
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error
 from ftc_contracts.files import FIGURE_FILE, check_output_file, hold_file, written_by
 from ftc_contracts.processes import WorkerLost
 from sim_ros.network import NetworkBuildError
@@ -131,10 +132,10 @@ def main(argv: list[str] | None = None) -> int:
                            progress=not args.no_progress,
                            command=shlex.join(['calibrate_signals', *argv]))
     except (CalibrationInputError, ConfigError, NetworkBuildError, SimulationError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('calibrate_signals', str(exc))
         return 2
     except WorkerLost as exc:      # nothing written: the fit needs every run
-        print(f'error: {exc}; nothing was written', file=sys.stderr)
+        error('calibrate_signals', f'{exc}; nothing was written')
         return 1
     print(format_summary(result))
     refused = result.fit.alpha1 < 0.0        # load_cycle_model would refuse such a model
@@ -146,11 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         plot_result(result, plot)
         print(f'wrote {_shown(plot)}')
     if refused:
-        print(f'error: the fit\'s alpha1 = {result.fit.alpha1:.2f} s is negative (a cycle that '
+        error('calibrate_signals',
+              f'the fit\'s alpha1 = {result.fit.alpha1:.2f} s is negative (a cycle that '
               'shortens as the flow ratio grows): no model written'
               + ('' if args.plot is not None else ' (--plot FILE draws the fit)')
               + '; more points (--points, --reps) or a wider range of Y (--max-y) give the '
-              'slope', file=sys.stderr)
+              'slope')
         return 1
     return 0
 

@@ -46,6 +46,7 @@ from arterial_ros.calibration.design import (EFFECTIVE_GREEN_EXTRA_S, INTERSECTI
                                              draw_departures)
 from arterial_ros.calibration.runs import TIME_TO_TELEPORT_S, write_vehicles
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error
 from ftc_contracts.files import JSON_FILE, check_output_file, json_text, write_text_atomic
 from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import load_network
@@ -327,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
             lost.append(cycle_lost_time_s(m, settings.all_red_s))
             out[seed] = {**dataclasses.asdict(m), 'cycle_lost_time_s': lost[-1]}
     except (DischargeInputError, ConfigError, SimulationError, ValueError) as exc:
-        print(f'measure_discharge: {exc}', file=sys.stderr)
+        error('measure_discharge', str(exc))
         return 2
     mean_lost = float(np.mean(lost))
     print(f'lost time per cycle L = 5 (l1 + l2) + all-red = {mean_lost:.1f} s over the '
@@ -338,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             write_text_atomic(args.json, json_text(out))
         except OSError as exc:     # the measures are printed above
-            print(f'measure_discharge: --json {args.json}: {exc}', file=sys.stderr)
+            error('measure_discharge', f'--json {args.json}: {exc}')
             return 1
         print(f'wrote {args.json}')
     return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 import time
 
+from ftc_contracts.console import error
 from ftc_contracts.ros import interfaces as itf
 from ftc_contracts.ros.interfaces import InterfaceError
 
@@ -100,7 +101,8 @@ def usage(executable: str, doc: str, parameters: Iterable[Parameter]) -> str:
 
 
 def run_node(factory: Callable, args=None, spin: Callable | None = None,
-             errors: tuple[type, ...] = (), help_text: str | None = None) -> int:
+             errors: tuple[type, ...] = (), help_text: str | None = None, *,
+             prog: str) -> int:
     """``main()`` of a node, after ros2/demos@jazzy: init, spin, clean shutdown.
 
     With ``-h`` or ``--help`` (before any ``--ros-args``) it prints ``help_text`` and returns
@@ -115,19 +117,20 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         factory: Builds the node (after ``rclpy.init``).
         spin: ``spin(node, stop)`` spins until it is done or ``stop`` (a
             ``threading.Event``) is set; default :func:`spin_until_stopped`.
-        errors: Exceptions that mean bad configuration: printed as one ``error:`` line on
-            stderr, exit status 2, as are :class:`ParameterError` and ROS arguments that rcl
-            refuses (a params file it cannot read or parse).
+        errors: Exceptions that mean bad configuration: printed as one ``<prog>: error:`` line
+            on stderr, exit status 2, as are :class:`ParameterError` and ROS arguments that
+            rcl refuses (a params file it cannot read or parse).
+        prog: The node's executable (``agent``), which begins each such line.
     """
-    import sys
     if help_text is not None and wants_help(args):
         print(help_text)
         return 0
     stray = stray_arguments(args)
     if stray:
-        print(f'error: unexpected argument(s) {" ".join(map(repr, stray))}: a node takes '
+        error(prog,
+              f'unexpected argument(s) {" ".join(map(repr, stray))}: a node takes '
               'its settings as ROS parameters (--ros-args -p NAME:=VALUE, --params-file '
-              'FILE; -h for them)', file=sys.stderr, flush=True)
+              'FILE; -h for them)')
         return 2
     import signal
     import threading
@@ -141,7 +144,7 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
-        print(f'error: the ROS arguments: {exc}', file=sys.stderr, flush=True)
+        error(prog, f'the ROS arguments: {exc}')
         return 2
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -151,7 +154,7 @@ def run_node(factory: Callable, args=None, spin: Callable | None = None,
         (spin or spin_until_stopped)(node, stop)
         return 0
     except (ParameterError, InvalidParameterTypeException, *errors) as exc:
-        print(f'error: {exc}', file=sys.stderr, flush=True)   # rclpy's: use_sim_time:=1
+        error(prog, str(exc))   # rclpy's: use_sim_time:=1
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0

@@ -317,7 +317,7 @@ class AgentNode(Node):
 
 def main(args=None) -> int:
     return run_node(AgentNode, args, errors=(ValueError, FileNotFoundError, QTableError),
-                    help_text=usage('agent', __doc__, PARAMETERS))
+                    help_text=usage('agent', __doc__, PARAMETERS), prog='agent')
 
 
 if __name__ == '__main__':

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 import sys
 
+from ftc_contracts.console import error
+
 MAGIC = b'\x89MCAP0\r\n'
 #: MCAP record opcodes (https://mcap.dev/spec#records) that this tool reads.
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END = (
@@ -327,7 +329,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         r = recover_bag(args.bag, out)
     except RecoveryError as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('recover_bag', str(exc))
         return 2
     span = (r.last_stamp_ns - r.first_stamp_ns) / 1e9
     print(f'{r.source}: {r.messages} messages on {len(r.topics)} topics, {span:.1f} s of '

@@ -18,6 +18,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error, warning
 from ftc_contracts.files import (JSON_FILE, check_output_file, json_text, make_folder,
                                  write_text_atomic)
 from ftc_ros.agent.qtable_io import QTABLE_FILE, QTableError
@@ -45,7 +46,7 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
                 check_output_file(path, f'{flag} {path}', kind)
         report = learn_from_bags(args.bags, args.out, args.table, args.agent_config)
     except (QTableError, FileNotFoundError, ConfigError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('learn_from_bags', str(exc))
         return 2
     for b in report['bags']:
         if 'error' in b:
@@ -58,16 +59,17 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
         for line in b.get('assumed', ()):
             print(line, file=sys.stderr)
     if report.get('reward_changed'):
-        print(f"learn_from_bags: warning: the table was trained under another agent config "
-              f"({'; '.join(report['reward_changed'])}): its values mix the two (the "
-              "table's agent_history keeps the old one)", file=sys.stderr)
+        warning('learn_from_bags',
+                f"the table was trained under another agent config "
+                f"({'; '.join(report['reward_changed'])}): its values mix the two (the "
+                "table's agent_history keeps the old one)")
     print(f"total: {report['used']} used, {report['skipped']} skipped; table "
           f"{report['table_out'] or 'not written (nothing to learn)'}")
     if args.json:
         try:
             write_text_atomic(args.json, json_text(report))
         except OSError as exc:     # the table is written and the report printed
-            print(f'error: --json {args.json}: {exc}', file=sys.stderr)
+            error('learn_from_bags', f'--json {args.json}: {exc}')
             return 1
     if report['used'] == 0:
         return 2
@@ -199,12 +201,12 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
     try:
         run = read_bag(args.bag)
     except BagError as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('analyse_bag', str(exc))
         return 2
     try:
         make_folder(out, f'--out {out}: the folder')
     except ConfigError as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('analyse_bag', str(exc))
         return 2
     sc = run.scenario
     states = sum(1 for c in run.cycles if c.sections)

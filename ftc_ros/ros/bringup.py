@@ -33,6 +33,7 @@ import threading
 import time
 
 from ftc_contracts.config import ConfigError, config_path
+from ftc_contracts.console import error, warning
 from ftc_contracts.control import check_controllable
 from ftc_contracts.files import check_output_file, hold_file
 from ftc_contracts.processes import die_with_parent
@@ -415,10 +416,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'restart them, up to 3 times each, the simulator fail-safe meanwhile)')
     args = p.parse_args(argv)
     try:
-        warning = shipped_constants(load_scenarios(args.scenarios_file).networks_file,
+        note = shipped_constants(load_scenarios(args.scenarios_file).networks_file,
                                     [args.controller], args.agent_config, args.feedback_config)
-        if warning:
-            print(warning, file=sys.stderr)
+        if note:
+            warning('bringup', note)
         out = bring_up(args.scenario, args.seed, BringupOptions(
             record=args.record, storage=args.storage, controller=args.controller,
             learning=args.learning, table=args.table, save_path=args.save_path,
@@ -426,7 +427,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenarios_file=args.scenarios_file, timeout_s=args.timeout, log_dir=args.log_dir,
             respawn=() if args.no_respawn else BringupOptions.respawn))
     except (ConfigError, RuntimeError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('bringup', str(exc))
         return 2
     except KeyboardInterrupt as exc:   # the nodes are stopped by now
         return 128 + getattr(exc, 'signum', signal.SIGINT)
@@ -438,9 +439,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if out['recorder_exited'] is not None:
         remedy = (f'`recover_bag {args.record}` writes what it holds to a new bag'
                   if args.storage == 'mcap' else 'recover_bag reads MCAP bags only')
-        print(f"error: the recorder exited with {out['recorder_exited']} during the run "
-              f"({out['recorder_error']}), which went on unrecorded: {args.record} is not "
-              f'closed; {remedy}', file=sys.stderr)
+        error('bringup', f"the recorder exited with {out['recorder_exited']} during the run "
+                         f"({out['recorder_error']}), which went on unrecorded: {args.record} "
+                         f'is not closed; {remedy}')
         return 1
     return 0
 

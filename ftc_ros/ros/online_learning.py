@@ -26,6 +26,7 @@ import shutil
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error
 from ftc_contracts.files import hold_file, make_folder, write_text_atomic
 from ftc_contracts.processes import spawn_pool
 from ftc_ros import backends
@@ -217,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                          scenarios_file=args.scenarios_file, agent_config=args.agent_config,
                          feedback_config=args.feedback_config)
     except (ConfigError, RuntimeError, FileNotFoundError) as exc:   # BackendError too
-        print(f'error: {exc}', file=sys.stderr)
+        error('online_learning', str(exc))
         return 2
     print('| iteration | T_t (min) | w_o (m) | w_a (m) |')
     print('|---:|---:|---:|---:|')

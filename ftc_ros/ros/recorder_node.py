@@ -138,7 +138,7 @@ class RecorderNode(Node):
 
 def main(args=None) -> int:
     return run_node(RecorderNode, args, errors=(ConfigError,),
-                    help_text=usage('recorder', __doc__, PARAMETERS))
+                    help_text=usage('recorder', __doc__, PARAMETERS), prog='recorder')
 
 
 if __name__ == '__main__':

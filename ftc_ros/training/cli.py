@@ -18,6 +18,7 @@ import sys
 import time
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error, warning
 from ftc_contracts.files import check_output_file, hold_file, make_folder
 from ftc_contracts.processes import stops_on_ctrl_c
 from sim_ros.scenario import load_scenarios
@@ -38,11 +39,12 @@ def _warn_idle_workers(workers: int, config, config_file) -> None:
     """A batch's episodes run on one frozen copy of the table: more workers than
     ``training.batch_episodes`` wait (say so, once)."""
     if workers > config.batch_episodes:
-        print(f'train_agent: --workers {workers}: at most training.batch_episodes = '
-              f'{config.batch_episodes} episodes run at once '
-              f'({config_file or "config/agent.yaml"}); the other workers wait. A copy of '
-              'agent.yaml with a larger batch_episodes (--config) uses them; a seed then '
-              'gives another table', file=sys.stderr)
+        warning('train_agent',
+                f'--workers {workers}: at most training.batch_episodes = '
+                f'{config.batch_episodes} episodes run at once '
+                f'({config_file or "config/agent.yaml"}); the other workers wait. A copy of '
+                'agent.yaml with a larger batch_episodes (--config) uses them; a seed then '
+                'gives another table')
 
 
 @stops_on_ctrl_c('train_agent')
@@ -84,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         backend = backends.from_arguments(args)
     except backends.BackendError as exc:
-        print(f'train_agent: {exc}', file=sys.stderr)
+        error('train_agent', str(exc))
         return 2
     if args.uncoordinated:
         return _main_uncoordinated(args, backend)
@@ -101,9 +103,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed = loaded.metadata.get('seed')
             changed = changed_reward(prior.get('agent'), config)
             if changed:   # a table of two rewards: said, and kept in its metadata
-                print(f'train_agent: warning: --resume {args.resume} was trained under another '
-                      f'agent config ({"; ".join(changed)}): its values will mix the two '
-                      "(the table's agent_history keeps the old one)", file=sys.stderr)
+                warning('train_agent',
+                        f'--resume {args.resume} was trained under another agent config '
+                        f'({"; ".join(changed)}): its values will mix the two (the '
+                        "table's agent_history keeps the old one)")
         seed = config.seed if seed is None else int(seed)
         out = args.out or _not_shipped(args.resume or config.resolved_table_path())
         check_output_file(out, f'--out {out}', QTABLE_FILE)          # before any episode
@@ -120,17 +123,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             result = train(config, options, table=table, episodes_done=done, prior=prior)
     except (ConfigError, QTableError, FileNotFoundError, ValueError,
             backends.BackendError) as exc:
-        print(f'train_agent: {exc}', file=sys.stderr)
+        error('train_agent', str(exc))
         return 2
     except OSError as exc:   # a table unreadable, or not saved after all (the disk filled)
-        print(f'train_agent: {exc}' if out is None else f'train_agent: --out {out}: {exc}',
-              file=sys.stderr)
+        error('train_agent', str(exc) if out is None else f'--out {out}: {exc}')
         return 1
     except backends.WorkerLost as exc:
         saved = out.is_file() and out.stat().st_mtime >= started   # this run saved it
-        print(f'train_agent: {exc}; ' + (f'`--resume {out}` goes on from the table saved last'
-                                         if saved else f'nothing was saved to {out}'),
-              file=sys.stderr)
+        error('train_agent', f'{exc}; ' + (f'`--resume {out}` goes on from the table saved '
+                                           'last' if saved else f'nothing was saved to {out}'))
         return 1
     conv = result.metadata.get('convergence', {})
     print(f'train_agent: {result.episodes_done} episodes, '
@@ -155,8 +156,9 @@ def _warn_replaced(out: Path, resume: Path | None) -> None:
         episodes = f"its table of {load_qtable(out).metadata.get('episodes', '?')} episodes"
     except (QTableError, OSError, ValueError):
         episodes = 'the file there'
-    print(f'train_agent: --out {out}: the run replaces {episodes} with its first save '
-          f'(--resume {out} goes on training it instead)', file=sys.stderr)
+    warning('train_agent',
+            f'--out {out}: the run replaces {episodes} with its first save '
+            f'(--resume {out} goes on training it instead)')
 
 
 def _not_shipped(default: Path) -> Path:
@@ -186,7 +188,7 @@ def _training_scenario(book, given: str | None, config):
 
 def _main_uncoordinated(args, backend: backends.Backend) -> int:
     if args.resume is not None:
-        print('train_agent: --resume is not supported with --uncoordinated', file=sys.stderr)
+        error('train_agent', '--resume is not supported with --uncoordinated')
         return 2
     try:
         config = load_agent_config(args.config)
@@ -208,13 +210,13 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
                 held.enter_context(lock)
             tables, meta = train_uncoordinated(config, options)
     except (ConfigError, FileNotFoundError, ValueError, backends.BackendError) as exc:
-        print(f'train_agent: {exc}', file=sys.stderr)
+        error('train_agent', str(exc))
         return 2
     except OSError as exc:
-        print(f'train_agent: --out {out}: {exc}', file=sys.stderr)
+        error('train_agent', f'--out {out}: {exc}')
         return 1
     except backends.WorkerLost as exc:
-        print(f'train_agent: {exc}; the tables saved last stay in {out}', file=sys.stderr)
+        error('train_agent', f'{exc}; the tables saved last stay in {out}')
         return 1
     for kind, path in table_paths(out).items():
         conv = tables[kind].convergence_report(config.window).as_dict()
@@ -241,7 +243,7 @@ def inspect_main(argv: Sequence[str] | None = None) -> int:
         loaded = load_config_table(config, args.table, check_spec=False)
         path = args.table or config.resolved_table_path()
     except (ConfigError, QTableError, FileNotFoundError) as exc:
-        print(f'inspect_table: {exc}', file=sys.stderr)
+        error('inspect_table', str(exc))
         return 2
     print(f'table: {os.fspath(path)}')
     print(format_summary(summarise(loaded.table)))

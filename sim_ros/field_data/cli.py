@@ -16,6 +16,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.config import ConfigError
+from ftc_contracts.console import error
 from ftc_contracts.files import check_output_file, write_text_atomic
 
 from ..demand import load_demand_table
@@ -97,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
                              source=' + '.join(map(str, [*args.pems, args.counts] if args.counts
                                                    else args.pems)))
     except (ConfigError, ValueError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        error('import_demand', str(exc))
         return 2
     table = found.table
     header = [WRITTEN_BY,
