@@ -105,10 +105,10 @@ def main(argv: list[str] | None = None) -> int:
                        if d is not None]:
             make_folder(folder, f'{folder}: the output folder')
         net = load_network(scenario.network, path=book.networks_file)
-        note = shipped_constants(book.networks_file, [args.controller], args.agent_config,
-                                    args.feedback_config)
-        if note:
-            warning('run_scenario', note)
+        said = shipped_constants(book.networks_file, [args.controller], args.agent_config,
+                                 args.feedback_config)
+        if said:
+            warning('run_scenario', said)
         label = run_label(scenario.name, args.controller, args.scenarios_file,
                           args.agent_config, args.feedback_config)
         rows, out = [], []
@@ -168,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+@stops_on_ctrl_c('build_networks')
 def build_networks_main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='build_networks',
                                 description='Build every configured SUMO network (cached).')

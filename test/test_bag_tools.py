@@ -259,7 +259,10 @@ def test_a_bag_with_fewer_messages_than_its_metadata_lists_is_reported_damaged(t
     assert run.damage() == (f'{bag}: damaged: fewer messages could be read than its '
                             f'metadata lists: /{itf.SECTION_STATE.name} 4 of 6')
     assert analyse_main([str(bag), '--out', str(tmp_path / 'plots')]) == 1
-    assert f'{bag}: damaged: ' in capsys.readouterr().err
+    assert f'analyse_bag: warning: {bag}: damaged: ' in capsys.readouterr().err
     assert (tmp_path / 'plots' / 'density.png').is_file()      # the analysis is still made
     assert learn_main([str(bag), '--out', str(tmp_path / 'q.npz')]) == 2   # none to learn
-    assert f'{bag}: damaged: ' in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f'{bag}: damaged: ' in err
+    assert err.endswith('learn_from_bags: error: no transition to learn from in the bags '
+                        'given; no table written\n')

@@ -31,7 +31,7 @@ from arterial_ros.calibration_math import BASE_CYCLE_S, CYCLE_OPTIONS_S, Calibra
 from ftc_contracts.config import ConfigError
 from ftc_contracts.console import error
 from ftc_contracts.files import FIGURE_FILE, check_output_file, hold_file, written_by
-from ftc_contracts.processes import WorkerLost
+from ftc_contracts.processes import WorkerLost, stops_on_ctrl_c
 from sim_ros.network import NetworkBuildError
 from sim_ros.sumo_seam import SimulationError
 
@@ -104,6 +104,7 @@ def settings_from_args(args: argparse.Namespace) -> CalibrationSettings:
         max_y=args.max_y, y_strata=tuple(args.y_strata), left_phase=args.left_phase)
 
 
+@stops_on_ctrl_c('calibrate_signals')
 def main(argv: list[str] | None = None) -> int:
     """``calibrate_signals``: run the calibration, print the summary, write the outputs."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -112,9 +113,9 @@ def main(argv: list[str] | None = None) -> int:
     # written into: its outputs go where the user says
     checkout = (REPO_ROOT / 'package.xml').is_file() and (REPO_ROOT / DEFAULT_OUT).is_file()
     if not checkout and not args.quick and (args.out is None or args.plot is None):
-        print('calibrate_signals: give --out and --plot (the defaults, config/'
-              f'{Path(DEFAULT_OUT).name} and its figure, are a source checkout\'s; this one is '
-              f'installed in {REPO_ROOT})', file=sys.stderr)
+        error('calibrate_signals',
+              f'give --out and --plot (the defaults, config/{Path(DEFAULT_OUT).name} and its '
+              f"figure, are a source checkout's; this one is installed in {REPO_ROOT})")
         return 2
     out = args.out if args.out is not None or args.quick else REPO_ROOT / DEFAULT_OUT
     plot = args.plot if args.plot is not None or args.quick else REPO_ROOT / DEFAULT_PLOT

@@ -48,6 +48,7 @@ from arterial_ros.calibration.runs import TIME_TO_TELEPORT_S, write_vehicles
 from ftc_contracts.config import ConfigError
 from ftc_contracts.console import error
 from ftc_contracts.files import JSON_FILE, check_output_file, json_text, write_text_atomic
+from ftc_contracts.processes import stops_on_ctrl_c
 from sim_ros.demand import DrawnDemand, build_routes
 from sim_ros.network import load_network
 from sim_ros.scenario import SimulationSettings, load_scenarios
@@ -306,6 +307,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+@stops_on_ctrl_c('measure_discharge')
 def main(argv: list[str] | None = None) -> int:
     """``measure_discharge``: measure each seed, print the measures."""
     parser = _parser()

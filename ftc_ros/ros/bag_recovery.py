@@ -29,6 +29,7 @@ from pathlib import Path
 import sys
 
 from ftc_contracts.console import error
+from ftc_contracts.processes import stops_on_ctrl_c
 
 MAGIC = b'\x89MCAP0\r\n'
 #: MCAP record opcodes (https://mcap.dev/spec#records) that this tool reads.
@@ -315,6 +316,7 @@ def recover_bag(bag, out) -> Recovered:
                      min(stamps), max(stamps), scan.skipped)
 
 
+@stops_on_ctrl_c('recover_bag')
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='recover_bag', description=__doc__.splitlines()[0],
                                 epilog='The damaged bag is only read; see docs/INTERFACES.md '

@@ -21,6 +21,7 @@ from ftc_contracts.config import ConfigError
 from ftc_contracts.console import error, warning
 from ftc_contracts.files import (JSON_FILE, check_output_file, json_text, make_folder,
                                  write_text_atomic)
+from ftc_contracts.processes import stops_on_ctrl_c
 from ftc_ros.agent.qtable_io import QTABLE_FILE, QTableError
 from ftc_ros.ros.bags import BagError, BagRun, learn_from_bags, read_bag
 from sim_ros.metrics import arterial_queue_m, onramp_queue_m
@@ -28,6 +29,7 @@ from sim_ros.sumo_seam import SpeedField
 from sim_ros.time_space import plot_time_space
 
 
+@stops_on_ctrl_c('learn_from_bags')
 def learn_main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog='learn_from_bags', description='Continuous learning from recorded bags: the '
@@ -72,6 +74,8 @@ def learn_main(argv: Sequence[str] | None = None) -> int:
             error('learn_from_bags', f'--json {args.json}: {exc}')
             return 1
     if report['used'] == 0:
+        error('learn_from_bags', 'no transition to learn from in the bags given; no table '
+                                 'written')
         return 2
     return 1 if any('error' in b or 'damaged' in b for b in report['bags']) else 0
 
@@ -189,6 +193,7 @@ def default_plot_folder(bag: Path) -> Path:
     return bag.with_name(bag.name + '_plots')
 
 
+@stops_on_ctrl_c('analyse_bag')
 def analyse_main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog='analyse_bag', description="Offline analysis of a recorded run: the paper's "
@@ -214,9 +219,9 @@ def analyse_main(argv: Sequence[str] | None = None) -> int:
           + (f', seed {sc.seed}, {sc.duration_s / 60:g} min, warm-up {sc.warmup_s / 60:g} min'
              if sc else ''))
     if run.unread:   # what was read is analysed below, and the exit status says so
-        print(f'{run.damage()}; what follows is of what was read', file=sys.stderr)
+        warning('analyse_bag', f'{run.damage()}; what follows is of what was read')
     for line in run.assumed():
-        print(line, file=sys.stderr)
+        warning('analyse_bag', line)
     if run.bad_messages:
         print(f'messages that did not decode: {dict(run.bad_messages)}')
     if run.filled_plans:

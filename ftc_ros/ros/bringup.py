@@ -416,10 +416,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'restart them, up to 3 times each, the simulator fail-safe meanwhile)')
     args = p.parse_args(argv)
     try:
-        note = shipped_constants(load_scenarios(args.scenarios_file).networks_file,
-                                    [args.controller], args.agent_config, args.feedback_config)
-        if note:
-            warning('bringup', note)
+        said = shipped_constants(load_scenarios(args.scenarios_file).networks_file,
+                                 [args.controller], args.agent_config, args.feedback_config)
+        if said:
+            warning('bringup', said)
         out = bring_up(args.scenario, args.seed, BringupOptions(
             record=args.record, storage=args.storage, controller=args.controller,
             learning=args.learning, table=args.table, save_path=args.save_path,

@@ -28,7 +28,7 @@ import sys
 from ftc_contracts.config import ConfigError
 from ftc_contracts.console import error
 from ftc_contracts.files import hold_file, make_folder, write_text_atomic
-from ftc_contracts.processes import spawn_pool
+from ftc_contracts.processes import spawn_pool, stops_on_ctrl_c
 from ftc_ros import backends
 from ftc_ros.agent.config import load_agent_config
 from ftc_ros.agent.qtable_io import QTableError, load_qtable
@@ -171,6 +171,8 @@ def _iterate(out: Path, scenarios: Sequence[str], seed: int, table: Path | None,
     return report
 
 
+@stops_on_ctrl_c('online_learning', '; the finished iterations are kept, and the same command '
+                                    'goes on from them')
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='online_learning', description=__doc__.splitlines()[0])
     p.add_argument('--out', type=Path, required=True, help='folder of the iterations')

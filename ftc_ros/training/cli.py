@@ -226,6 +226,7 @@ def _main_uncoordinated(args, backend: backends.Backend) -> int:
     return 0
 
 
+@stops_on_ctrl_c('inspect_table')
 def inspect_main(argv: Sequence[str] | None = None) -> int:
     """``inspect_table``: a Q-table's evidence and values by density bin (read only)."""
     parser = argparse.ArgumentParser(

@@ -18,6 +18,7 @@ import sys
 from ftc_contracts.config import ConfigError
 from ftc_contracts.console import error
 from ftc_contracts.files import check_output_file, write_text_atomic
+from ftc_contracts.processes import stops_on_ctrl_c
 
 from ..demand import load_demand_table
 from ..network import load_network_spec
@@ -74,6 +75,7 @@ def _check_out(args) -> None:
                               '(it is kept: give another file, or remove it first)')
 
 
+@stops_on_ctrl_c('import_demand')
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
